@@ -1,0 +1,11 @@
+//! denmpc runtime: composes a multi-agent optimal control problem from compiled components,
+//! solves it every control interval with CMSC/GMRES (or C/GMRES), applies events while running,
+//! and simulates plants. It never allocates, blocks or panics inside a control update.
+//!
+//! The mathematics is restated in `shared/spec/algorithm.md` (thesis chapters 4 and 7).
+#![warn(missing_docs)]
+
+pub mod alloc_counter;
+pub mod ocp;
+
+pub use ocp::{Ocp, OcpDims};

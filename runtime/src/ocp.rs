@@ -1,0 +1,70 @@
+//! The interface between a discretised optimal control problem and the solvers.
+//!
+//! Both the modular composition ([`crate::compose`]) and the fixed composition emitted by the
+//! `ocp!` macro implement [`Ocp`]; the solvers are generic over it, so the two can be compared on
+//! the same scenario.
+//!
+//! Stage variables. Per horizon stage the solver iterates one vector `w` laid out as
+//! `[u (n_u), mu (n_eq), aux (n_aux)]`: the controls of all agents, the multipliers of all
+//! equality constraints, and the extra variables of inequality methods that need them (for the
+//! auxiliary-variable method two per row: slack `nu` and multiplier `lambda_in`). The stage
+//! residual `F_l` has the same length and order: `[dH/du, ceq, aux rows]`.
+
+/// Sizes of an [`Ocp`] as the solver sees it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct OcpDims {
+    /// Global state dimension (all agents).
+    pub nx: usize,
+    /// Global control dimension (all agents): the first `nu` entries of a stage vector.
+    pub nu: usize,
+    /// Equality multipliers: the next `neq` entries.
+    pub neq: usize,
+    /// Variables of inequality methods (slacks, their multipliers): the last `naux` entries.
+    pub naux: usize,
+}
+
+impl OcpDims {
+    /// Length of one stage vector `w` and of one stage residual `F_l`.
+    pub const fn nw(&self) -> usize {
+        self.nu + self.neq + self.naux
+    }
+}
+
+/// A multi-agent optimal control problem, discretised by the solver.
+///
+/// All methods write into caller buffers of the lengths given by [`Ocp::dims`] and must neither
+/// allocate nor panic nor block. Implementations may keep scratch buffers, hence `&mut self`.
+pub trait Ocp {
+    /// Current dimensions. They change only when an event is applied.
+    fn dims(&self) -> OcpDims;
+
+    /// State derivative `dx = f(t, x, u)`; `w` is a whole stage vector, only its `u` part is read.
+    fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]);
+
+    /// Terminal costate `lambda = dV/dx (t, x)`.
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]);
+
+    /// One stage of the optimality conditions at `(t, x, w)` with the costate `lambda_next` of the
+    /// following node: writes `dhdx = dH/dx` (length `nx`) and `residual = F_l` (length `nw`).
+    fn stage(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    );
+
+    /// Sets the `aux` part of `w` in closed form from its `u` part at `(t, x)` (start values of
+    /// auxiliary variables, algorithm.md §3 "Initialisation"). No-op without such variables.
+    fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]);
+
+    /// Projects `w` back into the region where the inequality methods are valid after an
+    /// explicit update step (auxiliary slacks `nu >= nu_min`). No-op without such variables.
+    fn project(&self, w: &mut [f64]);
+
+    /// A starting guess for the controls and multipliers of one stage before the zero-horizon
+    /// solve (e.g. the desired controls); writes the `u` and `mu` parts of `w`.
+    fn initial_guess(&self, w: &mut [f64]);
+}
