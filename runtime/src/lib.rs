@@ -6,6 +6,8 @@
 #![warn(missing_docs)]
 
 pub mod alloc_counter;
+pub mod component;
 pub mod ocp;
 
+pub use component::{Component, ComponentInfo, Kind};
 pub use ocp::{Ocp, OcpDims};

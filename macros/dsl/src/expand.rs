@@ -1,0 +1,624 @@
+//! Expansion: from a checked [`Model`] to Rust items. Every atomic function of thesis Table 7.1
+//! becomes an associated function of the component type, the fused kernels serve the runtime's
+//! [`Component`](../../denmpc/component/trait.Component.html) implementation, and all of them
+//! are emitted by the symbolic engine from one shared graph.
+
+use denmpc_codegen::{Function, Graph, Id, VectorId};
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::model::{Kind, Method, Model};
+
+/// The vectors every function of a component may take, in argument order.
+struct Vectors {
+    t: VectorId,
+    /// Per side: (x, u).
+    sides: Vec<(VectorId, VectorId)>,
+    p: VectorId,
+    lambda: Option<VectorId>,
+    mu: VectorId,
+    weight: VectorId,
+    nu: VectorId,
+    lambda_in: VectorId,
+}
+
+impl Vectors {
+    fn stage(&self) -> Vec<VectorId> {
+        let mut v = vec![self.t];
+        for &(x, u) in &self.sides {
+            v.push(x);
+            v.push(u);
+        }
+        v.push(self.p);
+        v
+    }
+    fn terminal(&self) -> Vec<VectorId> {
+        let mut v = vec![self.t];
+        v.extend(self.sides.iter().map(|s| s.0));
+        v.push(self.p);
+        v
+    }
+    fn with(&self, extra: &[VectorId]) -> Vec<VectorId> {
+        let mut v = self.stage();
+        v.extend_from_slice(extra);
+        v
+    }
+}
+
+fn side_suffix(kind: Kind, k: usize) -> &'static str {
+    match (kind, k) {
+        (Kind::Coupling, 0) => "i",
+        (Kind::Coupling, _) => "j",
+        _ => "",
+    }
+}
+
+/// Sum of `weights[k] * rows[k]` over the rows of the blocks selected by `pick`.
+fn weighted_rows(
+    g: &mut Graph,
+    blocks: &[crate::model::Block],
+    weights: &[Id],
+    pick: impl Fn(&crate::model::Block) -> bool,
+) -> Id {
+    let mut terms = Vec::new();
+    for b in blocks.iter().filter(|b| pick(b)) {
+        for (k, &r) in b.rows.iter().enumerate() {
+            terms.push(g.mul(weights[b.offset + k], r));
+        }
+    }
+    g.sum(&terms)
+}
+
+/// Builds every function of the component. Returns (atomic functions, fused kernels).
+fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
+    let n_eq = model.n_eq();
+    let n_in = model.n_in();
+    let kind = model.kind;
+    let g = &mut model.graph;
+    let lambda = (model.kind == Kind::Agent).then(|| g.vector("lambda", model.sides[0].states.len()));
+    let v = Vectors {
+        t: model.t,
+        sides: model.sides.iter().map(|s| (s.x, s.u)).collect(),
+        p: model.p,
+        lambda,
+        mu: g.vector("mu", n_eq),
+        weight: g.vector("weight", n_in),
+        nu: g.vector("nu", n_in),
+        lambda_in: g.vector("lambda_in", n_in),
+    };
+    let mu = g.vars(v.mu);
+    let weight = g.vars(v.weight);
+    let nu = g.vars(v.nu);
+    let lambda_in = g.vars(v.lambda_in);
+    let mut atomic = Vec::new();
+    let mut fused = Vec::new();
+    let stage = v.stage();
+    let terminal = v.terminal();
+    let n_sides = model.sides.len();
+    let side_vars: Vec<(Vec<Id>, Vec<Id>)> = v
+        .sides
+        .iter()
+        .map(|&(x, u)| (g.vars(x), g.vars(u)))
+        .collect();
+    // Terms acting on side i only are dropped from side j's gradients (thesis §7.2).
+    let acting = |g: &mut Graph, c: crate::model::Cost, k: usize| {
+        if k == 0 { g.add(c.both, c.i_only) } else { c.both }
+    };
+
+    // Costs.
+    let l_total = g.add(model.stage_cost.both, model.stage_cost.i_only);
+    atomic.push(
+        Function::new("stage_cost", &stage)
+            .doc("Stage cost L.")
+            .returns(l_total),
+    );
+    for k in 0..n_sides {
+        let s = side_suffix(kind, k);
+        let l = acting(g, model.stage_cost, k);
+        let (x, u) = &side_vars[k];
+        let dx = g.gradient(l, x);
+        let du = g.gradient(l, u);
+        atomic.push(
+            Function::new(format!("stage_cost_dx{s}"), &stage)
+                .doc(format!("dL/dx{s}."))
+                .output("out", dx),
+        );
+        atomic.push(
+            Function::new(format!("stage_cost_du{s}"), &stage)
+                .doc(format!("dL/du{s}."))
+                .output("out", du),
+        );
+    }
+    let v_total = g.add(model.final_cost.both, model.final_cost.i_only);
+    atomic.push(
+        Function::new("final_cost", &terminal)
+            .doc("Final cost V.")
+            .returns(v_total),
+    );
+    let mut final_grads = Vec::new();
+    for k in 0..n_sides {
+        let s = side_suffix(kind, k);
+        let vk = acting(g, model.final_cost, k);
+        let dx = g.gradient(vk, &side_vars[k].0);
+        atomic.push(
+            Function::new(format!("final_cost_dx{s}"), &terminal)
+                .doc(format!("dV/dx{s}."))
+                .output("out", dx.clone()),
+        );
+        final_grads.push(dx);
+    }
+
+    // Dynamics.
+    let mut lambda_f = g.constant(0.0);
+    if let Some(lv) = v.lambda {
+        let lam = g.vars(lv);
+        let f = model.dynamics.clone();
+        atomic.push(
+            Function::new("dynamics", &stage)
+                .doc("Dynamics f.")
+                .output("out", f.clone()),
+        );
+        lambda_f = g.dot(&lam, &f);
+        let (x, u) = &side_vars[0];
+        let fx = g.gradient(lambda_f, x);
+        let fu = g.gradient(lambda_f, u);
+        atomic.push(
+            Function::new("dynamics_dx_t", &v.with(&[lv]))
+                .doc("(df/dx)^T lambda, the gradient of lambda^T f.")
+                .output("out", fx),
+        );
+        atomic.push(
+            Function::new("dynamics_du_t", &v.with(&[lv]))
+                .doc("(df/du)^T lambda.")
+                .output("out", fu),
+        );
+    }
+
+    // Equalities.
+    let ceq: Vec<Id> = model
+        .equalities
+        .iter()
+        .flat_map(|b| b.rows.iter().copied())
+        .collect();
+    let cin: Vec<Id> = model
+        .inequalities
+        .iter()
+        .flat_map(|b| b.rows.iter().copied())
+        .collect();
+    let eq_both = weighted_rows(g, &model.equalities, &mu, |b| !b.i_only);
+    let eq_i = weighted_rows(g, &model.equalities, &mu, |b| b.i_only);
+    let in_both = weighted_rows(g, &model.inequalities, &weight, |b| !b.i_only);
+    let in_i = weighted_rows(g, &model.inequalities, &weight, |b| b.i_only);
+    if n_eq > 0 {
+        atomic.push(
+            Function::new("eq", &stage)
+                .doc("Equality residuals ceq (= 0).")
+                .output("out", ceq.clone()),
+        );
+        for k in 0..n_sides {
+            let s = side_suffix(kind, k);
+            let h = if k == 0 { g.add(eq_both, eq_i) } else { eq_both };
+            let (x, u) = &side_vars[k];
+            let dx = g.gradient(h, x);
+            let du = g.gradient(h, u);
+            atomic.push(
+                Function::new(format!("eq_dx{s}_t"), &v.with(&[v.mu]))
+                    .doc(format!("(dceq/dx{s})^T mu."))
+                    .output("out", dx),
+            );
+            atomic.push(
+                Function::new(format!("eq_du{s}_t"), &v.with(&[v.mu]))
+                    .doc(format!("(dceq/du{s})^T mu."))
+                    .output("out", du),
+            );
+        }
+    }
+    if n_in > 0 {
+        atomic.push(
+            Function::new("ineq", &stage)
+                .doc("Inequality residuals cin (<= 0).")
+                .output("out", cin.clone()),
+        );
+        let lam_in_both = weighted_rows(g, &model.inequalities, &lambda_in, |b| !b.i_only);
+        let lam_in_i = weighted_rows(g, &model.inequalities, &lambda_in, |b| b.i_only);
+        for k in 0..n_sides {
+            let s = side_suffix(kind, k);
+            let h = if k == 0 {
+                g.add(lam_in_both, lam_in_i)
+            } else {
+                lam_in_both
+            };
+            let (x, u) = &side_vars[k];
+            let dx = g.gradient(h, x);
+            let du = g.gradient(h, u);
+            atomic.push(
+                Function::new(format!("ineq_dx{s}_t"), &v.with(&[v.lambda_in]))
+                    .doc(format!("(dcin/dx{s})^T lambda_in."))
+                    .output("out", dx),
+            );
+            atomic.push(
+                Function::new(format!("ineq_du{s}_t"), &v.with(&[v.lambda_in]))
+                    .doc(format!("(dcin/du{s})^T lambda_in."))
+                    .output("out", du),
+            );
+        }
+        // Auxiliary-variable rows are c + nu^2 = 0; their slack derivative is 2 nu lambda_in.
+        let mut aux_terms = Vec::new();
+        for b in &model.inequalities {
+            for k in 0..b.rows.len() {
+                let r = b.offset + k;
+                if matches!(b.method, Some(Method::Auxiliary { .. })) {
+                    let n2 = g.powi(nu[r], 2);
+                    aux_terms.push(g.mul(lambda_in[r], n2));
+                }
+            }
+        }
+        let aux = g.sum(&aux_terms);
+        let dnu = g.gradient(aux, &nu);
+        atomic.push(
+            Function::new("ineq_dnu_t", &[v.nu, v.lambda_in])
+                .doc("(dcin_aux/dnu)^T lambda_in with cin_aux = cin + nu^2 on auxiliary-variable rows (0 elsewhere).")
+                .output("out", dnu),
+        );
+    }
+
+    // Fused kernels for the runtime.
+    fused.push(
+        Function::new("residuals", &stage)
+            .doc("Fused ceq and cin.")
+            .output("ceq", ceq)
+            .output("cin", cin),
+    );
+    let mut grad_args = stage.clone();
+    grad_args.extend(v.lambda);
+    grad_args.extend([v.mu, v.weight]);
+    let mut kernel = Function::new("stage_gradient", &grad_args).doc(
+        "Fused stage kernel: accumulates dH/dx and dH/du of every side for \
+         H = L + lambda^T f + mu^T ceq + weight^T cin.",
+    );
+    for k in 0..n_sides {
+        let s = side_suffix(kind, k);
+        let l = acting(g, model.stage_cost, k);
+        let mut h = g.add(l, eq_both);
+        h = g.add(h, in_both);
+        if k == 0 {
+            h = g.add(h, eq_i);
+            h = g.add(h, in_i);
+            h = g.add(h, lambda_f);
+        }
+        let (x, u) = &side_vars[k];
+        let xu: Vec<Id> = x.iter().chain(u).copied().collect();
+        let grad = g.gradient(h, &xu);
+        let (dx, du) = grad.split_at(x.len());
+        kernel = kernel
+            .accumulate(format!("dhdx{s}"), dx.to_vec())
+            .accumulate(format!("dhdu{s}"), du.to_vec());
+    }
+    fused.push(kernel);
+    let mut fg = Function::new("final_gradient", &terminal).doc("Accumulates dV/dx of every side.");
+    for (k, dx) in final_grads.into_iter().enumerate() {
+        fg = fg.accumulate(format!("dvdx{}", side_suffix(kind, k)), dx);
+    }
+    fused.push(fg);
+    (atomic, fused)
+}
+
+/// Slice-to-array conversions of a trait method, as one `let .. else` (the runtime checks the
+/// lengths once when a component is added, so the fallback never runs).
+#[derive(Default)]
+struct Bindings {
+    names: Vec<proc_macro2::Ident>,
+    values: Vec<TokenStream>,
+}
+
+impl Bindings {
+    fn input(&mut self, name: &proc_macro2::Ident, len: usize, src: TokenStream) {
+        self.names.push(name.clone());
+        let len = lit(len);
+        self.values.push(quote!(<&[f64; #len]>::try_from(#src)));
+    }
+    fn output(&mut self, name: &proc_macro2::Ident, len: usize, src: TokenStream) {
+        self.names.push(name.clone());
+        let len = lit(len);
+        self.values.push(quote!(<&mut [f64; #len]>::try_from(#src)));
+    }
+    fn let_else(&self, fallback: TokenStream) -> TokenStream {
+        let (n, v) = (&self.names, &self.values);
+        quote!(let (#(::core::result::Result::Ok(#n),)*) = (#(#v,)*) else { #fallback };)
+    }
+}
+
+/// Doc attributes for `text`, one per line, each with the leading space rustdoc expects.
+fn docs(text: &str) -> TokenStream {
+    text.lines()
+        .map(|l| {
+            let l = format!(" {l}");
+            quote!(#[doc = #l])
+        })
+        .collect()
+}
+
+/// An unsuffixed integer literal (`9`, not `9usize`) for readable expansions.
+fn lit(n: usize) -> Literal {
+    Literal::usize_unsuffixed(n)
+}
+
+fn str_array(names: &[String]) -> TokenStream {
+    quote!(&[#(#names),*])
+}
+
+fn const_name(param: &str) -> proc_macro2::Ident {
+    format_ident!("P_{}", param.replace('.', "_").to_uppercase())
+}
+
+/// Expands a checked model into items.
+pub fn expand(mut model: Model) -> TokenStream {
+    let (atomic, fused) = functions(&mut model);
+    let g = &model.graph;
+    let mut fns = TokenStream::new();
+    for f in atomic.iter().chain(&fused) {
+        match g.emit_function(f) {
+            Ok(ts) => fns.extend(ts),
+            Err(e) => {
+                let msg = format!("internal error of denmpc-dsl: {e}");
+                return quote!(::core::compile_error!(#msg););
+            }
+        }
+    }
+
+    let name = &model.name;
+    let vis = &model.vis;
+    let doc = &model.doc;
+    let kind = match model.kind {
+        Kind::Agent => quote!(::denmpc::component::Kind::Agent),
+        Kind::Constraint => quote!(::denmpc::component::Kind::Constraint),
+        Kind::Coupling => quote!(::denmpc::component::Kind::Coupling),
+    };
+    let name_str = name.to_string();
+    let np = model.defaults.len();
+    let n_eq = model.n_eq();
+    let n_in = model.n_in();
+    let (np_l, n_eq_l, n_in_l) = (lit(np), lit(n_eq), lit(n_in));
+    let defaults = model.defaults.iter().map(|&d| {
+        let l = Literal::f64_unsuffixed(d.abs());
+        if d < 0.0 { quote!(-#l) } else { quote!(#l) }
+    });
+
+    let sides = model.sides.iter().map(|s| {
+        let n = &s.name;
+        let st = str_array(&s.states.iter().map(|x| x.name.clone()).collect::<Vec<_>>());
+        let ct = str_array(&s.controls.iter().map(|x| x.name.clone()).collect::<Vec<_>>());
+        quote!(::denmpc::component::Side { name: #n, states: #st, controls: #ct })
+    });
+    let params = model.params.iter().map(|p| {
+        let (n, o, l, d) = (&p.name, lit(p.offset), lit(p.len), &p.doc);
+        quote!(::denmpc::component::ParamInfo { name: #n, offset: #o, len: #l, doc: #d })
+    });
+    let eqs = model.equalities.iter().map(|b| {
+        let (n, o, l) = (&b.name, lit(b.offset), lit(b.rows.len()));
+        quote!(::denmpc::component::ConstraintBlock { name: #n, offset: #o, len: #l, method: () })
+    });
+    let ins = model.inequalities.iter().filter_map(|b| b.method.map(|m| (b, m))).map(|(b, m)| {
+        let (n, o, l) = (&b.name, lit(b.offset), lit(b.rows.len()));
+        let m = match m {
+            Method::Barrier { weight, delta } => {
+                let (weight, delta) = (lit(weight), lit(delta));
+                quote!(::denmpc::component::InequalityMethod::Barrier { weight: #weight, delta: #delta })
+            }
+            Method::Auxiliary { reward, nu_min } => {
+                let (reward, nu_min) = (lit(reward), lit(nu_min));
+                quote!(::denmpc::component::InequalityMethod::Auxiliary { reward: #reward, nu_min: #nu_min })
+            }
+            Method::Sigmoid { kappa_h, kappa_a } => {
+                let (kappa_h, kappa_a) = (lit(kappa_h), lit(kappa_a));
+                quote!(::denmpc::component::InequalityMethod::Sigmoid { kappa_h: #kappa_h, kappa_a: #kappa_a })
+            }
+        };
+        quote!(::denmpc::component::ConstraintBlock { name: #n, offset: #o, len: #l, method: #m })
+    });
+
+    // Dimension constants.
+    let mut consts = TokenStream::new();
+    for (k, s) in model.sides.iter().enumerate() {
+        let sfx = side_suffix(model.kind, k).to_uppercase();
+        let (nx, nu) = (lit(s.states.len()), lit(s.controls.len()));
+        let nx_id = format_ident!("NX{}", sfx);
+        let nu_id = format_ident!("NU{}", sfx);
+        let states_id = format_ident!("STATES{}", if sfx.is_empty() { String::new() } else { format!("_{sfx}") });
+        let controls_id = format_ident!("CONTROLS{}", if sfx.is_empty() { String::new() } else { format!("_{sfx}") });
+        let sn: Vec<&String> = s.states.iter().map(|n| &n.name).collect();
+        let cn: Vec<&String> = s.controls.iter().map(|n| &n.name).collect();
+        let who = if sfx.is_empty() { String::new() } else { format!(" of agent `{}`", s.name) };
+        let d1 = docs(&format!("Number of states{who}."));
+        let d2 = docs(&format!("Number of controls{who}."));
+        let d3 = docs(&format!("State names{who}, in order."));
+        let d4 = docs(&format!("Control names{who}, in order."));
+        consts.extend(quote! {
+            #d1 pub const #nx_id: usize = #nx;
+            #d2 pub const #nu_id: usize = #nu;
+            #d3 pub const #states_id: [&'static str; #nx] = [#(#sn),*];
+            #d4 pub const #controls_id: [&'static str; #nu] = [#(#cn),*];
+        });
+    }
+    for p in &model.params {
+        let id = const_name(&p.name);
+        let (a, b) = (lit(p.offset), lit(p.offset + p.len));
+        let d = if p.doc.is_empty() {
+            format!("Entries of parameter `{}` in the parameter vector.", p.name)
+        } else {
+            format!("Entries of parameter `{}`: {}", p.name, p.doc)
+        };
+        let d = docs(&d);
+        consts.extend(quote!(#d pub const #id: ::core::ops::Range<usize> = #a..#b;));
+    }
+
+    // The runtime trait, converting the runtime's slices to the kernels' fixed arrays.
+    let side_dims: Vec<(usize, usize)> = model
+        .sides
+        .iter()
+        .map(|s| (s.states.len(), s.controls.len()))
+        .collect();
+    let sides_x = |b: &mut Bindings, with_u: bool| {
+        let mut args = Vec::new();
+        for (k, &(nx, nu)) in side_dims.iter().enumerate() {
+            let x = format_ident!("x{}", k);
+            let kl = lit(k);
+            b.input(&x, nx, quote!(at.x[#kl]));
+            args.push(quote!(#x));
+            if with_u {
+                let u = format_ident!("u{}", k);
+                b.input(&u, nu, quote!(at.u[#kl]));
+                args.push(quote!(#u));
+            }
+        }
+        b.input(&format_ident!("p"), np, quote!(at.p));
+        args.push(quote!(p));
+        args
+    };
+    let nx0 = side_dims[0].0;
+    let dynamics_body = if model.kind == Kind::Agent {
+        let mut b = Bindings::default();
+        let args = sides_x(&mut b, true);
+        b.output(&format_ident!("dx"), nx0, quote!(dx));
+        let bind = b.let_else(quote!(return));
+        quote!(#bind Self::dynamics(at.t, #(#args,)* dx);)
+    } else {
+        quote!(let _ = (at, dx);)
+    };
+    let residuals_body = {
+        let mut b = Bindings::default();
+        let args = sides_x(&mut b, true);
+        b.output(&format_ident!("ceq"), n_eq, quote!(ceq));
+        b.output(&format_ident!("cin"), n_in, quote!(cin));
+        let bind = b.let_else(quote!(return));
+        quote!(#bind Self::residuals(at.t, #(#args,)* ceq, cin);)
+    };
+    let (dxs, dus): (Vec<_>, Vec<_>) = (0..2usize)
+        .map(|k| (format_ident!("dx{}", k), format_ident!("du{}", k)))
+        .unzip();
+    // Patterns binding the runtime's two side buffers; an absent second side is ignored.
+    let pat = |names: &[proc_macro2::Ident]| -> Vec<TokenStream> {
+        names
+            .iter()
+            .enumerate()
+            .map(|(k, n)| if k < side_dims.len() { quote!(#n) } else { quote!(_) })
+            .collect()
+    };
+    let (dx_pat, du_pat) = (pat(&dxs), pat(&dus));
+    let gradient_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, true);
+        if model.kind == Kind::Agent {
+            b.input(&format_ident!("lambda"), nx0, quote!(m.lambda));
+            args.push(quote!(lambda));
+        }
+        b.input(&format_ident!("mu"), n_eq, quote!(m.mu));
+        b.input(&format_ident!("weight"), n_in, quote!(m.weight));
+        args.push(quote!(mu));
+        args.push(quote!(weight));
+        for (k, &(nx, nu)) in side_dims.iter().enumerate() {
+            let (dx, du) = (&dxs[k], &dus[k]);
+            b.output(dx, nx, quote!(#dx));
+            b.output(du, nu, quote!(#du));
+            args.push(quote!(#dx));
+            args.push(quote!(#du));
+        }
+        let bind = b.let_else(quote!(return));
+        quote! {
+            let ::denmpc::component::Gradient { dx: [#(#dx_pat),*], du: [#(#du_pat),*] } = out;
+            #bind
+            Self::stage_gradient(at.t, #(#args),*);
+        }
+    };
+    let final_gradient_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, false);
+        for (k, &(nx, _)) in side_dims.iter().enumerate() {
+            let o = &dxs[k];
+            b.output(o, nx, quote!(#o));
+            args.push(quote!(#o));
+        }
+        let bind = b.let_else(quote!(return));
+        quote! {
+            let [#(#dx_pat),*] = out;
+            #bind
+            Self::final_gradient(at.t, #(#args),*);
+        }
+    };
+    let stage_cost_body = {
+        let mut b = Bindings::default();
+        let args = sides_x(&mut b, true);
+        let bind = b.let_else(quote!(return f64::NAN));
+        quote!(#bind Self::stage_cost(at.t, #(#args),*))
+    };
+    let final_cost_body = {
+        let mut b = Bindings::default();
+        let args = sides_x(&mut b, false);
+        let bind = b.let_else(quote!(return f64::NAN));
+        quote!(#bind Self::final_cost(at.t, #(#args),*))
+    };
+
+    let type_doc = docs(doc);
+    quote! {
+        #type_doc
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+        #vis struct #name;
+
+        #[allow(clippy::all)]
+        impl #name {
+            #consts
+            /// Number of parameter entries.
+            pub const NP: usize = #np_l;
+            /// Number of equality rows.
+            pub const NEQ: usize = #n_eq_l;
+            /// Number of inequality rows.
+            pub const NIN: usize = #n_in_l;
+            /// Default parameter vector.
+            pub const DEFAULT_PARAMS: [f64; #np_l] = [#(#defaults),*];
+            /// Static description for the runtime.
+            pub const INFO: ::denmpc::component::ComponentInfo = ::denmpc::component::ComponentInfo {
+                name: #name_str,
+                doc: #doc,
+                kind: #kind,
+                sides: &[#(#sides),*],
+                params: &[#(#params),*],
+                default_params: &Self::DEFAULT_PARAMS,
+                equalities: &[#(#eqs),*],
+                n_eq: #n_eq_l,
+                inequalities: &[#(#ins),*],
+                n_in: #n_in_l,
+            };
+            #fns
+        }
+
+        impl ::denmpc::component::Component for #name {
+            fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
+                static INFO: ::denmpc::component::ComponentInfo = #name::INFO;
+                &INFO
+            }
+            fn dynamics(&self, at: &::denmpc::component::Point<'_>, dx: &mut [f64]) {
+                #dynamics_body
+            }
+            fn residuals(&self, at: &::denmpc::component::Point<'_>, ceq: &mut [f64], cin: &mut [f64]) {
+                #residuals_body
+            }
+            fn stage_gradient(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                m: &::denmpc::component::Multipliers<'_>,
+                out: ::denmpc::component::Gradient<'_>,
+            ) {
+                #gradient_body
+            }
+            fn final_gradient(&self, at: &::denmpc::component::Point<'_>, out: [&mut [f64]; 2]) {
+                #final_gradient_body
+            }
+            fn stage_cost(&self, at: &::denmpc::component::Point<'_>) -> f64 {
+                #stage_cost_body
+            }
+            fn final_cost(&self, at: &::denmpc::component::Point<'_>) -> f64 {
+                #final_cost_body
+            }
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! The thesis's models, cost terms, couplings and scenarios, written in the denmpc DSL.
+#![warn(missing_docs)]
+
+pub mod models;

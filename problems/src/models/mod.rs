@@ -1,0 +1,3 @@
+//! Prediction models of thesis chapter 3.
+
+pub mod hmdv;
