@@ -8,6 +8,8 @@
 pub mod alloc_counter;
 pub mod component;
 pub mod ocp;
+pub mod solver;
 
 pub use component::{Component, ComponentInfo, Kind};
 pub use ocp::{Ocp, OcpDims};
+pub use solver::{Settings, Shooting, Solver, Status, UpdateError, UpdateInfo};

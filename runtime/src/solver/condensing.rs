@@ -1,0 +1,188 @@
+//! The discretised optimality conditions of algorithm.md §2 as sweeps over the horizon grid.
+//!
+//! Storage. `U` is `N` stage vectors `w_l` of length `nw`, stage after stage. `X` (and the
+//! continuity residual `G`, and `Z`) store the thesis's `(x_1, lambda_1, .., x_N, lambda_N)`
+//! permuted into two halves `[x_1 .. x_N | lambda_1 .. lambda_N]`, each `N nx` long, so that the
+//! predicted states and costates are contiguous slices. Norms and the elementwise updates of
+//! the continuation are invariant under this permutation.
+//!
+//! Invariant: every slice handed to these functions has the length given in its doc line
+//! (the [`crate::solver::Solver`] allocates them so at construction); all index ranges below
+//! stay inside those lengths, so no slicing can panic.
+
+use crate::ocp::Ocp;
+
+/// Sizes of one horizon discretisation.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Layout {
+    /// State dimension.
+    pub nx: usize,
+    /// Stage vector length.
+    pub nw: usize,
+    /// Number of stages `N >= 1`.
+    pub n: usize,
+}
+
+impl Layout {
+    /// Length of `U` and `F`.
+    pub fn nu_total(&self) -> usize {
+        self.n * self.nw
+    }
+    /// Length of `X`, `G` and `Z`.
+    pub fn nx_total(&self) -> usize {
+        2 * self.n * self.nx
+    }
+}
+
+/// A time grid `tau_l = t + l dtau`, `l = 0..=N`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Grid {
+    /// Time of node 0 (the measurement).
+    pub t: f64,
+    /// Stage length `T(t) / N`.
+    pub dtau: f64,
+}
+
+impl Grid {
+    fn tau(&self, l: usize) -> f64 {
+        self.t + l as f64 * self.dtau
+    }
+}
+
+/// Condensing map `X = S(U, Z, x_0, t)` and, as its by-product, `F(U, X, x_0, t)`.
+///
+/// Forward sweep `x_{l+1} = x_l + dtau f(x_l, u_l) + Z_x,l+1`; backward sweep
+/// `lambda_N = dV/dx(x_N) + Z_lambda,N`, `lambda_l = lambda_{l+1} + dtau dH/dx(x_l, w_l,
+/// lambda_{l+1}) + Z_lambda,l`. The same `Ocp::stage` call gives `dH/dx` and `F_l`, so one
+/// sweep costs `N` dynamics, `N` stage and one terminal evaluation. `z = None` means `Z = 0`.
+///
+/// Lengths: `u`, `f`: `N nw`; `z`, `x`: `2 N nx`; `x0`, `scratch`: `nx`.
+pub(crate) fn condense<O: Ocp + ?Sized>(
+    ocp: &mut O,
+    d: Layout,
+    grid: Grid,
+    u: &[f64],
+    z: Option<&[f64]>,
+    x0: &[f64],
+    x: &mut [f64],
+    f: &mut [f64],
+    scratch: &mut [f64],
+) {
+    let (nx, nw, n) = (d.nx, d.nw, d.n);
+    let half = n * nx;
+    let (xs, lams) = x.split_at_mut(half);
+    let (zx, zl) = match z {
+        Some(z) => {
+            let (a, b) = z.split_at(half);
+            (Some(a), Some(b))
+        }
+        None => (None, None),
+    };
+
+    // Forward: states x_1..x_N.
+    for (l, w) in u.chunks_exact(nw).enumerate() {
+        let (done, rest) = xs.split_at_mut(l * nx);
+        let prev: &[f64] = if l == 0 { x0 } else { &done[(l - 1) * nx..] };
+        let next = &mut rest[..nx];
+        ocp.dynamics(grid.tau(l), prev, w, next);
+        for i in 0..nx {
+            next[i] = prev[i] + grid.dtau * next[i];
+        }
+        if let Some(zx) = zx {
+            for (ni, zi) in next.iter_mut().zip(&zx[l * nx..(l + 1) * nx]) {
+                *ni += zi;
+            }
+        }
+    }
+
+    // Backward: lambda_N, then lambda_l from stage l for l = N-1..1 (stage 0 gives F_0 only).
+    {
+        let lam_n = &mut lams[(n - 1) * nx..];
+        ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], lam_n);
+        if let Some(zl) = zl {
+            for (li, zi) in lam_n.iter_mut().zip(&zl[(n - 1) * nx..]) {
+                *li += zi;
+            }
+        }
+    }
+    for l in (0..n).rev() {
+        let w = &u[l * nw..(l + 1) * nw];
+        let xl: &[f64] = if l == 0 {
+            x0
+        } else {
+            &xs[(l - 1) * nx..l * nx]
+        };
+        let (head, tail) = lams.split_at_mut(l * nx);
+        let lam_next = &tail[..nx];
+        ocp.stage(
+            grid.tau(l),
+            xl,
+            w,
+            lam_next,
+            scratch,
+            &mut f[l * nw..(l + 1) * nw],
+        );
+        if l >= 1 {
+            let lam = &mut head[(l - 1) * nx..];
+            for i in 0..nx {
+                lam[i] = lam_next[i] + grid.dtau * scratch[i];
+            }
+            if let Some(zl) = zl {
+                for (li, zi) in lam.iter_mut().zip(&zl[(l - 1) * nx..l * nx]) {
+                    *li += zi;
+                }
+            }
+        }
+    }
+}
+
+/// The residuals at a given `X`: `F(U, X, x_0, t)` (stage residuals) and `G(U, X, x_0, t)`
+/// (continuity, (4.79)): `x_{l+1} - x_l - dtau f(x_l, u_l)`, `lambda_l - lambda_{l+1} - dtau
+/// dH/dx(x_l, w_l, lambda_{l+1})`, `lambda_N - dV/dx(x_N)`. Same cost as one [`condense`].
+///
+/// Lengths: `u`, `f`: `N nw`; `x`, `g`: `2 N nx`; `x0`, `scratch`: `nx`.
+pub(crate) fn residuals<O: Ocp + ?Sized>(
+    ocp: &mut O,
+    d: Layout,
+    grid: Grid,
+    u: &[f64],
+    x: &[f64],
+    x0: &[f64],
+    f: &mut [f64],
+    g: &mut [f64],
+    scratch: &mut [f64],
+) {
+    let (nx, nw, n) = (d.nx, d.nw, d.n);
+    let half = n * nx;
+    let (xs, lams) = x.split_at(half);
+    let (gx, gl) = g.split_at_mut(half);
+    for (l, (w, fl)) in u.chunks_exact(nw).zip(f.chunks_exact_mut(nw)).enumerate() {
+        let tau = grid.tau(l);
+        let prev: &[f64] = if l == 0 {
+            x0
+        } else {
+            &xs[(l - 1) * nx..l * nx]
+        };
+        let next = &xs[l * nx..(l + 1) * nx];
+        let gxl = &mut gx[l * nx..(l + 1) * nx];
+        ocp.dynamics(tau, prev, w, gxl);
+        for i in 0..nx {
+            gxl[i] = next[i] - prev[i] - grid.dtau * gxl[i];
+        }
+        let lam_next = &lams[l * nx..(l + 1) * nx];
+        ocp.stage(tau, prev, w, lam_next, scratch, fl);
+        if l >= 1 {
+            let lam = &lams[(l - 1) * nx..l * nx];
+            let gll = &mut gl[(l - 1) * nx..l * nx];
+            for i in 0..nx {
+                gll[i] = lam[i] - lam_next[i] - grid.dtau * scratch[i];
+            }
+        }
+    }
+    ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], scratch);
+    let lam_n = &lams[(n - 1) * nx..];
+    let gln = &mut gl[(n - 1) * nx..];
+    for i in 0..nx {
+        gln[i] = lam_n[i] - scratch[i];
+    }
+}

@@ -1,0 +1,816 @@
+//! The continuation solver: CMSC/GMRES (multiple shooting) and C/GMRES (single shooting),
+//! algorithm.md §3.
+
+use core::fmt;
+use std::time::{Duration, Instant};
+
+use super::condensing::{Grid, Layout, condense, residuals};
+use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
+use super::init::{InitInfo, Newton};
+use super::settings::{Settings, SettingsError, Shooting, Warning};
+use crate::ocp::{Ocp, OcpDims};
+
+/// What went wrong inside an update that the solver recovered from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Failure {
+    /// `F` or `G` at the update's entry was NaN or infinite.
+    NonFiniteResidual,
+    /// `||F||` at the update's entry exceeded [`Settings::max_residual`] (divergence).
+    ResidualTooLarge,
+    /// The continuation step produced a NaN or infinity in `Udot`, `U` or `X`.
+    NonFiniteStep,
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::NonFiniteResidual => "non-finite optimality residual",
+            Self::ResidualTooLarge => "optimality residual above max_residual",
+            Self::NonFiniteStep => "non-finite continuation step",
+        })
+    }
+}
+
+/// Outcome of one [`Solver::update`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// GMRES met its tolerance; `U` was advanced.
+    Converged,
+    /// GMRES stopped at `kmax` without meeting `rtol` (normal for small `kmax`); `U` was advanced.
+    MaxIterations,
+    /// GMRES hit a happy breakdown (exact solution in the Krylov space); `U` was advanced.
+    Breakdown,
+    /// The update failed (`cause`); `U`, `X`, `Udot` were rolled back to the update's entry and,
+    /// if `reinitialized`, replaced by a fresh zero-horizon initialisation at this measurement
+    /// (horizon clock restarted); otherwise the rolled-back solution is kept.
+    Recovered {
+        /// What failed.
+        cause: Failure,
+        /// Whether the re-initialisation succeeded.
+        reinitialized: bool,
+    },
+}
+
+/// Report of one [`Solver::update`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UpdateInfo {
+    /// `||F(U, X, x_0, t)||`: the optimality residual of the solution held on entry, `U(t)`, at
+    /// the measured state (the quantity of the reference tables). After a recovery: that of
+    /// the re-initialised solution, or the failed entry value if re-initialisation failed.
+    pub f_norm: f64,
+    /// `||G(U, X, x_0, t)||` on entry (always 0 for single shooting).
+    pub g_norm: f64,
+    /// GMRES iterations done (0 if GMRES did not run).
+    pub gmres_iterations: usize,
+    /// GMRES residual `||b - A Udot||` (NaN if GMRES did not run).
+    pub gmres_residual: f64,
+    /// Outcome.
+    pub status: Status,
+    /// Interval `dt` used for the explicit step.
+    pub dt: f64,
+    /// Wall time of the update.
+    pub elapsed: Duration,
+}
+
+/// An update that was refused; the solver state is unchanged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum UpdateError {
+    /// [`Solver::update`] before a successful [`Solver::initialize`].
+    NotInitialized,
+    /// The measured state or time contains a NaN or an infinity.
+    NonFiniteMeasurement,
+    /// A vector argument has the wrong length.
+    DimensionMismatch {
+        /// Which argument.
+        what: &'static str,
+        /// Length the solver was built for.
+        expected: usize,
+        /// Length passed.
+        found: usize,
+    },
+    /// The OCP's dimensions differ from those the solver was built for.
+    OcpDimsChanged {
+        /// Dimensions the solver was built for.
+        expected: OcpDims,
+        /// Dimensions the OCP reports now.
+        found: OcpDims,
+    },
+    /// `t` does not advance past the previous update (or lies before the initialisation).
+    TimeNotIncreasing {
+        /// Time passed.
+        t: f64,
+        /// Time of the previous update (or of the initialisation).
+        previous: f64,
+    },
+}
+
+impl fmt::Display for UpdateError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NotInitialized => f.write_str("solver update before initialize"),
+            Self::NonFiniteMeasurement => f.write_str("measured state or time is not finite"),
+            Self::DimensionMismatch {
+                what,
+                expected,
+                found,
+            } => write!(f, "`{what}` has length {found}, expected {expected}"),
+            Self::OcpDimsChanged { expected, found } => {
+                write!(
+                    f,
+                    "OCP dimensions {found:?} differ from the solver's {expected:?}"
+                )
+            }
+            Self::TimeNotIncreasing { t, previous } => {
+                write!(f, "time {t} does not advance past {previous}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for UpdateError {}
+
+/// An initialisation that failed; the solver keeps its previous state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum InitError {
+    /// The measured state or time contains a NaN or an infinity.
+    NonFiniteMeasurement,
+    /// The OCP produced a NaN or an infinity during the zero-horizon solve or the condensing.
+    NonFiniteResidual,
+    /// A vector argument has the wrong length.
+    DimensionMismatch {
+        /// Which argument.
+        what: &'static str,
+        /// Length the solver was built for.
+        expected: usize,
+        /// Length passed.
+        found: usize,
+    },
+    /// The OCP's dimensions differ from those the solver was built for.
+    OcpDimsChanged {
+        /// Dimensions the solver was built for.
+        expected: OcpDims,
+        /// Dimensions the OCP reports now.
+        found: OcpDims,
+    },
+}
+
+impl fmt::Display for InitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NonFiniteMeasurement => f.write_str("initial state or time is not finite"),
+            Self::NonFiniteResidual => {
+                f.write_str("the OCP produced a non-finite value during initialisation")
+            }
+            Self::DimensionMismatch {
+                what,
+                expected,
+                found,
+            } => write!(f, "`{what}` has length {found}, expected {expected}"),
+            Self::OcpDimsChanged { expected, found } => {
+                write!(
+                    f,
+                    "OCP dimensions {found:?} differ from the solver's {expected:?}"
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for InitError {}
+
+/// All vectors of the solver, allocated once by [`Solver::new`]. Lengths: `N nw` for the `U`
+/// family, `2 N nx` for the `X` family (see [`super::condensing`] for the layout).
+#[derive(Clone, Debug)]
+struct Work {
+    u: Vec<f64>,
+    udot: Vec<f64>,
+    x: Vec<f64>,
+    // Last good solution (the entry of the running update), for rollback.
+    u_good: Vec<f64>,
+    udot_good: Vec<f64>,
+    x_good: Vec<f64>,
+    control_good: Vec<f64>,
+    /// `u_0` of `U` on entry of the last update (length `nu`).
+    control: Vec<f64>,
+    /// `F(U, X, x_0, t)`.
+    f0: Vec<f64>,
+    /// `F' = F(U, S(U, Z', x_0', t'), x_0', t')`.
+    fp: Vec<f64>,
+    /// GMRES right-hand side.
+    b: Vec<f64>,
+    /// `F` of the final condensation (unused values).
+    fs: Vec<f64>,
+    /// `U + h v`.
+    us: Vec<f64>,
+    /// `G` on entry, then `Z' = (1 - h zeta) G`.
+    z: Vec<f64>,
+    /// Scratch `X` of the condensing.
+    xs: Vec<f64>,
+    x0p: Vec<f64>,
+    xdot: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl Work {
+    fn new(dims: OcpDims, d: Layout) -> Self {
+        let (nu, nx) = (d.nu_total(), d.nx_total());
+        let v = |n| vec![0.0; n];
+        Self {
+            u: v(nu),
+            udot: v(nu),
+            x: v(nx),
+            u_good: v(nu),
+            udot_good: v(nu),
+            x_good: v(nx),
+            control_good: v(dims.nu),
+            control: v(dims.nu),
+            f0: v(nu),
+            fp: v(nu),
+            b: v(nu),
+            fs: v(nu),
+            us: v(nu),
+            z: v(nx),
+            xs: v(nx),
+            x0p: v(d.nx),
+            xdot: v(d.nx),
+            scratch: v(d.nx),
+        }
+    }
+
+    fn backup(&mut self) {
+        self.u_good.copy_from_slice(&self.u);
+        self.udot_good.copy_from_slice(&self.udot);
+        self.x_good.copy_from_slice(&self.x);
+        self.control_good.copy_from_slice(&self.control);
+    }
+
+    fn restore(&mut self) {
+        self.u.copy_from_slice(&self.u_good);
+        self.udot.copy_from_slice(&self.udot_good);
+        self.x.copy_from_slice(&self.x_good);
+        self.control.copy_from_slice(&self.control_good);
+    }
+
+    fn solution_is_finite(&self) -> bool {
+        [&self.u, &self.udot, &self.x]
+            .iter()
+            .all(|v| v.iter().all(|e| e.is_finite()))
+    }
+}
+
+/// Horizon clock: `t0` of the initialisation and the time of the last update.
+#[derive(Clone, Copy, Debug)]
+struct Clock {
+    initialized: bool,
+    t0: f64,
+    t_prev: Option<f64>,
+}
+
+/// Measurements of one continuation step.
+struct Step {
+    f_norm: f64,
+    g_norm: f64,
+    gmres: Option<GmresInfo>,
+}
+
+fn norm(a: &[f64]) -> f64 {
+    a.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// The continuation NMPC solver (algorithm.md §3): CMSC/GMRES or C/GMRES on an [`Ocp`].
+///
+/// Unknowns: `U = (w_0, .., w_{N-1})`, for multiple shooting also `X = (x_1, lambda_1, ..,
+/// x_N, lambda_N)` (stored as `[x_1..x_N | lambda_1..lambda_N]`), and the rate `Udot` (the
+/// GMRES warm start). Each [`Solver::update`] at the measured `x_0(t)` computes, with
+/// `h` = [`Settings::fd_step`], `x_0' = x_0 + h f(x_0, u_0)`, `t' = t + h`,
+/// `Z' = (1 - h zeta) G(U, X, x_0, t)`, `F' = F(U, S(U, Z', x_0', t'), x_0', t')`:
+///
+/// ```text
+/// b     = (1 - h zeta) F(U, X, x_0, t) - F'
+/// A v   = F(U + h v, S(U + h v, Z', x_0', t'), x_0', t') - F'
+/// A Udot = b                          (matrix-free GMRES, warm start: previous Udot)
+/// X    <- X + (dt/h) (S(U + h Udot, Z', x_0', t') - X)
+/// U    <- U + dt Udot,   then Ocp::project on every stage
+/// ```
+///
+/// Single shooting drops `X` from the iteration (`X = S(U, 0, x_0, t)`, `Z' = 0`). Horizon
+/// `T(t) = T_f (1 - exp(-alpha (t - t_0)))`, stages `dtau = T / N`, nodes `tau_l = t + l dtau`
+/// (absolute time is passed to the [`Ocp`]).
+///
+/// Timing: the control to apply over `[t, t + dt]` is `u_0` of `U` on entry of the update at
+/// `t` ([`Solver::control`]); the update leaves `U(t + dt)`. `update` never allocates, locks,
+/// does I/O or panics (the [`Ocp`] implementation must not either).
+#[derive(Clone, Debug)]
+pub struct Solver {
+    settings: Settings,
+    warnings: Vec<Warning>,
+    dims: OcpDims,
+    layout: Layout,
+    gmres: Gmres,
+    gmres_params: GmresParams,
+    newton: Newton,
+    work: Work,
+    clock: Clock,
+    f_norm: f64,
+}
+
+impl Solver {
+    /// Validates `settings` and allocates every buffer for an OCP of dimensions `dims`. The
+    /// warnings of [`Settings::validate`] are kept in [`Solver::warnings`].
+    pub fn new(dims: OcpDims, settings: Settings) -> Result<Self, SettingsError> {
+        let warnings = settings.validate()?;
+        let layout = Layout {
+            nx: dims.nx,
+            nw: dims.nw(),
+            n: settings.stages,
+        };
+        let n = layout.nu_total();
+        // Exact arithmetic exhausts the Krylov space after n iterations.
+        let kmax = settings.kmax.min(n);
+        Ok(Self {
+            gmres: Gmres::new(n, kmax),
+            gmres_params: GmresParams {
+                rtol: settings.rtol,
+                atol: settings.atol,
+                kmax,
+                ..GmresParams::default()
+            },
+            newton: Newton::new(dims.nx, dims.nu, dims.neq, dims.nw()),
+            work: Work::new(dims, layout),
+            clock: Clock {
+                initialized: false,
+                t0: 0.0,
+                t_prev: None,
+            },
+            settings,
+            warnings,
+            dims,
+            layout,
+            f_norm: f64::NAN,
+        })
+    }
+
+    /// Zero-horizon initialisation at `(t0, x0)` (algorithm.md §3): Newton on the `u` and `mu`
+    /// rows of `F_0(x_0, w, dV/dx(x_0)) = 0` from [`Ocp::initial_guess`], the aux part of `w`
+    /// set in closed form by [`Ocp::init_aux`] in every evaluation; then `w_l = w` for all
+    /// stages, `X = S(U, 0, x_0, t_0)`, `Udot = 0`, and the horizon clock starts at `t0`.
+    ///
+    /// Does not allocate. A Newton solve that does not reach [`Settings::init_tol`] still
+    /// initialises the solver (`converged == false` in the info); errors leave the solver as it
+    /// was.
+    pub fn initialize<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t0: f64,
+        x0: &[f64],
+    ) -> Result<InitInfo, InitError> {
+        let found = ocp.dims();
+        if found != self.dims {
+            return Err(InitError::OcpDimsChanged {
+                expected: self.dims,
+                found,
+            });
+        }
+        if x0.len() != self.dims.nx {
+            return Err(InitError::DimensionMismatch {
+                what: "x0",
+                expected: self.dims.nx,
+                found: x0.len(),
+            });
+        }
+        if !t0.is_finite() || !x0.iter().all(|v| v.is_finite()) {
+            return Err(InitError::NonFiniteMeasurement);
+        }
+        self.work.backup();
+        match self.reinitialize(ocp, t0, x0) {
+            Some((info, f_norm)) => {
+                self.f_norm = f_norm;
+                self.clock = Clock {
+                    initialized: true,
+                    t0,
+                    t_prev: None,
+                };
+                Ok(info)
+            }
+            None => {
+                self.work.restore();
+                Err(InitError::NonFiniteResidual)
+            }
+        }
+    }
+
+    /// The zero-horizon solve and the derived `U`, `X`, `Udot`, control for a horizon clock
+    /// started at `t`. Returns the Newton info and `||F||`, or `None` on a non-finite value
+    /// (then `U`, `X`, `Udot` may be clobbered; the caller restores them).
+    fn reinitialize<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+    ) -> Option<(InitInfo, f64)> {
+        let s = &self.settings;
+        let info = self
+            .newton
+            .solve(ocp, t, x0, s.init_max_iterations, s.init_tol)
+            .ok()?;
+        let w = &mut self.newton.w;
+        ocp.project(w);
+        let work = &mut self.work;
+        for wl in work.u.chunks_exact_mut(self.layout.nw) {
+            wl.copy_from_slice(w);
+        }
+        work.udot.fill(0.0);
+        let grid = Grid {
+            t,
+            dtau: s.horizon_at(0.0) / s.stages as f64,
+        };
+        condense(
+            ocp,
+            self.layout,
+            grid,
+            &work.u,
+            None,
+            x0,
+            &mut work.x,
+            &mut work.f0,
+            &mut work.scratch,
+        );
+        work.control.copy_from_slice(&work.u[..self.dims.nu]);
+        let f_norm = norm(&work.f0);
+        (f_norm.is_finite() && work.solution_is_finite()).then_some((info, f_norm))
+    }
+
+    /// One control update at absolute time `t` with the measured state `x0` (algorithm.md §3).
+    ///
+    /// Afterwards [`Solver::control`] is the input to apply over `[t, t + dt]` (`u_0` of `U` on
+    /// entry) and the solver holds `U(t + dt)`. `dt` is `t` minus the previous update's time,
+    /// or [`Settings::dt`] for the first update after [`Solver::initialize`].
+    ///
+    /// Refused (state unchanged): before initialisation, wrong `x0` length or OCP dimensions,
+    /// non-finite `t` or `x0`, `t` not advancing. Non-finite values or `||F||` above
+    /// [`Settings::max_residual`] inside the update are recovered from (see
+    /// [`Status::Recovered`]). Never allocates, locks, does I/O or panics.
+    pub fn update<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<UpdateInfo, UpdateError> {
+        let start = Instant::now();
+        let clock = self.clock;
+        if !clock.initialized {
+            return Err(UpdateError::NotInitialized);
+        }
+        let found = ocp.dims();
+        if found != self.dims {
+            return Err(UpdateError::OcpDimsChanged {
+                expected: self.dims,
+                found,
+            });
+        }
+        if x0.len() != self.dims.nx {
+            return Err(UpdateError::DimensionMismatch {
+                what: "x0",
+                expected: self.dims.nx,
+                found: x0.len(),
+            });
+        }
+        if !t.is_finite() || !x0.iter().all(|v| v.is_finite()) {
+            return Err(UpdateError::NonFiniteMeasurement);
+        }
+        let (dt, previous) = match clock.t_prev {
+            None => (self.settings.dt, clock.t0),
+            Some(tp) => (t - tp, tp),
+        };
+        let advancing = match clock.t_prev {
+            None => t >= clock.t0,
+            Some(_) => dt > 0.0,
+        };
+        if !advancing {
+            return Err(UpdateError::TimeNotIncreasing { t, previous });
+        }
+
+        self.work.backup();
+        let nu = self.dims.nu;
+        // The input for [t, t + dt] is u_0 of U(t), the value on entry.
+        self.work.control.copy_from_slice(&self.work.u[..nu]);
+        let result = match self.settings.shooting {
+            Shooting::Multiple => self.step_multiple(ocp, t, dt, x0),
+            Shooting::Single => self.step_single(ocp, t, dt, x0),
+        };
+        let result = match result {
+            Ok(step) if self.work.solution_is_finite() => Ok(step),
+            Ok(step) => Err((Failure::NonFiniteStep, step)),
+            Err(e) => Err(e),
+        };
+        let (status, step) = match result {
+            Ok(step) => {
+                // A step only succeeds after GMRES ran; NonFinite was turned into a failure.
+                let status = match step.gmres.map(|g| g.status) {
+                    Some(GmresStatus::Breakdown) => Status::Breakdown,
+                    Some(GmresStatus::MaxIterations) => Status::MaxIterations,
+                    _ => Status::Converged,
+                };
+                (status, step)
+            }
+            Err((cause, mut step)) => {
+                // Roll back to the entry state (the last good one), then start afresh from
+                // this measurement; if even that fails, keep the entry state.
+                self.work.restore();
+                let w = &mut self.work;
+                w.control.copy_from_slice(&w.u[..nu]);
+                let reinitialized = match self.reinitialize(ocp, t, x0) {
+                    Some((_, f_norm)) => {
+                        step.f_norm = f_norm;
+                        step.g_norm = 0.0;
+                        self.clock.t0 = t;
+                        true
+                    }
+                    None => {
+                        self.work.restore();
+                        let w = &mut self.work;
+                        w.control.copy_from_slice(&w.u[..nu]);
+                        false
+                    }
+                };
+                (
+                    Status::Recovered {
+                        cause,
+                        reinitialized,
+                    },
+                    step,
+                )
+            }
+        };
+        self.clock.t_prev = Some(t);
+        self.f_norm = step.f_norm;
+        Ok(UpdateInfo {
+            f_norm: step.f_norm,
+            g_norm: step.g_norm,
+            gmres_iterations: step.gmres.map_or(0, |g| g.iterations),
+            gmres_residual: step.gmres.map_or(f64::NAN, |g| g.residual),
+            status,
+            dt,
+            elapsed: start.elapsed(),
+        })
+    }
+
+    /// The grids at `t` and `t + h` and the shared preparation `xdot = f(x_0, u_0)`,
+    /// `x_0' = x_0 + h xdot`.
+    fn prepare<O: Ocp + ?Sized>(&mut self, ocp: &mut O, t: f64, x0: &[f64]) -> (Grid, Grid) {
+        let s = &self.settings;
+        let h = s.fd_step;
+        let since = t - self.clock.t0;
+        let n = s.stages as f64;
+        let grid = Grid {
+            t,
+            dtau: s.horizon_at(since) / n,
+        };
+        let grid_p = Grid {
+            t: t + h,
+            dtau: s.horizon_at(since + h) / n,
+        };
+        let w = &mut self.work;
+        ocp.dynamics(t, x0, &w.u[..self.layout.nw], &mut w.xdot);
+        for ((p, x), v) in w.x0p.iter_mut().zip(x0).zip(&w.xdot) {
+            *p = x + h * v;
+        }
+        (grid, grid_p)
+    }
+
+    /// Entry check of `||F||` and `||G||`.
+    fn check_entry(&self, step: Step) -> Result<Step, (Failure, Step)> {
+        if !(step.f_norm.is_finite() && step.g_norm.is_finite()) {
+            Err((Failure::NonFiniteResidual, step))
+        } else if step.f_norm > self.settings.max_residual {
+            Err((Failure::ResidualTooLarge, step))
+        } else {
+            Ok(step)
+        }
+    }
+
+    /// CMSC/GMRES step (multiple shooting).
+    fn step_multiple<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        dt: f64,
+        x0: &[f64],
+    ) -> Result<Step, (Failure, Step)> {
+        let (grid, grid_p) = self.prepare(ocp, t, x0);
+        let d = self.layout;
+        let h = self.settings.fd_step;
+        let c = 1.0 - h * self.settings.zeta;
+        let w = &mut self.work;
+        residuals(
+            ocp,
+            d,
+            grid,
+            &w.u,
+            &w.x,
+            x0,
+            &mut w.f0,
+            &mut w.z,
+            &mut w.scratch,
+        );
+        let mut step = self.check_entry(Step {
+            f_norm: norm(&self.work.f0),
+            g_norm: norm(&self.work.z),
+            gmres: None,
+        })?;
+        let Work {
+            u,
+            udot,
+            x,
+            f0,
+            fp,
+            b,
+            fs,
+            us,
+            z,
+            xs,
+            x0p,
+            scratch,
+            ..
+        } = &mut self.work;
+        z.iter_mut().for_each(|e| *e *= c);
+        condense(ocp, d, grid_p, u, Some(z), x0p, xs, fp, scratch);
+        for ((bi, f), p) in b.iter_mut().zip(f0.iter()).zip(fp.iter()) {
+            *bi = c * f - p;
+        }
+        let mut op = |v: &[f64], out: &mut [f64]| {
+            for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(v) {
+                *s = ui + h * vi;
+            }
+            condense(ocp, d, grid_p, us, Some(z), x0p, xs, out, scratch);
+            for (o, p) in out.iter_mut().zip(fp.iter()) {
+                *o -= p;
+            }
+        };
+        let info = match self.gmres.solve(&mut op, b, udot, &self.gmres_params) {
+            Ok(info) => info,
+            // Unreachable: the workspace was built for these sizes; treat as a failed step.
+            Err(_) => return Err((Failure::NonFiniteStep, step)),
+        };
+        step.gmres = Some(info);
+        if info.status == GmresStatus::NonFinite {
+            return Err((Failure::NonFiniteStep, step));
+        }
+        // X <- X + (dt/h) (S(U + h Udot, Z', x_0', t') - X).
+        for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(udot.iter()) {
+            *s = ui + h * vi;
+        }
+        condense(ocp, d, grid_p, us, Some(z), x0p, xs, fs, scratch);
+        let r = dt / h;
+        for (xi, si) in x.iter_mut().zip(xs.iter()) {
+            *xi += r * (si - *xi);
+        }
+        self.advance(ocp, dt);
+        Ok(step)
+    }
+
+    /// C/GMRES step (single shooting).
+    fn step_single<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        dt: f64,
+        x0: &[f64],
+    ) -> Result<Step, (Failure, Step)> {
+        let (grid, grid_p) = self.prepare(ocp, t, x0);
+        let d = self.layout;
+        let h = self.settings.fd_step;
+        let c = 1.0 - h * self.settings.zeta;
+        let w = &mut self.work;
+        condense(
+            ocp,
+            d,
+            grid,
+            &w.u,
+            None,
+            x0,
+            &mut w.x,
+            &mut w.f0,
+            &mut w.scratch,
+        );
+        let mut step = self.check_entry(Step {
+            f_norm: norm(&self.work.f0),
+            g_norm: 0.0,
+            gmres: None,
+        })?;
+        let Work {
+            u,
+            udot,
+            f0,
+            fp,
+            b,
+            us,
+            xs,
+            x0p,
+            scratch,
+            ..
+        } = &mut self.work;
+        condense(ocp, d, grid_p, u, None, x0p, xs, fp, scratch);
+        for ((bi, f), p) in b.iter_mut().zip(f0.iter()).zip(fp.iter()) {
+            *bi = c * f - p;
+        }
+        let mut op = |v: &[f64], out: &mut [f64]| {
+            for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(v) {
+                *s = ui + h * vi;
+            }
+            condense(ocp, d, grid_p, us, None, x0p, xs, out, scratch);
+            for (o, p) in out.iter_mut().zip(fp.iter()) {
+                *o -= p;
+            }
+        };
+        let info = match self.gmres.solve(&mut op, b, udot, &self.gmres_params) {
+            Ok(info) => info,
+            Err(_) => return Err((Failure::NonFiniteStep, step)),
+        };
+        step.gmres = Some(info);
+        if info.status == GmresStatus::NonFinite {
+            return Err((Failure::NonFiniteStep, step));
+        }
+        self.advance(ocp, dt);
+        Ok(step)
+    }
+
+    /// `U <- U + dt Udot`, then [`Ocp::project`] on every stage.
+    fn advance<O: Ocp + ?Sized>(&mut self, ocp: &mut O, dt: f64) {
+        let w = &mut self.work;
+        for (ui, vi) in w.u.iter_mut().zip(w.udot.iter()) {
+            *ui += dt * vi;
+        }
+        for wl in w.u.chunks_exact_mut(self.layout.nw) {
+            ocp.project(wl);
+        }
+    }
+
+    /// The settings the solver was built with.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Warnings of [`Settings::validate`] found at construction.
+    pub fn warnings(&self) -> &[Warning] {
+        &self.warnings
+    }
+
+    /// The OCP dimensions the solver was built for.
+    pub fn dims(&self) -> OcpDims {
+        self.dims
+    }
+
+    /// Whether [`Solver::initialize`] has succeeded.
+    pub fn is_initialized(&self) -> bool {
+        self.clock.initialized
+    }
+
+    /// Start `t_0` of the horizon clock (the initialisation, or the last re-initialisation).
+    pub fn time_origin(&self) -> f64 {
+        self.clock.t0
+    }
+
+    /// Horizon length `T = T_f (1 - exp(-alpha (t - t_0)))` at absolute time `t`.
+    pub fn horizon_length(&self, t: f64) -> f64 {
+        self.settings.horizon_at(t - self.clock.t0)
+    }
+
+    /// The input to apply over `[t, t + dt]` after the update at `t`: `u_0` of `U(t)`, the
+    /// stage vector held on entry (length `nu`). After [`Solver::initialize`]: the initial `u`.
+    pub fn control(&self) -> &[f64] {
+        &self.work.control
+    }
+
+    /// `U`: the `N` stage vectors `w_l = [u_l, mu_l, aux_l]`, stage after stage (`N nw`).
+    /// After an update this is `U(t + dt)`.
+    pub fn stage_vectors(&self) -> &[f64] {
+        &self.work.u
+    }
+
+    /// Stage vector `w_l`, or `None` for `l >= N`.
+    pub fn stage_vector(&self, l: usize) -> Option<&[f64]> {
+        self.work.u.chunks_exact(self.layout.nw).nth(l)
+    }
+
+    /// `Udot`, the rate of the last update (the next GMRES warm start).
+    pub fn stage_rates(&self) -> &[f64] {
+        &self.work.udot
+    }
+
+    /// Predicted states `x_1 .. x_N`, node after node (`N nx`). Multiple shooting: the
+    /// iterated `X(t + dt)`; single shooting: `S(U, 0, x_0, t)` at the last update's entry.
+    pub fn states(&self) -> &[f64] {
+        &self.work.x[..self.layout.n * self.layout.nx]
+    }
+
+    /// Predicted costates `lambda_1 .. lambda_N` (`N nx`), as [`Solver::states`].
+    pub fn costates(&self) -> &[f64] {
+        &self.work.x[self.layout.n * self.layout.nx..]
+    }
+
+    /// `||F||` reported by the last update or initialisation (NaN before).
+    pub fn f_norm(&self) -> f64 {
+        self.f_norm
+    }
+}

@@ -1,0 +1,21 @@
+//! Continuation NMPC solvers: CMSC/GMRES (multiple shooting, default) and C/GMRES (single
+//! shooting), algorithm.md §2-3 (thesis §4.3).
+//!
+//! - [`Settings`]: the parameters (zeta, alpha, T_f, N, h, rtol, kmax, dt, shooting).
+//! - [`Solver`]: zero-horizon initialisation, then one continuation step per control interval.
+//! - [`gmres`]: the matrix-free GMRES it uses, usable on its own.
+//!
+//! Architecture invariant: after [`Solver::new`] nothing allocates: every buffer, including
+//! those of the GMRES workspace and of the Newton solve used for (re-)initialisation, is sized
+//! once from the [`crate::OcpDims`] and the settings.
+
+mod condensing;
+mod continuation;
+pub mod gmres;
+mod init;
+mod settings;
+
+pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateInfo};
+pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
+pub use init::InitInfo;
+pub use settings::{Settings, SettingsError, Shooting, Warning};

@@ -1,0 +1,332 @@
+//! Solver parameters ([`Settings`]), their validation and its findings ([`SettingsError`],
+//! [`Warning`]).
+
+use core::fmt;
+
+/// Which variant of the continuation method [`crate::solver::Solver`] runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Shooting {
+    /// CMSC/GMRES (thesis §4.3.4): the predicted states and costates `X` are iterated together
+    /// with `U`; their continuity residual `G` is asked to decay like `exp(-zeta t)`.
+    #[default]
+    Multiple,
+    /// C/GMRES (thesis §4.3.3, Ohtsuka): `X = S(U, 0, x_0, t)` is recomputed by one forward and
+    /// one backward sweep whenever it is needed, so `G = 0` always.
+    Single,
+}
+
+/// Parameters of the continuation solver (algorithm.md §3, thesis Table 4.3 and (5.20)-(5.21)).
+///
+/// The thesis's names are given in brackets. [`Default`] is the parametrisation the thesis uses
+/// for its pose-tracking experiments (5.20)-(5.21): `zeta 1, alpha 1, dt 0.01, T 1, N 10,
+/// h 1e-3, rtol 1e-8, kmax 10`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    /// Continuation rate `zeta` (xi): the optimality residuals are asked to decay like
+    /// `exp(-zeta t)`. Must be positive; `zeta dt > 1` is past the stability edge of the explicit
+    /// step (a [`Warning`]).
+    pub zeta: f64,
+    /// Horizon growth rate `alpha` (upsilon) in `T(t) = T_f (1 - exp(-alpha t))`, `t` the time
+    /// since [`crate::solver::Solver::initialize`]. `0` means a fixed horizon `T = T_f`.
+    pub alpha: f64,
+    /// Final horizon length `T_f` (seconds), positive.
+    pub horizon: f64,
+    /// Number of stages `N` of the horizon grid, `dtau = T(t) / N`. At least 1.
+    pub stages: usize,
+    /// Forward-difference step `h` (hdir) of the directional derivatives, positive.
+    pub fd_step: f64,
+    /// Relative GMRES tolerance `rtol` (eps): stop when `||b - A Udot|| <= rtol ||b||`.
+    /// `0` means GMRES always runs `kmax` iterations (unless the Krylov space is exhausted).
+    pub rtol: f64,
+    /// Absolute GMRES tolerance: GMRES also stops when `||b - A Udot|| <= atol`. `0` (default)
+    /// disables it, so that every test is relative as algorithm.md §3 asks.
+    pub atol: f64,
+    /// Maximum GMRES iterations per update `kmax` (imax), at least 1. Capped internally at the
+    /// GMRES dimension `N * nw`, where the Krylov space is exhausted.
+    pub kmax: usize,
+    /// Nominal control update interval `dt` (seconds). Only the first update after
+    /// [`crate::solver::Solver::initialize`] uses it; later updates use the real interval
+    /// between their time arguments.
+    pub dt: f64,
+    /// Multiple (CMSC/GMRES, default) or single (C/GMRES) shooting.
+    pub shooting: Shooting,
+    /// Iteration cap of the zero-horizon Newton solve of the initialisation, at least 1.
+    pub init_max_iterations: usize,
+    /// Absolute tolerance on `||F_0||` (the `u` and `mu` rows) of the zero-horizon Newton solve.
+    pub init_tol: f64,
+    /// Divergence threshold: an update that meets `||F|| > max_residual` at its entry (or any
+    /// non-finite value) rolls back and re-initialises (see
+    /// [`crate::solver::Status::Recovered`]). Default `1e6`; scale it with the problem.
+    pub max_residual: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            zeta: 1.0,
+            alpha: 1.0,
+            horizon: 1.0,
+            stages: 10,
+            fd_step: 1e-3,
+            rtol: 1e-8,
+            atol: 0.0,
+            kmax: 10,
+            dt: 0.01,
+            shooting: Shooting::Multiple,
+            init_max_iterations: 50,
+            init_tol: 1e-10,
+            max_residual: 1e6,
+        }
+    }
+}
+
+/// A setting that is invalid; [`crate::solver::Solver::new`] refuses it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SettingsError {
+    /// A real parameter is NaN or infinite.
+    NonFinite {
+        /// Field name in [`Settings`].
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A parameter that must be strictly positive is not.
+    NotPositive {
+        /// Field name in [`Settings`].
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A parameter that must be non-negative is negative.
+    Negative {
+        /// Field name in [`Settings`].
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A count that must be at least 1 is zero.
+    ZeroCount {
+        /// Field name in [`Settings`].
+        field: &'static str,
+    },
+}
+
+impl fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NonFinite { field, value } => {
+                write!(f, "setting `{field}` must be finite, got {value}")
+            }
+            Self::NotPositive { field, value } => {
+                write!(f, "setting `{field}` must be positive, got {value}")
+            }
+            Self::Negative { field, value } => {
+                write!(f, "setting `{field}` must not be negative, got {value}")
+            }
+            Self::ZeroCount { field } => write!(f, "setting `{field}` must be at least 1, got 0"),
+        }
+    }
+}
+
+impl std::error::Error for SettingsError {}
+
+/// A valid but questionable setting, found by [`Settings::validate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Warning {
+    /// `zeta dt > 1`: past the stability edge of the explicit continuation step (algorithm.md
+    /// §3). The thesis's §4.4 benchmark sits exactly at `zeta dt = 1`.
+    ContinuationUnstable {
+        /// The product `zeta * dt`.
+        zeta_dt: f64,
+    },
+    /// `h zeta >= 1`: the factor `1 - h zeta` of the right-hand side is not positive, the
+    /// difference quotients no longer approximate the continuation.
+    FdStepTooLarge {
+        /// The product `fd_step * zeta`.
+        h_zeta: f64,
+    },
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::ContinuationUnstable { zeta_dt } => write!(
+                f,
+                "zeta * dt = {zeta_dt} > 1: the explicit continuation step is past its stability edge"
+            ),
+            Self::FdStepTooLarge { h_zeta } => write!(
+                f,
+                "fd_step * zeta = {h_zeta} >= 1: the forward differences do not approximate the continuation"
+            ),
+        }
+    }
+}
+
+impl Settings {
+    /// Checks the settings (setup time only; allocates the warning list).
+    ///
+    /// Errors: non-finite reals; `zeta`, `horizon`, `fd_step`, `dt`, `init_tol`, `max_residual`
+    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax`, `init_max_iterations`
+    /// zero. Warnings: see [`Warning`].
+    pub fn validate(&self) -> Result<Vec<Warning>, SettingsError> {
+        let reals = [
+            ("zeta", self.zeta),
+            ("alpha", self.alpha),
+            ("horizon", self.horizon),
+            ("fd_step", self.fd_step),
+            ("rtol", self.rtol),
+            ("atol", self.atol),
+            ("dt", self.dt),
+            ("init_tol", self.init_tol),
+            ("max_residual", self.max_residual),
+        ];
+        for (field, value) in reals {
+            if !value.is_finite() {
+                return Err(SettingsError::NonFinite { field, value });
+            }
+        }
+        let positive = [
+            ("zeta", self.zeta),
+            ("horizon", self.horizon),
+            ("fd_step", self.fd_step),
+            ("dt", self.dt),
+            ("init_tol", self.init_tol),
+            ("max_residual", self.max_residual),
+        ];
+        for (field, value) in positive {
+            if value <= 0.0 {
+                return Err(SettingsError::NotPositive { field, value });
+            }
+        }
+        for (field, value) in [
+            ("alpha", self.alpha),
+            ("rtol", self.rtol),
+            ("atol", self.atol),
+        ] {
+            if value < 0.0 {
+                return Err(SettingsError::Negative { field, value });
+            }
+        }
+        for (field, value) in [
+            ("stages", self.stages),
+            ("kmax", self.kmax),
+            ("init_max_iterations", self.init_max_iterations),
+        ] {
+            if value == 0 {
+                return Err(SettingsError::ZeroCount { field });
+            }
+        }
+        let mut warnings = Vec::new();
+        let zeta_dt = self.zeta * self.dt;
+        if zeta_dt > 1.0 {
+            warnings.push(Warning::ContinuationUnstable { zeta_dt });
+        }
+        let h_zeta = self.fd_step * self.zeta;
+        if h_zeta >= 1.0 {
+            warnings.push(Warning::FdStepTooLarge { h_zeta });
+        }
+        Ok(warnings)
+    }
+
+    /// Horizon length `T(t) = T_f (1 - exp(-alpha t))` at time `t` since initialisation
+    /// (`T_f` for `alpha = 0`; `0` for `t <= 0`).
+    pub fn horizon_at(&self, t: f64) -> f64 {
+        if self.alpha == 0.0 {
+            self.horizon
+        } else if t <= 0.0 {
+            0.0
+        } else {
+            // -expm1(-x) = 1 - exp(-x) without cancellation for small alpha t.
+            -self.horizon * (-self.alpha * t).exp_m1()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_without_warnings() {
+        assert_eq!(Settings::default().validate(), Ok(vec![]));
+    }
+
+    #[test]
+    fn errors_carry_the_field() {
+        let s = Settings {
+            horizon: -1.0,
+            ..Settings::default()
+        };
+        assert_eq!(
+            s.validate(),
+            Err(SettingsError::NotPositive {
+                field: "horizon",
+                value: -1.0
+            })
+        );
+        let s = Settings {
+            zeta: f64::NAN,
+            ..Settings::default()
+        };
+        assert!(matches!(
+            s.validate(),
+            Err(SettingsError::NonFinite { field: "zeta", .. })
+        ));
+        let s = Settings {
+            stages: 0,
+            ..Settings::default()
+        };
+        assert_eq!(
+            s.validate(),
+            Err(SettingsError::ZeroCount { field: "stages" })
+        );
+        let s = Settings {
+            kmax: 0,
+            ..Settings::default()
+        };
+        assert_eq!(
+            s.validate(),
+            Err(SettingsError::ZeroCount { field: "kmax" })
+        );
+        let s = Settings {
+            alpha: -0.5,
+            ..Settings::default()
+        };
+        assert!(matches!(
+            s.validate(),
+            Err(SettingsError::Negative { field: "alpha", .. })
+        ));
+        assert!(!format!("{}", SettingsError::ZeroCount { field: "kmax" }).is_empty());
+    }
+
+    #[test]
+    fn stability_edge_is_a_warning() {
+        let s = Settings {
+            zeta: 20.0,
+            dt: 0.1,
+            ..Settings::default()
+        };
+        let w = s.validate().unwrap();
+        assert!(matches!(w[..], [Warning::ContinuationUnstable { .. }]));
+        // The thesis's benchmark sits exactly at the edge: no warning.
+        let s = Settings {
+            zeta: 10.0,
+            dt: 0.1,
+            ..Settings::default()
+        };
+        assert_eq!(s.validate(), Ok(vec![]));
+    }
+
+    #[test]
+    fn horizon_grows_to_t_f() {
+        let s = Settings {
+            alpha: 1.5,
+            horizon: 2.0,
+            ..Settings::default()
+        };
+        assert_eq!(s.horizon_at(0.0), 0.0);
+        assert!((s.horizon_at(1.0) - 2.0 * (1.0 - (-1.5f64).exp())).abs() < 1e-15);
+        let fixed = Settings { alpha: 0.0, ..s };
+        assert_eq!(fixed.horizon_at(0.0), 2.0);
+    }
+}
