@@ -2,3 +2,4 @@
 #![warn(missing_docs)]
 
 pub mod models;
+pub mod terms;

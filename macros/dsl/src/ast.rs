@@ -6,8 +6,9 @@
 //! ```text
 //! component  := attr* vis "struct" Ident "{" item* "}"
 //! item       := attr* ( "state" names ";" | "control" names ";" | "param" params ";"
+//!               | "param_set" Ident "{" ( Ident "=" Expr ),* "}"
 //!               | "agent" Ident "{" ( "state" names ";" | "control" names ";" )* "}"
-//!               | "let" Ident "=" Expr ";"
+//!               | "let" ( Ident | "(" Ident,* ")" ) "=" Expr ";"
 //!               | "dynamics" "{" ( Ident "=" Expr ),* "}" | "dynamics" "=" Expr ";"
 //!               | "stage_cost" "=" Expr ";" | "final_cost" "=" Expr ";"
 //!               | "equality" Ident ":" Expr ";"
@@ -27,6 +28,7 @@ pub mod kw {
     syn::custom_keyword!(state);
     syn::custom_keyword!(control);
     syn::custom_keyword!(param);
+    syn::custom_keyword!(param_set);
     syn::custom_keyword!(agent);
     syn::custom_keyword!(dynamics);
     syn::custom_keyword!(stage_cost);
@@ -75,6 +77,14 @@ pub struct SideDecl {
     pub controls: Vec<NameDecl>,
 }
 
+/// The left-hand side of a `let`.
+pub enum LetPattern {
+    /// `let name = ..`
+    Name(Ident),
+    /// `let (a, b, c) = ..`
+    Tuple(Vec<Ident>),
+}
+
 /// The dynamics, by state name or as one vector expression.
 pub enum DynamicsDef {
     /// `dynamics { x = .., y = .. }`.
@@ -99,10 +109,12 @@ pub enum ItemKind {
     Controls(Vec<NameDecl>),
     /// `param a = 1, b = [0; 3];`
     Params(Vec<ParamDecl>),
+    /// `param_set name { a = 2, b = [1; 3] }`: a named set of parameter values.
+    ParamSet(Ident, Vec<(Ident, Expr)>),
     /// `agent i { .. }` (couplings).
     Side(SideDecl),
-    /// `let name = expr;`
-    Let(Ident, Expr),
+    /// `let name = expr;` or `let (a, b) = expr;` (a tuple or a vector of that length).
+    Let(LetPattern, Expr),
     /// `dynamics ..`
     Dynamics(DynamicsDef),
     /// `stage_cost = expr;`
@@ -201,6 +213,12 @@ impl Parse for Item {
             let n = names(input)?;
             input.parse::<Token![;]>()?;
             ItemKind::Controls(n)
+        } else if la.peek(kw::param_set) {
+            input.parse::<kw::param_set>()?;
+            let name = input.parse()?;
+            let body;
+            braced!(body in input);
+            ItemKind::ParamSet(name, assignments(&body)?)
         } else if la.peek(kw::param) {
             input.parse::<kw::param>()?;
             let mut params = Vec::new();
@@ -251,11 +269,18 @@ impl Parse for Item {
             ItemKind::Side(side)
         } else if la.peek(Token![let]) {
             input.parse::<Token![let]>()?;
-            let name = input.parse()?;
+            let pattern = if input.peek(syn::token::Paren) {
+                let inner;
+                parenthesized!(inner in input);
+                let names = Punctuated::<Ident, Token![,]>::parse_terminated(&inner)?;
+                LetPattern::Tuple(names.into_iter().collect())
+            } else {
+                LetPattern::Name(input.parse()?)
+            };
             input.parse::<Token![=]>()?;
             let value = input.parse()?;
             input.parse::<Token![;]>()?;
-            ItemKind::Let(name, value)
+            ItemKind::Let(pattern, value)
         } else if la.peek(kw::dynamics) {
             input.parse::<kw::dynamics>()?;
             if input.peek(Token![=]) {

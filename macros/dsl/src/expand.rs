@@ -338,6 +338,12 @@ fn docs(text: &str) -> TokenStream {
         .collect()
 }
 
+/// A float literal, with a leading minus for negative values.
+fn real(v: f64) -> TokenStream {
+    let l = Literal::f64_unsuffixed(v.abs());
+    if v < 0.0 { quote!(-#l) } else { quote!(#l) }
+}
+
 /// An unsuffixed integer literal (`9`, not `9usize`) for readable expansions.
 fn lit(n: usize) -> Literal {
     Literal::usize_unsuffixed(n)
@@ -379,10 +385,7 @@ pub fn expand(mut model: Model) -> TokenStream {
     let n_eq = model.n_eq();
     let n_in = model.n_in();
     let (np_l, n_eq_l, n_in_l) = (lit(np), lit(n_eq), lit(n_in));
-    let defaults = model.defaults.iter().map(|&d| {
-        let l = Literal::f64_unsuffixed(d.abs());
-        if d < 0.0 { quote!(-#l) } else { quote!(#l) }
-    });
+    let defaults = model.defaults.iter().map(|&d| real(d));
 
     let sides = model.sides.iter().map(|s| {
         let n = &s.name;
@@ -450,6 +453,18 @@ pub fn expand(mut model: Model) -> TokenStream {
         };
         let d = docs(&d);
         consts.extend(quote!(#d pub const #id: ::core::ops::Range<usize> = #a..#b;));
+    }
+
+    for (set, doc, values) in &model.param_sets {
+        let id = format_ident!("PARAMS_{}", set.to_uppercase());
+        let d = if doc.is_empty() {
+            format!("Parameter set `{set}`.")
+        } else {
+            doc.clone()
+        };
+        let d = docs(&d);
+        let vals = values.iter().map(|&v| real(v));
+        consts.extend(quote!(#d pub const #id: [f64; #np_l] = [#(#vals),*];));
     }
 
     // The runtime trait, converting the runtime's slices to the kernels' fixed arrays.

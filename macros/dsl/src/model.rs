@@ -9,7 +9,7 @@ use proc_macro2::Span;
 use syn::spanned::Spanned;
 use syn::{Attribute, BinOp, Expr, Ident, Visibility};
 
-use crate::ast::{ComponentDef, DynamicsDef, ItemKind, MethodDef, NameDecl, doc_text};
+use crate::ast::{ComponentDef, DynamicsDef, ItemKind, LetPattern, MethodDef, NameDecl, doc_text};
 use crate::lower::{Binding, Env, Errors, Lowerer, Origin, SideBinding, Value};
 
 /// The kind of component a macro defines.
@@ -140,6 +140,8 @@ pub struct Model {
     pub params: Vec<ParamModel>,
     /// Default parameter vector.
     pub defaults: Vec<f64>,
+    /// Named parameter sets: the defaults with some values replaced.
+    pub param_sets: Vec<(String, String, Vec<f64>)>,
     /// Dynamics (agents).
     pub dynamics: Vec<Id>,
     /// Stage cost L.
@@ -422,6 +424,51 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     }
     let p = c.graph.vector("p", defaults.len());
 
+    // Named parameter sets.
+    let mut param_sets: Vec<(String, String, Vec<f64>)> = Vec::new();
+    for item in &def.items {
+        let ItemKind::ParamSet(set, values) = &item.kind else {
+            continue;
+        };
+        if param_sets.iter().any(|(n, _, _)| *n == set.to_string()) {
+            c.error(set.span(), format!("parameter set `{set}` is defined twice"));
+            continue;
+        }
+        let mut v = defaults.clone();
+        let mut assigned: Vec<String> = Vec::new();
+        for (name, value) in values {
+            let key = name.to_string();
+            let Some((pm, _)) = params.iter().find(|(p, _)| p.name == key) else {
+                let what = c.declared.get(&key).map(|(o, _)| o.describe());
+                let msg = match what {
+                    Some(what) => format!("parameter set `{set}`: `{key}` is {what}, not a parameter"),
+                    None => format!("parameter set `{set}`: unknown parameter `{key}`"),
+                };
+                c.error(name.span(), msg);
+                continue;
+            };
+            if assigned.contains(&key) {
+                c.error(name.span(), format!("parameter set `{set}`: `{key}` is set twice"));
+                continue;
+            }
+            assigned.push(key.clone());
+            let (offset, len) = (pm.offset, pm.len);
+            let what = format!("the value of `{key}` in parameter set `{set}`");
+            let Ok(values) = c.lowerer().constant(&const_env, value, &what) else {
+                continue;
+            };
+            if values.len() != len {
+                c.error(
+                    value.span(),
+                    format!("parameter set `{set}`: `{key}` has {len} entries, this value has {}", values.len()),
+                );
+                continue;
+            }
+            v[offset..offset + len].copy_from_slice(&values);
+        }
+        param_sets.push((set.to_string(), doc_text(&item.attrs), v));
+    }
+
     // The environment of expressions.
     let mut env = Env::new();
     env.insert("pi".into(), Binding::Value(Value::Scalar(pi), Origin::Builtin));
@@ -506,7 +553,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             }
         };
         match &item.kind {
-            ItemKind::Let(name, value) => {
+            ItemKind::Let(LetPattern::Name(name), value) => {
                 if !c.declare(name, Origin::Let) {
                     continue;
                 }
@@ -515,6 +562,20 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                     Err(_) => Binding::Poisoned,
                 };
                 env.insert(name.to_string(), b);
+            }
+            ItemKind::Let(LetPattern::Tuple(names), value) => {
+                let declared: Vec<bool> = names.iter().map(|n| c.declare(n, Origin::Let)).collect();
+                let values = destructure(&mut c, &env, names.len(), value);
+                for (k, name) in names.iter().enumerate() {
+                    if !declared[k] {
+                        continue;
+                    }
+                    let b = match &values {
+                        Some(v) => Binding::Value(v[k].clone(), Origin::Let),
+                        None => Binding::Poisoned,
+                    };
+                    env.insert(name.to_string(), b);
+                }
             }
             ItemKind::Dynamics(d) => {
                 if kind != Kind::Agent {
@@ -628,6 +689,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         sides,
         params: params.into_iter().map(|(p, _)| p).collect(),
         defaults,
+        param_sets,
         dynamics: dynamics.unwrap_or_default(),
         stage_cost: stage,
         final_cost,
@@ -881,4 +943,38 @@ fn control_dependency(g: &Graph, v: Id, sides: &[SideModel]) -> Option<String> {
         }
     }
     None
+}
+
+/// The values of `let (a, b, ..) = value;`: a tuple of as many expressions, or a vector of as
+/// many entries.
+fn destructure(c: &mut Checker<'_>, env: &Env, n: usize, value: &Expr) -> Option<Vec<Value>> {
+    if let Expr::Tuple(t) = value {
+        if t.elems.len() != n {
+            c.error(
+                value.span(),
+                format!("`let` binds {n} names but the tuple has {} values", t.elems.len()),
+            );
+            return None;
+        }
+        let mut out = Vec::new();
+        let mut failed = false;
+        for e in &t.elems {
+            match c.lowerer().expr(env, e) {
+                Ok(v) => out.push(v),
+                Err(_) => failed = true,
+            }
+        }
+        return (!failed).then_some(out);
+    }
+    match c.lowerer().expr(env, value).ok()? {
+        Value::Vector(v) if v.len() == n => Some(v.into_iter().map(Value::Scalar).collect()),
+        other => {
+            let shape = other.shape();
+            c.error(
+                value.span(),
+                format!("`let` binds {n} names but the value is {shape}; use a tuple or a vector of length {n}"),
+            );
+            None
+        }
+    }
 }
