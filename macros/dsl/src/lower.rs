@@ -98,6 +98,8 @@ pub enum Binding {
     Poisoned,
     /// A coupling side `i` or `j`: `i.x` reads state `x` of that agent.
     Side(Rc<SideBinding>),
+    /// A declared name that cannot appear in a constant (parameter defaults, options).
+    NotConstant(Origin),
 }
 
 /// The kind of a named value, for messages and assignment rules.
@@ -343,6 +345,14 @@ impl Lowerer<'_> {
         match env.get(&key) {
             Some(Binding::Value(v, _)) => Ok(v.clone()),
             Some(Binding::Poisoned) => Err(Reported),
+            Some(Binding::NotConstant(origin)) => self.error(
+                ident.span(),
+                format!(
+                    "`{key}` is {} and cannot appear in a constant (parameter defaults and \
+                     method options are numbers)",
+                    origin.describe()
+                ),
+            ),
             Some(Binding::Side(s)) => self.error(
                 ident.span(),
                 format!(

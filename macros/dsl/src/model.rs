@@ -388,7 +388,11 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     }
 
     // Parameter defaults and method options, evaluated as constants.
-    let mut const_env = Env::new();
+    let mut const_env: Env = c
+        .declared
+        .iter()
+        .map(|(n, (o, _))| (n.clone(), Binding::NotConstant(*o)))
+        .collect();
     let pi = c.graph.constant(std::f64::consts::PI);
     const_env.insert("pi".into(), Binding::Value(Value::Scalar(pi), Origin::Builtin));
     let mut params = Vec::new();
@@ -417,7 +421,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     let mut methods: HashMap<String, Method> = HashMap::new();
     for item in &def.items {
         if let ItemKind::Inequality(name, _, m) = &item.kind
-            && let Some(method) = method_params(&mut c, name, m, &mut params, &mut defaults)
+            && let Some(method) = method_params(&mut c, &const_env, name, m, &mut params, &mut defaults)
         {
             methods.insert(name.to_string(), method);
         }
@@ -701,6 +705,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
 /// Appends the parameters of an inequality's method and returns the method with their offsets.
 fn method_params(
     c: &mut Checker<'_>,
+    const_env: &Env,
     ineq: &Ident,
     m: &MethodDef,
     params: &mut Vec<(ParamModel, bool)>,
@@ -720,7 +725,6 @@ fn method_params(
     let mut values: Vec<f64> = options.iter().map(|(_, d)| *d).collect();
     let mut seen: Vec<String> = Vec::new();
     let mut ok = true;
-    let const_env = Env::new();
     for (name, value) in &m.options {
         let n = name.to_string();
         let Some(k) = options.iter().position(|(o, _)| *o == n) else {
@@ -743,7 +747,7 @@ fn method_params(
         seen.push(n.clone());
         match c
             .lowerer()
-            .constant(&const_env, value, &format!("option `{n}`"))
+            .constant(const_env, value, &format!("option `{n}`"))
         {
             Ok(v) if v.len() == 1 => {
                 if !(v[0] > 0.0) {
