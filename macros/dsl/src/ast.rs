@@ -314,15 +314,15 @@ impl Parse for Item {
             ItemKind::Equality(name, e)
         } else if la.peek(kw::inequality) {
             input.parse::<kw::inequality>()?;
-            let name = input.parse()?;
+            let name: Ident = input.parse()?;
             input.parse::<Token![:]>()?;
             let e = input.parse()?;
             if !input.peek(Token![,]) {
-                return Err(input.error(
-                    "inequality: expected `, method(..)` after the constraint, \
+                return Err(input.error(format!(
+                    "inequality `{name}`: expected `, method(..)` naming its handling, \
                      e.g. `, barrier(weight = 1e-3)`, `, auxiliary(reward = 1e-3)` or \
-                     `, sigmoid(kappa_h = 1, kappa_a = 5)`",
-                ));
+                     `, sigmoid(kappa_h = 1, kappa_a = 5)`"
+                )));
             }
             input.parse::<Token![,]>()?;
             let method_name = input.parse()?;

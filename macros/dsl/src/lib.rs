@@ -61,9 +61,9 @@ use quote::quote;
 /// Parses, checks and expands one component definition. Errors become `compile_error!`s at the
 /// offending tokens, followed by a stub of the type so that a mistake gives one error.
 pub fn expand(kind: Kind, input: TokenStream) -> TokenStream {
-    let def: ast::ComponentDef = match syn::parse2(input) {
+    let def: ast::ComponentDef = match syn::parse2(input.clone()) {
         Ok(d) => d,
-        Err(e) => return e.to_compile_error(),
+        Err(e) => return name_construct(kind, input, e).to_compile_error(),
     };
     let mut errors = lower::Errors::default();
     match model::check(kind, &def, &mut errors) {
@@ -80,6 +80,30 @@ pub fn expand(kind: Kind, input: TokenStream) -> TokenStream {
             }
         }
     }
+}
+
+/// Prefixes syntax errors with the construct (`agent `Robot`: ..`) when the header parses.
+fn name_construct(kind: Kind, input: TokenStream, e: syn::Error) -> syn::Error {
+    let header = |s: syn::parse::ParseStream| -> syn::Result<syn::Ident> {
+        s.call(syn::Attribute::parse_outer)?;
+        s.parse::<syn::Visibility>()?;
+        s.parse::<syn::Token![struct]>()?;
+        let name = s.parse()?;
+        s.parse::<proc_macro2::TokenStream>()?;
+        Ok(name)
+    };
+    let Ok(name) = syn::parse::Parser::parse2(header, input) else {
+        return e;
+    };
+    let mut out: Option<syn::Error> = None;
+    for err in e {
+        let prefixed = syn::Error::new(err.span(), format!("{} `{name}`: {err}", kind.word()));
+        match &mut out {
+            Some(o) => o.combine(prefixed),
+            None => out = Some(prefixed),
+        }
+    }
+    out.unwrap_or_else(|| syn::Error::new(proc_macro2::Span::call_site(), "invalid input"))
 }
 
 /// Checks a component definition given as source text and returns its error messages (empty

@@ -856,8 +856,9 @@ fn lower_dynamics(
                 c.error(
                     keyword,
                     format!(
-                        "`dynamics` has {} equations but the agent has {n} states: no equation for `{}`",
+                        "`dynamics` has {} equation{} but the agent has {n} states: no equation for `{}`",
                         n - missing.len(),
+                        if n - missing.len() == 1 { "" } else { "s" },
                         missing.join("`, `")
                     ),
                 );

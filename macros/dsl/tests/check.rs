@@ -90,7 +90,7 @@ fn duplicate_and_reserved_names() {
 
 #[test]
 fn dynamics_rules() {
-    agent_fails("dynamics { x = v }", "`dynamics` has 1 equations but the agent has 2 states: no equation for `v`");
+    agent_fails("dynamics { x = v }", "`dynamics` has 1 equation but the agent has 2 states: no equation for `v`");
     agent_fails("dynamics = [v, u, 0];", "`dynamics` has 3 entries but the agent has 2 states");
     agent_fails("dynamics { x = v, k = u }", "`k` is a parameter, not a state");
     agent_fails("dynamics { x = v, v = [u, u] }", "the derivative of `v` must be a scalar");

@@ -1,0 +1,9 @@
+// Constraints have no dynamics.
+denmpc_macros::constraint! {
+    pub struct Term {
+        state x;
+        dynamics { x = 1 }
+    }
+}
+
+fn main() {}

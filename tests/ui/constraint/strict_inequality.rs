@@ -1,0 +1,12 @@
+// Strict inequalities are not distinguished.
+denmpc_macros::agent! {
+    pub struct Robot {
+        state x, v;
+        control u;
+        param k = 2;
+        dynamics { x = v, v = u }
+        inequality limit: u * u < 1, barrier(weight = 1e-3);
+    }
+}
+
+fn main() {}
