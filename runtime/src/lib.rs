@@ -7,9 +7,14 @@
 
 pub mod alloc_counter;
 pub mod component;
+pub mod compose;
+pub mod event;
+pub mod inequality;
 pub mod ocp;
 pub mod solver;
 
 pub use component::{Component, ComponentInfo, Kind};
+pub use compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap};
+pub use event::{ComponentRef, Event};
 pub use ocp::{Ocp, OcpDims};
 pub use solver::{Settings, Shooting, Solver, Status, UpdateError, UpdateInfo};

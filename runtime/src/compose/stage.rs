@@ -1,0 +1,471 @@
+//! The composed OCP functions (Listing 7.1): loops over the components in the global order,
+//! gathering each side's inputs, calling the component, and adding its outputs into the global
+//! slices. No allocation and no panic: every index below is within the layout computed by
+//! `Composition::relayout`, and buffer lengths are checked once on entry.
+
+use super::{Composition, Entry, Handle, Scratch};
+use crate::component::{Gradient, Kind, Multipliers, Point};
+use crate::inequality::{self, Handler};
+use crate::ocp::{Ocp, OcpDims};
+
+/// The most violated inequality row, for reports ([`Composition::max_violation`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Violation {
+    /// The component.
+    pub handle: Handle,
+    /// Inequality block name.
+    pub block: &'static str,
+    /// Row within the block.
+    pub row: usize,
+    /// Residual `c` of the row (positive: violated; NaN is reported first).
+    pub value: f64,
+}
+
+/// Copies the entries `local` (offset by `off`) of `src` into the front of `buf`, or zeros
+/// without `src`; returns the filled part.
+fn fill<'a>(local: &[usize], off: usize, src: Option<&[f64]>, buf: &'a mut [f64]) -> &'a [f64] {
+    let buf = &mut buf[..local.len()];
+    match src {
+        Some(src) => {
+            for (b, &k) in buf.iter_mut().zip(local) {
+                *b = src[off + k];
+            }
+        }
+        None => buf.fill(0.0),
+    }
+    buf
+}
+
+/// `dst[off + local[k]] += g[k]`.
+fn scatter(local: &[usize], off: usize, g: &[f64], dst: &mut [f64]) {
+    for (&v, &k) in g.iter().zip(local) {
+        dst[off + k] += v;
+    }
+}
+
+/// Zeroed front part of a gradient scratch buffer.
+fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
+    let b = &mut buf[..n];
+    b.fill(0.0);
+    b
+}
+
+type Sides<'a> = [&'a [f64]; 2];
+
+/// States and controls of every side of `e`: an agent's own contiguous slices of `x` and `w`,
+/// or, for constraints and couplings, the named entries gathered into the scratch. Controls are
+/// zeros when `w` is `None` (terminal cost).
+fn gather<'a>(
+    e: &Entry,
+    x: &'a [f64],
+    w: Option<&'a [f64]>,
+    sx: &'a mut [Vec<f64>; 2],
+    su: &'a mut [Vec<f64>; 2],
+) -> (Sides<'a>, Sides<'a>) {
+    let [sx0, sx1] = sx;
+    let [su0, su1] = su;
+    if e.kind() == Kind::Agent {
+        let u: &[f64] = match w {
+            Some(w) => &w[e.layout.u.clone()],
+            None => zeroed(su0, e.layout.u.len()),
+        };
+        return ([&x[e.layout.x.clone()], &[]], [u, &[]]);
+    }
+    (
+        [
+            fill(&e.x_local[0], e.side_x[0], Some(x), sx0),
+            fill(&e.x_local[1], e.side_x[1], Some(x), sx1),
+        ],
+        [
+            fill(&e.u_local[0], e.side_u[0], w, su0),
+            fill(&e.u_local[1], e.side_u[1], w, su1),
+        ],
+    )
+}
+
+/// Calls `f(handler, rows, aux)` for every inequality block of `e`, with the block's rows in the
+/// component's `cin` and its aux range in `w`.
+fn for_blocks(
+    e: &Entry,
+    p: &[f64],
+    mut f: impl FnMut(&'static str, Handler, std::ops::Range<usize>, std::ops::Range<usize>),
+) {
+    let mut a = e.layout.aux.start;
+    for b in e.info.inequalities {
+        let h = Handler::resolve(&b.method, p);
+        let n = h.method().aux_per_row() * b.len;
+        f(b.name, h, b.offset..b.offset + b.len, a..a + n);
+        a += n;
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl Composition {
+    /// Lengths as the dims announce; on a mismatch the Ocp methods write NaN (a solver bug must
+    /// surface as a NaN the solver detects, not as a panic in the control loop).
+    fn fits(&self, x: &[f64], w: Option<&[f64]>) -> bool {
+        let d = self.dims;
+        x.len() == d.nx && w.is_none_or(|w| w.len() == d.nw())
+    }
+
+    /// Total stage Hamiltonian
+    /// `H = sum_c [L_c + lambda^T f_c + mu_c^T ceq_c + sum_k h_k]` at `(t, x, w)` with the
+    /// costate `lambda_next`: the function whose gradients [`Ocp::stage`] returns
+    /// (`dhdx = dH/dx`, `F_l = dH/dw`, except for terms a component marks as acting on one side
+    /// only). For reports and tests; NaN on wrong buffer lengths.
+    pub fn hamiltonian(&mut self, t: f64, x: &[f64], w: &[f64], lambda_next: &[f64]) -> f64 {
+        if !self.fits(x, Some(w)) || lambda_next.len() != self.dims.nx {
+            return f64::NAN;
+        }
+        let Self {
+            slots,
+            active,
+            params,
+            scratch,
+            ..
+        } = self;
+        let Scratch {
+            x: sx,
+            u: su,
+            ceq,
+            cin,
+            f,
+            ..
+        } = scratch;
+        let mut h = 0.0;
+        for &i in active.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            let p = &params[e.layout.params.clone()];
+            let (xs, us) = gather(e, x, Some(w), sx, su);
+            let at = Point { t, x: xs, u: us, p };
+            let (ceq, cin) = (&mut ceq[..e.info.n_eq], &mut cin[..e.info.n_in]);
+            e.component.residuals(&at, ceq, cin);
+            h += e.component.stage_cost(&at) + dot(&w[e.layout.eq.clone()], ceq);
+            if e.kind() == Kind::Agent {
+                let f = &mut f[..e.layout.x.len()];
+                e.component.dynamics(&at, f);
+                h += dot(&lambda_next[e.layout.x.clone()], f);
+            }
+            for_blocks(e, p, |_, m, rows, aux| {
+                h += m.method().hamiltonian(&cin[rows], &w[aux]);
+            });
+        }
+        h
+    }
+
+    /// Total terminal cost `V = sum_c V_c(x)` (controls passed as zeros). NaN on wrong length.
+    pub fn final_cost(&mut self, t: f64, x: &[f64]) -> f64 {
+        if !self.fits(x, None) {
+            return f64::NAN;
+        }
+        let Self {
+            slots,
+            active,
+            params,
+            scratch,
+            ..
+        } = self;
+        let mut v = 0.0;
+        for &i in active.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            let p = &params[e.layout.params.clone()];
+            let (xs, us) = gather(e, x, None, &mut scratch.x, &mut scratch.u);
+            v += e.component.final_cost(&Point { t, x: xs, u: us, p });
+        }
+        v
+    }
+
+    /// The most violated inequality row over all components at `(t, x, w)` (largest `c`, a NaN
+    /// row first), or `None` without inequality rows or on wrong buffer lengths. A relaxed
+    /// barrier and the sigmoid are soft: their violations are expected to be small but nonzero
+    /// and must be reported.
+    pub fn max_violation(&mut self, t: f64, x: &[f64], w: &[f64]) -> Option<Violation> {
+        if !self.fits(x, Some(w)) {
+            return None;
+        }
+        let Self {
+            slots,
+            order,
+            active,
+            params,
+            scratch,
+            ..
+        } = self;
+        let mut worst: Option<Violation> = None;
+        for (&handle, &i) in order.iter().zip(active.iter()) {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            if e.info.n_in == 0 {
+                continue;
+            }
+            let p = &params[e.layout.params.clone()];
+            let (xs, us) = gather(e, x, Some(w), &mut scratch.x, &mut scratch.u);
+            let cin = &mut scratch.cin[..e.info.n_in];
+            let ceq = &mut scratch.ceq[..e.info.n_eq];
+            e.component
+                .residuals(&Point { t, x: xs, u: us, p }, ceq, cin);
+            for b in e.info.inequalities {
+                let rows = &cin[b.offset..b.offset + b.len];
+                let value = inequality::max_violation(rows);
+                let better = match worst {
+                    None => !rows.is_empty(),
+                    Some(v) => !v.value.is_nan() && (value.is_nan() || value > v.value),
+                };
+                if better {
+                    let row = rows
+                        .iter()
+                        .position(|&c| c == value || (c.is_nan() && value.is_nan()))
+                        .unwrap_or(0);
+                    worst = Some(Violation {
+                        handle,
+                        block: b.name,
+                        row,
+                        value,
+                    });
+                }
+            }
+        }
+        worst
+    }
+}
+
+impl Ocp for Composition {
+    fn dims(&self) -> OcpDims {
+        self.dims
+    }
+
+    /// `dx = f(x, u)`: each agent's dynamics into its slice of `dx`.
+    fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        if !self.fits(x, Some(w)) || dx.len() != self.dims.nx {
+            dx.fill(f64::NAN);
+            return;
+        }
+        dx.fill(0.0);
+        for e in self.entries() {
+            if e.kind() != Kind::Agent {
+                continue;
+            }
+            let at = Point {
+                t,
+                x: [&x[e.layout.x.clone()], &[]],
+                u: [&w[e.layout.u.clone()], &[]],
+                p: &self.params[e.layout.params.clone()],
+            };
+            e.component.dynamics(&at, &mut dx[e.layout.x.clone()]);
+        }
+    }
+
+    /// `lambda_N = sum_c dV_c/dx`, side gradients scattered into the agents' slices.
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
+        if !self.fits(x, None) || lambda.len() != self.dims.nx {
+            lambda.fill(f64::NAN);
+            return;
+        }
+        lambda.fill(0.0);
+        let Self {
+            slots,
+            active,
+            params,
+            scratch,
+            ..
+        } = self;
+        let Scratch {
+            x: sx, u: su, gx, ..
+        } = scratch;
+        for &i in active.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            let p = &params[e.layout.params.clone()];
+            let (xs, us) = gather(e, x, None, sx, su);
+            let at = Point { t, x: xs, u: us, p };
+            if e.kind() == Kind::Agent {
+                let own = &mut lambda[e.layout.x.clone()];
+                e.component.final_gradient(&at, [own, &mut []]);
+            } else {
+                let [g0, g1] = gx;
+                let g0 = zeroed(g0, e.x_local[0].len());
+                let g1 = zeroed(g1, e.x_local[1].len());
+                e.component.final_gradient(&at, [&mut *g0, &mut *g1]);
+                scatter(&e.x_local[0], e.side_x[0], g0, lambda);
+                scatter(&e.x_local[1], e.side_x[1], g1, lambda);
+            }
+        }
+    }
+
+    /// Per component: residuals, inequality weights and aux rows, then the fused gradient
+    /// kernel with `lambda_next` (agents), `mu` and the weights; `ceq` goes to the component's
+    /// `mu` rows of `F_l`, `dH/du` to the `u` rows of the bound agents, `dH/dx` to `dhdx`.
+    fn stage(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        let d = self.dims;
+        if !self.fits(x, Some(w))
+            || lambda_next.len() != d.nx
+            || dhdx.len() != d.nx
+            || residual.len() != d.nw()
+        {
+            dhdx.fill(f64::NAN);
+            residual.fill(f64::NAN);
+            return;
+        }
+        dhdx.fill(0.0);
+        residual.fill(0.0);
+        let Self {
+            slots,
+            active,
+            params,
+            scratch,
+            ..
+        } = self;
+        let Scratch {
+            x: sx,
+            u: su,
+            gx,
+            gu,
+            ceq,
+            cin,
+            weight,
+            ..
+        } = scratch;
+        for &i in active.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            let info = e.info;
+            let p = &params[e.layout.params.clone()];
+            let (xs, us) = gather(e, x, Some(w), sx, su);
+            let at = Point { t, x: xs, u: us, p };
+
+            let (ceq, cin) = (&mut ceq[..info.n_eq], &mut cin[..info.n_in]);
+            e.component.residuals(&at, ceq, cin);
+            residual[e.layout.eq.clone()].copy_from_slice(ceq);
+            let weight = &mut weight[..info.n_in];
+            for_blocks(e, p, |_, m, rows, aux| {
+                m.method().stage(
+                    &cin[rows.clone()],
+                    &w[aux.clone()],
+                    &mut weight[rows],
+                    &mut residual[aux],
+                );
+            });
+
+            let agent = e.kind() == Kind::Agent;
+            let m = Multipliers {
+                lambda: if agent {
+                    &lambda_next[e.layout.x.clone()]
+                } else {
+                    &[]
+                },
+                mu: &w[e.layout.eq.clone()],
+                weight,
+            };
+            if agent {
+                let out = Gradient {
+                    dx: [&mut dhdx[e.layout.x.clone()], &mut []],
+                    du: [&mut residual[e.layout.u.clone()], &mut []],
+                };
+                e.component.stage_gradient(&at, &m, out);
+            } else {
+                let ([gx0, gx1], [gu0, gu1]) = (&mut *gx, &mut *gu);
+                let gx0 = zeroed(gx0, e.x_local[0].len());
+                let gx1 = zeroed(gx1, e.x_local[1].len());
+                let gu0 = zeroed(gu0, e.u_local[0].len());
+                let gu1 = zeroed(gu1, e.u_local[1].len());
+                let out = Gradient {
+                    dx: [&mut *gx0, &mut *gx1],
+                    du: [&mut *gu0, &mut *gu1],
+                };
+                e.component.stage_gradient(&at, &m, out);
+                scatter(&e.x_local[0], e.side_x[0], gx0, dhdx);
+                scatter(&e.x_local[1], e.side_x[1], gx1, dhdx);
+                scatter(&e.u_local[0], e.side_u[0], gu0, residual);
+                scatter(&e.u_local[1], e.side_u[1], gu1, residual);
+            }
+        }
+    }
+
+    /// Closed-form start values of every aux block from the residuals at `(t, x, u)`.
+    fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]) {
+        if !self.fits(x, Some(w)) {
+            w.fill(f64::NAN);
+            return;
+        }
+        let Self {
+            slots,
+            active,
+            params,
+            scratch,
+            ..
+        } = self;
+        for &i in active.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            if e.layout.aux.is_empty() {
+                continue;
+            }
+            let p = &params[e.layout.params.clone()];
+            let cin = &mut scratch.cin[..e.info.n_in];
+            {
+                let (xs, us) = gather(e, x, Some(w), &mut scratch.x, &mut scratch.u);
+                let ceq = &mut scratch.ceq[..e.info.n_eq];
+                e.component
+                    .residuals(&Point { t, x: xs, u: us, p }, ceq, cin);
+            }
+            for_blocks(e, p, |_, m, rows, aux| {
+                m.method().init(&cin[rows], &mut w[aux]);
+            });
+        }
+    }
+
+    /// `nu <- max(nu, nu_min)` (and whatever else a method projects) on every aux block.
+    fn project(&self, w: &mut [f64]) {
+        if w.len() != self.dims.nw() {
+            w.fill(f64::NAN);
+            return;
+        }
+        for e in self.entries() {
+            let p = &self.params[e.layout.params.clone()];
+            for_blocks(e, p, |_, m, rows, aux| {
+                m.method().project(rows.len(), &mut w[aux]);
+            });
+        }
+    }
+
+    /// Controls from each agent's parameter `u_des` if it has one of the right length, else 0;
+    /// multipliers 0; the aux part is left alone.
+    fn initial_guess(&self, w: &mut [f64]) {
+        let d = self.dims;
+        if w.len() != d.nw() {
+            w.fill(f64::NAN);
+            return;
+        }
+        w[..d.nu + d.neq].fill(0.0);
+        for e in self.entries() {
+            if e.kind() != Kind::Agent {
+                continue;
+            }
+            if let Some(pi) = e.info.param("u_des")
+                && pi.len == e.layout.u.len()
+            {
+                let start = e.layout.params.start + pi.offset;
+                w[e.layout.u.clone()].copy_from_slice(&self.params[start..start + pi.len]);
+            }
+        }
+    }
+}

@@ -1,0 +1,192 @@
+//! Auxiliary-variable method (thesis (4.121)-(4.131), algorithm.md §4).
+//!
+//! Each row `c <= 0` becomes the equality `c + nu^2 = 0` with a slack `nu` and a multiplier
+//! `lambda_in`, both stage variables, and a small reward `-r nu` that keeps the slack away from
+//! the singular point `nu = 0`. The row's Hamiltonian term is
+//!
+//! ```text
+//! h(c, nu, lambda_in) = lambda_in (c + nu^2) - r nu
+//! ```
+//!
+//! so its weight is `v = dh/dc = lambda_in` and its two rows of `F_l` are
+//!
+//! ```text
+//! dh/dnu        = 2 nu lambda_in - r        (4.126)
+//! dh/dlambda_in = c + nu^2                  (4.127)
+//! ```
+//!
+//! Layout: row `k` of a block owns two consecutive aux entries `[nu_k, lambda_in_k]` of `w`, and
+//! the same two entries of `F_l` hold `[dh/dnu_k, dh/dlambda_in_k]` (`F_l = dH/dw` entry by
+//! entry).
+//!
+//! Start values (closed form, not Newton, which can land on the mirrored branch `nu < 0`,
+//! `lambda_in < 0`): `nu = max(sqrt(max(-c, 0)), nu_min)`, `lambda_in = r / (2 nu)`; they solve
+//! both rows exactly whenever `-c >= nu_min^2`. After every update the slack is clipped,
+//! `nu <- max(nu, nu_min)` (default `nu_min = 1e-3`, set in the DSL): without it the slack can
+//! cross zero and the method flips to the non-physical branch, violating `lambda_in >= 0`
+//! (4.129).
+//!
+//! Parameters: `r > 0` finite, `nu_min > 0` finite.
+
+use super::{Method, saturate};
+
+/// Auxiliary-variable method with slack reward `r` and slack bound `nu_min`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Auxiliary {
+    /// Slack reward `r` (the thesis's `r_nu`).
+    pub r: f64,
+    /// Lower bound of the slack after each update.
+    pub nu_min: f64,
+}
+
+impl Method for Auxiliary {
+    fn aux_per_row(&self) -> usize {
+        2
+    }
+
+    fn validate(&self) -> Result<(), &'static str> {
+        if !(self.r.is_finite() && self.r > 0.0) {
+            return Err("auxiliary-variable reward r must be finite and > 0");
+        }
+        if !(self.nu_min.is_finite() && self.nu_min > 0.0) {
+            return Err("auxiliary-variable slack bound nu_min must be finite and > 0");
+        }
+        Ok(())
+    }
+
+    fn row_hamiltonian(&self, c: f64, aux: &[f64]) -> f64 {
+        let [nu, lambda] = pair(aux);
+        lambda * (c + nu * nu) - self.r * nu
+    }
+
+    fn row_stage(&self, c: f64, aux: &[f64], aux_residual: &mut [f64]) -> f64 {
+        let [nu, lambda] = pair(aux);
+        if let [dnu, dlambda] = aux_residual {
+            *dnu = 2.0 * nu * lambda - self.r;
+            *dlambda = c + nu * nu;
+        }
+        lambda
+    }
+
+    fn row_init(&self, c: f64, aux: &mut [f64]) {
+        // `max` also maps a NaN margin to nu_min, so the start is always on the physical branch.
+        let nu = (-c).max(0.0).sqrt().max(self.nu_min);
+        if let [n, l] = aux {
+            *n = nu;
+            *l = saturate(self.r / (2.0 * nu));
+        }
+    }
+
+    fn row_project(&self, aux: &mut [f64]) {
+        if let [n, _] = aux {
+            *n = n.max(self.nu_min);
+        }
+    }
+}
+
+fn pair(aux: &[f64]) -> [f64; 2] {
+    match aux {
+        [nu, lambda] => [*nu, *lambda],
+        _ => [f64::NAN; 2],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::inequality::testutil::{EXTREME, fd_weight};
+
+    const A: Auxiliary = Auxiliary {
+        r: 0.05,
+        nu_min: 1e-3,
+    };
+
+    #[test]
+    fn weight_and_rows_are_derivatives_of_the_term() {
+        let aux = [0.7, 0.2];
+        let c = -0.3;
+        let mut res = [0.0; 2];
+        let v = A.row_stage(c, &aux, &mut res);
+        assert_eq!(v, 0.2);
+        assert!((v - fd_weight(&A, c, &aux, 1e-6)).abs() < 1e-9);
+        let h = 1e-6;
+        let d = |k: usize| {
+            let (mut p, mut m) = (aux, aux);
+            p[k] += h;
+            m[k] -= h;
+            (A.row_hamiltonian(c, &p) - A.row_hamiltonian(c, &m)) / (2.0 * h)
+        };
+        assert!((res[0] - d(0)).abs() < 1e-9);
+        assert!((res[1] - d(1)).abs() < 1e-9);
+        assert!((res[0] - (2.0 * 0.7 * 0.2 - 0.05)).abs() < 1e-15);
+        assert!((res[1] - (-0.3 + 0.49)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn start_values_solve_the_rows_when_feasible() {
+        for c in [-4.0, -1.0, -1e-2, -1e-6] {
+            let mut aux = [0.0; 2];
+            A.row_init(c, &mut aux);
+            assert!(aux[0] > 0.0 && aux[1] > 0.0);
+            let mut res = [0.0; 2];
+            A.row_stage(c, &aux, &mut res);
+            assert!(res[0].abs() < 1e-12, "c={c} {res:?}");
+            if -c >= A.nu_min * A.nu_min {
+                assert!(res[1].abs() < 1e-12, "c={c} {res:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn start_values_on_violation_use_nu_min() {
+        let mut aux = [0.0; 2];
+        A.row_init(0.5, &mut aux);
+        assert_eq!(aux, [1e-3, 25.0]);
+        A.row_init(f64::NAN, &mut aux);
+        assert_eq!(aux[0], 1e-3);
+    }
+
+    #[test]
+    fn projection_clips_only_the_slack() {
+        let mut aux = [-0.5, -3.0];
+        A.row_project(&mut aux);
+        assert_eq!(aux, [1e-3, -3.0]);
+        let mut aux = [0.4, 1.0];
+        A.row_project(&mut aux);
+        assert_eq!(aux, [0.4, 1.0]);
+    }
+
+    #[test]
+    fn finite_for_extreme_inputs() {
+        for c in EXTREME {
+            let mut aux = [0.0; 2];
+            A.row_init(c, &mut aux);
+            assert!(aux.iter().all(|a| a.is_finite()), "c={c}");
+            let mut res = [0.0; 2];
+            assert!(A.row_stage(c, &aux, &mut res).is_finite());
+            assert!(res.iter().all(|a| a.is_finite()), "c={c} {res:?}");
+        }
+    }
+
+    #[test]
+    fn invalid_parameters_are_named() {
+        assert!(
+            Auxiliary {
+                r: 0.0,
+                nu_min: 1e-3
+            }
+            .validate()
+            .unwrap_err()
+            .contains(" r ")
+        );
+        assert!(
+            Auxiliary {
+                r: 1.0,
+                nu_min: -1.0
+            }
+            .validate()
+            .unwrap_err()
+            .contains("nu_min")
+        );
+    }
+}
