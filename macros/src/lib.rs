@@ -23,3 +23,11 @@ pub fn constraint(input: TokenStream) -> TokenStream {
 pub fn coupling(input: TokenStream) -> TokenStream {
     denmpc_dsl::expand(denmpc_dsl::Kind::Coupling, input.into()).into()
 }
+
+/// Defines a fixed composition: agents, constraints and couplings known at compile time, fused
+/// into one `denmpc::Ocp` implementation with constant offsets (thesis §7.5.1). Its `modular()`
+/// builds the equivalent run-time composition for comparison.
+#[proc_macro]
+pub fn ocp(input: TokenStream) -> TokenStream {
+    denmpc_dsl::fixed::expand(input.into()).into()
+}

@@ -3,3 +3,4 @@
 
 pub mod models;
 pub mod terms;
+pub mod fixed;

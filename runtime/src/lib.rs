@@ -9,6 +9,7 @@ pub mod alloc_counter;
 pub mod component;
 pub mod compose;
 pub mod event;
+pub mod fixed;
 pub mod inequality;
 pub mod ocp;
 pub mod solver;

@@ -189,7 +189,7 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
     let eq_i = weighted_rows(g, &model.equalities, &mu, |b| b.i_only);
     let in_both = weighted_rows(g, &model.inequalities, &weight, |b| !b.i_only);
     let in_i = weighted_rows(g, &model.inequalities, &weight, |b| b.i_only);
-    if n_eq > 0 {
+    {
         atomic.push(
             Function::new("eq", &stage)
                 .doc("Equality residuals ceq (= 0).")
@@ -213,7 +213,7 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
             );
         }
     }
-    if n_in > 0 {
+    {
         atomic.push(
             Function::new("ineq", &stage)
                 .doc("Inequality residuals cin (<= 0).")

@@ -51,6 +51,7 @@
 
 pub mod ast;
 pub mod expand;
+pub mod fixed;
 pub mod lower;
 pub mod model;
 
@@ -132,6 +133,10 @@ pub fn expand_file(source: &str) -> syn::Result<String> {
             "agent" => Kind::Agent,
             "constraint" => Kind::Constraint,
             "coupling" => Kind::Coupling,
+            "ocp" => {
+                out.extend(fixed::expand(m.mac.tokens.clone()));
+                continue;
+            }
             _ => continue,
         };
         out.extend(expand(kind, m.mac.tokens.clone()));

@@ -1,0 +1,199 @@
+//! Support for fixed compositions: the `ocp!` macro emits one struct implementing
+//! [`crate::Ocp`] for a set of components known at compile time (thesis §7.5.1, "explicit
+//! implementation without modularisation"). It calls the components' kernels directly, with
+//! offsets and name bindings resolved as constants, and follows the same global layout and
+//! summation order as [`crate::compose::Composition`] built in the same declaration order, so
+//! that the two give the same numbers and their cost can be compared.
+//!
+//! The `const fn`s here run at compile time inside the generated code; a failed binding (a
+//! coupling naming a state its agent lacks) stops compilation with a message naming both.
+
+use crate::component::{ComponentInfo, InequalityMethod};
+use crate::inequality::Handler;
+
+/// Stage variables of inequality methods per row (`auxiliary`: nu and lambda_in).
+pub const fn aux_per_row(method: &InequalityMethod) -> usize {
+    match method {
+        InequalityMethod::Auxiliary { .. } => 2,
+        InequalityMethod::Barrier { .. } | InequalityMethod::Sigmoid { .. } => 0,
+    }
+}
+
+/// Aux stage variables of a component: its share of the last part of `w`.
+pub const fn aux_len(info: &ComponentInfo) -> usize {
+    let mut n = 0;
+    let mut k = 0;
+    while k < info.inequalities.len() {
+        let b = &info.inequalities[k];
+        n += aux_per_row(&b.method) * b.len;
+        k += 1;
+    }
+    n
+}
+
+const fn str_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut k = 0;
+    while k < a.len() {
+        if a[k] != b[k] {
+            return false;
+        }
+        k += 1;
+    }
+    true
+}
+
+/// Position of `name` in `names`.
+pub const fn position(names: &[&str], name: &str) -> Option<usize> {
+    let mut k = 0;
+    while k < names.len() {
+        if str_eq(names[k], name) {
+            return Some(k);
+        }
+        k += 1;
+    }
+    None
+}
+
+/// For each wanted name, its index among the agent's names: the gather map of one side, or
+/// `None` if the agent lacks one of them (the generated code turns that into a compile error
+/// naming the component, the side and the agent).
+pub const fn bind<const N: usize>(wanted: &[&str], agent: &[&str]) -> Option<[usize; N]> {
+    if wanted.len() != N {
+        return None;
+    }
+    let mut out = [0; N];
+    let mut k = 0;
+    while k < N {
+        match position(agent, wanted[k]) {
+            Some(i) => out[k] = i,
+            None => return None,
+        }
+        k += 1;
+    }
+    Some(out)
+}
+
+/// Offset and length of parameter `name`, if the component has it.
+pub const fn param(info: &ComponentInfo, name: &str) -> Option<(usize, usize)> {
+    let mut k = 0;
+    while k < info.params.len() {
+        let p = &info.params[k];
+        if str_eq(p.name, name) {
+            return Some((p.offset, p.len));
+        }
+        k += 1;
+    }
+    None
+}
+
+/// Weights and aux rows of every inequality block of a component (the per-component part of
+/// the modular composition's stage loop): `cin` its residuals, `aux` its slice of `w`.
+pub fn inequalities(
+    info: &ComponentInfo,
+    p: &[f64],
+    cin: &[f64],
+    aux: &[f64],
+    weight: &mut [f64],
+    aux_residual: &mut [f64],
+) {
+    let mut a = 0;
+    for b in info.inequalities {
+        let h = Handler::resolve(&b.method, p);
+        let n = h.method().aux_per_row() * b.len;
+        let rows = b.offset..b.offset + b.len;
+        if let (Some(c), Some(w), Some(x), Some(r)) = (
+            cin.get(rows.clone()),
+            weight.get_mut(rows),
+            aux.get(a..a + n),
+            aux_residual.get_mut(a..a + n),
+        ) {
+            h.method().stage(c, x, w, r);
+        }
+        a += n;
+    }
+}
+
+/// Closed-form start values of a component's aux variables from its residuals `cin`.
+pub fn init_aux(info: &ComponentInfo, p: &[f64], cin: &[f64], aux: &mut [f64]) {
+    let mut a = 0;
+    for b in info.inequalities {
+        let h = Handler::resolve(&b.method, p);
+        let n = h.method().aux_per_row() * b.len;
+        if let (Some(c), Some(x)) = (cin.get(b.offset..b.offset + b.len), aux.get_mut(a..a + n)) {
+            h.method().init(c, x);
+        }
+        a += n;
+    }
+}
+
+/// Projection of a component's aux variables after an update.
+pub fn project(info: &ComponentInfo, p: &[f64], aux: &mut [f64]) {
+    let mut a = 0;
+    for b in info.inequalities {
+        let h = Handler::resolve(&b.method, p);
+        let n = h.method().aux_per_row() * b.len;
+        if let Some(x) = aux.get_mut(a..a + n) {
+            h.method().project(b.len, x);
+        }
+        a += n;
+    }
+}
+
+/// `s[off..off + N]` as an array, or `None` if `s` is too short.
+#[inline]
+pub fn arr<const N: usize>(s: &[f64], off: usize) -> Option<&[f64; N]> {
+    s.get(off..off + N).and_then(|s| s.try_into().ok())
+}
+
+/// `s[off..off + N]` as a mutable array, or `None` if `s` is too short.
+#[inline]
+pub fn arr_mut<const N: usize>(s: &mut [f64], off: usize) -> Option<&mut [f64; N]> {
+    s.get_mut(off..off + N).and_then(|s| s.try_into().ok())
+}
+
+/// `out[k] = src[off + map[k]]`.
+#[inline]
+pub fn gather<const N: usize>(src: &[f64], off: usize, map: &[usize; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for (o, &m) in out.iter_mut().zip(map) {
+        *o = src.get(off + m).copied().unwrap_or(f64::NAN);
+    }
+    out
+}
+
+/// `dst[off + map[k]] += g[k]`.
+#[inline]
+pub fn scatter<const N: usize>(g: &[f64; N], off: usize, map: &[usize; N], dst: &mut [f64]) {
+    for (&v, &m) in g.iter().zip(map) {
+        if let Some(d) = dst.get_mut(off + m) {
+            *d += v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binding_maps_names_to_indices() {
+        const MAP: Option<[usize; 2]> = bind::<2>(&["z", "x"], &["x", "y", "z"]);
+        assert_eq!(MAP, Some([2, 0]));
+        assert_eq!(bind::<1>(&["w"], &["x"]), None);
+        assert_eq!(position(&["a", "b"], "c"), None);
+    }
+
+    #[test]
+    fn gather_and_scatter_are_inverse_on_the_map() {
+        let src = [1.0, 2.0, 3.0, 4.0];
+        let g = gather(&src, 1, &[2, 0]);
+        assert_eq!(g, [4.0, 2.0]);
+        let mut dst = [0.0; 4];
+        scatter(&g, 1, &[2, 0], &mut dst);
+        assert_eq!(dst, [0.0, 2.0, 0.0, 4.0]);
+    }
+}
