@@ -240,6 +240,8 @@ enum Prec {
 struct Emitter<'g> {
     graph: &'g Graph,
     schedule: Schedule,
+    /// Whether the emitted expression of a node has type `f64` by itself, see [`Graph::typed`].
+    typed: HashMap<Id, bool>,
 }
 
 impl Graph {
@@ -254,6 +256,14 @@ impl Graph {
             for a in self.node(id).operands() {
                 *uses.entry(a).or_default() += 1;
             }
+            // Operands the emitted text reads twice: the divisor of a guarded division (test and
+            // quotient) and the argument of sign (two tests). They need a temporary too.
+            match self.node(id) {
+                Node::SafeDiv(_, b) | Node::Func(Func::Sign, b) => {
+                    *uses.entry(b).or_default() += 1;
+                }
+                _ => {}
+            }
         }
         for r in f.roots() {
             *uses.entry(r).or_default() += 1;
@@ -266,6 +276,32 @@ impl Graph {
             }
         }
         Schedule { nodes, temps }
+    }
+
+    /// Whether the emitted expression of each node reachable from `roots` has type `f64` by
+    /// itself. Literals, sign's `if` of literals and arithmetic of only those have type `{float}`
+    /// until the context fixes it, and no method can be called on them (E0689), so they are
+    /// emitted as `f64::sqrt(x)` instead of `x.sqrt()`.
+    fn typed(&self, roots: &[Id]) -> HashMap<Id, bool> {
+        let mut typed = HashMap::new();
+        for id in self.reachable(roots) {
+            let t = match self.node(id) {
+                Node::Const(_) | Node::Func(Func::Sign, _) => false,
+                Node::Var(_)
+                | Node::Powi(..)
+                | Node::Powf(..)
+                | Node::Func(..)
+                | Node::Atan2(..) => true,
+                Node::Neg(a) => typed[&a],
+                Node::Add(a, b)
+                | Node::Sub(a, b)
+                | Node::Mul(a, b)
+                | Node::Div(a, b)
+                | Node::SafeDiv(a, b) => typed[&a] || typed[&b],
+            };
+            typed.insert(id, t);
+        }
+        typed
     }
 
     /// Operation counts of `f` as emitted (each scheduled node once, plus `+=` into outputs).
@@ -318,6 +354,7 @@ impl Graph {
         let emitter = Emitter {
             graph: self,
             schedule: self.schedule(f),
+            typed: self.typed(&f.roots()),
         };
         let mut params = Vec::new();
         for &v in &f.args {
@@ -415,6 +452,19 @@ impl Emitter<'_> {
         }
     }
 
+    /// The method call `x.m(args)`, or `f64::m(x, args)` where `x` has no concrete type.
+    fn method(&self, receiver: Id, m: &str, args: TokenStream) -> TokenStream {
+        let m = proc_macro2::Ident::new(m, Span::call_site());
+        if self.typed[&receiver] {
+            let x = self.expr(receiver, Prec::Atom);
+            quote!(#x.#m(#args))
+        } else {
+            let x = self.expr(receiver, Prec::Branch);
+            let comma = (!args.is_empty()).then(|| quote!(,));
+            quote!(f64::#m(#x #comma #args))
+        }
+    }
+
     fn literal(value: f64) -> (TokenStream, Prec) {
         let lit = Literal::f64_unsuffixed(value.abs());
         if value.is_sign_negative() && value != 0.0 {
@@ -469,18 +519,16 @@ impl Emitter<'_> {
                 (quote!(-#x), Prec::Unary)
             }
             Node::Powi(a, n) => {
-                let x = e(a, Prec::Atom);
                 let n = Literal::i32_unsuffixed(n);
-                (quote!(#x.powi(#n)), Prec::Atom)
+                (self.method(a, "powi", quote!(#n)), Prec::Atom)
             }
             Node::Powf(a, p) => {
-                let x = e(a, Prec::Atom);
                 let p = Self::literal(p.get()).0;
-                (quote!(#x.powf(#p)), Prec::Atom)
+                (self.method(a, "powf", p), Prec::Atom)
             }
             Node::Atan2(y, x) => {
-                let (y, x) = (e(y, Prec::Atom), e(x, Prec::Sum));
-                (quote!(#y.atan2(#x)), Prec::Atom)
+                let x = e(x, Prec::Sum);
+                (self.method(y, "atan2", x), Prec::Atom)
             }
             Node::SafeDiv(a, b) => {
                 let (x, y) = (e(a, Prec::Product), e(b, Prec::Unary));
@@ -496,19 +544,22 @@ impl Emitter<'_> {
                     )
                 }
                 Func::Logistic => {
-                    let minus_a = match g.node(a) {
-                        Node::Neg(z) => e(z, Prec::Atom),
+                    let exp = match g.node(a) {
+                        Node::Neg(z) => self.method(z, "exp", TokenStream::new()),
+                        _ if self.typed[&a] => {
+                            let y = e(a, Prec::Unary);
+                            quote!((-#y).exp())
+                        }
                         _ => {
                             let y = e(a, Prec::Unary);
-                            quote!((-#y))
+                            quote!(f64::exp(-#y))
                         }
                     };
-                    (quote!(1.0 / (1.0 + #minus_a.exp())), Prec::Product)
+                    (quote!(1.0 / (1.0 + #exp)), Prec::Product)
                 }
                 _ => {
-                    let x = e(a, Prec::Atom);
-                    let m = proc_macro2::Ident::new(f.name(), Span::call_site());
-                    (quote!(#x.#m()), Prec::Atom)
+                    let m = self.method(a, f.name(), TokenStream::new());
+                    (m, Prec::Atom)
                 }
             },
         }
