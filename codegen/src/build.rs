@@ -77,6 +77,17 @@ impl Graph {
             let c = self.constant(ca + cb);
             return self.mul(c, ta);
         }
+        // A negative coefficient reads as a subtraction: a + (-c) t = a - c t.
+        if cb < 0.0 && self.as_const(a).is_none() {
+            let pos = self.constant(-cb);
+            let m = self.mul(pos, tb);
+            return self.sub(a, m);
+        }
+        if ca < 0.0 && self.as_const(b).is_none() {
+            let pos = self.constant(-ca);
+            let m = self.mul(pos, ta);
+            return self.sub(b, m);
+        }
         let (a, b) = self.ordered(a, b, |n| matches!(n, Node::Add(..) | Node::Sub(..)));
         // Constants gather at the front of a sum: c + (d + t) = (c + d) + t.
         if let Some(c) = self.as_const(a) {
@@ -127,6 +138,12 @@ impl Graph {
         if ta == tb {
             let c = self.constant(ca - cb);
             return self.mul(c, ta);
+        }
+        // a - (-c) t = a + c t.
+        if cb < 0.0 {
+            let pos = self.constant(-cb);
+            let m = self.mul(pos, tb);
+            return self.add(a, m);
         }
         // Cancellation against one summand: (x + y) - y = x, x - (x + y) = -y.
         if let Node::Add(x, y) = self.node(a) {
@@ -286,6 +303,15 @@ impl Graph {
             let q = self.safe_div(ta, b);
             let c = self.constant(ca);
             return self.mul(c, q);
+        }
+        // A constant numerator becomes a coefficient, so that it merges with the chain rule's
+        // factors (the norm gradient is p / |p|, not 2 p (0.5 / |p|)).
+        if let Some(c) = self.as_const(a)
+            && c != 1.0
+        {
+            let one = self.constant(1.0);
+            let q = self.safe_div(one, b);
+            return self.mul(a, q);
         }
         self.intern(Node::SafeDiv(a, b))
     }
