@@ -75,7 +75,8 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
     let n_in = model.n_in();
     let kind = model.kind;
     let g = &mut model.graph;
-    let lambda = (model.kind == Kind::Agent).then(|| g.vector("lambda", model.sides[0].states.len()));
+    let lambda =
+        (model.kind == Kind::Agent).then(|| g.vector("lambda", model.sides[0].states.len()));
     let v = Vectors {
         t: model.t,
         sides: model.sides.iter().map(|s| (s.x, s.u)).collect(),
@@ -102,7 +103,11 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
         .collect();
     // Terms acting on side i only are dropped from side j's gradients (thesis §7.2).
     let acting = |g: &mut Graph, c: crate::model::Cost, k: usize| {
-        if k == 0 { g.add(c.both, c.i_only) } else { c.both }
+        if k == 0 {
+            g.add(c.both, c.i_only)
+        } else {
+            c.both
+        }
     };
 
     // Costs.
@@ -197,7 +202,11 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
         );
         for k in 0..n_sides {
             let s = side_suffix(kind, k);
-            let h = if k == 0 { g.add(eq_both, eq_i) } else { eq_both };
+            let h = if k == 0 {
+                g.add(eq_both, eq_i)
+            } else {
+                eq_both
+            };
             let (x, u) = &side_vars[k];
             let dx = g.gradient(h, x);
             let du = g.gradient(h, u);
@@ -390,7 +399,12 @@ pub fn expand(mut model: Model) -> TokenStream {
     let sides = model.sides.iter().map(|s| {
         let n = &s.name;
         let st = str_array(&s.states.iter().map(|x| x.name.clone()).collect::<Vec<_>>());
-        let ct = str_array(&s.controls.iter().map(|x| x.name.clone()).collect::<Vec<_>>());
+        let ct = str_array(
+            &s.controls
+                .iter()
+                .map(|x| x.name.clone())
+                .collect::<Vec<_>>(),
+        );
         quote!(::denmpc::component::Side { name: #n, states: #st, controls: #ct })
     });
     let params = model.params.iter().map(|p| {
@@ -427,11 +441,29 @@ pub fn expand(mut model: Model) -> TokenStream {
         let (nx, nu) = (lit(s.states.len()), lit(s.controls.len()));
         let nx_id = format_ident!("NX{}", sfx);
         let nu_id = format_ident!("NU{}", sfx);
-        let states_id = format_ident!("STATES{}", if sfx.is_empty() { String::new() } else { format!("_{sfx}") });
-        let controls_id = format_ident!("CONTROLS{}", if sfx.is_empty() { String::new() } else { format!("_{sfx}") });
+        let states_id = format_ident!(
+            "STATES{}",
+            if sfx.is_empty() {
+                String::new()
+            } else {
+                format!("_{sfx}")
+            }
+        );
+        let controls_id = format_ident!(
+            "CONTROLS{}",
+            if sfx.is_empty() {
+                String::new()
+            } else {
+                format!("_{sfx}")
+            }
+        );
         let sn: Vec<&String> = s.states.iter().map(|n| &n.name).collect();
         let cn: Vec<&String> = s.controls.iter().map(|n| &n.name).collect();
-        let who = if sfx.is_empty() { String::new() } else { format!(" of agent `{}`", s.name) };
+        let who = if sfx.is_empty() {
+            String::new()
+        } else {
+            format!(" of agent `{}`", s.name)
+        };
         let d1 = docs(&format!("Number of states{who}."));
         let d2 = docs(&format!("Number of controls{who}."));
         let d3 = docs(&format!("State names{who}, in order."));
@@ -516,7 +548,13 @@ pub fn expand(mut model: Model) -> TokenStream {
         names
             .iter()
             .enumerate()
-            .map(|(k, n)| if k < side_dims.len() { quote!(#n) } else { quote!(_) })
+            .map(|(k, n)| {
+                if k < side_dims.len() {
+                    quote!(#n)
+                } else {
+                    quote!(_)
+                }
+            })
             .collect()
     };
     let (dx_pat, du_pat) = (pat(&dxs), pat(&dus));

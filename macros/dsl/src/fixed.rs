@@ -120,7 +120,11 @@ impl Parse for FixedDef {
 }
 
 fn type_label(ty: &Path) -> String {
-    let last = ty.segments.last().map(|s| s.ident.to_string()).unwrap_or_default();
+    let last = ty
+        .segments
+        .last()
+        .map(|s| s.ident.to_string())
+        .unwrap_or_default();
     let mut out = String::new();
     for (k, ch) in last.chars().enumerate() {
         if ch.is_uppercase() && k > 0 {
@@ -168,7 +172,11 @@ fn check_and_expand(def: &FixedDef) -> syn::Result<TokenStream> {
                 if e.agents.len() != want {
                     return Err(err(
                         e.keyword,
-                        format!("a {} names {want} agent(s), found {}", if want == 2 { "coupling" } else { "constraint" }, e.agents.len()),
+                        format!(
+                            "a {} names {want} agent(s), found {}",
+                            if want == 2 { "coupling" } else { "constraint" },
+                            e.agents.len()
+                        ),
                     ));
                 }
                 for a in &e.agents {
@@ -180,14 +188,29 @@ fn check_and_expand(def: &FixedDef) -> syn::Result<TokenStream> {
                     }
                 }
                 if want == 2 && e.agents[0] == e.agents[1] {
-                    return Err(err(e.agents[1].span(), "a coupling joins two different agents".into()));
+                    return Err(err(
+                        e.agents[1].span(),
+                        "a coupling joins two different agents".into(),
+                    ));
                 }
-                let names: Vec<String> = e.agents.iter().map(|a| a.to_string().to_uppercase()).collect();
-                format!("{}_{}{}", type_label(&e.ty), if want == 1 { "ON_" } else { "" }, names.join("_"))
+                let names: Vec<String> = e
+                    .agents
+                    .iter()
+                    .map(|a| a.to_string().to_uppercase())
+                    .collect();
+                format!(
+                    "{}_{}{}",
+                    type_label(&e.ty),
+                    if want == 1 { "ON_" } else { "" },
+                    names.join("_")
+                )
             }
         };
         if labels.contains(&label) {
-            return Err(err(e.keyword, format!("this component is declared twice ({label})")));
+            return Err(err(
+                e.keyword,
+                format!("this component is declared twice ({label})"),
+            ));
         }
         labels.push(label);
     }
@@ -218,7 +241,12 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
         (quote!(0), quote!(0), quote!(0), quote!(0), quote!(0));
     for (e, label) in def.entries.iter().zip(labels) {
         let ty = &e.ty;
-        let (p, eq, aux, naux) = (id("P", label), id("EQ", label), id("AUX", label), id("NAUX", label));
+        let (p, eq, aux, naux) = (
+            id("P", label),
+            id("EQ", label),
+            id("AUX", label),
+            id("NAUX", label),
+        );
         let what = label.to_lowercase();
         let (dp, deq, daux) = (
             format!(" First parameter of `{what}` in `params`."),
@@ -255,11 +283,25 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
             // Name bindings of each side, checked at compile time.
             for (k, a) in e.agents.iter().enumerate() {
                 let aty = agent_ty(a).expect("checked");
-                let sfx = if e.kind == EntryKind::Coupling { ["_I", "_J"][k] } else { "" };
-                let n_sfx = if e.kind == EntryKind::Coupling { ["I", "J"][k] } else { "" };
-                let (states, controls) = (format_ident!("STATES{}", sfx), format_ident!("CONTROLS{}", sfx));
+                let sfx = if e.kind == EntryKind::Coupling {
+                    ["_I", "_J"][k]
+                } else {
+                    ""
+                };
+                let n_sfx = if e.kind == EntryKind::Coupling {
+                    ["I", "J"][k]
+                } else {
+                    ""
+                };
+                let (states, controls) = (
+                    format_ident!("STATES{}", sfx),
+                    format_ident!("CONTROLS{}", sfx),
+                );
                 let (nx, nu) = (format_ident!("NX{}", n_sfx), format_ident!("NU{}", n_sfx));
-                let (bx, bu) = (id("BIND_X", &format!("{label}_{k}")), id("BIND_U", &format!("{label}_{k}")));
+                let (bx, bu) = (
+                    id("BIND_X", &format!("{label}_{k}")),
+                    id("BIND_U", &format!("{label}_{k}")),
+                );
                 let ty_name = quote!(#ty).to_string().replace(' ', "");
                 let what = if e.kind == EntryKind::Coupling {
                     format!("coupling `{ty_name}` side {}", ["i", "j"][k])
@@ -267,8 +309,12 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                     format!("constraint `{ty_name}`")
                 };
                 let agent_name = quote!(#aty).to_string().replace(' ', "");
-                let mx = format!("ocp `{name}`: {what} reads a state that agent `{a}` ({agent_name}) does not have");
-                let mu = format!("ocp `{name}`: {what} reads a control that agent `{a}` ({agent_name}) does not have");
+                let mx = format!(
+                    "ocp `{name}`: {what} reads a state that agent `{a}` ({agent_name}) does not have"
+                );
+                let mu = format!(
+                    "ocp `{name}`: {what} reads a control that agent `{a}` ({agent_name}) does not have"
+                );
                 checks.extend(quote!(let _ = #name::#bx; let _ = #name::#bu;));
                 consts.extend(quote_spanned! {e.keyword=>
                     const #bx: [usize; <#ty>::#nx] =
@@ -310,7 +356,12 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
     let mut modular = TokenStream::new();
     for (e, label) in def.entries.iter().zip(labels) {
         let ty = &e.ty;
-        let (p, eq, aux, naux) = (id("P", label), id("EQ", label), id("AUX", label), id("NAUX", label));
+        let (p, eq, aux, naux) = (
+            id("P", label),
+            id("EQ", label),
+            id("AUX", label),
+            id("NAUX", label),
+        );
         let params = quote!(arr::<{ <#ty>::NP }>(&self.params, Self::#p)?);
         let handle = format_ident!("h_{}", label.to_lowercase());
         let label_str = label.to_lowercase();

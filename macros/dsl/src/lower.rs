@@ -69,11 +69,9 @@ impl Value {
         match self {
             Value::Scalar(_) => "a scalar".into(),
             Value::Vector(v) => format!("a vector of length {}", v.len()),
-            Value::Matrix(m) => format!(
-                "a {}x{} matrix",
-                m.len(),
-                m.first().map_or(0, |r| r.len())
-            ),
+            Value::Matrix(m) => {
+                format!("a {}x{} matrix", m.len(), m.first().map_or(0, |r| r.len()))
+            }
             Value::Closure(_) => "a function".into(),
         }
     }
@@ -208,7 +206,10 @@ impl Lowerer<'_> {
             Value::Vector(v) => Ok(v),
             v => self.error(
                 e.span(),
-                format!("{what} must be a scalar or a vector, but this is {}", v.shape()),
+                format!(
+                    "{what} must be a scalar or a vector, but this is {}",
+                    v.shape()
+                ),
             ),
         }
     }
@@ -400,12 +401,19 @@ impl Lowerer<'_> {
             _ => {
                 return self.error(
                     base.span(),
-                    format!("`{base}` is not an agent of this coupling (its agents are `i` and `j`)"),
+                    format!(
+                        "`{base}` is not an agent of this coupling (its agents are `i` and `j`)"
+                    ),
                 );
             }
         };
         let m = member.to_string();
-        if let Some((_, id)) = side.states.iter().chain(&side.controls).find(|(n, _)| *n == m) {
+        if let Some((_, id)) = side
+            .states
+            .iter()
+            .chain(&side.controls)
+            .find(|(n, _)| *n == m)
+        {
             return Ok(Value::Scalar(*id));
         }
         match m.as_str() {
@@ -623,8 +631,8 @@ impl Lowerer<'_> {
             }
             (Value::Matrix(a), Value::Matrix(b)) => match op {
                 Op::Add | Op::Sub => {
-                    let same = a.len() == b.len()
-                        && a.first().map(Vec::len) == b.first().map(Vec::len);
+                    let same =
+                        a.len() == b.len() && a.first().map(Vec::len) == b.first().map(Vec::len);
                     if !same {
                         let (sa, sb) = (Value::Matrix(a).shape(), Value::Matrix(b).shape());
                         return self.error(span, format!("`{sym}` of {sa} and {sb}"));
@@ -632,7 +640,12 @@ impl Lowerer<'_> {
                     Ok(Value::Matrix(
                         a.into_iter()
                             .zip(b)
-                            .map(|(ra, rb)| ra.into_iter().zip(rb).map(|(x, y)| apply(g, x, y)).collect())
+                            .map(|(ra, rb)| {
+                                ra.into_iter()
+                                    .zip(rb)
+                                    .map(|(x, y)| apply(g, x, y))
+                                    .collect()
+                            })
                             .collect(),
                     ))
                 }
@@ -807,17 +820,16 @@ impl Lowerer<'_> {
             ("transpose", Some(Value::Matrix(m)), None) => {
                 let cols = m.first().map_or(0, Vec::len);
                 Ok(Value::Matrix(
-                    (0..cols).map(|c| m.iter().map(|r| r[c]).collect()).collect(),
+                    (0..cols)
+                        .map(|c| m.iter().map(|r| r[c]).collect())
+                        .collect(),
                 ))
             }
             (_, a, b) => {
                 let shapes: Vec<String> = [a, b].into_iter().flatten().map(|v| v.shape()).collect();
                 self.error(
                     span,
-                    format!(
-                        "`{key}` cannot take {}: {usage}",
-                        shapes.join(" and ")
-                    ),
+                    format!("`{key}` cannot take {}: {usage}", shapes.join(" and ")),
                 )
             }
         }

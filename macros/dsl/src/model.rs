@@ -210,12 +210,18 @@ impl Checker<'_> {
     fn declare(&mut self, ident: &Ident, origin: Origin) -> bool {
         let name = ident.to_string();
         if let Some((_, what)) = RESERVED.iter().find(|(r, _)| *r == name) {
-            self.error(ident.span(), format!("`{name}` is reserved ({what}); choose another name"));
+            self.error(
+                ident.span(),
+                format!("`{name}` is reserved ({what}); choose another name"),
+            );
             return false;
         }
         if let Some((prev, _)) = self.declared.get(&name) {
             let prev = prev.describe();
-            self.error(ident.span(), format!("`{name}` is already declared as {prev}"));
+            self.error(
+                ident.span(),
+                format!("`{name}` is already declared as {prev}"),
+            );
             return false;
         }
         self.declared.insert(name, (origin, ident.span()));
@@ -359,7 +365,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             for n in s.states.iter().chain(&s.controls) {
                 let name = n.name.to_string();
                 if seen.contains(&name) {
-                    c.error(n.name.span(), format!("agent `{}` declares `{name}` twice", s.name));
+                    c.error(
+                        n.name.span(),
+                        format!("agent `{}` declares `{name}` twice", s.name),
+                    );
                 }
                 seen.push(name);
             }
@@ -394,7 +403,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         .map(|(n, (o, _))| (n.clone(), Binding::NotConstant(*o)))
         .collect();
     let pi = c.graph.constant(std::f64::consts::PI);
-    const_env.insert("pi".into(), Binding::Value(Value::Scalar(pi), Origin::Builtin));
+    const_env.insert(
+        "pi".into(),
+        Binding::Value(Value::Scalar(pi), Origin::Builtin),
+    );
     let mut params = Vec::new();
     let mut defaults = Vec::new();
     for p in &param_decls {
@@ -421,7 +433,8 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     let mut methods: HashMap<String, Method> = HashMap::new();
     for item in &def.items {
         if let ItemKind::Inequality(name, _, m) = &item.kind
-            && let Some(method) = method_params(&mut c, &const_env, name, m, &mut params, &mut defaults)
+            && let Some(method) =
+                method_params(&mut c, &const_env, name, m, &mut params, &mut defaults)
         {
             methods.insert(name.to_string(), method);
         }
@@ -434,8 +447,11 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         let ItemKind::ParamSet(set, values) = &item.kind else {
             continue;
         };
-        if param_sets.iter().any(|(n, _, _)| *n == set.to_string()) {
-            c.error(set.span(), format!("parameter set `{set}` is defined twice"));
+        if param_sets.iter().any(|(n, _, _)| set == n) {
+            c.error(
+                set.span(),
+                format!("parameter set `{set}` is defined twice"),
+            );
             continue;
         }
         let mut v = defaults.clone();
@@ -445,14 +461,19 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             let Some((pm, _)) = params.iter().find(|(p, _)| p.name == key) else {
                 let what = c.declared.get(&key).map(|(o, _)| o.describe());
                 let msg = match what {
-                    Some(what) => format!("parameter set `{set}`: `{key}` is {what}, not a parameter"),
+                    Some(what) => {
+                        format!("parameter set `{set}`: `{key}` is {what}, not a parameter")
+                    }
                     None => format!("parameter set `{set}`: unknown parameter `{key}`"),
                 };
                 c.error(name.span(), msg);
                 continue;
             };
             if assigned.contains(&key) {
-                c.error(name.span(), format!("parameter set `{set}`: `{key}` is set twice"));
+                c.error(
+                    name.span(),
+                    format!("parameter set `{set}`: `{key}` is set twice"),
+                );
                 continue;
             }
             assigned.push(key.clone());
@@ -464,7 +485,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             if values.len() != len {
                 c.error(
                     value.span(),
-                    format!("parameter set `{set}`: `{key}` has {len} entries, this value has {}", values.len()),
+                    format!(
+                        "parameter set `{set}`: `{key}` has {len} entries, this value has {}",
+                        values.len()
+                    ),
                 );
                 continue;
             }
@@ -475,9 +499,15 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
 
     // The environment of expressions.
     let mut env = Env::new();
-    env.insert("pi".into(), Binding::Value(Value::Scalar(pi), Origin::Builtin));
+    env.insert(
+        "pi".into(),
+        Binding::Value(Value::Scalar(pi), Origin::Builtin),
+    );
     let t_node = c.graph.var(t, 0);
-    env.insert("t".into(), Binding::Value(Value::Scalar(t_node), Origin::Builtin));
+    env.insert(
+        "t".into(),
+        Binding::Value(Value::Scalar(t_node), Origin::Builtin),
+    );
     for (pm, is_vector) in &params {
         let entries: Vec<Id> = (pm.offset..pm.offset + pm.len)
             .map(|k| c.graph.var(p, k))
@@ -507,19 +537,37 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         let xs = c.graph.vars(s.x);
         let us = c.graph.vars(s.u);
         for (n, &id) in s.states.iter().zip(&xs) {
-            env.insert(n.name.clone(), Binding::Value(Value::Scalar(id), Origin::State));
+            env.insert(
+                n.name.clone(),
+                Binding::Value(Value::Scalar(id), Origin::State),
+            );
         }
         for (n, &id) in s.controls.iter().zip(&us) {
-            env.insert(n.name.clone(), Binding::Value(Value::Scalar(id), Origin::Control));
+            env.insert(
+                n.name.clone(),
+                Binding::Value(Value::Scalar(id), Origin::Control),
+            );
         }
-        env.insert("states".into(), Binding::Value(Value::Vector(xs), Origin::Builtin));
-        env.insert("controls".into(), Binding::Value(Value::Vector(us), Origin::Builtin));
+        env.insert(
+            "states".into(),
+            Binding::Value(Value::Vector(xs), Origin::Builtin),
+        );
+        env.insert(
+            "controls".into(),
+            Binding::Value(Value::Vector(us), Origin::Builtin),
+        );
     }
 
     // Pass 2: definitions, in source order.
     let zero = c.graph.constant(0.0);
-    let mut stage = Cost { both: zero, i_only: zero };
-    let mut final_cost = Cost { both: zero, i_only: zero };
+    let mut stage = Cost {
+        both: zero,
+        i_only: zero,
+    };
+    let mut final_cost = Cost {
+        both: zero,
+        i_only: zero,
+    };
     let mut final_seen: Option<Span> = None;
     let mut dynamics: Option<Vec<Id>> = None;
     let mut dynamics_seen = false;
@@ -537,7 +585,9 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                     | ItemKind::Equality(..)
                     | ItemKind::Inequality(..)
             );
-        let acts_on = c.check_attrs(&item.attrs, allow).or(component_acts_on.clone());
+        let acts_on = c
+            .check_attrs(&item.attrs, allow)
+            .or(component_acts_on.clone());
         let i_only = match &acts_on {
             None => false,
             Some(side) if sides.first().is_some_and(|s| *side == s.name) => true,
@@ -550,7 +600,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                         names.first().unwrap_or(&"i")
                     )
                 } else {
-                    format!("`#[acts_on({side})]` names no agent of this coupling ({})", names.join(", "))
+                    format!(
+                        "`#[acts_on({side})]` names no agent of this coupling ({})",
+                        names.join(", ")
+                    )
                 };
                 c.error(side.span(), msg);
                 false
@@ -585,7 +638,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                 if kind != Kind::Agent {
                     c.error(
                         item.keyword,
-                        format!("a {} has no dynamics; dynamics belong to an agent", kind.word()),
+                        format!(
+                            "a {} has no dynamics; dynamics belong to an agent",
+                            kind.word()
+                        ),
                     );
                     continue;
                 }
@@ -601,7 +657,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                 let what = if is_final { "final_cost" } else { "stage_cost" };
                 if is_final {
                     if let Some(_prev) = final_seen {
-                        c.error(item.keyword, "`final_cost` is defined twice; add the terms in one expression");
+                        c.error(
+                            item.keyword,
+                            "`final_cost` is defined twice; add the terms in one expression",
+                        );
                         continue;
                     }
                     final_seen = Some(item.keyword);
@@ -616,7 +675,11 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                     );
                     continue;
                 }
-                let target = if is_final { &mut final_cost } else { &mut stage };
+                let target = if is_final {
+                    &mut final_cost
+                } else {
+                    &mut stage
+                };
                 if i_only {
                     target.i_only = c.graph.add(target.i_only, v);
                 } else {
@@ -667,7 +730,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         }
     }
     if kind == Kind::Agent && !dynamics_seen && !own_states.is_empty() {
-        c.error(def.name.span(), "an agent needs `dynamics { .. }` defining the derivative of every state");
+        c.error(
+            def.name.span(),
+            "an agent needs `dynamics { .. }` defining the derivative of every state",
+        );
     }
     if kind != Kind::Agent
         && c.errors.is_empty()
@@ -740,7 +806,10 @@ fn method_params(
             continue;
         };
         if seen.contains(&n) {
-            c.error(name.span(), format!("inequality `{ineq}`: option `{n}` given twice"));
+            c.error(
+                name.span(),
+                format!("inequality `{ineq}`: option `{n}` given twice"),
+            );
             ok = false;
             continue;
         }
@@ -750,14 +819,21 @@ fn method_params(
             .constant(const_env, value, &format!("option `{n}`"))
         {
             Ok(v) if v.len() == 1 => {
-                if !(v[0] > 0.0) {
-                    c.error(value.span(), format!("inequality `{ineq}`: option `{n}` must be positive"));
+                // Written so that NaN (never produced by constant folding) also fails.
+                if v[0].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                    c.error(
+                        value.span(),
+                        format!("inequality `{ineq}`: option `{n}` must be positive"),
+                    );
                     ok = false;
                 }
                 values[k] = v[0];
             }
             Ok(_) => {
-                c.error(value.span(), format!("inequality `{ineq}`: option `{n}` must be a scalar"));
+                c.error(
+                    value.span(),
+                    format!("inequality `{ineq}`: option `{n}` must be a scalar"),
+                );
                 ok = false;
             }
             Err(_) => ok = false,
@@ -809,7 +885,10 @@ fn lower_dynamics(
             if rows.len() != n {
                 c.error(
                     e.span(),
-                    format!("`dynamics` has {} entries but the agent has {n} states", rows.len()),
+                    format!(
+                        "`dynamics` has {} entries but the agent has {n} states",
+                        rows.len()
+                    ),
                 );
                 return None;
             }
@@ -833,11 +912,17 @@ fn lower_dynamics(
                     continue;
                 };
                 if rows[k].is_some() {
-                    c.error(name.span(), format!("`dynamics`: state `{key}` has two equations"));
+                    c.error(
+                        name.span(),
+                        format!("`dynamics`: state `{key}` has two equations"),
+                    );
                     failed = true;
                     continue;
                 }
-                match c.lowerer().scalar(env, e, &format!("the derivative of `{key}`")) {
+                match c
+                    .lowerer()
+                    .scalar(env, e, &format!("the derivative of `{key}`"))
+                {
                     Ok(v) => rows[k] = Some(v),
                     Err(_) => failed = true,
                 }
@@ -879,8 +964,15 @@ fn lower_constraint(
     name: &str,
 ) -> Option<Vec<Id>> {
     let Expr::Binary(b) = e else {
-        let form = if is_eq { "`a == b`" } else { "`a <= b` or `a >= b`" };
-        c.error(e.span(), format!("{label} `{name}` must have the form {form}"));
+        let form = if is_eq {
+            "`a == b`"
+        } else {
+            "`a <= b` or `a >= b`"
+        };
+        c.error(
+            e.span(),
+            format!("{label} `{name}` must have the form {form}"),
+        );
         return None;
     };
     let flip = match (&b.op, is_eq) {
@@ -894,8 +986,15 @@ fn lower_constraint(
             return None;
         }
         _ => {
-            let form = if is_eq { "`a == b`" } else { "`a <= b` or `a >= b`" };
-            c.error(b.op.span(), format!("{label} `{name}` must have the form {form}"));
+            let form = if is_eq {
+                "`a == b`"
+            } else {
+                "`a <= b` or `a >= b`"
+            };
+            c.error(
+                b.op.span(),
+                format!("{label} `{name}` must have the form {form}"),
+            );
             return None;
         }
     };
@@ -921,7 +1020,11 @@ fn lower_constraint(
     if lr.len() != rr.len() {
         c.error(
             b.op.span(),
-            format!("{label} `{name}` compares vectors of lengths {} and {}", lr.len(), rr.len()),
+            format!(
+                "{label} `{name}` compares vectors of lengths {} and {}",
+                lr.len(),
+                rr.len()
+            ),
         );
         return None;
     }
@@ -957,7 +1060,10 @@ fn destructure(c: &mut Checker<'_>, env: &Env, n: usize, value: &Expr) -> Option
         if t.elems.len() != n {
             c.error(
                 value.span(),
-                format!("`let` binds {n} names but the tuple has {} values", t.elems.len()),
+                format!(
+                    "`let` binds {n} names but the tuple has {} values",
+                    t.elems.len()
+                ),
             );
             return None;
         }

@@ -13,7 +13,11 @@ fn fails(kind: Kind, body: &str, expect: &str) {
     match check_source(kind, &src) {
         Ok(_) => panic!("expected an error containing {expect:?} for:\n{src}"),
         Err(messages) => {
-            assert_eq!(messages.len(), 1, "one mistake, one error; got {messages:#?}");
+            assert_eq!(
+                messages.len(),
+                1,
+                "one mistake, one error; got {messages:#?}"
+            );
             assert!(
                 messages[0].contains(expect),
                 "message {:?} lacks {expect:?}",
@@ -38,7 +42,10 @@ fn passes(kind: Kind, body: &str) {
 
 #[test]
 fn valid_components() {
-    passes(Kind::Agent, "state x, v; control u; dynamics { x = v, v = u }");
+    passes(
+        Kind::Agent,
+        "state x, v; control u; dynamics { x = v, v = u }",
+    );
     passes(
         Kind::Agent,
         "state x, v; control u; param k = 2, w = [1, 2];
@@ -55,14 +62,26 @@ fn valid_components() {
          #[acts_on(i)] stage_cost = sq(norm([i.x - j.x, i.y - j.y]) - d);
          inequality lim: j.u <= 1, sigmoid(kappa_a = 5);",
     );
-    passes(Kind::Constraint, "control u; inequality lim: sq(u) <= 1, auxiliary(reward = 1e-3);");
+    passes(
+        Kind::Constraint,
+        "control u; inequality lim: sq(u) <= 1, auxiliary(reward = 1e-3);",
+    );
 }
 
 #[test]
 fn unknown_names() {
-    agent_fails("dynamics { x = vv, v = u }", "unknown name `vv`; did you mean `v`?");
-    agent_fails("dynamics { x = v, v = u } stage_cost = frob(x);", "unknown function `frob`");
-    agent_fails("dynamics { x = v, v = u, y = 1 }", "`dynamics`: unknown state `y`");
+    agent_fails(
+        "dynamics { x = vv, v = u }",
+        "unknown name `vv`; did you mean `v`?",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = frob(x);",
+        "unknown function `frob`",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u, y = 1 }",
+        "`dynamics`: unknown state `y`",
+    );
     fails(
         Kind::Coupling,
         "agent i { state x; } agent j { state x; } stage_cost = sq(i.x - j.zz);",
@@ -77,11 +96,26 @@ fn unknown_names() {
 
 #[test]
 fn duplicate_and_reserved_names() {
-    agent_fails("param x = 1; dynamics { x = v, v = u }", "`x` is already declared as a state");
-    agent_fails("control v2, v2; dynamics { x = v, v = u }", "`v2` is already declared as a control");
-    agent_fails("param t = 1; dynamics { x = v, v = u }", "`t` is reserved (time)");
-    agent_fails("let u = 2; dynamics { x = v, v = u }", "`u` is already declared as a control");
-    agent_fails("dynamics { x = v, v = u, x = 1 }", "state `x` has two equations");
+    agent_fails(
+        "param x = 1; dynamics { x = v, v = u }",
+        "`x` is already declared as a state",
+    );
+    agent_fails(
+        "control v2, v2; dynamics { x = v, v = u }",
+        "`v2` is already declared as a control",
+    );
+    agent_fails(
+        "param t = 1; dynamics { x = v, v = u }",
+        "`t` is reserved (time)",
+    );
+    agent_fails(
+        "let u = 2; dynamics { x = v, v = u }",
+        "`u` is already declared as a control",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u, x = 1 }",
+        "state `x` has two equations",
+    );
     agent_fails(
         "dynamics { x = v, v = u } inequality a: u <= 1, barrier(); inequality a: u >= -1, barrier();",
         "constraint `a` is defined twice",
@@ -90,72 +124,188 @@ fn duplicate_and_reserved_names() {
 
 #[test]
 fn dynamics_rules() {
-    agent_fails("dynamics { x = v }", "`dynamics` has 1 equation but the agent has 2 states: no equation for `v`");
-    agent_fails("dynamics = [v, u, 0];", "`dynamics` has 3 entries but the agent has 2 states");
-    agent_fails("dynamics { x = v, k = u }", "`k` is a parameter, not a state");
-    agent_fails("dynamics { x = v, v = [u, u] }", "the derivative of `v` must be a scalar");
+    agent_fails(
+        "dynamics { x = v }",
+        "`dynamics` has 1 equation but the agent has 2 states: no equation for `v`",
+    );
+    agent_fails(
+        "dynamics = [v, u, 0];",
+        "`dynamics` has 3 entries but the agent has 2 states",
+    );
+    agent_fails(
+        "dynamics { x = v, k = u }",
+        "`k` is a parameter, not a state",
+    );
+    agent_fails(
+        "dynamics { x = v, v = [u, u] }",
+        "the derivative of `v` must be a scalar",
+    );
     agent_fails("", "an agent needs `dynamics { .. }`");
-    fails(Kind::Agent, "control u; dynamics = [];", "an agent needs at least one `state`");
-    fails(Kind::Constraint, "state x; dynamics { x = 1 }", "a constraint has no dynamics");
+    fails(
+        Kind::Agent,
+        "control u; dynamics = [];",
+        "an agent needs at least one `state`",
+    );
+    fails(
+        Kind::Constraint,
+        "state x; dynamics { x = 1 }",
+        "a constraint has no dynamics",
+    );
 }
 
 #[test]
 fn shapes() {
-    agent_fails("dynamics { x = v, v = u } stage_cost = [x, v];", "`stage_cost` must be a scalar, but this is a vector of length 2");
-    agent_fails("dynamics { x = v, v = u } stage_cost = norm([x, v] + [1, 2, 3]);", "`+` of vectors of different lengths (2 and 3)");
-    agent_fails("dynamics { x = v, v = u } stage_cost = [x, v][2];", "index 2 out of bounds for length 2");
-    agent_fails("dynamics { x = v, v = u } stage_cost = [x, v][k];", "indices must be integer literals");
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = [x, v];",
+        "`stage_cost` must be a scalar, but this is a vector of length 2",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = norm([x, v] + [1, 2, 3]);",
+        "`+` of vectors of different lengths (2 and 3)",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = [x, v][2];",
+        "index 2 out of bounds for length 2",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = [x, v][k];",
+        "indices must be integer literals",
+    );
     agent_fails(
         "dynamics { x = v, v = u } stage_cost = sum([[1, 0], [0, 1]] * [x, v, u]);",
         "cannot multiply a 2x2 matrix by a vector of length 3",
     );
-    agent_fails("dynamics { x = v, v = u } stage_cost = atan2(x);", "`atan2` takes 2 arguments, found 1");
-    agent_fails("let f = |a| a; dynamics { x = v, v = f(u, u) }", "`f` takes 1 argument, found 2");
-    agent_fails("dynamics { x = v, v = u } stage_cost = quad([x, v], [1, 2, 3]);", "`quad(v, w)` needs weights w of the length of v (2)");
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = atan2(x);",
+        "`atan2` takes 2 arguments, found 1",
+    );
+    agent_fails(
+        "let f = |a| a; dynamics { x = v, v = f(u, u) }",
+        "`f` takes 1 argument, found 2",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = quad([x, v], [1, 2, 3]);",
+        "`quad(v, w)` needs weights w of the length of v (2)",
+    );
 }
 
 #[test]
 fn expressions_the_engine_cannot_differentiate() {
-    agent_fails("dynamics { x = v, v = floor(u) }", "`floor` cannot be differentiated");
-    agent_fails("dynamics { x = v, v = u } stage_cost = x ^ 2;", "`^` is bitwise XOR");
-    agent_fails("dynamics { x = v, v = if u > 0.0 { u } else { 0.0 } }", "conditionals are not differentiable");
-    agent_fails("dynamics { x = v, v = pow(u, x) }", "the exponent of `pow` must be a constant");
-    agent_fails("dynamics { x = v, v = u % 2.0 }", "`%` is not differentiable");
+    agent_fails(
+        "dynamics { x = v, v = floor(u) }",
+        "`floor` cannot be differentiated",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = x ^ 2;",
+        "`^` is bitwise XOR",
+    );
+    agent_fails(
+        "dynamics { x = v, v = if u > 0.0 { u } else { 0.0 } }",
+        "conditionals are not differentiable",
+    );
+    agent_fails(
+        "dynamics { x = v, v = pow(u, x) }",
+        "the exponent of `pow` must be a constant",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u % 2.0 }",
+        "`%` is not differentiable",
+    );
 }
 
 #[test]
 fn constraint_rules() {
-    agent_fails("dynamics { x = v, v = u } inequality a: u <= 1, penalty(q = 1);", "unknown handling `penalty`");
-    agent_fails("dynamics { x = v, v = u } inequality a: u <= 1, barrier(wieght = 1);", "`barrier` has no option `wieght` (options: weight, delta)");
-    agent_fails("dynamics { x = v, v = u } inequality a: u < 1, barrier();", "strict comparisons are not distinguished");
-    agent_fails("dynamics { x = v, v = u } inequality a: u + 1, barrier();", "must have the form `a <= b` or `a >= b`");
-    agent_fails("dynamics { x = v, v = u } equality a: u <= 1;", "must have the form `a == b`");
-    agent_fails("dynamics { x = v, v = u } inequality a: u <= 1, barrier(weight = -1);", "option `weight` must be positive");
-    agent_fails("dynamics { x = v, v = u } final_cost = sq(u);", "`final_cost` depends on control `u`");
-    agent_fails("dynamics { x = v, v = u } stage_cost = x < 1;", "comparisons are only allowed");
+    agent_fails(
+        "dynamics { x = v, v = u } inequality a: u <= 1, penalty(q = 1);",
+        "unknown handling `penalty`",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality a: u <= 1, barrier(wieght = 1);",
+        "`barrier` has no option `wieght` (options: weight, delta)",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality a: u < 1, barrier();",
+        "strict comparisons are not distinguished",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality a: u + 1, barrier();",
+        "must have the form `a <= b` or `a >= b`",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } equality a: u <= 1;",
+        "must have the form `a == b`",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality a: u <= 1, barrier(weight = -1);",
+        "option `weight` must be positive",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } final_cost = sq(u);",
+        "`final_cost` depends on control `u`",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = x < 1;",
+        "comparisons are only allowed",
+    );
 }
 
 #[test]
 fn parameters() {
-    agent_fails("param w = x; dynamics { x = v, v = u }", "`x` is a state and cannot appear in a constant");
-    agent_fails("param_set s { kk = 1 } dynamics { x = v, v = u }", "parameter set `s`: unknown parameter `kk`");
-    agent_fails("param_set s { k = [1, 2] } dynamics { x = v, v = u }", "`k` has 1 entries, this value has 2");
-    agent_fails("param_set s { x = 1 } dynamics { x = v, v = u }", "`x` is a state, not a parameter");
+    agent_fails(
+        "param w = x; dynamics { x = v, v = u }",
+        "`x` is a state and cannot appear in a constant",
+    );
+    agent_fails(
+        "param_set s { kk = 1 } dynamics { x = v, v = u }",
+        "parameter set `s`: unknown parameter `kk`",
+    );
+    agent_fails(
+        "param_set s { k = [1, 2] } dynamics { x = v, v = u }",
+        "`k` has 1 entries, this value has 2",
+    );
+    agent_fails(
+        "param_set s { x = 1 } dynamics { x = v, v = u }",
+        "`x` is a state, not a parameter",
+    );
 }
 
 #[test]
 fn couplings() {
-    fails(Kind::Coupling, "agent i { state x; } stage_cost = sq(i.x);", "a coupling needs exactly two agents");
-    fails(Kind::Coupling, "state x; agent i { state x; } agent j { state x; }", "a coupling declares states and controls per agent");
+    fails(
+        Kind::Coupling,
+        "agent i { state x; } stage_cost = sq(i.x);",
+        "a coupling needs exactly two agents",
+    );
+    fails(
+        Kind::Coupling,
+        "state x; agent i { state x; } agent j { state x; }",
+        "a coupling declares states and controls per agent",
+    );
     fails(
         Kind::Coupling,
         "agent i { state x; } agent j { state x; } #[acts_on(k)] stage_cost = sq(i.x - j.x);",
         "`#[acts_on(k)]` names no agent of this coupling",
     );
-    fails(Kind::Agent, "state x; #[acts_on(i)] dynamics { x = 1 }", "`#[acts_on(..)]` is only allowed in couplings");
-    fails(Kind::Constraint, "agent i { state x; }", "`agent i { .. }` declares a side of a coupling");
-    fails(Kind::Constraint, "state x;", "defines no cost and no constraint");
-    fails(Kind::Coupling, "agent i { state x, x; } agent j { state x; } stage_cost = 0;", "agent `i` declares `x` twice");
+    fails(
+        Kind::Agent,
+        "state x; #[acts_on(i)] dynamics { x = 1 }",
+        "`#[acts_on(..)]` is only allowed in couplings",
+    );
+    fails(
+        Kind::Constraint,
+        "agent i { state x; }",
+        "`agent i { .. }` declares a side of a coupling",
+    );
+    fails(
+        Kind::Constraint,
+        "state x;",
+        "defines no cost and no constraint",
+    );
+    fails(
+        Kind::Coupling,
+        "agent i { state x, x; } agent j { state x; } stage_cost = 0;",
+        "agent `i` declares `x` twice",
+    );
 }
 
 #[test]
