@@ -24,6 +24,30 @@ impl Hmy {
     ];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `yaw`.
+    pub const STATE_YAW: usize = 3;
+    /// Index of state `vx`.
+    pub const STATE_VX: usize = 4;
+    /// Index of state `vy`.
+    pub const STATE_VY: usize = 5;
+    /// Index of state `vz`.
+    pub const STATE_VZ: usize = 6;
+    /// Index of state `wyaw`.
+    pub const STATE_WYAW: usize = 7;
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `ax` in the parameter vector.
     pub const P_AX: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `bx` in the parameter vector.
@@ -569,6 +593,26 @@ impl Rhmy {
     pub const STATES: [&'static str; 6] = ["x", "y", "z", "yaw", "vx", "vy"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `yaw`.
+    pub const STATE_YAW: usize = 3;
+    /// Index of state `vx`.
+    pub const STATE_VX: usize = 4;
+    /// Index of state `vy`.
+    pub const STATE_VY: usize = 5;
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `ax` in the parameter vector.
     pub const P_AX: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `bx` in the parameter vector.
@@ -1175,6 +1219,28 @@ impl Rhmdv {
     pub const STATES: [&'static str; 7] = ["x", "y", "z", "ox", "oy", "vx", "vy"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `ox`.
+    pub const STATE_OX: usize = 3;
+    /// Index of state `oy`.
+    pub const STATE_OY: usize = 4;
+    /// Index of state `vx`.
+    pub const STATE_VX: usize = 5;
+    /// Index of state `vy`.
+    pub const STATE_VY: usize = 6;
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `ax` in the parameter vector.
     pub const P_AX: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `bx` in the parameter vector.
@@ -1698,6 +1764,32 @@ impl Hmdv {
     ];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `ox`.
+    pub const STATE_OX: usize = 3;
+    /// Index of state `oy`.
+    pub const STATE_OY: usize = 4;
+    /// Index of state `vx`.
+    pub const STATE_VX: usize = 5;
+    /// Index of state `vy`.
+    pub const STATE_VY: usize = 6;
+    /// Index of state `vz`.
+    pub const STATE_VZ: usize = 7;
+    /// Index of state `wyaw`.
+    pub const STATE_WYAW: usize = 8;
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `ax` in the parameter vector.
     pub const P_AX: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `bx` in the parameter vector.

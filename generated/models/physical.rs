@@ -28,6 +28,38 @@ impl PhysicalEuler {
     ];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["thrust", "tau_x", "tau_y", "tau_z"];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `vx`.
+    pub const STATE_VX: usize = 3;
+    /// Index of state `vy`.
+    pub const STATE_VY: usize = 4;
+    /// Index of state `vz`.
+    pub const STATE_VZ: usize = 5;
+    /// Index of state `roll`.
+    pub const STATE_ROLL: usize = 6;
+    /// Index of state `pitch`.
+    pub const STATE_PITCH: usize = 7;
+    /// Index of state `yaw`.
+    pub const STATE_YAW: usize = 8;
+    /// Index of state `p`.
+    pub const STATE_P: usize = 9;
+    /// Index of state `q`.
+    pub const STATE_Q: usize = 10;
+    /// Index of state `r`.
+    pub const STATE_R: usize = 11;
+    /// Index of control `thrust`.
+    pub const CONTROL_THRUST: usize = 0;
+    /// Index of control `tau_x`.
+    pub const CONTROL_TAU_X: usize = 1;
+    /// Index of control `tau_y`.
+    pub const CONTROL_TAU_Y: usize = 2;
+    /// Index of control `tau_z`.
+    pub const CONTROL_TAU_Z: usize = 3;
     /// Entries of parameter `g` in the parameter vector.
     pub const P_G: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `m` in the parameter vector.
@@ -680,6 +712,40 @@ impl PhysicalQuat {
     ];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["thrust", "tau_x", "tau_y", "tau_z"];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `vx`.
+    pub const STATE_VX: usize = 3;
+    /// Index of state `vy`.
+    pub const STATE_VY: usize = 4;
+    /// Index of state `vz`.
+    pub const STATE_VZ: usize = 5;
+    /// Index of state `qw`.
+    pub const STATE_QW: usize = 6;
+    /// Index of state `qx`.
+    pub const STATE_QX: usize = 7;
+    /// Index of state `qy`.
+    pub const STATE_QY: usize = 8;
+    /// Index of state `qz`.
+    pub const STATE_QZ: usize = 9;
+    /// Index of state `p`.
+    pub const STATE_P: usize = 10;
+    /// Index of state `q`.
+    pub const STATE_Q: usize = 11;
+    /// Index of state `r`.
+    pub const STATE_R: usize = 12;
+    /// Index of control `thrust`.
+    pub const CONTROL_THRUST: usize = 0;
+    /// Index of control `tau_x`.
+    pub const CONTROL_TAU_X: usize = 1;
+    /// Index of control `tau_y`.
+    pub const CONTROL_TAU_Y: usize = 2;
+    /// Index of control `tau_z`.
+    pub const CONTROL_TAU_Z: usize = 3;
     /// Entries of parameter `g` in the parameter vector.
     pub const P_G: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `m` in the parameter vector.

@@ -14,6 +14,14 @@ impl InputLimitsBarrier {
     pub const STATES: [&'static str; 0] = [];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `limits.weight`: `barrier` option `weight` of inequality `limits`
     pub const P_LIMITS_WEIGHT: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `limits.delta`: `barrier` option `delta` of inequality `limits`
@@ -337,6 +345,14 @@ impl InputLimitsAuxiliary {
     pub const STATES: [&'static str; 0] = [];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `limits.reward`: `auxiliary` option `reward` of inequality `limits`
     pub const P_LIMITS_REWARD: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `limits.nu_min`: `auxiliary` option `nu_min` of inequality `limits`
@@ -660,6 +676,14 @@ impl InputLimitsSigmoid {
     pub const STATES: [&'static str; 0] = [];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 4] = ["ux", "uy", "uz", "uw"];
+    /// Index of control `ux`.
+    pub const CONTROL_UX: usize = 0;
+    /// Index of control `uy`.
+    pub const CONTROL_UY: usize = 1;
+    /// Index of control `uz`.
+    pub const CONTROL_UZ: usize = 2;
+    /// Index of control `uw`.
+    pub const CONTROL_UW: usize = 3;
     /// Entries of parameter `limits.kappa_h`: `sigmoid` option `kappa_h` of inequality `limits`
     pub const P_LIMITS_KAPPA_H: ::core::ops::Range<usize> = 0..1;
     /// Entries of parameter `limits.kappa_a`: `sigmoid` option `kappa_a` of inequality `limits`

@@ -18,6 +18,16 @@ impl EndEffectorTracking {
     pub const STATES: [&'static str; 5] = ["x", "y", "z", "ox", "oy"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 0] = [];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `ox`.
+    pub const STATE_OX: usize = 3;
+    /// Index of state `oy`.
+    pub const STATE_OY: usize = 4;
     /// Entries of parameter `p_des` in the parameter vector.
     pub const P_P_DES: ::core::ops::Range<usize> = 0..3;
     /// Entries of parameter `q_ee` in the parameter vector.
@@ -593,6 +603,14 @@ impl HeadingToObject {
     pub const STATES: [&'static str; 4] = ["x", "y", "ox", "oy"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 0] = [];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `ox`.
+    pub const STATE_OX: usize = 2;
+    /// Index of state `oy`.
+    pub const STATE_OY: usize = 3;
     /// Entries of parameter `p_obj` in the parameter vector.
     pub const P_P_OBJ: ::core::ops::Range<usize> = 0..2;
     /// Entries of parameter `q_psi` in the parameter vector.

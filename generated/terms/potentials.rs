@@ -15,6 +15,12 @@ impl ObstacleAvoidance {
     pub const STATES: [&'static str; 3] = ["x", "y", "z"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 0] = [];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
     /// Entries of parameter `p_o` in the parameter vector.
     pub const P_P_O: ::core::ops::Range<usize> = 0..3;
     /// Entries of parameter `d_des` in the parameter vector.
@@ -353,6 +359,12 @@ impl MinDistance {
     pub const STATES: [&'static str; 3] = ["x", "y", "z"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 0] = [];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
     /// Entries of parameter `p_o` in the parameter vector.
     pub const P_P_O: ::core::ops::Range<usize> = 0..3;
     /// Entries of parameter `d_min` in the parameter vector.
@@ -689,6 +701,12 @@ impl MaxDistance {
     pub const STATES: [&'static str; 3] = ["x", "y", "z"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 0] = [];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
     /// Entries of parameter `p_o` in the parameter vector.
     pub const P_P_O: ::core::ops::Range<usize> = 0..3;
     /// Entries of parameter `d_max` in the parameter vector.
@@ -1026,6 +1044,16 @@ impl SensorCone {
     pub const STATES: [&'static str; 5] = ["x", "y", "z", "ox", "oy"];
     /// Control names, in order.
     pub const CONTROLS: [&'static str; 0] = [];
+    /// Index of state `x`.
+    pub const STATE_X: usize = 0;
+    /// Index of state `y`.
+    pub const STATE_Y: usize = 1;
+    /// Index of state `z`.
+    pub const STATE_Z: usize = 2;
+    /// Index of state `ox`.
+    pub const STATE_OX: usize = 3;
+    /// Index of state `oy`.
+    pub const STATE_OY: usize = 4;
     /// Entries of parameter `p_o` in the parameter vector.
     pub const P_P_O: ::core::ops::Range<usize> = 0..3;
     /// Entries of parameter `ds` in the parameter vector.

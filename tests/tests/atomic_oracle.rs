@@ -7,7 +7,6 @@
 //!   residuals), where the scalar differentiated is well defined without the acts-on split.
 
 use denmpc_codegen::{Func, Graph, Id, Number, VectorId};
-use denmpc_dsl::{Kind, model::Model};
 use denmpc_problems::models::*;
 use denmpc_problems::terms::*;
 
@@ -114,43 +113,8 @@ impl Rng {
     }
 }
 
-const SOURCES: [&str; 6] = [
-    include_str!("../../problems/src/models/physical.rs"),
-    include_str!("../../problems/src/models/hover.rs"),
-    include_str!("../../problems/src/terms/limits.rs"),
-    include_str!("../../problems/src/terms/potentials.rs"),
-    include_str!("../../problems/src/terms/couplings.rs"),
-    include_str!("../../problems/src/terms/manipulator.rs"),
-];
-
-/// The checked model of the component called `name`, from the problem sources.
-fn model(name: &str) -> Model {
-    for src in SOURCES {
-        let file = syn::parse_file(src).expect("problem sources parse");
-        for item in file.items {
-            let syn::Item::Macro(m) = item else { continue };
-            let kind = match m
-                .mac
-                .path
-                .segments
-                .last()
-                .map(|s| s.ident.to_string())
-                .as_deref()
-            {
-                Some("agent") => Kind::Agent,
-                Some("constraint") => Kind::Constraint,
-                Some("coupling") => Kind::Coupling,
-                _ => continue,
-            };
-            let tokens = m.mac.tokens.to_string();
-            if tokens.contains(&format!("struct {name} ")) {
-                return denmpc_dsl::check_source(kind, &tokens)
-                    .expect("problem components are valid");
-            }
-        }
-    }
-    panic!("component {name} not found in problems/");
-}
+mod support;
+use support::model;
 
 /// Values bound to the vectors of a model's graph, by vector name.
 struct Point {

@@ -194,82 +194,73 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
     let eq_i = weighted_rows(g, &model.equalities, &mu, |b| b.i_only);
     let in_both = weighted_rows(g, &model.inequalities, &weight, |b| !b.i_only);
     let in_i = weighted_rows(g, &model.inequalities, &weight, |b| b.i_only);
-    {
+    // Residuals and transposed Jacobian products of the equality blocks (with mu) and the
+    // inequality blocks (with lambda_in); rows acting on side i only are dropped for side j.
+    let blocks = [
+        (
+            "eq",
+            "ceq",
+            "Equality residuals ceq (= 0).",
+            &model.equalities,
+            &ceq,
+            v.mu,
+            "mu",
+        ),
+        (
+            "ineq",
+            "cin",
+            "Inequality residuals cin (<= 0).",
+            &model.inequalities,
+            &cin,
+            v.lambda_in,
+            "lambda_in",
+        ),
+    ];
+    for (name, c, doc, list, rows, multiplier, m_name) in blocks {
         atomic.push(
-            Function::new("eq", &stage)
-                .doc("Equality residuals ceq (= 0).")
-                .output("out", ceq.clone()),
+            Function::new(name, &stage)
+                .doc(doc)
+                .output("out", rows.clone()),
         );
+        let m = g.vars(multiplier);
+        let both = weighted_rows(g, list, &m, |b| !b.i_only);
+        let i_only = weighted_rows(g, list, &m, |b| b.i_only);
         for k in 0..n_sides {
             let s = side_suffix(kind, k);
-            let h = if k == 0 {
-                g.add(eq_both, eq_i)
-            } else {
-                eq_both
-            };
+            let h = if k == 0 { g.add(both, i_only) } else { both };
             let (x, u) = &side_vars[k];
             let dx = g.gradient(h, x);
             let du = g.gradient(h, u);
             atomic.push(
-                Function::new(format!("eq_dx{s}_t"), &v.with(&[v.mu]))
-                    .doc(format!("(dceq/dx{s})^T mu."))
+                Function::new(format!("{name}_dx{s}_t"), &v.with(&[multiplier]))
+                    .doc(format!("(d{c}/dx{s})^T {m_name}."))
                     .output("out", dx),
             );
             atomic.push(
-                Function::new(format!("eq_du{s}_t"), &v.with(&[v.mu]))
-                    .doc(format!("(dceq/du{s})^T mu."))
+                Function::new(format!("{name}_du{s}_t"), &v.with(&[multiplier]))
+                    .doc(format!("(d{c}/du{s})^T {m_name}."))
                     .output("out", du),
             );
         }
     }
-    {
-        atomic.push(
-            Function::new("ineq", &stage)
-                .doc("Inequality residuals cin (<= 0).")
-                .output("out", cin.clone()),
-        );
-        let lam_in_both = weighted_rows(g, &model.inequalities, &lambda_in, |b| !b.i_only);
-        let lam_in_i = weighted_rows(g, &model.inequalities, &lambda_in, |b| b.i_only);
-        for k in 0..n_sides {
-            let s = side_suffix(kind, k);
-            let h = if k == 0 {
-                g.add(lam_in_both, lam_in_i)
-            } else {
-                lam_in_both
-            };
-            let (x, u) = &side_vars[k];
-            let dx = g.gradient(h, x);
-            let du = g.gradient(h, u);
-            atomic.push(
-                Function::new(format!("ineq_dx{s}_t"), &v.with(&[v.lambda_in]))
-                    .doc(format!("(dcin/dx{s})^T lambda_in."))
-                    .output("out", dx),
-            );
-            atomic.push(
-                Function::new(format!("ineq_du{s}_t"), &v.with(&[v.lambda_in]))
-                    .doc(format!("(dcin/du{s})^T lambda_in."))
-                    .output("out", du),
-            );
-        }
-        // Auxiliary-variable rows are c + nu^2 = 0; their slack derivative is 2 nu lambda_in.
-        let mut aux_terms = Vec::new();
-        for b in &model.inequalities {
-            for k in 0..b.rows.len() {
-                let r = b.offset + k;
-                if matches!(b.method, Some(Method::Auxiliary { .. })) {
-                    let n2 = g.powi(nu[r], 2);
-                    aux_terms.push(g.mul(lambda_in[r], n2));
-                }
+    // Auxiliary-variable rows are c + nu^2 = 0; their slack derivative is 2 nu lambda_in.
+    let mut aux_terms = Vec::new();
+    for b in &model.inequalities {
+        for k in 0..b.rows.len() {
+            let r = b.offset + k;
+            if matches!(b.method, Some(Method::Auxiliary { .. })) {
+                let n2 = g.powi(nu[r], 2);
+                aux_terms.push(g.mul(lambda_in[r], n2));
             }
         }
-        let aux = g.sum(&aux_terms);
-        let dnu = g.gradient(aux, &nu);
-        atomic.push(
+    }
+    let aux = g.sum(&aux_terms);
+    let dnu = g.gradient(aux, &nu);
+    atomic.push(
             Function::new("ineq_dnu_t", &[v.nu, v.lambda_in])
                 .doc("(dcin_aux/dnu)^T lambda_in with cin_aux = cin + nu^2 on auxiliary-variable rows (0 elsewhere).")
                 .output("out", dnu),
         );
-    }
 
     // Fused kernels for the runtime.
     fused.push(
@@ -474,6 +465,23 @@ pub fn expand(mut model: Model) -> TokenStream {
             #d3 pub const #states_id: [&'static str; #nx] = [#(#sn),*];
             #d4 pub const #controls_id: [&'static str; #nu] = [#(#cn),*];
         });
+    }
+    // Index constants of named states and controls (single-sided components), with their docs.
+    if model.kind != Kind::Coupling {
+        let side = &model.sides[0];
+        for (prefix, names) in [("STATE", &side.states), ("CONTROL", &side.controls)] {
+            for (k, n) in names.iter().enumerate() {
+                let id = format_ident!("{}_{}", prefix, n.name.to_uppercase());
+                let what = prefix.to_lowercase();
+                let d = if n.doc.is_empty() {
+                    format!("Index of {what} `{}`.", n.name)
+                } else {
+                    format!("Index of {what} `{}`: {}", n.name, n.doc)
+                };
+                let (d, k) = (docs(&d), lit(k));
+                consts.extend(quote!(#d pub const #id: usize = #k;));
+            }
+        }
     }
     for p in &model.params {
         let id = const_name(&p.name);

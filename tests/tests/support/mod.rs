@@ -1,0 +1,50 @@
+//! Shared by the workspace tests: the DSL sources of every component in `problems/`.
+#![allow(dead_code)]
+
+use denmpc_dsl::Kind;
+use proc_macro2::TokenStream;
+
+/// The problem sources that define components, embedded at compile time.
+pub const SOURCES: [&str; 6] = [
+    include_str!("../../../problems/src/models/physical.rs"),
+    include_str!("../../../problems/src/models/hover.rs"),
+    include_str!("../../../problems/src/terms/limits.rs"),
+    include_str!("../../../problems/src/terms/potentials.rs"),
+    include_str!("../../../problems/src/terms/couplings.rs"),
+    include_str!("../../../problems/src/terms/manipulator.rs"),
+];
+
+/// The kind and macro input of the component called `name`.
+pub fn component_source(name: &str) -> (Kind, TokenStream) {
+    for src in SOURCES {
+        let file = syn::parse_file(src).expect("problem sources parse");
+        for item in file.items {
+            let syn::Item::Macro(m) = item else { continue };
+            let kind = match m
+                .mac
+                .path
+                .segments
+                .last()
+                .map(|s| s.ident.to_string())
+                .as_deref()
+            {
+                Some("agent") => Kind::Agent,
+                Some("constraint") => Kind::Constraint,
+                Some("coupling") => Kind::Coupling,
+                _ => continue,
+            };
+            let def: denmpc_dsl::ast::ComponentDef =
+                syn::parse2(m.mac.tokens.clone()).expect("component parses");
+            if def.name == name {
+                return (kind, m.mac.tokens);
+            }
+        }
+    }
+    panic!("component {name} not found in problems/");
+}
+
+/// The checked model of the component called `name`.
+pub fn model(name: &str) -> denmpc_dsl::model::Model {
+    let (kind, tokens) = component_source(name);
+    denmpc_dsl::check_source(kind, &tokens.to_string()).expect("problem components are valid")
+}
