@@ -247,20 +247,29 @@ impl EventReceiver {
 }
 
 /// Events due at given times, popped in time order (equal times in insertion order).
-#[derive(Debug, Default)]
-pub struct TimedEvents {
+///
+/// Generic over the event type so that a closed loop can schedule its own events (e.g. an
+/// agent together with its plant); the default is [`Event`].
+#[derive(Debug)]
+pub struct TimedEvents<E = Event> {
     /// Sorted by decreasing time, so that the next due event is popped from the back.
-    events: Vec<(f64, Event)>,
+    events: Vec<(f64, E)>,
 }
 
-impl TimedEvents {
+impl<E> Default for TimedEvents<E> {
+    fn default() -> Self {
+        Self { events: Vec::new() }
+    }
+}
+
+impl<E> TimedEvents<E> {
     /// An empty list.
     pub fn new() -> Self {
         Self::default()
     }
 
     /// Schedules `event` at `time`; a NaN time is refused and the event handed back.
-    pub fn push(&mut self, time: f64, event: Event) -> Result<(), Event> {
+    pub fn push(&mut self, time: f64, event: E) -> Result<(), E> {
         if time.is_nan() {
             return Err(event);
         }
@@ -271,7 +280,7 @@ impl TimedEvents {
     }
 
     /// The next event with `time <= t`, if any (no allocation).
-    pub fn pop_due(&mut self, t: f64) -> Option<Event> {
+    pub fn pop_due(&mut self, t: f64) -> Option<E> {
         match self.events.last() {
             Some((time, _)) if *time <= t => self.events.pop().map(|(_, e)| e),
             _ => None,

@@ -6,16 +6,20 @@
 #![warn(missing_docs)]
 
 pub mod alloc_counter;
+pub mod closed_loop;
 pub mod component;
 pub mod compose;
 pub mod event;
 pub mod fixed;
 pub mod inequality;
 pub mod ocp;
+pub mod sim;
 pub mod solver;
 
+pub use closed_loop::{ClosedLoop, LoopEvent};
 pub use component::{Component, ComponentInfo, Kind};
-pub use compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap};
+pub use compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex};
 pub use event::{ComponentRef, Event};
 pub use ocp::{Ocp, OcpDims};
+pub use sim::{Integrator, Plant};
 pub use solver::{Settings, Shooting, Solver, Status, UpdateError, UpdateInfo};

@@ -62,6 +62,36 @@ impl fmt::Display for Handle {
     }
 }
 
+/// A named parameter of one component resolved to its place ([`Composition::param_index`]),
+/// so that the control loop can change it without a name lookup or allocation
+/// ([`Composition::set_param_at`]). Stays valid while the component lives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ParamIndex {
+    handle: Handle,
+    name: &'static str,
+    offset: usize,
+    len: usize,
+}
+
+impl ParamIndex {
+    /// The component.
+    pub fn handle(&self) -> Handle {
+        self.handle
+    }
+    /// The parameter's name.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// Whether the parameter has no entries.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
 /// Options when adding a component.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct AddOptions {
@@ -456,6 +486,77 @@ impl Composition {
         trial[p.offset..p.offset + p.len].copy_from_slice(values);
         check_params(info, &trial)?;
         self.params[range].copy_from_slice(&trial);
+        Ok(())
+    }
+
+    /// Resolves a named parameter once, for [`Composition::set_param_at`] in the control loop.
+    pub fn param_index(&self, h: Handle, name: &str) -> Result<ParamIndex, ComposeError> {
+        let info = self.entry(h)?.info;
+        let p = info.param(name).ok_or_else(|| ComposeError::UnknownParam {
+            component: info.name,
+            name: name.to_owned(),
+        })?;
+        Ok(ParamIndex {
+            handle: h,
+            name: p.name,
+            offset: p.offset,
+            len: p.len,
+        })
+    }
+
+    /// The values of a resolved parameter (an error if its component was removed).
+    pub fn param_at(&self, i: ParamIndex) -> Result<&[f64], ComposeError> {
+        let start = self.entry(i.handle)?.layout.params.start + i.offset;
+        Ok(&self.params[start..start + i.len])
+    }
+
+    /// Sets a resolved parameter without allocating (the per-step path of outer loops, e.g.
+    /// target position control). Same checks as [`Composition::set_param`]: length, finite
+    /// values, valid inequality method parameters; on error nothing changes.
+    pub fn set_param_at(&mut self, i: ParamIndex, values: &[f64]) -> Result<(), ComposeError> {
+        let e = self.entry(i.handle)?;
+        let info = e.info;
+        if values.len() != i.len {
+            return Err(ComposeError::ParamLength {
+                component: info.name,
+                param: Some(i.name),
+                expected: i.len,
+                found: values.len(),
+            });
+        }
+        if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+            return Err(ComposeError::NonFiniteParam {
+                component: info.name,
+                index: i.offset + k,
+            });
+        }
+        let range = e.layout.params.clone();
+        let p = &mut self.params[range];
+        let target = i.offset..i.offset + i.len;
+        for b in info.inequalities {
+            let offs = inequality::param_offsets(&b.method);
+            if !offs.iter().any(|o| target.contains(o)) {
+                continue;
+            }
+            // Validate with the new values of this block's parameters, then restore them:
+            // a method has two parameters, so no buffer is needed.
+            let old = offs.map(|o| p[o]);
+            for o in offs {
+                if target.contains(&o) {
+                    p[o] = values[o - i.offset];
+                }
+            }
+            let valid = Handler::resolve(&b.method, p).method().validate();
+            for (o, v) in offs.into_iter().zip(old) {
+                p[o] = v;
+            }
+            valid.map_err(|reason| ComposeError::InvalidMethodParam {
+                component: info.name,
+                block: b.name,
+                reason,
+            })?;
+        }
+        p[target].copy_from_slice(values);
         Ok(())
     }
 

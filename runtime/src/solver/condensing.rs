@@ -44,7 +44,7 @@ pub(crate) struct Grid {
 }
 
 impl Grid {
-    fn tau(&self, l: usize) -> f64 {
+    pub(crate) fn tau(&self, l: usize) -> f64 {
         self.t + l as f64 * self.dtau
     }
 }

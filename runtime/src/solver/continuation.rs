@@ -5,6 +5,7 @@ use core::fmt;
 use std::time::{Duration, Instant};
 
 use super::condensing::{Grid, Layout, condense, residuals};
+use super::events::EventState;
 use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
 use super::init::{InitInfo, Newton};
 use super::settings::{Settings, SettingsError, Shooting, Warning};
@@ -178,41 +179,42 @@ impl fmt::Display for InitError {
 
 impl std::error::Error for InitError {}
 
-/// All vectors of the solver, allocated once by [`Solver::new`]. Lengths: `N nw` for the `U`
+/// All vectors of the solver, allocated by [`Solver::new`] (and anew when an event changes the
+/// dimensions, [`Solver::adopt_layout`]). Lengths: `N nw` for the `U`
 /// family, `2 N nx` for the `X` family (see [`super::condensing`] for the layout).
 #[derive(Clone, Debug)]
-struct Work {
-    u: Vec<f64>,
-    udot: Vec<f64>,
-    x: Vec<f64>,
+pub(super) struct Work {
+    pub(super) u: Vec<f64>,
+    pub(super) udot: Vec<f64>,
+    pub(super) x: Vec<f64>,
     // Last good solution (the entry of the running update), for rollback.
-    u_good: Vec<f64>,
-    udot_good: Vec<f64>,
-    x_good: Vec<f64>,
-    control_good: Vec<f64>,
+    pub(super) u_good: Vec<f64>,
+    pub(super) udot_good: Vec<f64>,
+    pub(super) x_good: Vec<f64>,
+    pub(super) control_good: Vec<f64>,
     /// `u_0` of `U` on entry of the last update (length `nu`).
-    control: Vec<f64>,
+    pub(super) control: Vec<f64>,
     /// `F(U, X, x_0, t)`.
-    f0: Vec<f64>,
+    pub(super) f0: Vec<f64>,
     /// `F' = F(U, S(U, Z', x_0', t'), x_0', t')`.
-    fp: Vec<f64>,
+    pub(super) fp: Vec<f64>,
     /// GMRES right-hand side.
-    b: Vec<f64>,
+    pub(super) b: Vec<f64>,
     /// `F` of the final condensation (unused values).
-    fs: Vec<f64>,
+    pub(super) fs: Vec<f64>,
     /// `U + h v`.
-    us: Vec<f64>,
+    pub(super) us: Vec<f64>,
     /// `G` on entry, then `Z' = (1 - h zeta) G`.
-    z: Vec<f64>,
+    pub(super) z: Vec<f64>,
     /// Scratch `X` of the condensing.
-    xs: Vec<f64>,
-    x0p: Vec<f64>,
-    xdot: Vec<f64>,
-    scratch: Vec<f64>,
+    pub(super) xs: Vec<f64>,
+    pub(super) x0p: Vec<f64>,
+    pub(super) xdot: Vec<f64>,
+    pub(super) scratch: Vec<f64>,
 }
 
 impl Work {
-    fn new(dims: OcpDims, d: Layout) -> Self {
+    pub(super) fn new(dims: OcpDims, d: Layout) -> Self {
         let (nu, nx) = (d.nu_total(), d.nx_total());
         let v = |n| vec![0.0; n];
         Self {
@@ -237,7 +239,7 @@ impl Work {
         }
     }
 
-    fn backup(&mut self) {
+    pub(super) fn backup(&mut self) {
         self.u_good.copy_from_slice(&self.u);
         self.udot_good.copy_from_slice(&self.udot);
         self.x_good.copy_from_slice(&self.x);
@@ -251,7 +253,7 @@ impl Work {
         self.control.copy_from_slice(&self.control_good);
     }
 
-    fn solution_is_finite(&self) -> bool {
+    pub(super) fn solution_is_finite(&self) -> bool {
         [&self.u, &self.udot, &self.x]
             .iter()
             .all(|v| v.iter().all(|e| e.is_finite()))
@@ -260,10 +262,10 @@ impl Work {
 
 /// Horizon clock: `t0` of the initialisation and the time of the last update.
 #[derive(Clone, Copy, Debug)]
-struct Clock {
-    initialized: bool,
-    t0: f64,
-    t_prev: Option<f64>,
+pub(super) struct Clock {
+    pub(super) initialized: bool,
+    pub(super) t0: f64,
+    pub(super) t_prev: Option<f64>,
 }
 
 /// Measurements of one continuation step.
@@ -273,7 +275,7 @@ struct Step {
     gmres: Option<GmresInfo>,
 }
 
-fn norm(a: &[f64]) -> f64 {
+pub(super) fn norm(a: &[f64]) -> f64 {
     a.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
@@ -302,16 +304,18 @@ fn norm(a: &[f64]) -> f64 {
 /// does I/O or panics (the [`Ocp`] implementation must not either).
 #[derive(Clone, Debug)]
 pub struct Solver {
-    settings: Settings,
-    warnings: Vec<Warning>,
-    dims: OcpDims,
-    layout: Layout,
-    gmres: Gmres,
-    gmres_params: GmresParams,
-    newton: Newton,
-    work: Work,
-    clock: Clock,
-    f_norm: f64,
+    pub(super) settings: Settings,
+    pub(super) warnings: Vec<Warning>,
+    pub(super) dims: OcpDims,
+    pub(super) layout: Layout,
+    pub(super) gmres: Gmres,
+    pub(super) gmres_params: GmresParams,
+    pub(super) newton: Newton,
+    pub(super) work: Work,
+    pub(super) clock: Clock,
+    pub(super) f_norm: f64,
+    /// Residuals saved before events ([`Solver::prepare_events`]).
+    pub(super) event: EventState,
 }
 
 impl Solver {
@@ -337,6 +341,7 @@ impl Solver {
             },
             newton: Newton::new(dims.nx, dims.nu, dims.neq, dims.nw()),
             work: Work::new(dims, layout),
+            event: EventState::new(layout),
             clock: Clock {
                 initialized: false,
                 t0: 0.0,
@@ -402,7 +407,7 @@ impl Solver {
     /// The zero-horizon solve and the derived `U`, `X`, `Udot`, control for a horizon clock
     /// started at `t`. Returns the Newton info and `||F||`, or `None` on a non-finite value
     /// (then `U`, `X`, `Udot` may be clobbered; the caller restores them).
-    fn reinitialize<O: Ocp + ?Sized>(
+    pub(super) fn reinitialize<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,

@@ -37,6 +37,8 @@ pub(crate) struct Newton {
     lam: Vec<f64>,
     dhdx: Vec<f64>,
     full: Vec<f64>,
+    /// Copy of `w` for the closed-form aux values of a subset solve.
+    aux: Vec<f64>,
 }
 
 fn norm(a: &[f64]) -> f64 {
@@ -58,25 +60,41 @@ impl Newton {
             lam: vec![0.0; nx],
             dhdx: vec![0.0; nx],
             full: vec![0.0; nw],
+            aux: vec![0.0; nw],
         }
     }
 
-    /// `r = F_0[..m]` at `w` (aux part of `w` set in closed form first). `lam` must hold
-    /// `dV/dx(x0)`.
+    /// `r` = the unknowns' rows of `F_0` at `w`, the aux part of `w` set in closed form first
+    /// (all of it, or only the entries `u.aux` for a subset). `lam` must hold `dV/dx(x0)`.
     fn eval<O: Ocp + ?Sized>(
         ocp: &mut O,
         t: f64,
         x0: &[f64],
         lam: &[f64],
+        u: Unknowns<'_>,
         w: &mut [f64],
-        dhdx: &mut [f64],
-        full: &mut [f64],
+        b: &mut Buffers<'_>,
         r: &mut [f64],
     ) {
-        ocp.init_aux(t, x0, w);
-        ocp.stage(t, x0, w, lam, dhdx, full);
-        let m = r.len();
-        r.copy_from_slice(&full[..m]);
+        match u {
+            Unknowns::All(m) => {
+                ocp.init_aux(t, x0, w);
+                ocp.stage(t, x0, w, lam, b.dhdx, b.full);
+                r.copy_from_slice(&b.full[..m]);
+            }
+            Unknowns::Subset { rows, aux } => {
+                // init_aux sets every aux entry; only the new ones may change.
+                b.aux.copy_from_slice(w);
+                ocp.init_aux(t, x0, b.aux);
+                for &k in aux {
+                    w[k] = b.aux[k];
+                }
+                ocp.stage(t, x0, w, lam, b.dhdx, b.full);
+                for (ri, &k) in r.iter_mut().zip(rows) {
+                    *ri = b.full[k];
+                }
+            }
+        }
     }
 
     /// Solves the zero-horizon problem at `(t, x0)` from `ocp.initial_guess`; the result is in
@@ -89,22 +107,65 @@ impl Newton {
         max_iterations: usize,
         tol: f64,
     ) -> Result<InitInfo, NonFinite> {
-        let m = self.m;
         self.w.fill(0.0);
         ocp.initial_guess(&mut self.w);
-        ocp.final_costate(t, x0, &mut self.lam);
-        Self::eval(
-            ocp,
-            t,
-            x0,
-            &self.lam,
-            &mut self.w,
-            &mut self.dhdx,
-            &mut self.full,
-            &mut self.r,
-        );
-        let mut rn = norm(&self.r);
-        if !rn.is_finite() || !self.w.iter().all(|v| v.is_finite()) {
+        let m = self.m;
+        self.iterate(ocp, t, x0, Unknowns::All(m), max_iterations, tol)
+    }
+
+    /// The local zero-horizon solve of an event (algorithm.md §6): Newton on the stage entries
+    /// `rows` (controls and equality multipliers of new components) and their rows of `F_0`,
+    /// every other entry of `self.w` fixed at the value the caller put there; of the aux part
+    /// only the entries `aux` are set in closed form. `rows.len() <= nu + neq`.
+    pub fn solve_subset<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        rows: &[usize],
+        aux: &[usize],
+        max_iterations: usize,
+        tol: f64,
+    ) -> Result<InitInfo, NonFinite> {
+        if rows.len() > self.m || rows.iter().chain(aux).any(|&k| k >= self.w.len()) {
+            return Err(NonFinite);
+        }
+        let u = Unknowns::Subset { rows, aux };
+        self.iterate(ocp, t, x0, u, max_iterations, tol)
+    }
+
+    /// Damped Newton from `self.w` on the unknowns `u`.
+    fn iterate<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        u: Unknowns<'_>,
+        max_iterations: usize,
+        tol: f64,
+    ) -> Result<InitInfo, NonFinite> {
+        let m = u.len();
+        let Self {
+            w,
+            trial,
+            r,
+            r_trial,
+            jac,
+            piv,
+            step,
+            lam,
+            dhdx,
+            full,
+            aux,
+            ..
+        } = self;
+        let (r, r_trial) = (&mut r[..m], &mut r_trial[..m]);
+        let (jac, piv, step) = (&mut jac[..m * m], &mut piv[..m], &mut step[..m]);
+        let mut b = Buffers { dhdx, full, aux };
+        ocp.final_costate(t, x0, lam);
+        Self::eval(ocp, t, x0, lam, u, w, &mut b, r);
+        let mut rn = norm(r);
+        if !rn.is_finite() || !w.iter().all(|v| v.is_finite()) {
             return Err(NonFinite);
         }
         let mut iterations = 0;
@@ -112,52 +173,35 @@ impl Newton {
             iterations += 1;
             // Forward-difference Jacobian, column j = (r(w + e_j d) - r(w)) / d.
             for j in 0..m {
-                self.trial.copy_from_slice(&self.w);
-                let d = f64::EPSILON.sqrt() * self.w[j].abs().max(1.0);
-                self.trial[j] += d;
-                let d = self.trial[j] - self.w[j]; // the step actually representable
-                Self::eval(
-                    ocp,
-                    t,
-                    x0,
-                    &self.lam,
-                    &mut self.trial,
-                    &mut self.dhdx,
-                    &mut self.full,
-                    &mut self.r_trial,
-                );
+                let k = u.index(j);
+                trial.copy_from_slice(w);
+                let d = f64::EPSILON.sqrt() * w[k].abs().max(1.0);
+                trial[k] += d;
+                let d = trial[k] - w[k]; // the step actually representable
+                Self::eval(ocp, t, x0, lam, u, trial, &mut b, r_trial);
                 for i in 0..m {
-                    self.jac[i * m + j] = (self.r_trial[i] - self.r[i]) / d;
+                    jac[i * m + j] = (r_trial[i] - r[i]) / d;
                 }
             }
             for i in 0..m {
-                self.step[i] = -self.r[i];
+                step[i] = -r[i];
             }
-            if lu_solve(&mut self.jac, m, &mut self.piv, &mut self.step).is_err() {
+            if lu_solve(jac, m, piv, step).is_err() {
                 break;
             }
             // Backtracking on ||r||: full step first (one step for linear F_0).
             let mut accepted = false;
             let mut s = 1.0;
             for _ in 0..30 {
-                self.trial.copy_from_slice(&self.w);
+                trial.copy_from_slice(w);
                 for i in 0..m {
-                    self.trial[i] += s * self.step[i];
+                    trial[u.index(i)] += s * step[i];
                 }
-                Self::eval(
-                    ocp,
-                    t,
-                    x0,
-                    &self.lam,
-                    &mut self.trial,
-                    &mut self.dhdx,
-                    &mut self.full,
-                    &mut self.r_trial,
-                );
-                let rt = norm(&self.r_trial);
+                Self::eval(ocp, t, x0, lam, u, trial, &mut b, r_trial);
+                let rt = norm(r_trial);
                 if rt.is_finite() && rt < (1.0 - 1e-4 * s) * rn {
-                    self.w.copy_from_slice(&self.trial);
-                    self.r.copy_from_slice(&self.r_trial);
+                    w.copy_from_slice(trial);
+                    r.copy_from_slice(r_trial);
                     rn = rt;
                     accepted = true;
                     break;
@@ -169,13 +213,52 @@ impl Newton {
             }
         }
         // `init_aux` ran on the accepted iterate inside `eval`; keep it consistent anyway.
-        ocp.init_aux(t, x0, &mut self.w);
+        match u {
+            Unknowns::All(_) => ocp.init_aux(t, x0, w),
+            Unknowns::Subset { aux: idx, .. } => {
+                b.aux.copy_from_slice(w);
+                ocp.init_aux(t, x0, b.aux);
+                for &k in idx {
+                    w[k] = b.aux[k];
+                }
+            }
+        }
         Ok(InitInfo {
             iterations,
             residual: rn,
             converged: rn <= tol,
         })
     }
+}
+
+/// The unknowns of a Newton solve: the first `m` stage entries (`u` and `mu`), or a subset.
+#[derive(Clone, Copy)]
+enum Unknowns<'a> {
+    All(usize),
+    Subset { rows: &'a [usize], aux: &'a [usize] },
+}
+
+impl Unknowns<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Self::All(m) => *m,
+            Self::Subset { rows, .. } => rows.len(),
+        }
+    }
+    /// Stage-vector index of unknown `j`.
+    fn index(&self, j: usize) -> usize {
+        match self {
+            Self::All(_) => j,
+            Self::Subset { rows, .. } => rows[j],
+        }
+    }
+}
+
+/// Scratch of one evaluation.
+struct Buffers<'a> {
+    dhdx: &'a mut [f64],
+    full: &'a mut [f64],
+    aux: &'a mut [f64],
 }
 
 /// The matrix is singular to working precision.

@@ -5,17 +5,23 @@
 //! - [`Solver`]: zero-horizon initialisation, then one continuation step per control interval.
 //! - [`gmres`]: the matrix-free GMRES it uses, usable on its own.
 //!
-//! Architecture invariant: after [`Solver::new`] nothing allocates: every buffer, including
-//! those of the GMRES workspace and of the Newton solve used for (re-)initialisation, is sized
-//! once from the [`crate::OcpDims`] and the settings.
+//! Events: [`Solver::prepare_events`] and [`Solver::adopt_layout`] carry the solution of the
+//! staying components over to a new layout (algorithm.md §6).
+//!
+//! Architecture invariant: after [`Solver::new`] nothing allocates except
+//! [`Solver::adopt_layout`] / [`Solver::carry_layout`] (structural events): every buffer,
+//! including those of the GMRES workspace and of the Newton solve used for
+//! (re-)initialisation, is sized from the [`crate::OcpDims`] and the settings.
 
 mod condensing;
 mod continuation;
+mod events;
 pub mod gmres;
 mod init;
 mod settings;
 
 pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateInfo};
+pub use events::{AdoptError, AdoptInfo, PreEventInfo};
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
 pub use init::InitInfo;
 pub use settings::{Settings, SettingsError, Shooting, Warning};

@@ -58,6 +58,12 @@ pub struct Settings {
     /// non-finite value) rolls back and re-initialises (see
     /// [`crate::solver::Status::Recovered`]). Default `1e6`; scale it with the problem.
     pub max_residual: f64,
+    /// Beyond algorithm.md §6 (which stops at the zero-horizon solve): Newton iterations on the
+    /// new components' controls and multipliers over the whole horizon after a structural
+    /// event ([`crate::solver::Solver::adopt_layout`]), staying entries fixed, aux variables in
+    /// closed form at every stage. It removes most of the `||F||` jump a long horizon causes
+    /// (the zero-horizon solution is then far from the new agent's plan). `0` (default): off.
+    pub event_refine_iterations: usize,
 }
 
 impl Default for Settings {
@@ -76,6 +82,7 @@ impl Default for Settings {
             init_max_iterations: 50,
             init_tol: 1e-10,
             max_residual: 1e6,
+            event_refine_iterations: 0,
         }
     }
 }

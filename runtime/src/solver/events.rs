@@ -1,0 +1,690 @@
+//! Events on the solver side (algorithm.md §6): adopting a new layout with a warm start.
+//!
+//! After a structural event the [`crate::Composition`] reports a [`LayoutMap`] from the old
+//! to the new layout. [`Solver::adopt_layout`] then
+//!
+//! 1. keeps the horizon clock (`T(t)` does not regrow),
+//! 2. resizes the workspace if the dimensions changed (the only allocation of the solver after
+//!    [`Solver::new`]),
+//! 3. carries the staying components' entries of `U`, `Udot` and `X` (states and costates)
+//!    over through the map ([`Solver::carry_layout`]),
+//! 4. initialises only the new components' stage entries by a local zero-horizon solve:
+//!    Newton on their controls and equality multipliers and on their rows of
+//!    `F_0(x_0, w, dV/dx(x_0))`, every staying entry of `w_0` fixed; their aux variables in
+//!    closed form ([`crate::Ocp::init_aux`]); the result is copied into every stage, their
+//!    `Udot` is zero,
+//! 5. re-condenses `X = S(U, G_kept, x_0, t)`, where `G_kept` is the continuity residual
+//!    `G(U, X, x_0, t)` of the old solution carried through the map, zero for new entries.
+//!
+//! Because the components' dynamics are agent-local, step 5 reproduces the staying agents'
+//! predicted states (to rounding), while their costates take up the terms of new or removed
+//! couplings. `G_kept` needs the residual in the *old* layout, i.e. before the composition is
+//! changed: call [`Solver::prepare_events`] at the same time `t` before applying the events
+//! (without it, `G_kept = 0`: the staying states are then re-simulated from `U`, a small jump
+//! for a converged multiple-shooting solution). Parameter events need no solver call: the
+//! next update reads the new parameters.
+
+use core::fmt;
+use std::time::{Duration, Instant};
+
+use super::condensing::{Grid, Layout, condense, residuals};
+use super::continuation::{Solver, UpdateError, Work, norm};
+use super::gmres::{Gmres, GmresParams, GmresStatus};
+use super::init::{InitInfo, Newton};
+use super::settings::Shooting;
+use crate::compose::LayoutMap;
+use crate::ocp::{Ocp, OcpDims};
+
+/// The continuity residual saved by [`Solver::prepare_events`].
+#[derive(Clone, Debug)]
+pub(super) struct EventState {
+    /// `G(U, X, x_0, t)` in the layout `saved.dims` (`2 N nx`).
+    g: Vec<f64>,
+    saved: Option<Saved>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Saved {
+    t: f64,
+    dims: OcpDims,
+    f_norm: f64,
+}
+
+impl EventState {
+    pub(super) fn new(layout: Layout) -> Self {
+        Self {
+            g: vec![0.0; layout.nx_total()],
+            saved: None,
+        }
+    }
+}
+
+/// Residuals of the solution held before events, from [`Solver::prepare_events`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PreEventInfo {
+    /// `||F(U, X, x_0, t)||` in the old layout.
+    pub f_norm: f64,
+    /// `||G(U, X, x_0, t)||` in the old layout (0 for single shooting).
+    pub g_norm: f64,
+}
+
+/// Report of [`Solver::adopt_layout`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdoptInfo {
+    /// `||F||` before the events (from [`Solver::prepare_events`]; NaN if it was not called).
+    pub f_norm_before: f64,
+    /// `||F(U, X, x_0, t)||` of the adopted solution in the new layout.
+    pub f_norm: f64,
+    /// `||G_kept||`, the carried continuity residual used in the re-condensing.
+    pub g_norm: f64,
+    /// Whether `G_kept` was carried from [`Solver::prepare_events`] (else it is zero).
+    pub g_carried: bool,
+    /// Unknowns of the local zero-horizon Newton solve (new controls and multipliers).
+    pub new_unknowns: usize,
+    /// New aux entries set in closed form.
+    pub new_aux: usize,
+    /// The local Newton solve (zero iterations when nothing is new).
+    pub init: InitInfo,
+    /// `||F||` right after the zero-horizon initialisation of the new entries, before the
+    /// optional refinement ([`crate::Settings::event_refine_iterations`]); equals `f_norm`
+    /// without refinement.
+    pub f_norm_unrefined: f64,
+    /// Accepted Newton iterations of the refinement (0 when off or not improving).
+    pub refine_iterations: usize,
+    /// Whether the dimensions changed (the workspace was reallocated).
+    pub resized: bool,
+    /// The warm start produced a non-finite value and the solver was cold-initialised in the
+    /// new layout instead (zero-horizon solve of everything, horizon clock restarted at `t`).
+    pub cold: bool,
+    /// Wall time of the adoption.
+    pub elapsed: Duration,
+}
+
+/// A refused [`Solver::adopt_layout`] or [`Solver::carry_layout`]; the solver is unchanged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AdoptError {
+    /// The solver was never initialised: initialise it in the new layout instead.
+    NotInitialized,
+    /// The map starts from other dimensions than the solver's.
+    MapMismatch {
+        /// Dimensions of the solver.
+        expected: OcpDims,
+        /// `map.old`.
+        found: OcpDims,
+    },
+    /// The OCP's dimensions are not the map's new ones.
+    OcpDimsChanged {
+        /// `map.new`.
+        expected: OcpDims,
+        /// Dimensions the OCP reports.
+        found: OcpDims,
+    },
+    /// The map's index vectors do not fit its dimensions.
+    InvalidMap,
+    /// `x0` has the wrong length for the new layout.
+    DimensionMismatch {
+        /// Length of the new state.
+        expected: usize,
+        /// Length passed.
+        found: usize,
+    },
+    /// The measured state or time contains a NaN or an infinity.
+    NonFiniteMeasurement,
+    /// The new layout has no states or no controls (no agent left): nothing to solve.
+    EmptyProblem,
+    /// The warm start and the cold initialisation both produced non-finite values.
+    NonFiniteResidual,
+}
+
+impl fmt::Display for AdoptError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NotInitialized => f.write_str("layout adoption before initialize"),
+            Self::MapMismatch { expected, found } => write!(
+                f,
+                "layout map starts from {found:?}, the solver has {expected:?}"
+            ),
+            Self::OcpDimsChanged { expected, found } => write!(
+                f,
+                "OCP dimensions {found:?} differ from the map's new {expected:?}"
+            ),
+            Self::InvalidMap => f.write_str("layout map inconsistent with its dimensions"),
+            Self::DimensionMismatch { expected, found } => {
+                write!(f, "`x0` has length {found}, expected {expected}")
+            }
+            Self::NonFiniteMeasurement => f.write_str("measured state or time is not finite"),
+            Self::EmptyProblem => f.write_str("the new layout has no agent"),
+            Self::NonFiniteResidual => {
+                f.write_str("warm start and cold initialisation produced non-finite values")
+            }
+        }
+    }
+}
+
+impl std::error::Error for AdoptError {}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|e| e.is_finite())
+}
+
+impl Solver {
+    fn grid_at(&self, t: f64) -> Grid {
+        let s = &self.settings;
+        Grid {
+            t,
+            dtau: s.horizon_at(t - self.clock.t0) / s.stages as f64,
+        }
+    }
+
+    /// Saves `F` and `G` of the held solution at `(t, x0)` in the current layout, for
+    /// [`Solver::adopt_layout`] at the same `t` (its `G_kept`). Call it before the composition
+    /// is changed. One residual sweep; no allocation; the solution is not changed.
+    pub fn prepare_events<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<PreEventInfo, UpdateError> {
+        if !self.clock.initialized {
+            return Err(UpdateError::NotInitialized);
+        }
+        let found = ocp.dims();
+        if found != self.dims {
+            return Err(UpdateError::OcpDimsChanged {
+                expected: self.dims,
+                found,
+            });
+        }
+        if x0.len() != self.dims.nx {
+            return Err(UpdateError::DimensionMismatch {
+                what: "x0",
+                expected: self.dims.nx,
+                found: x0.len(),
+            });
+        }
+        if !t.is_finite() || !finite(x0) {
+            return Err(UpdateError::NonFiniteMeasurement);
+        }
+        let grid = self.grid_at(t);
+        let (d, w, g) = (self.layout, &mut self.work, &mut self.event.g);
+        match self.settings.shooting {
+            Shooting::Multiple => {
+                residuals(ocp, d, grid, &w.u, &w.x, x0, &mut w.fs, g, &mut w.scratch);
+            }
+            Shooting::Single => {
+                condense(
+                    ocp,
+                    d,
+                    grid,
+                    &w.u,
+                    None,
+                    x0,
+                    &mut w.xs,
+                    &mut w.fs,
+                    &mut w.scratch,
+                );
+                g.fill(0.0);
+            }
+        }
+        let info = PreEventInfo {
+            f_norm: norm(&w.fs),
+            g_norm: norm(g),
+        };
+        self.event.saved = Some(Saved {
+            t,
+            dims: self.dims,
+            f_norm: info.f_norm,
+        });
+        Ok(info)
+    }
+
+    fn check_map(&self, map: &LayoutMap) -> Result<(), AdoptError> {
+        if !self.clock.initialized {
+            return Err(AdoptError::NotInitialized);
+        }
+        if map.old != self.dims {
+            return Err(AdoptError::MapMismatch {
+                expected: self.dims,
+                found: map.old,
+            });
+        }
+        let (old, new) = (map.old, map.new);
+        let fits = |v: &[Option<usize>], len, bound| {
+            v.len() == len && v.iter().flatten().all(|&k| k < bound)
+        };
+        // Controls map to controls: the carried `control` vector relies on it.
+        let u_to_u = map.w[..new.nu.min(map.w.len())]
+            .iter()
+            .flatten()
+            .all(|&k| k < old.nu);
+        if !(fits(&map.x, new.nx, old.nx) && fits(&map.w, new.nw(), old.nw()) && u_to_u) {
+            return Err(AdoptError::InvalidMap);
+        }
+        if new.nx == 0 || new.nu == 0 {
+            return Err(AdoptError::EmptyProblem);
+        }
+        Ok(())
+    }
+
+    /// Step 3 of [`Solver::adopt_layout`] alone: resizes the workspace to `map.new` and carries
+    /// the staying entries of `U`, `Udot`, `X` and the last control over (bitwise); new entries
+    /// are zero. The result is not a consistent solution until the new entries are initialised
+    /// and `X` is re-condensed; use it to inspect the carry, otherwise call
+    /// [`Solver::adopt_layout`]. Allocates when the dimensions change.
+    pub fn carry_layout(&mut self, map: &LayoutMap) -> Result<(), AdoptError> {
+        self.check_map(map)?;
+        self.carry(map);
+        Ok(())
+    }
+
+    fn carry(&mut self, map: &LayoutMap) {
+        let (old, new) = (map.old, map.new);
+        let layout = Layout {
+            nx: new.nx,
+            nw: new.nw(),
+            n: self.settings.stages,
+        };
+        let mut work = Work::new(new, layout);
+        let src = &self.work;
+        map.carry_w(&src.u, &mut work.u, 0.0);
+        map.carry_w(&src.udot, &mut work.udot, 0.0);
+        let (ho, hn) = (self.layout.n * old.nx, layout.n * new.nx);
+        let carry_x = |a: &[f64], b: &mut [f64]| {
+            map.carry_x(&a[..ho], &mut b[..hn], 0.0);
+            map.carry_x(&a[ho..], &mut b[hn..], 0.0);
+        };
+        carry_x(&src.x, &mut work.x);
+        for (c, k) in work.control.iter_mut().zip(&map.w) {
+            *c = k.and_then(|k| src.control.get(k).copied()).unwrap_or(0.0);
+        }
+        let mut g = vec![0.0; layout.nx_total()];
+        match self.event.saved {
+            Some(s) if s.dims == old => {
+                carry_x(&self.event.g, &mut g);
+                self.event.saved = Some(Saved { dims: new, ..s });
+            }
+            _ => self.event.saved = None,
+        }
+        self.event.g = g;
+        work.backup();
+        self.work = work;
+        if new != old {
+            let n = layout.nu_total();
+            let kmax = self.settings.kmax.min(n);
+            self.gmres = Gmres::new(n, kmax);
+            self.gmres_params.kmax = kmax;
+            self.newton = Newton::new(new.nx, new.nu, new.neq, new.nw());
+        }
+        self.dims = new;
+        self.layout = layout;
+    }
+
+    /// Adopts the layout `map.new` of `ocp` after structural events, with a warm start
+    /// (algorithm.md §6): carries the staying entries ([`Solver::carry_layout`]), initialises
+    /// the new components' stage entries by a local zero-horizon solve (Newton on their controls
+    /// and multipliers with every staying entry fixed, their aux variables in closed form),
+    /// copies them into every stage (their `Udot` is zero), and re-condenses
+    /// `X = S(U, G_kept, x0, t)`. `t` and `x0` are the time and the measured state (new layout)
+    /// of the update that follows; the horizon clock is kept. Call [`Solver::prepare_events`] at the same `t` before changing the composition to
+    /// carry the continuity residual.
+    ///
+    /// If the warm start yields a non-finite value, the solver is cold-initialised in the new
+    /// layout (`cold` in the info). Errors leave the solver unchanged (then it no longer fits
+    /// the changed OCP: re-create and initialise it). Allocates (events may); updates between
+    /// events do not.
+    pub fn adopt_layout<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        map: &LayoutMap,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<AdoptInfo, AdoptError> {
+        let start = Instant::now();
+        self.check_map(map)?;
+        let found = ocp.dims();
+        if found != map.new {
+            return Err(AdoptError::OcpDimsChanged {
+                expected: map.new,
+                found,
+            });
+        }
+        if x0.len() != map.new.nx {
+            return Err(AdoptError::DimensionMismatch {
+                expected: map.new.nx,
+                found: x0.len(),
+            });
+        }
+        if !t.is_finite() || !finite(x0) {
+            return Err(AdoptError::NonFiniteMeasurement);
+        }
+        let before = self.clone();
+        let prepared = self.event.saved.filter(|s| s.t == t && s.dims == map.old);
+        let resized = map.old != map.new;
+        self.carry(map);
+        if prepared.is_none() {
+            self.event.g.fill(0.0);
+        }
+        let warm = self.warm_start(ocp, map, t, x0);
+        let g_norm = norm(&self.event.g);
+        self.event.saved = None;
+        let mut info = AdoptInfo {
+            f_norm_before: prepared.map_or(f64::NAN, |s| s.f_norm),
+            f_norm: f64::NAN,
+            g_norm,
+            g_carried: prepared.is_some(),
+            new_unknowns: 0,
+            new_aux: 0,
+            init: InitInfo {
+                iterations: 0,
+                residual: 0.0,
+                converged: true,
+            },
+            f_norm_unrefined: f64::NAN,
+            refine_iterations: 0,
+            resized,
+            cold: false,
+            elapsed: Duration::ZERO,
+        };
+        match warm {
+            Some(w) => {
+                info.init = w.init;
+                info.f_norm = w.f_norm;
+                info.f_norm_unrefined = w.f_norm_unrefined;
+                info.refine_iterations = w.refine_iterations;
+                info.new_unknowns = w.unknowns;
+                info.new_aux = w.aux;
+            }
+            None => match self.reinitialize(ocp, t, x0) {
+                Some((init, f_norm)) => {
+                    self.clock.t0 = t;
+                    info.init = init;
+                    info.f_norm = f_norm;
+                    info.f_norm_unrefined = f_norm;
+                    info.g_norm = 0.0;
+                    info.cold = true;
+                }
+                None => {
+                    *self = before;
+                    return Err(AdoptError::NonFiniteResidual);
+                }
+            },
+        }
+        self.f_norm = info.f_norm;
+        self.work.backup();
+        info.elapsed = start.elapsed();
+        Ok(info)
+    }
+
+    /// Steps 4 and 5 after [`Solver::carry`]: the local zero-horizon solve of the new entries
+    /// and the re-condensing. Returns the Newton info, `||F||` and the counts, or `None` on a
+    /// non-finite value.
+    fn warm_start<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        map: &LayoutMap,
+        t: f64,
+        x0: &[f64],
+    ) -> Option<Warm> {
+        let d = self.dims;
+        let (nw, m) = (d.nw(), d.nu + d.neq);
+        let fresh = |k: &usize| map.w[*k].is_none();
+        let rows: Vec<usize> = (0..m).filter(fresh).collect();
+        let aux: Vec<usize> = (m..nw).filter(fresh).collect();
+        let s = self.settings;
+        let newton = &mut self.newton;
+        let work = &mut self.work;
+        newton.w.copy_from_slice(&work.u[..nw]);
+        // Start values of the new entries as in a full initialisation.
+        let guess = &mut work.us[..nw];
+        guess.fill(0.0);
+        ocp.initial_guess(guess);
+        for &k in &rows {
+            newton.w[k] = guess[k];
+        }
+        let init = newton
+            .solve_subset(ocp, t, x0, &rows, &aux, s.init_max_iterations, s.init_tol)
+            .ok()?;
+        guess.copy_from_slice(&newton.w);
+        ocp.project(guess);
+        for &k in &aux {
+            newton.w[k] = guess[k];
+        }
+        for wl in work.u.chunks_exact_mut(nw) {
+            for &k in rows.iter().chain(&aux) {
+                wl[k] = newton.w[k];
+            }
+        }
+        let grid = self.grid_at(t);
+        let z = match s.shooting {
+            Shooting::Multiple => Some(&self.event.g[..]),
+            Shooting::Single => None,
+        };
+        let work = &mut self.work;
+        condense(
+            ocp,
+            self.layout,
+            grid,
+            &work.u,
+            z,
+            x0,
+            &mut work.x,
+            &mut work.f0,
+            &mut work.scratch,
+        );
+        let f_norm_unrefined = norm(&work.f0);
+        if !(f_norm_unrefined.is_finite() && work.solution_is_finite()) {
+            return None;
+        }
+        let refine_iterations = if s.event_refine_iterations > 0 && !rows.is_empty() {
+            self.refine(ocp, &rows, &aux, t, x0, s.event_refine_iterations)
+        } else {
+            0
+        };
+        let work = &mut self.work;
+        for &k in rows.iter().filter(|&&k| k < d.nu) {
+            work.control[k] = work.u[k];
+        }
+        Some(Warm {
+            init,
+            f_norm: norm(&work.f0),
+            f_norm_unrefined,
+            refine_iterations,
+            unknowns: rows.len(),
+            aux: aux.len(),
+        })
+    }
+
+    /// The optional refinement ([`crate::Settings::event_refine_iterations`]): damped
+    /// Newton-GMRES on every new stage entry (`rows`: controls and multipliers, `aux`: slacks
+    /// and their multipliers, started from the closed form) of every stage, with their rows of
+    /// `F(U, S(U, G_kept, x0, t), x0, t)` as residual and every staying entry fixed; the aux
+    /// entries are projected ([`Ocp::project`]) after every step so that the slacks stay on
+    /// the physical branch. Kept only if the whole `||F||` decreases; returns the accepted
+    /// iterations. Allocates (events only).
+    fn refine<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        rows: &[usize],
+        aux: &[usize],
+        t: f64,
+        x0: &[f64],
+        iterations: usize,
+    ) -> usize {
+        let d = self.layout;
+        let idx: Vec<usize> = rows.iter().chain(aux).copied().collect();
+        let (m, dim) = (idx.len(), d.n * idx.len());
+        let g = match self.settings.shooting {
+            Shooting::Multiple => Some(self.event.g.clone()),
+            Shooting::Single => None,
+        };
+        let mut local = Local {
+            d,
+            grid: self.grid_at(t),
+            z: g.as_deref(),
+            idx: &idx,
+            aux,
+            x0,
+            u: self.work.u.clone(),
+            x: self.work.x.clone(),
+            f: self.work.f0.clone(),
+            scratch: vec![0.0; d.nx],
+            tmp: vec![0.0; d.nw],
+        };
+        let mut v: Vec<f64> = (0..dim)
+            .map(|j| self.work.u[(j / m) * d.nw + idx[j % m]])
+            .collect();
+        let mut r = vec![0.0; dim];
+        local.eval(ocp, &mut v, &mut r);
+        let mut rn = norm(&r);
+        let kmax = dim.min(40);
+        let mut gmres = Gmres::new(dim, kmax);
+        let params = GmresParams {
+            rtol: 1e-4,
+            atol: 0.0,
+            kmax,
+            ..GmresParams::default()
+        };
+        let mut b = vec![0.0; dim];
+        let mut dv = vec![0.0; dim];
+        let mut vt = vec![0.0; dim];
+        let mut rt = vec![0.0; dim];
+        let mut done = 0;
+        for _ in 0..iterations {
+            if !rn.is_finite() || rn == 0.0 {
+                break;
+            }
+            for (bi, ri) in b.iter_mut().zip(&r) {
+                *bi = -ri;
+            }
+            dv.fill(0.0);
+            // Forward differences along unit directions (the GMRES basis), without the
+            // projection: the Jacobian of the smooth residual.
+            let scale = v.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+            let h = f64::EPSILON.sqrt() * scale;
+            let mut op = |dir: &[f64], out: &mut [f64]| {
+                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(dir) {
+                    *p = vi + h * di;
+                }
+                local.eval_raw(ocp, &vt, out);
+                for (o, ri) in out.iter_mut().zip(&r) {
+                    *o = (*o - ri) / h;
+                }
+            };
+            match gmres.solve(&mut op, &b, &mut dv, &params) {
+                Ok(i) if i.status != GmresStatus::NonFinite => {}
+                _ => break,
+            }
+            let mut accepted = false;
+            let mut alpha = 1.0;
+            for _ in 0..12 {
+                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(&dv) {
+                    *p = vi + alpha * di;
+                }
+                local.eval(ocp, &mut vt, &mut rt);
+                let n = norm(&rt);
+                if n.is_finite() && n < (1.0 - 1e-4 * alpha) * rn {
+                    v.copy_from_slice(&vt);
+                    r.copy_from_slice(&rt);
+                    rn = n;
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                break;
+            }
+            done += 1;
+        }
+        if done == 0 {
+            return 0;
+        }
+        local.eval(ocp, &mut v, &mut r);
+        let better = norm(&local.f) < norm(&self.work.f0);
+        if !(better && finite(&local.u) && finite(&local.x)) {
+            return 0;
+        }
+        let w = &mut self.work;
+        w.u.copy_from_slice(&local.u);
+        w.x.copy_from_slice(&local.x);
+        w.f0.copy_from_slice(&local.f);
+        done
+    }
+}
+
+/// Result of the warm start.
+struct Warm {
+    init: InitInfo,
+    f_norm: f64,
+    f_norm_unrefined: f64,
+    refine_iterations: usize,
+    unknowns: usize,
+    aux: usize,
+}
+
+/// The residual of the refinement: a trial `U` with the new entries `v`, condensed.
+struct Local<'a> {
+    d: Layout,
+    grid: Grid,
+    z: Option<&'a [f64]>,
+    /// New stage entries (unknowns and residual rows), per stage.
+    idx: &'a [usize],
+    /// The new aux entries among them (projected).
+    aux: &'a [usize],
+    x0: &'a [f64],
+    u: Vec<f64>,
+    x: Vec<f64>,
+    f: Vec<f64>,
+    scratch: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+impl Local<'_> {
+    /// Projects the new aux entries of `v` (slacks `nu >= nu_min`), then [`Local::eval_raw`].
+    fn eval<O: Ocp + ?Sized>(&mut self, ocp: &mut O, v: &mut [f64], r: &mut [f64]) {
+        let (nw, m) = (self.d.nw, self.idx.len());
+        self.scatter(v);
+        for (l, wl) in self.u.chunks_exact_mut(nw).enumerate() {
+            self.tmp.copy_from_slice(wl);
+            ocp.project(&mut self.tmp);
+            for &k in self.aux {
+                wl[k] = self.tmp[k];
+            }
+            for (i, &k) in self.idx.iter().enumerate() {
+                v[l * m + i] = wl[k];
+            }
+        }
+        self.eval_raw(ocp, v, r);
+    }
+
+    fn scatter(&mut self, v: &[f64]) {
+        let (nw, m) = (self.d.nw, self.idx.len());
+        for (l, wl) in self.u.chunks_exact_mut(nw).enumerate() {
+            for (i, &k) in self.idx.iter().enumerate() {
+                wl[k] = v[l * m + i];
+            }
+        }
+    }
+
+    /// `r` = the new rows of `F(U, S(U, G_kept))` with the new entries `v`, stage after stage.
+    fn eval_raw<O: Ocp + ?Sized>(&mut self, ocp: &mut O, v: &[f64], r: &mut [f64]) {
+        let (nw, m) = (self.d.nw, self.idx.len());
+        self.scatter(v);
+        condense(
+            ocp,
+            self.d,
+            self.grid,
+            &self.u,
+            self.z,
+            self.x0,
+            &mut self.x,
+            &mut self.f,
+            &mut self.scratch,
+        );
+        for (l, fl) in self.f.chunks_exact(nw).enumerate() {
+            for (i, &k) in self.idx.iter().enumerate() {
+                r[l * m + i] = fl[k];
+            }
+        }
+    }
+}
