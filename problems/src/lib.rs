@@ -3,4 +3,5 @@
 
 pub mod fixed;
 pub mod models;
+pub mod scenarios;
 pub mod terms;
