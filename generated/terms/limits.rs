@@ -33,7 +33,7 @@ impl InputLimitsBarrier {
     /// Number of inequality rows.
     pub const NIN: usize = 4;
     /// Default parameter vector.
-    pub const DEFAULT_PARAMS: [f64; 2] = [0.001, 0.01];
+    pub const DEFAULT_PARAMS: [f64; 2] = [0.001, 0.001];
     /// Static description for the runtime.
     pub const INFO: ::denmpc::component::ComponentInfo = ::denmpc::component::ComponentInfo {
         name: "InputLimitsBarrier",

@@ -175,8 +175,9 @@ const RESERVED: &[(&str, &str)] = &[
 /// Options of each inequality method: (name, default), in parameter order.
 fn method_options(method: &str) -> Option<&'static [(&'static str, f64)]> {
     match method {
-        // delta: the barrier is exact for -c >= delta (documented in the runtime).
-        "barrier" => Some(&[("weight", 1e-3), ("delta", 1e-2)]),
+        // delta: the barrier is exact for -c >= delta; with weight q it holds the constraint
+        // against cost gradients up to about 2 q / delta (runtime/src/inequality/barrier.rs).
+        "barrier" => Some(&[("weight", 1e-3), ("delta", 1e-3)]),
         "auxiliary" => Some(&[("reward", 1e-3), ("nu_min", 1e-3)]),
         "sigmoid" => Some(&[("kappa_h", 1.0), ("kappa_a", 10.0)]),
         _ => None,
