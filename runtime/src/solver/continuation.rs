@@ -179,6 +179,42 @@ impl fmt::Display for InitError {
 
 impl std::error::Error for InitError {}
 
+/// A measurement every entry point rejects before touching any state.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Rejected {
+    NonFinite,
+    Length { expected: usize, found: usize },
+    Dims { expected: OcpDims, found: OcpDims },
+}
+
+impl From<Rejected> for UpdateError {
+    fn from(r: Rejected) -> Self {
+        match r {
+            Rejected::NonFinite => Self::NonFiniteMeasurement,
+            Rejected::Length { expected, found } => Self::DimensionMismatch {
+                what: "x0",
+                expected,
+                found,
+            },
+            Rejected::Dims { expected, found } => Self::OcpDimsChanged { expected, found },
+        }
+    }
+}
+
+impl From<Rejected> for InitError {
+    fn from(r: Rejected) -> Self {
+        match r {
+            Rejected::NonFinite => Self::NonFiniteMeasurement,
+            Rejected::Length { expected, found } => Self::DimensionMismatch {
+                what: "x0",
+                expected,
+                found,
+            },
+            Rejected::Dims { expected, found } => Self::OcpDimsChanged { expected, found },
+        }
+    }
+}
+
 /// All vectors of the solver, allocated by [`Solver::new`] (and anew when an event changes the
 /// dimensions, [`Solver::adopt_layout`]). Lengths: `N nw` for the `U`
 /// family, `2 N nx` for the `X` family (see [`super::condensing`] for the layout).
@@ -355,6 +391,27 @@ impl Solver {
         })
     }
 
+    /// The checks of every entry point on `(dims of the OCP, t, x0)`, in the order dims,
+    /// length, finiteness.
+    pub(super) fn check_input(&self, found: OcpDims, t: f64, x0: &[f64]) -> Result<(), Rejected> {
+        if found != self.dims {
+            return Err(Rejected::Dims {
+                expected: self.dims,
+                found,
+            });
+        }
+        if x0.len() != self.dims.nx {
+            return Err(Rejected::Length {
+                expected: self.dims.nx,
+                found: x0.len(),
+            });
+        }
+        if !t.is_finite() || !x0.iter().all(|v| v.is_finite()) {
+            return Err(Rejected::NonFinite);
+        }
+        Ok(())
+    }
+
     /// Zero-horizon initialisation at `(t0, x0)` (algorithm.md §3): Newton on the `u` and `mu`
     /// rows of `F_0(x_0, w, dV/dx(x_0)) = 0` from [`Ocp::initial_guess`], the aux part of `w`
     /// set in closed form by [`Ocp::init_aux`] in every evaluation; then `w_l = w` for all
@@ -369,23 +426,7 @@ impl Solver {
         t0: f64,
         x0: &[f64],
     ) -> Result<InitInfo, InitError> {
-        let found = ocp.dims();
-        if found != self.dims {
-            return Err(InitError::OcpDimsChanged {
-                expected: self.dims,
-                found,
-            });
-        }
-        if x0.len() != self.dims.nx {
-            return Err(InitError::DimensionMismatch {
-                what: "x0",
-                expected: self.dims.nx,
-                found: x0.len(),
-            });
-        }
-        if !t0.is_finite() || !x0.iter().all(|v| v.is_finite()) {
-            return Err(InitError::NonFiniteMeasurement);
-        }
+        self.check_input(ocp.dims(), t0, x0)?;
         self.work.backup();
         match self.reinitialize(ocp, t0, x0) {
             Some((info, f_norm)) => {
@@ -466,23 +507,7 @@ impl Solver {
         if !clock.initialized {
             return Err(UpdateError::NotInitialized);
         }
-        let found = ocp.dims();
-        if found != self.dims {
-            return Err(UpdateError::OcpDimsChanged {
-                expected: self.dims,
-                found,
-            });
-        }
-        if x0.len() != self.dims.nx {
-            return Err(UpdateError::DimensionMismatch {
-                what: "x0",
-                expected: self.dims.nx,
-                found: x0.len(),
-            });
-        }
-        if !t.is_finite() || !x0.iter().all(|v| v.is_finite()) {
-            return Err(UpdateError::NonFiniteMeasurement);
-        }
+        self.check_input(ocp.dims(), t, x0)?;
         let (dt, previous) = match clock.t_prev {
             None => (self.settings.dt, clock.t0),
             Some(tp) => (t - tp, tp),

@@ -188,23 +188,7 @@ impl Solver {
         if !self.clock.initialized {
             return Err(UpdateError::NotInitialized);
         }
-        let found = ocp.dims();
-        if found != self.dims {
-            return Err(UpdateError::OcpDimsChanged {
-                expected: self.dims,
-                found,
-            });
-        }
-        if x0.len() != self.dims.nx {
-            return Err(UpdateError::DimensionMismatch {
-                what: "x0",
-                expected: self.dims.nx,
-                found: x0.len(),
-            });
-        }
-        if !t.is_finite() || !finite(x0) {
-            return Err(UpdateError::NonFiniteMeasurement);
-        }
+        self.check_input(ocp.dims(), t, x0)?;
         let grid = self.grid_at(t);
         let (d, w, g) = (self.layout, &mut self.work, &mut self.event.g);
         match self.settings.shooting {
