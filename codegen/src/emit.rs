@@ -110,6 +110,13 @@ pub enum EmitError {
         /// The name.
         name: String,
     },
+    /// An argument or output is named like a temporary (`t` and digits).
+    ReservedName {
+        /// The function.
+        function: String,
+        /// The name.
+        name: String,
+    },
 }
 
 impl fmt::Display for EmitError {
@@ -122,6 +129,10 @@ impl fmt::Display for EmitError {
             EmitError::DuplicateName { function, name } => {
                 write!(f, "function `{function}` has two arguments named `{name}`")
             }
+            EmitError::ReservedName { function, name } => write!(
+                f,
+                "function `{function}`: argument name `{name}` is reserved for temporaries"
+            ),
         }
     }
 }
@@ -349,6 +360,12 @@ impl Graph {
                     name: n.to_string(),
                 });
             }
+            if is_temporary_name(n) {
+                return Err(EmitError::ReservedName {
+                    function: f.name.clone(),
+                    name: n.to_string(),
+                });
+            }
         }
 
         let emitter = Emitter {
@@ -564,6 +581,12 @@ impl Emitter<'_> {
             },
         }
     }
+}
+
+/// Temporaries are `t0`, `t1`, ...: argument names of that form would be shadowed.
+fn is_temporary_name(name: &str) -> bool {
+    name.strip_prefix('t')
+        .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// Formats emitted items with prettyplease (for committed files, snapshots and demos).

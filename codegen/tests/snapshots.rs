@@ -389,3 +389,24 @@ fn simplification_rules() {
         .collect();
     assert!(failures.is_empty(), "\n{}", failures.join("\n"));
 }
+
+#[test]
+fn argument_names_of_temporaries_are_refused() {
+    let mut g = denmpc_codegen::Graph::new();
+    let v = g.vector("t3", 1);
+    let x = g.var(v, 0);
+    let y = g.sin(x);
+    let f = denmpc_codegen::Function::new("f", &[v]).returns(y);
+    let err = g.emit_function(&f).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "function `f`: argument name `t3` is reserved for temporaries"
+    );
+    // `t` alone (time) and names merely starting with t are fine.
+    let w = g.vector("theta", 1);
+    let z = g.var(w, 0);
+    assert!(
+        g.emit_function(&denmpc_codegen::Function::new("h", &[w]).returns(z))
+            .is_ok()
+    );
+}
