@@ -49,13 +49,11 @@ fn generated_code_is_fresh() {
     let mut stale = Vec::new();
     for rel in rust_files(&problems) {
         let src = std::fs::read_to_string(problems.join(&rel)).expect("readable source");
-        if !["agent!", "constraint!", "coupling!", "ocp!"]
-            .iter()
-            .any(|m| src.contains(m))
-        {
+        let body = denmpc_dsl::expand_file(&src).expect("problem sources parse");
+        // Files without a top-level DSL invocation have no generated counterpart.
+        if body.trim().is_empty() {
             continue;
         }
-        let body = denmpc_dsl::expand_file(&src).expect("problem sources parse");
         let text = header(&rel) + &body;
         let target = generated.join(&rel);
         expected.push(rel.clone());
