@@ -45,3 +45,59 @@ denmpc_macros::constraint! {
 pub fn pitch_ik(pitch_e_des: f64, pitch: f64) -> f64 {
     -(pitch_e_des - pitch - std::f64::consts::FRAC_PI_2) / 2.0
 }
+
+/// The MUAV arm geometry of Table 6.1 (metres): arm base in the body frame, tool offset in
+/// E-aligned coordinates, link lengths. The defaults of [`EndEffectorTracking`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmGeometry {
+    /// Arm base position in the body frame B.
+    pub mount: [f64; 3],
+    /// Tool offset (frame EF to E) in E-aligned coordinates.
+    pub tool: [f64; 3],
+    /// DH link lengths a0, a1, a2.
+    pub a: [f64; 3],
+}
+
+impl Default for ArmGeometry {
+    fn default() -> Self {
+        Self {
+            mount: [0.02, 0.0, -0.13],
+            tool: [-0.02, 0.0, -0.16],
+            a: [0.0, 0.071, 0.102],
+        }
+    }
+}
+
+/// The end-effector position (6.8) of the chain [`EndEffectorTracking`] evaluates, for a UAV at
+/// `p` with direction vector `o`, pitch `pitch` (roll 0) and joint angles `theta1`, `theta2`.
+/// At `theta1 + theta2 = pi/2` the arm points forward and E is parallel to B (end-effector
+/// pitch (6.14) `pi/2 - theta1 - theta2 + pitch`).
+pub fn end_effector_position(
+    p: [f64; 3],
+    o: [f64; 2],
+    pitch: f64,
+    theta1: f64,
+    theta2: f64,
+    g: &ArmGeometry,
+) -> [f64; 3] {
+    let (s1, c1) = theta1.sin_cos();
+    let (s12, c12) = (theta1 + theta2).sin_cos();
+    let [tx, ty, tz] = g.tool;
+    // Joint 1 frame J1 (= M shifted by a0): the links (6.4) and the tool offset (6.5), whose
+    // EF coordinates are (tx, tz, -ty).
+    let m = [
+        g.a[0] + g.a[1] * c1 + g.a[2] * c12 + c12 * tx - s12 * tz,
+        g.a[1] * s1 + g.a[2] * s12 + s12 * tx + c12 * tz,
+        -ty,
+    ];
+    // M -> B (6.2): xM -> -zB, yM -> xB, zM -> -yB.
+    let b = [m[1] + g.mount[0], -m[2] + g.mount[1], -m[0] + g.mount[2]];
+    // B -> V: pitch about y, then yaw from the direction vector.
+    let (sp, cp) = pitch.sin_cos();
+    let v = [cp * b[0] + sp * b[2], b[1], -sp * b[0] + cp * b[2]];
+    [
+        p[0] + o[0] * v[0] - o[1] * v[1],
+        p[1] + o[1] * v[0] + o[0] * v[1],
+        p[2] + v[2],
+    ]
+}

@@ -10,5 +10,7 @@ mod potentials;
 pub use couplings::{CameraFacing, CollisionAvoidancePair, FormationDistance, SensorConePair};
 pub use couplings::{MaxDistancePair, MinDistancePair};
 pub use limits::{InputLimitsAuxiliary, InputLimitsBarrier, InputLimitsSigmoid};
-pub use manipulator::{EndEffectorTracking, HeadingToObject, pitch_ik};
+pub use manipulator::{ArmGeometry, EndEffectorTracking, HeadingToObject};
+pub use manipulator::{end_effector_position, pitch_ik};
 pub use potentials::{MaxDistance, MinDistance, ObstacleAvoidance, SensorCone};
+pub use potentials::{sensor_frame, tracking_angle};

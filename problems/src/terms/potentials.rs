@@ -56,3 +56,25 @@ denmpc_macros::constraint! {
                 * (1 + kappa_g * (sq(sy) + sq(sz))));
     }
 }
+
+/// The object `p_o` in the sensor frame S of a UAV at `p` with direction vector `o`: the chain
+/// (5.72)-(5.73) that [`SensorCone`] and `SensorConePair` evaluate (G -> V1 by position and
+/// direction vector, V1 -> S by the offset `ds` along V1x and the inclination `beta_fov`, which
+/// tilts the sensor axis downwards: it is `[cos beta, 0, -sin beta]` in V1).
+pub fn sensor_frame(p: [f64; 3], o: [f64; 2], p_o: [f64; 3], ds: f64, beta_fov: f64) -> [f64; 3] {
+    let d = [p_o[0] - p[0], p_o[1] - p[1], p_o[2] - p[2]];
+    let v = [
+        o[0] * d[0] + o[1] * d[1] - ds,
+        -o[1] * d[0] + o[0] * d[1],
+        d[2],
+    ];
+    let (s, c) = beta_fov.sin_cos();
+    [c * v[0] - s * v[2], v[1], s * v[0] + c * v[2]]
+}
+
+/// The absolute tracking angle (5.96)/(7.43) between the sensor axis and the object at `s`
+/// (sensor frame, [`sensor_frame`]): `|arccos(s_x / |s|)|`, in `[0, pi]`.
+pub fn tracking_angle(s: [f64; 3]) -> f64 {
+    let n = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+    (s[0] / n).clamp(-1.0, 1.0).acos()
+}
