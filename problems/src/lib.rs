@@ -3,5 +3,6 @@
 
 pub mod fixed;
 pub mod models;
+pub mod report;
 pub mod scenarios;
 pub mod terms;
