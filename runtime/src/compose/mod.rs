@@ -147,6 +147,15 @@ struct Entry {
     /// Global offsets of the bound agents' states (in `x`) and controls (in `w`).
     side_x: [usize; 2],
     side_u: [usize; 2],
+    /// True if every side's names are consecutive entries of its agent (e.g. `x, y, z` of
+    /// an agent whose first states are `x, y, z`): the component then reads and accumulates
+    /// into the global slices directly instead of gathering and scattering.
+    contiguous: bool,
+}
+
+/// True if `local` is `k, k + 1, k + 2, ...`.
+fn consecutive(local: &[usize]) -> bool {
+    local.windows(2).all(|w| w[1] == w[0] + 1)
 }
 
 impl Entry {
@@ -671,6 +680,7 @@ impl Composition {
         }
 
         // Validated: from here on nothing fails.
+        let contiguous = x_local.iter().chain(&u_local).all(|l| consecutive(l));
         let start = self.params.len();
         self.params.extend_from_slice(&params);
         let entry = Entry {
@@ -686,6 +696,7 @@ impl Composition {
             },
             side_x: [0; 2],
             side_u: [0; 2],
+            contiguous,
         };
         let h = self.insert(entry);
         self.order.push(h);

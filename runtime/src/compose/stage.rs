@@ -3,6 +3,8 @@
 //! slices. No allocation and no panic: every index below is within the layout computed by
 //! `Composition::relayout`, and buffer lengths are checked once on entry.
 
+use std::ops::Range;
+
 use super::{Composition, Entry, Handle, Scratch};
 use crate::component::{Gradient, Kind, Multipliers, Point};
 use crate::inequality::{self, Handler};
@@ -52,9 +54,41 @@ fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
 
 type Sides<'a> = [&'a [f64]; 2];
 
-/// States and controls of every side of `e`: an agent's own contiguous slices of `x` and `w`,
-/// or, for constraints and couplings, the named entries gathered into the scratch. Controls are
-/// zeros when `w` is `None` (terminal cost).
+/// Global range of side `s`'s states of a component bound to consecutive entries.
+fn x_range(e: &Entry, s: usize) -> Range<usize> {
+    let l = &e.x_local[s];
+    let start = e.side_x[s] + l.first().copied().unwrap_or(0);
+    start..start + l.len()
+}
+
+/// Global range (in `w`) of side `s`'s controls of a component bound to consecutive entries.
+fn u_range(e: &Entry, s: usize) -> Range<usize> {
+    let l = &e.u_local[s];
+    let start = e.side_u[s] + l.first().copied().unwrap_or(0);
+    start..start + l.len()
+}
+
+/// Disjoint mutable slices `buf[a]` and `buf[b]`: the ranges of two different agents never
+/// overlap, and an empty range never conflicts.
+fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &mut [f64]) {
+    if b.is_empty() {
+        return (&mut buf[a], &mut []);
+    }
+    if a.is_empty() {
+        return (&mut [], &mut buf[b]);
+    }
+    if a.end <= b.start {
+        let (lo, hi) = buf.split_at_mut(b.start);
+        (&mut lo[a], &mut hi[..b.len()])
+    } else {
+        let (lo, hi) = buf.split_at_mut(a.start);
+        (&mut hi[..a.len()], &mut lo[b])
+    }
+}
+
+/// States and controls of every side of `e`: slices of `x` and `w` where the side is bound to
+/// consecutive entries (an agent's own side always is), else the named entries gathered into
+/// the scratch. Controls are zeros when `w` is `None` (terminal cost).
 fn gather<'a>(
     e: &Entry,
     x: &'a [f64],
@@ -70,6 +104,16 @@ fn gather<'a>(
             None => zeroed(su0, e.layout.u.len()),
         };
         return ([&x[e.layout.x.clone()], &[]], [u, &[]]);
+    }
+    if e.contiguous {
+        let us: Sides<'a> = match w {
+            Some(w) => [&w[u_range(e, 0)], &w[u_range(e, 1)]],
+            None => [
+                zeroed(su0, e.u_local[0].len()),
+                zeroed(su1, e.u_local[1].len()),
+            ],
+        };
+        return ([&x[x_range(e, 0)], &x[x_range(e, 1)]], us);
     }
     (
         [
@@ -290,6 +334,9 @@ impl Ocp for Composition {
             if e.kind() == Kind::Agent {
                 let own = &mut lambda[e.layout.x.clone()];
                 e.component.final_gradient(&at, [own, &mut []]);
+            } else if e.contiguous {
+                let (g0, g1) = two_mut(lambda, x_range(e, 0), x_range(e, 1));
+                e.component.final_gradient(&at, [g0, g1]);
             } else {
                 let [g0, g1] = gx;
                 let g0 = zeroed(g0, e.x_local[0].len());
@@ -352,17 +399,20 @@ impl Ocp for Composition {
             let at = Point { t, x: xs, u: us, p };
 
             let (ceq, cin) = (&mut ceq[..info.n_eq], &mut cin[..info.n_in]);
-            e.component.residuals(&at, ceq, cin);
-            residual[e.layout.eq.clone()].copy_from_slice(ceq);
             let weight = &mut weight[..info.n_in];
-            for_blocks(e, p, |_, m, rows, aux| {
-                m.method().stage(
-                    &cin[rows.clone()],
-                    &w[aux.clone()],
-                    &mut weight[rows],
-                    &mut residual[aux],
-                );
-            });
+            // Components without constraint rows (most agents and couplings) skip this part.
+            if info.n_eq + info.n_in > 0 {
+                e.component.residuals(&at, ceq, cin);
+                residual[e.layout.eq.clone()].copy_from_slice(ceq);
+                for_blocks(e, p, |_, m, rows, aux| {
+                    m.method().stage(
+                        &cin[rows.clone()],
+                        &w[aux.clone()],
+                        &mut weight[rows],
+                        &mut residual[aux],
+                    );
+                });
+            }
 
             let agent = e.kind() == Kind::Agent;
             let m = Multipliers {
@@ -378,6 +428,15 @@ impl Ocp for Composition {
                 let out = Gradient {
                     dx: [&mut dhdx[e.layout.x.clone()], &mut []],
                     du: [&mut residual[e.layout.u.clone()], &mut []],
+                };
+                e.component.stage_gradient(&at, &m, out);
+            } else if e.contiguous {
+                // Kernels accumulate, so they add into the global slices directly.
+                let (dx0, dx1) = two_mut(dhdx, x_range(e, 0), x_range(e, 1));
+                let (du0, du1) = two_mut(residual, u_range(e, 0), u_range(e, 1));
+                let out = Gradient {
+                    dx: [dx0, dx1],
+                    du: [du0, du1],
                 };
                 e.component.stage_gradient(&at, &m, out);
             } else {
