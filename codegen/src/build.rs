@@ -378,6 +378,12 @@ impl Graph {
         {
             return c;
         }
+        if f == Func::Tan {
+            // tan = sin / cos: the pair shares one `sincos` call with the sines and cosines a
+            // model already needs (trigonometry dominates the physical model's kernels).
+            let (s, c) = (self.sin(a), self.cos(a));
+            return self.div(s, c);
+        }
         let node = self.node(a);
         match (f, node) {
             (Func::Sqrt, Node::Powi(x, 2)) => return self.func(Func::Abs, x),
@@ -433,7 +439,7 @@ impl Graph {
     pub fn cos(&mut self, a: Id) -> Id {
         self.func(Func::Cos, a)
     }
-    /// Tangent.
+    /// Tangent, built as `sin / cos`.
     pub fn tan(&mut self, a: Id) -> Id {
         self.func(Func::Tan, a)
     }

@@ -309,7 +309,7 @@ impl PhysicalEuler {
         out[3] = t0 * (t1 * t2 * t3 + t4 * t5);
         out[4] = t0 * (t1 * t3 * t5 - t2 * t4);
         out[5] = t0 * t6 * t1 - p[0];
-        out[6] = x[9] + t7 * x[7].tan();
+        out[6] = x[9] + t7 * (t3 / t6);
         out[7] = x[10] * t1 - x[11] * t4;
         out[8] = t7 / t6;
         out[9] = (u[1] + x[10] * x[11] * (p[3] - p[4])) / p[2];
@@ -335,29 +335,29 @@ impl PhysicalEuler {
         let t5 = x[8].sin();
         let t6 = x[7].cos();
         let t7 = x[11] * t1 + x[10] * t4;
-        let t8 = x[7].tan();
+        let t8 = t3 / t6;
         let t9 = (p[2] - p[3]) * (lambda[11] / p[4]);
         let t10 = (p[4] - p[2]) * (lambda[10] / p[3]);
         let t11 = (p[3] - p[4]) * (lambda[9] / p[2]);
         let t12 = lambda[8] / t6 + t8 * lambda[6];
-        let t13 = t0 * lambda[4];
-        let t14 = t13 * t5;
-        let t15 = t0 * lambda[3];
-        let t16 = t15 * t3;
+        let t13 = t7 * lambda[6];
+        let t14 = t0 * lambda[4];
+        let t15 = t14 * t5;
+        let t16 = t0 * lambda[3];
+        let t17 = t16 * t3;
         out[0] = 0.0;
         out[1] = 0.0;
         out[2] = 0.0;
         out[3] = lambda[0];
         out[4] = lambda[1];
         out[5] = lambda[2];
-        out[6] = t1 * (x[10] * t12 - x[11] * lambda[7] - t13 * t2 + t15 * t5)
+        out[6] = t1 * (x[10] * t12 - x[11] * lambda[7] - t14 * t2 + t16 * t5)
             - t4
-                * (x[10] * lambda[7] + x[11] * t12 + t0 * t6 * lambda[5] + t14 * t3
-                    + t16 * t2);
-        out[7] = t7 * lambda[6] * (1.0 + t8.powi(2))
-            - t3 * (t1 * lambda[5] * t0 - t7 / t6 * lambda[8] / t6)
-            + t6 * (t14 * t1 + t1 * t2 * t15);
-        out[8] = t2 * (t1 * t3 * t13 + t15 * t4) - t5 * (t16 * t1 - t13 * t4);
+                * (x[10] * lambda[7] + x[11] * t12 + t0 * t6 * lambda[5] + t15 * t3
+                    + t17 * t2);
+        out[7] = t6 * (t13 / t6 + t15 * t1 + t1 * t2 * t16)
+            - t3 * (t1 * lambda[5] * t0 - (t7 / t6 * lambda[8] / t6 + t13 * t8 / t6));
+        out[8] = t2 * (t1 * t3 * t14 + t16 * t4) - t5 * (t17 * t1 - t14 * t4);
         out[9] = t9 * x[10] + t10 * x[11] + lambda[6];
         out[10] = t9 * x[9] + t11 * x[11] + t1 * lambda[7] + t4 * t12;
         out[11] = t10 * x[9] + t11 * x[10] - t4 * lambda[7] + t1 * t12;
@@ -523,7 +523,7 @@ impl PhysicalEuler {
         let t7 = t1 * t4;
         let t8 = x[7].cos();
         let t9 = x[11] * t1 + x[10] * t5;
-        let t10 = x[7].tan();
+        let t10 = t4 / t8;
         let t11 = lambda[11] / p[4];
         let t12 = (p[2] - p[3]) * t11;
         let t13 = lambda[10] / p[3];
@@ -531,11 +531,12 @@ impl PhysicalEuler {
         let t15 = lambda[9] / p[2];
         let t16 = (p[3] - p[4]) * t15;
         let t17 = lambda[8] / t8 + t10 * lambda[6];
-        let t18 = t1 * lambda[5];
-        let t19 = t0 * lambda[4];
-        let t20 = t19 * t6;
-        let t21 = t0 * lambda[3];
-        let t22 = t21 * t4;
+        let t18 = t9 * lambda[6];
+        let t19 = t1 * lambda[5];
+        let t20 = t0 * lambda[4];
+        let t21 = t20 * t6;
+        let t22 = t0 * lambda[3];
+        let t23 = t22 * t4;
         dhdx[0] += 2.0 * (p[5] * (x[0] - p[21]));
         dhdx[1] += 2.0 * (p[6] * (x[1] - p[22]));
         dhdx[2] += 2.0 * (p[7] * (x[2] - p[23]));
@@ -544,17 +545,17 @@ impl PhysicalEuler {
         dhdx[5] += 2.0 * (p[10] * (x[5] - p[26])) + lambda[2];
         dhdx[6]
             += 2.0 * (p[11] * (x[6] - p[27]))
-                + t1 * (x[10] * t17 - x[11] * lambda[7] - t19 * t2 + t21 * t6)
+                + t1 * (x[10] * t17 - x[11] * lambda[7] - t20 * t2 + t22 * t6)
                 - t5
-                    * (x[10] * lambda[7] + x[11] * t17 + t0 * t8 * lambda[5] + t20 * t4
-                        + t22 * t2);
+                    * (x[10] * lambda[7] + x[11] * t17 + t0 * t8 * lambda[5] + t21 * t4
+                        + t23 * t2);
         dhdx[7]
-            += 2.0 * (p[12] * (x[7] - p[28])) + t9 * lambda[6] * (1.0 + t10.powi(2))
-                - t4 * (t18 * t0 - t9 / t8 * lambda[8] / t8)
-                + t8 * (t20 * t1 + t3 * t21);
+            += 2.0 * (p[12] * (x[7] - p[28]))
+                - t4 * (t19 * t0 - (t9 / t8 * lambda[8] / t8 + t18 * t10 / t8))
+                + t8 * (t18 / t8 + t21 * t1 + t3 * t22);
         dhdx[8]
-            += 2.0 * (p[13] * (x[8] - p[29])) + t2 * (t7 * t19 + t21 * t5)
-                - t6 * (t22 * t1 - t19 * t5);
+            += 2.0 * (p[13] * (x[8] - p[29])) + t2 * (t7 * t20 + t22 * t5)
+                - t6 * (t23 * t1 - t20 * t5);
         dhdx[9]
             += 2.0 * (p[14] * (x[9] - p[30])) + t12 * x[10] + t14 * x[11] + lambda[6];
         dhdx[10]
@@ -565,7 +566,7 @@ impl PhysicalEuler {
                 - t5 * lambda[7] + t1 * t17;
         dhdu[0]
             += 2.0 * (p[17] * (u[0] - p[33]))
-                + (t18 * t8 + (t7 * t6 - t2 * t5) * lambda[4]
+                + (t19 * t8 + (t7 * t6 - t2 * t5) * lambda[4]
                     + (t3 * t4 + t5 * t6) * lambda[3]) / p[1];
         dhdu[1] += 2.0 * (p[18] * (u[1] - p[34])) + t15;
         dhdu[2] += 2.0 * (p[19] * (u[2] - p[35])) + t13;
