@@ -151,6 +151,16 @@ struct Entry {
     /// an agent whose first states are `x, y, z`): the component then reads and accumulates
     /// into the global slices directly instead of gathering and scattering.
     contiguous: bool,
+    /// For contiguous components: the global ranges of each side's states (in `x`) and
+    /// controls (in `w`), set by every relayout.
+    direct: Option<Direct>,
+}
+
+/// Global ranges of a contiguous component's sides.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Direct {
+    pub(crate) x: [Range<usize>; 2],
+    pub(crate) u: [Range<usize>; 2],
 }
 
 /// True if `local` is `k, k + 1, k + 2, ...`.
@@ -697,6 +707,7 @@ impl Composition {
             side_x: [0; 2],
             side_u: [0; 2],
             contiguous,
+            direct: None,
         };
         let h = self.insert(entry);
         self.order.push(h);
@@ -804,6 +815,16 @@ impl Composition {
             let Some(e) = live(slots, i) else { continue };
             e.side_x = side_x;
             e.side_u = side_u;
+            e.direct = e.contiguous.then(|| {
+                let range = |off: usize, local: &[usize]| {
+                    let start = off + local.first().copied().unwrap_or(0);
+                    start..start + local.len()
+                };
+                Direct {
+                    x: [0, 1].map(|s| range(side_x[s], &e.x_local[s])),
+                    u: [0, 1].map(|s| range(side_u[s], &e.u_local[s])),
+                }
+            });
             let r = e.layout.params.clone();
             let start = params.len();
             params.extend_from_slice(&self.params[r.clone()]);

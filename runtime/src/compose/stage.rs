@@ -54,20 +54,6 @@ fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
 
 type Sides<'a> = [&'a [f64]; 2];
 
-/// Global range of side `s`'s states of a component bound to consecutive entries.
-fn x_range(e: &Entry, s: usize) -> Range<usize> {
-    let l = &e.x_local[s];
-    let start = e.side_x[s] + l.first().copied().unwrap_or(0);
-    start..start + l.len()
-}
-
-/// Global range (in `w`) of side `s`'s controls of a component bound to consecutive entries.
-fn u_range(e: &Entry, s: usize) -> Range<usize> {
-    let l = &e.u_local[s];
-    let start = e.side_u[s] + l.first().copied().unwrap_or(0);
-    start..start + l.len()
-}
-
 /// Disjoint mutable slices `buf[a]` and `buf[b]`: the ranges of two different agents never
 /// overlap, and an empty range never conflicts.
 fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &mut [f64]) {
@@ -105,15 +91,15 @@ fn gather<'a>(
         };
         return ([&x[e.layout.x.clone()], &[]], [u, &[]]);
     }
-    if e.contiguous {
+    if let Some(d) = &e.direct {
         let us: Sides<'a> = match w {
-            Some(w) => [&w[u_range(e, 0)], &w[u_range(e, 1)]],
+            Some(w) => [&w[d.u[0].clone()], &w[d.u[1].clone()]],
             None => [
                 zeroed(su0, e.u_local[0].len()),
                 zeroed(su1, e.u_local[1].len()),
             ],
         };
-        return ([&x[x_range(e, 0)], &x[x_range(e, 1)]], us);
+        return ([&x[d.x[0].clone()], &x[d.x[1].clone()]], us);
     }
     (
         [
@@ -334,8 +320,8 @@ impl Ocp for Composition {
             if e.kind() == Kind::Agent {
                 let own = &mut lambda[e.layout.x.clone()];
                 e.component.final_gradient(&at, [own, &mut []]);
-            } else if e.contiguous {
-                let (g0, g1) = two_mut(lambda, x_range(e, 0), x_range(e, 1));
+            } else if let Some(d) = &e.direct {
+                let (g0, g1) = two_mut(lambda, d.x[0].clone(), d.x[1].clone());
                 e.component.final_gradient(&at, [g0, g1]);
             } else {
                 let [g0, g1] = gx;
@@ -430,10 +416,10 @@ impl Ocp for Composition {
                     du: [&mut residual[e.layout.u.clone()], &mut []],
                 };
                 e.component.stage_gradient(&at, &m, out);
-            } else if e.contiguous {
+            } else if let Some(d) = &e.direct {
                 // Kernels accumulate, so they add into the global slices directly.
-                let (dx0, dx1) = two_mut(dhdx, x_range(e, 0), x_range(e, 1));
-                let (du0, du1) = two_mut(residual, u_range(e, 0), u_range(e, 1));
+                let (dx0, dx1) = two_mut(dhdx, d.x[0].clone(), d.x[1].clone());
+                let (du0, du1) = two_mut(residual, d.u[0].clone(), d.u[1].clone());
                 let out = Gradient {
                     dx: [dx0, dx1],
                     du: [du0, du1],
