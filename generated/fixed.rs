@@ -899,3 +899,1084 @@ impl ::denmpc::Ocp for FormationFixed {
         }
     }
 }
+/// The cooperative manipulation of thesis §7.5.4: an HMDV MUAV tracking an end-effector
+/// target through its arm kinematics (6.8), an HMDV AR.Drone facing it (7.54), barrier
+/// input limits on both. Used to measure the cost of modularity with heavier kernels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CooperativeFixed {
+    /// Parameters of all components, in declaration order (offsets `P_*`).
+    pub params: [f64; CooperativeFixed::NP],
+}
+impl ::core::default::Default for CooperativeFixed {
+    fn default() -> Self {
+        let mut params = [0.0; Self::NP];
+        params[Self::P_MUAV..Self::P_MUAV + <Hmdv>::NP]
+            .copy_from_slice(&<Hmdv>::DEFAULT_PARAMS);
+        params[Self::P_ARDRONE..Self::P_ARDRONE + <Hmdv>::NP]
+            .copy_from_slice(&<Hmdv>::DEFAULT_PARAMS);
+        params[Self::P_END_EFFECTOR_TRACKING_ON_MUAV..Self::P_END_EFFECTOR_TRACKING_ON_MUAV
+                + <EndEffectorTracking>::NP]
+            .copy_from_slice(&<EndEffectorTracking>::DEFAULT_PARAMS);
+        params[Self::P_INPUT_LIMITS_BARRIER_ON_MUAV..Self::P_INPUT_LIMITS_BARRIER_ON_MUAV
+                + <InputLimitsBarrier>::NP]
+            .copy_from_slice(&<InputLimitsBarrier>::DEFAULT_PARAMS);
+        params[Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                + <InputLimitsBarrier>::NP]
+            .copy_from_slice(&<InputLimitsBarrier>::DEFAULT_PARAMS);
+        params[Self::P_CAMERA_FACING_MUAV_ARDRONE..Self::P_CAMERA_FACING_MUAV_ARDRONE
+                + <CameraFacing>::NP]
+            .copy_from_slice(&<CameraFacing>::DEFAULT_PARAMS);
+        Self { params }
+    }
+}
+#[allow(clippy::all, non_upper_case_globals)]
+impl CooperativeFixed {
+    /// Global state dimension.
+    pub const NX: usize = 0 + <Hmdv>::NX + <Hmdv>::NX;
+    /// Global control dimension.
+    pub const NU: usize = 0 + <Hmdv>::NU + <Hmdv>::NU;
+    /// Equality multipliers.
+    pub const NEQ: usize = 0 + <Hmdv>::NEQ + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ
+        + <InputLimitsBarrier>::NEQ + <InputLimitsBarrier>::NEQ + <CameraFacing>::NEQ;
+    /// Aux stage variables of the inequality methods.
+    pub const NAUX: usize = 0 + Self::NAUX_MUAV + Self::NAUX_ARDRONE
+        + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV
+        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV
+        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+        + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE;
+    /// Parameters of all components.
+    pub const NP: usize = 0 + <Hmdv>::NP + <Hmdv>::NP + <EndEffectorTracking>::NP
+        + <InputLimitsBarrier>::NP + <InputLimitsBarrier>::NP + <CameraFacing>::NP;
+    /// Agent names, in declaration (state) order.
+    pub const AGENTS: &'static [&'static str] = &["muav", "ardrone"];
+    /// First parameter of `muav` in `params`.
+    pub const P_MUAV: usize = 0;
+    /// First equality multiplier of `muav` in a stage vector.
+    pub const EQ_MUAV: usize = Self::NU + 0;
+    const NAUX_MUAV: usize = ::denmpc::fixed::aux_len(&<Hmdv>::INFO);
+    /// First aux variable of `muav` in a stage vector.
+    pub const AUX_MUAV: usize = Self::NU + Self::NEQ + 0;
+    /// First state of agent `muav` in the global state.
+    pub const X_MUAV: usize = 0;
+    /// First control of agent `muav` in a stage vector.
+    pub const U_MUAV: usize = 0;
+    /// First parameter of `ardrone` in `params`.
+    pub const P_ARDRONE: usize = Self::P_MUAV + <Hmdv>::NP;
+    /// First equality multiplier of `ardrone` in a stage vector.
+    pub const EQ_ARDRONE: usize = Self::NU + 0 + <Hmdv>::NEQ;
+    const NAUX_ARDRONE: usize = ::denmpc::fixed::aux_len(&<Hmdv>::INFO);
+    /// First aux variable of `ardrone` in a stage vector.
+    pub const AUX_ARDRONE: usize = Self::NU + Self::NEQ + 0 + Self::NAUX_MUAV;
+    /// First state of agent `ardrone` in the global state.
+    pub const X_ARDRONE: usize = Self::X_MUAV + <Hmdv>::NX;
+    /// First control of agent `ardrone` in a stage vector.
+    pub const U_ARDRONE: usize = Self::U_MUAV + <Hmdv>::NU;
+    /// First parameter of `end_effector_tracking_on_muav` in `params`.
+    pub const P_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::P_ARDRONE + <Hmdv>::NP;
+    /// First equality multiplier of `end_effector_tracking_on_muav` in a stage vector.
+    pub const EQ_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::NU + 0 + <Hmdv>::NEQ
+        + <Hmdv>::NEQ;
+    const NAUX_END_EFFECTOR_TRACKING_ON_MUAV: usize = ::denmpc::fixed::aux_len(
+        &<EndEffectorTracking>::INFO,
+    );
+    /// First aux variable of `end_effector_tracking_on_muav` in a stage vector.
+    pub const AUX_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::NU + Self::NEQ + 0
+        + Self::NAUX_MUAV + Self::NAUX_ARDRONE;
+    const BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0: [usize; <EndEffectorTracking>::NX] = match ::denmpc::fixed::bind::<
+        { <EndEffectorTracking>::NX },
+    >(&<EndEffectorTracking>::STATES, &<Hmdv>::STATES) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: constraint `EndEffectorTracking` reads a state that agent `muav` (Hmdv) does not have"
+            )
+        }
+    };
+    const BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0: [usize; <EndEffectorTracking>::NU] = match ::denmpc::fixed::bind::<
+        { <EndEffectorTracking>::NU },
+    >(&<EndEffectorTracking>::CONTROLS, &<Hmdv>::CONTROLS) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: constraint `EndEffectorTracking` reads a control that agent `muav` (Hmdv) does not have"
+            )
+        }
+    };
+    /// First parameter of `input_limits_barrier_on_muav` in `params`.
+    pub const P_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::P_END_EFFECTOR_TRACKING_ON_MUAV
+        + <EndEffectorTracking>::NP;
+    /// First equality multiplier of `input_limits_barrier_on_muav` in a stage vector.
+    pub const EQ_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::NU + 0 + <Hmdv>::NEQ
+        + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ;
+    const NAUX_INPUT_LIMITS_BARRIER_ON_MUAV: usize = ::denmpc::fixed::aux_len(
+        &<InputLimitsBarrier>::INFO,
+    );
+    /// First aux variable of `input_limits_barrier_on_muav` in a stage vector.
+    pub const AUX_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::NU + Self::NEQ + 0
+        + Self::NAUX_MUAV + Self::NAUX_ARDRONE
+        + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV;
+    const BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0: [usize; <InputLimitsBarrier>::NX] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier>::NX },
+    >(&<InputLimitsBarrier>::STATES, &<Hmdv>::STATES) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: constraint `InputLimitsBarrier` reads a state that agent `muav` (Hmdv) does not have"
+            )
+        }
+    };
+    const BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0: [usize; <InputLimitsBarrier>::NU] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier>::NU },
+    >(&<InputLimitsBarrier>::CONTROLS, &<Hmdv>::CONTROLS) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: constraint `InputLimitsBarrier` reads a control that agent `muav` (Hmdv) does not have"
+            )
+        }
+    };
+    /// First parameter of `input_limits_barrier_on_ardrone` in `params`.
+    pub const P_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::P_INPUT_LIMITS_BARRIER_ON_MUAV
+        + <InputLimitsBarrier>::NP;
+    /// First equality multiplier of `input_limits_barrier_on_ardrone` in a stage vector.
+    pub const EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::NU + 0 + <Hmdv>::NEQ
+        + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ + <InputLimitsBarrier>::NEQ;
+    const NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = ::denmpc::fixed::aux_len(
+        &<InputLimitsBarrier>::INFO,
+    );
+    /// First aux variable of `input_limits_barrier_on_ardrone` in a stage vector.
+    pub const AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::NU + Self::NEQ + 0
+        + Self::NAUX_MUAV + Self::NAUX_ARDRONE + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV
+        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV;
+    const BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0: [usize; <InputLimitsBarrier>::NX] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier>::NX },
+    >(&<InputLimitsBarrier>::STATES, &<Hmdv>::STATES) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: constraint `InputLimitsBarrier` reads a state that agent `ardrone` (Hmdv) does not have"
+            )
+        }
+    };
+    const BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0: [usize; <InputLimitsBarrier>::NU] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier>::NU },
+    >(&<InputLimitsBarrier>::CONTROLS, &<Hmdv>::CONTROLS) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: constraint `InputLimitsBarrier` reads a control that agent `ardrone` (Hmdv) does not have"
+            )
+        }
+    };
+    /// First parameter of `camera_facing_muav_ardrone` in `params`.
+    pub const P_CAMERA_FACING_MUAV_ARDRONE: usize = Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE
+        + <InputLimitsBarrier>::NP;
+    /// First equality multiplier of `camera_facing_muav_ardrone` in a stage vector.
+    pub const EQ_CAMERA_FACING_MUAV_ARDRONE: usize = Self::NU + 0 + <Hmdv>::NEQ
+        + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ + <InputLimitsBarrier>::NEQ
+        + <InputLimitsBarrier>::NEQ;
+    const NAUX_CAMERA_FACING_MUAV_ARDRONE: usize = ::denmpc::fixed::aux_len(
+        &<CameraFacing>::INFO,
+    );
+    /// First aux variable of `camera_facing_muav_ardrone` in a stage vector.
+    pub const AUX_CAMERA_FACING_MUAV_ARDRONE: usize = Self::NU + Self::NEQ + 0
+        + Self::NAUX_MUAV + Self::NAUX_ARDRONE + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV
+        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV
+        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE;
+    const BIND_X_CAMERA_FACING_MUAV_ARDRONE_0: [usize; <CameraFacing>::NXI] = match ::denmpc::fixed::bind::<
+        { <CameraFacing>::NXI },
+    >(&<CameraFacing>::STATES_I, &<Hmdv>::STATES) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: coupling `CameraFacing` side i reads a state that agent `muav` (Hmdv) does not have"
+            )
+        }
+    };
+    const BIND_U_CAMERA_FACING_MUAV_ARDRONE_0: [usize; <CameraFacing>::NUI] = match ::denmpc::fixed::bind::<
+        { <CameraFacing>::NUI },
+    >(&<CameraFacing>::CONTROLS_I, &<Hmdv>::CONTROLS) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: coupling `CameraFacing` side i reads a control that agent `muav` (Hmdv) does not have"
+            )
+        }
+    };
+    const BIND_X_CAMERA_FACING_MUAV_ARDRONE_1: [usize; <CameraFacing>::NXJ] = match ::denmpc::fixed::bind::<
+        { <CameraFacing>::NXJ },
+    >(&<CameraFacing>::STATES_J, &<Hmdv>::STATES) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: coupling `CameraFacing` side j reads a state that agent `ardrone` (Hmdv) does not have"
+            )
+        }
+    };
+    const BIND_U_CAMERA_FACING_MUAV_ARDRONE_1: [usize; <CameraFacing>::NUJ] = match ::denmpc::fixed::bind::<
+        { <CameraFacing>::NUJ },
+    >(&<CameraFacing>::CONTROLS_J, &<Hmdv>::CONTROLS) {
+        ::core::option::Option::Some(m) => m,
+        ::core::option::Option::None => {
+            panic!(
+                "ocp `CooperativeFixed`: coupling `CameraFacing` side j reads a control that agent `ardrone` (Hmdv) does not have"
+            )
+        }
+    };
+    /// The modular composition of the same components in the same order and with the
+    /// same parameters: the same layout and the same numbers, through dynamic dispatch.
+    #[allow(unused_variables)]
+    pub fn modular(
+        &self,
+    ) -> ::core::result::Result<
+        ::denmpc::compose::Composition,
+        ::denmpc::compose::ComposeError,
+    > {
+        let mut c = ::denmpc::compose::Composition::new();
+        let h_muav = c
+            .add_agent(
+                ::std::boxed::Box::new(<Hmdv as ::core::default::Default>::default()),
+                ::denmpc::compose::AddOptions::named("muav")
+                    .with_params(
+                        self.params[Self::P_MUAV..Self::P_MUAV + <Hmdv>::NP].to_vec(),
+                    ),
+            )?;
+        let h_ardrone = c
+            .add_agent(
+                ::std::boxed::Box::new(<Hmdv as ::core::default::Default>::default()),
+                ::denmpc::compose::AddOptions::named("ardrone")
+                    .with_params(
+                        self
+                            .params[Self::P_ARDRONE..Self::P_ARDRONE + <Hmdv>::NP]
+                            .to_vec(),
+                    ),
+            )?;
+        c.add_constraint(
+            ::std::boxed::Box::new(
+                <EndEffectorTracking as ::core::default::Default>::default(),
+            ),
+            h_muav,
+            ::denmpc::compose::AddOptions::named("end_effector_tracking_on_muav")
+                .with_params(
+                    self
+                        .params[Self::P_END_EFFECTOR_TRACKING_ON_MUAV..Self::P_END_EFFECTOR_TRACKING_ON_MUAV
+                            + <EndEffectorTracking>::NP]
+                        .to_vec(),
+                ),
+        )?;
+        c.add_constraint(
+            ::std::boxed::Box::new(
+                <InputLimitsBarrier as ::core::default::Default>::default(),
+            ),
+            h_muav,
+            ::denmpc::compose::AddOptions::named("input_limits_barrier_on_muav")
+                .with_params(
+                    self
+                        .params[Self::P_INPUT_LIMITS_BARRIER_ON_MUAV..Self::P_INPUT_LIMITS_BARRIER_ON_MUAV
+                            + <InputLimitsBarrier>::NP]
+                        .to_vec(),
+                ),
+        )?;
+        c.add_constraint(
+            ::std::boxed::Box::new(
+                <InputLimitsBarrier as ::core::default::Default>::default(),
+            ),
+            h_ardrone,
+            ::denmpc::compose::AddOptions::named("input_limits_barrier_on_ardrone")
+                .with_params(
+                    self
+                        .params[Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                            + <InputLimitsBarrier>::NP]
+                        .to_vec(),
+                ),
+        )?;
+        c.add_coupling(
+            ::std::boxed::Box::new(
+                <CameraFacing as ::core::default::Default>::default(),
+            ),
+            h_muav,
+            h_ardrone,
+            ::denmpc::compose::AddOptions::named("camera_facing_muav_ardrone")
+                .with_params(
+                    self
+                        .params[Self::P_CAMERA_FACING_MUAV_ARDRONE..Self::P_CAMERA_FACING_MUAV_ARDRONE
+                            + <CameraFacing>::NP]
+                        .to_vec(),
+                ),
+        )?;
+        ::core::result::Result::Ok(c)
+    }
+    fn dynamics_impl(
+        &self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+    ) -> ::core::option::Option<()> {
+        use ::denmpc::fixed::{arr, arr_mut};
+        dx.fill(0.0);
+        <Hmdv>::dynamics(
+            t,
+            arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
+            arr::<{ <Hmdv>::NU }>(w, Self::U_MUAV)?,
+            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?,
+            arr_mut::<{ <Hmdv>::NX }>(dx, Self::X_MUAV)?,
+        );
+        <Hmdv>::dynamics(
+            t,
+            arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
+            arr::<{ <Hmdv>::NU }>(w, Self::U_ARDRONE)?,
+            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?,
+            arr_mut::<{ <Hmdv>::NX }>(dx, Self::X_ARDRONE)?,
+        );
+        ::core::option::Option::Some(())
+    }
+    fn final_costate_impl(
+        &self,
+        t: f64,
+        x: &[f64],
+        lambda: &mut [f64],
+    ) -> ::core::option::Option<()> {
+        use ::denmpc::fixed::{arr, arr_mut};
+        lambda.fill(0.0);
+        <Hmdv>::final_gradient(
+            t,
+            arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
+            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?,
+            arr_mut::<{ <Hmdv>::NX }>(lambda, Self::X_MUAV)?,
+        );
+        <Hmdv>::final_gradient(
+            t,
+            arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
+            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?,
+            arr_mut::<{ <Hmdv>::NX }>(lambda, Self::X_ARDRONE)?,
+        );
+        {
+            let x0 = ::denmpc::fixed::gather::<
+                { <EndEffectorTracking>::NX },
+            >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
+            let mut gx0 = [0.0; <EndEffectorTracking>::NX];
+            <EndEffectorTracking>::final_gradient(
+                t,
+                &x0,
+                arr::<
+                    { <EndEffectorTracking>::NP },
+                >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?,
+                &mut gx0,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_MUAV,
+                &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0,
+                lambda,
+            );
+        }
+        {
+            let x0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NX },
+            >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
+            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
+            <InputLimitsBarrier>::final_gradient(
+                t,
+                &x0,
+                arr::<
+                    { <InputLimitsBarrier>::NP },
+                >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?,
+                &mut gx0,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_MUAV,
+                &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0,
+                lambda,
+            );
+        }
+        {
+            let x0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NX },
+            >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
+            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
+            <InputLimitsBarrier>::final_gradient(
+                t,
+                &x0,
+                arr::<
+                    { <InputLimitsBarrier>::NP },
+                >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
+                &mut gx0,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_ARDRONE,
+                &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0,
+                lambda,
+            );
+        }
+        {
+            let x0 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NXI },
+            >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
+            let x1 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NXJ },
+            >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
+            let mut gx0 = [0.0; <CameraFacing>::NXI];
+            let mut gx1 = [0.0; <CameraFacing>::NXJ];
+            <CameraFacing>::final_gradient(
+                t,
+                &x0,
+                &x1,
+                arr::<
+                    { <CameraFacing>::NP },
+                >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?,
+                &mut gx0,
+                &mut gx1,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_MUAV,
+                &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0,
+                lambda,
+            );
+            ::denmpc::fixed::scatter(
+                &gx1,
+                Self::X_ARDRONE,
+                &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1,
+                lambda,
+            );
+        }
+        ::core::option::Option::Some(())
+    }
+    fn stage_impl(
+        &self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) -> ::core::option::Option<()> {
+        use ::denmpc::fixed::{arr, arr_mut};
+        dhdx.fill(0.0);
+        residual.fill(0.0);
+        {
+            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?;
+            let (xs, us) = (
+                arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
+                arr::<{ <Hmdv>::NU }>(w, Self::U_MUAV)?,
+            );
+            let mut ceq = [0.0; <Hmdv>::NEQ];
+            let mut cin = [0.0; <Hmdv>::NIN];
+            let mut weight = [0.0; <Hmdv>::NIN];
+            <Hmdv>::residuals(t, xs, us, p, &mut ceq, &mut cin);
+            arr_mut::<{ <Hmdv>::NEQ }>(residual, Self::EQ_MUAV)?.copy_from_slice(&ceq);
+            ::denmpc::fixed::inequalities(
+                &<Hmdv>::INFO,
+                p,
+                &cin,
+                w.get(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+                &mut weight,
+                residual.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+            );
+            <Hmdv>::stage_gradient(
+                t,
+                xs,
+                us,
+                p,
+                arr::<{ <Hmdv>::NX }>(lambda_next, Self::X_MUAV)?,
+                arr::<{ <Hmdv>::NEQ }>(w, Self::EQ_MUAV)?,
+                &weight,
+                arr_mut::<{ <Hmdv>::NX }>(dhdx, Self::X_MUAV)?,
+                arr_mut::<{ <Hmdv>::NU }>(residual, Self::U_MUAV)?,
+            );
+        }
+        {
+            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?;
+            let (xs, us) = (
+                arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
+                arr::<{ <Hmdv>::NU }>(w, Self::U_ARDRONE)?,
+            );
+            let mut ceq = [0.0; <Hmdv>::NEQ];
+            let mut cin = [0.0; <Hmdv>::NIN];
+            let mut weight = [0.0; <Hmdv>::NIN];
+            <Hmdv>::residuals(t, xs, us, p, &mut ceq, &mut cin);
+            arr_mut::<{ <Hmdv>::NEQ }>(residual, Self::EQ_ARDRONE)?
+                .copy_from_slice(&ceq);
+            ::denmpc::fixed::inequalities(
+                &<Hmdv>::INFO,
+                p,
+                &cin,
+                w.get(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
+                &mut weight,
+                residual
+                    .get_mut(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
+            );
+            <Hmdv>::stage_gradient(
+                t,
+                xs,
+                us,
+                p,
+                arr::<{ <Hmdv>::NX }>(lambda_next, Self::X_ARDRONE)?,
+                arr::<{ <Hmdv>::NEQ }>(w, Self::EQ_ARDRONE)?,
+                &weight,
+                arr_mut::<{ <Hmdv>::NX }>(dhdx, Self::X_ARDRONE)?,
+                arr_mut::<{ <Hmdv>::NU }>(residual, Self::U_ARDRONE)?,
+            );
+        }
+        {
+            let p = arr::<
+                { <EndEffectorTracking>::NP },
+            >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <EndEffectorTracking>::NX },
+            >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <EndEffectorTracking>::NU },
+            >(w, Self::U_MUAV, &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0);
+            let mut ceq = [0.0; <EndEffectorTracking>::NEQ];
+            let mut cin = [0.0; <EndEffectorTracking>::NIN];
+            let mut weight = [0.0; <EndEffectorTracking>::NIN];
+            <EndEffectorTracking>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            arr_mut::<
+                { <EndEffectorTracking>::NEQ },
+            >(residual, Self::EQ_END_EFFECTOR_TRACKING_ON_MUAV)?
+                .copy_from_slice(&ceq);
+            ::denmpc::fixed::inequalities(
+                &<EndEffectorTracking>::INFO,
+                p,
+                &cin,
+                w
+                    .get(
+                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                    )?,
+                &mut weight,
+                residual
+                    .get_mut(
+                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                    )?,
+            );
+            let mut gx0 = [0.0; <EndEffectorTracking>::NX];
+            let mut gu0 = [0.0; <EndEffectorTracking>::NU];
+            <EndEffectorTracking>::stage_gradient(
+                t,
+                &x0,
+                &u0,
+                p,
+                arr::<
+                    { <EndEffectorTracking>::NEQ },
+                >(w, Self::EQ_END_EFFECTOR_TRACKING_ON_MUAV)?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_MUAV,
+                &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0,
+                dhdx,
+            );
+            ::denmpc::fixed::scatter(
+                &gu0,
+                Self::U_MUAV,
+                &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0,
+                residual,
+            );
+        }
+        {
+            let p = arr::<
+                { <InputLimitsBarrier>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NX },
+            >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NU },
+            >(w, Self::U_MUAV, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0);
+            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
+            let mut weight = [0.0; <InputLimitsBarrier>::NIN];
+            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            arr_mut::<
+                { <InputLimitsBarrier>::NEQ },
+            >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_MUAV)?
+                .copy_from_slice(&ceq);
+            ::denmpc::fixed::inequalities(
+                &<InputLimitsBarrier>::INFO,
+                p,
+                &cin,
+                w
+                    .get(
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                    )?,
+                &mut weight,
+                residual
+                    .get_mut(
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                    )?,
+            );
+            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
+            let mut gu0 = [0.0; <InputLimitsBarrier>::NU];
+            <InputLimitsBarrier>::stage_gradient(
+                t,
+                &x0,
+                &u0,
+                p,
+                arr::<
+                    { <InputLimitsBarrier>::NEQ },
+                >(w, Self::EQ_INPUT_LIMITS_BARRIER_ON_MUAV)?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_MUAV,
+                &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0,
+                dhdx,
+            );
+            ::denmpc::fixed::scatter(
+                &gu0,
+                Self::U_MUAV,
+                &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0,
+                residual,
+            );
+        }
+        {
+            let p = arr::<
+                { <InputLimitsBarrier>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NX },
+            >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NU },
+            >(w, Self::U_ARDRONE, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
+            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
+            let mut weight = [0.0; <InputLimitsBarrier>::NIN];
+            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            arr_mut::<
+                { <InputLimitsBarrier>::NEQ },
+            >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE)?
+                .copy_from_slice(&ceq);
+            ::denmpc::fixed::inequalities(
+                &<InputLimitsBarrier>::INFO,
+                p,
+                &cin,
+                w
+                    .get(
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                    )?,
+                &mut weight,
+                residual
+                    .get_mut(
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                    )?,
+            );
+            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
+            let mut gu0 = [0.0; <InputLimitsBarrier>::NU];
+            <InputLimitsBarrier>::stage_gradient(
+                t,
+                &x0,
+                &u0,
+                p,
+                arr::<
+                    { <InputLimitsBarrier>::NEQ },
+                >(w, Self::EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_ARDRONE,
+                &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0,
+                dhdx,
+            );
+            ::denmpc::fixed::scatter(
+                &gu0,
+                Self::U_ARDRONE,
+                &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0,
+                residual,
+            );
+        }
+        {
+            let p = arr::<
+                { <CameraFacing>::NP },
+            >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NXI },
+            >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NUI },
+            >(w, Self::U_MUAV, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0);
+            let x1 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NXJ },
+            >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
+            let u1 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NUJ },
+            >(w, Self::U_ARDRONE, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1);
+            let mut ceq = [0.0; <CameraFacing>::NEQ];
+            let mut cin = [0.0; <CameraFacing>::NIN];
+            let mut weight = [0.0; <CameraFacing>::NIN];
+            <CameraFacing>::residuals(t, &x0, &u0, &x1, &u1, p, &mut ceq, &mut cin);
+            arr_mut::<
+                { <CameraFacing>::NEQ },
+            >(residual, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?
+                .copy_from_slice(&ceq);
+            ::denmpc::fixed::inequalities(
+                &<CameraFacing>::INFO,
+                p,
+                &cin,
+                w
+                    .get(
+                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                    )?,
+                &mut weight,
+                residual
+                    .get_mut(
+                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                    )?,
+            );
+            let mut gx0 = [0.0; <CameraFacing>::NXI];
+            let mut gu0 = [0.0; <CameraFacing>::NUI];
+            let mut gx1 = [0.0; <CameraFacing>::NXJ];
+            let mut gu1 = [0.0; <CameraFacing>::NUJ];
+            <CameraFacing>::stage_gradient(
+                t,
+                &x0,
+                &u0,
+                &x1,
+                &u1,
+                p,
+                arr::<{ <CameraFacing>::NEQ }>(w, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            ::denmpc::fixed::scatter(
+                &gx0,
+                Self::X_MUAV,
+                &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0,
+                dhdx,
+            );
+            ::denmpc::fixed::scatter(
+                &gu0,
+                Self::U_MUAV,
+                &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0,
+                residual,
+            );
+            ::denmpc::fixed::scatter(
+                &gx1,
+                Self::X_ARDRONE,
+                &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1,
+                dhdx,
+            );
+            ::denmpc::fixed::scatter(
+                &gu1,
+                Self::U_ARDRONE,
+                &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1,
+                residual,
+            );
+        }
+        ::core::option::Option::Some(())
+    }
+    fn init_aux_impl(
+        &self,
+        t: f64,
+        x: &[f64],
+        w: &mut [f64],
+    ) -> ::core::option::Option<()> {
+        use ::denmpc::fixed::{arr, arr_mut};
+        if Self::NAUX_MUAV > 0 {
+            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?;
+            let mut ceq = [0.0; <Hmdv>::NEQ];
+            let mut cin = [0.0; <Hmdv>::NIN];
+            <Hmdv>::residuals(
+                t,
+                arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
+                arr::<{ <Hmdv>::NU }>(w, Self::U_MUAV)?,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
+            ::denmpc::fixed::init_aux(
+                &<Hmdv>::INFO,
+                p,
+                &cin,
+                w.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+            );
+        }
+        if Self::NAUX_ARDRONE > 0 {
+            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?;
+            let mut ceq = [0.0; <Hmdv>::NEQ];
+            let mut cin = [0.0; <Hmdv>::NIN];
+            <Hmdv>::residuals(
+                t,
+                arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
+                arr::<{ <Hmdv>::NU }>(w, Self::U_ARDRONE)?,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
+            ::denmpc::fixed::init_aux(
+                &<Hmdv>::INFO,
+                p,
+                &cin,
+                w.get_mut(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
+            );
+        }
+        if Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV > 0 {
+            let p = arr::<
+                { <EndEffectorTracking>::NP },
+            >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <EndEffectorTracking>::NX },
+            >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <EndEffectorTracking>::NU },
+            >(w, Self::U_MUAV, &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0);
+            let mut ceq = [0.0; <EndEffectorTracking>::NEQ];
+            let mut cin = [0.0; <EndEffectorTracking>::NIN];
+            <EndEffectorTracking>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            ::denmpc::fixed::init_aux(
+                &<EndEffectorTracking>::INFO,
+                p,
+                &cin,
+                w
+                    .get_mut(
+                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                    )?,
+            );
+        }
+        if Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV > 0 {
+            let p = arr::<
+                { <InputLimitsBarrier>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NX },
+            >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NU },
+            >(w, Self::U_MUAV, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0);
+            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
+            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            ::denmpc::fixed::init_aux(
+                &<InputLimitsBarrier>::INFO,
+                p,
+                &cin,
+                w
+                    .get_mut(
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                    )?,
+            );
+        }
+        if Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE > 0 {
+            let p = arr::<
+                { <InputLimitsBarrier>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NX },
+            >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <InputLimitsBarrier>::NU },
+            >(w, Self::U_ARDRONE, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
+            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
+            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            ::denmpc::fixed::init_aux(
+                &<InputLimitsBarrier>::INFO,
+                p,
+                &cin,
+                w
+                    .get_mut(
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                    )?,
+            );
+        }
+        if Self::NAUX_CAMERA_FACING_MUAV_ARDRONE > 0 {
+            let p = arr::<
+                { <CameraFacing>::NP },
+            >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
+            let x0 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NXI },
+            >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
+            let u0 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NUI },
+            >(w, Self::U_MUAV, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0);
+            let x1 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NXJ },
+            >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
+            let u1 = ::denmpc::fixed::gather::<
+                { <CameraFacing>::NUJ },
+            >(w, Self::U_ARDRONE, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1);
+            let mut ceq = [0.0; <CameraFacing>::NEQ];
+            let mut cin = [0.0; <CameraFacing>::NIN];
+            <CameraFacing>::residuals(t, &x0, &u0, &x1, &u1, p, &mut ceq, &mut cin);
+            ::denmpc::fixed::init_aux(
+                &<CameraFacing>::INFO,
+                p,
+                &cin,
+                w
+                    .get_mut(
+                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                    )?,
+            );
+        }
+        ::core::option::Option::Some(())
+    }
+    fn project_impl(&self, w: &mut [f64]) -> ::core::option::Option<()> {
+        use ::denmpc::fixed::arr;
+        ::denmpc::fixed::project(
+            &<Hmdv>::INFO,
+            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?,
+            w.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+        );
+        ::denmpc::fixed::project(
+            &<Hmdv>::INFO,
+            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?,
+            w.get_mut(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
+        );
+        ::denmpc::fixed::project(
+            &<EndEffectorTracking>::INFO,
+            arr::<
+                { <EndEffectorTracking>::NP },
+            >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?,
+            w
+                .get_mut(
+                    Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                        + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                )?,
+        );
+        ::denmpc::fixed::project(
+            &<InputLimitsBarrier>::INFO,
+            arr::<
+                { <InputLimitsBarrier>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?,
+            w
+                .get_mut(
+                    Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                )?,
+        );
+        ::denmpc::fixed::project(
+            &<InputLimitsBarrier>::INFO,
+            arr::<
+                { <InputLimitsBarrier>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
+            w
+                .get_mut(
+                    Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                        + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                )?,
+        );
+        ::denmpc::fixed::project(
+            &<CameraFacing>::INFO,
+            arr::<
+                { <CameraFacing>::NP },
+            >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?,
+            w
+                .get_mut(
+                    Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                        + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                )?,
+        );
+        ::core::option::Option::Some(())
+    }
+    fn initial_guess_impl(&self, w: &mut [f64]) -> ::core::option::Option<()> {
+        w.get_mut(..Self::NU + Self::NEQ)?.fill(0.0);
+        if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(
+            &<Hmdv>::INFO,
+            "u_des",
+        ) && len == <Hmdv>::NU
+        {
+            let src = self.params.get(Self::P_MUAV + off..Self::P_MUAV + off + len)?;
+            w.get_mut(Self::U_MUAV..Self::U_MUAV + len)?.copy_from_slice(src);
+        }
+        if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(
+            &<Hmdv>::INFO,
+            "u_des",
+        ) && len == <Hmdv>::NU
+        {
+            let src = self
+                .params
+                .get(Self::P_ARDRONE + off..Self::P_ARDRONE + off + len)?;
+            w.get_mut(Self::U_ARDRONE..Self::U_ARDRONE + len)?.copy_from_slice(src);
+        }
+        ::core::option::Option::Some(())
+    }
+}
+const _: () = {
+    let _ = CooperativeFixed::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0;
+    let _ = CooperativeFixed::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0;
+    let _ = CooperativeFixed::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0;
+    let _ = CooperativeFixed::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0;
+    let _ = CooperativeFixed::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0;
+    let _ = CooperativeFixed::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0;
+    let _ = CooperativeFixed::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0;
+    let _ = CooperativeFixed::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0;
+    let _ = CooperativeFixed::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1;
+    let _ = CooperativeFixed::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1;
+};
+impl ::denmpc::Ocp for CooperativeFixed {
+    fn dims(&self) -> ::denmpc::OcpDims {
+        ::denmpc::OcpDims {
+            nx: Self::NX,
+            nu: Self::NU,
+            neq: Self::NEQ,
+            naux: Self::NAUX,
+        }
+    }
+    fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        if self.dynamics_impl(t, x, w, dx).is_none() {
+            dx.fill(f64::NAN);
+        }
+    }
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
+        if self.final_costate_impl(t, x, lambda).is_none() {
+            lambda.fill(f64::NAN);
+        }
+    }
+    fn stage(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        if self.stage_impl(t, x, w, lambda_next, dhdx, residual).is_none() {
+            dhdx.fill(f64::NAN);
+            residual.fill(f64::NAN);
+        }
+    }
+    fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]) {
+        if self.init_aux_impl(t, x, w).is_none() {
+            w.fill(f64::NAN);
+        }
+    }
+    fn project(&self, w: &mut [f64]) {
+        if self.project_impl(w).is_none() {
+            w.fill(f64::NAN);
+        }
+    }
+    fn initial_guess(&self, w: &mut [f64]) {
+        if self.initial_guess_impl(w).is_none() {
+            w.fill(f64::NAN);
+        }
+    }
+}

@@ -4,7 +4,7 @@
 //! identical").
 
 use denmpc::{Ocp, Settings, Solver};
-use denmpc_problems::fixed::FormationFixed;
+use denmpc_problems::fixed::{CooperativeFixed, FormationFixed};
 
 struct Rng(u64);
 
@@ -32,6 +32,13 @@ fn assert_close(what: &str, a: &[f64], b: &[f64]) {
 fn every_ocp_function_agrees_at_random_points() {
     let mut fixed = FormationFixed::default();
     let mut modular = fixed.modular().expect("same components compose");
+    agree_at_random_points(&mut fixed, &mut modular);
+    let mut fixed = CooperativeFixed::default();
+    let mut modular = fixed.modular().expect("same components compose");
+    agree_at_random_points(&mut fixed, &mut modular);
+}
+
+fn agree_at_random_points(fixed: &mut impl Ocp, modular: &mut impl Ocp) {
     let d = fixed.dims();
     assert_eq!(d, modular.dims(), "same layout");
     let mut rng = Rng(0x1234_5678_9abc_def1);

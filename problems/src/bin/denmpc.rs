@@ -328,6 +328,9 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
                 bench::scenario(s, repeat(1)).map_err(|e| format!("{}: {e}", s.id))
             }
             Target::Extra("formation-fixed-vs-modular") => bench::fixed_vs_modular(repeat(30)),
+            Target::Extra("cooperative-fixed-vs-modular") => {
+                bench::cooperative_fixed_vs_modular(repeat(10))
+            }
             Target::Extra("scaling") => bench::scaling(&bench::SCALING_SIZES, repeat(3), 5.0),
             Target::Extra("event-cost") => bench::event_cost(repeat(30)),
             Target::Extra(other) => Err(format!("no benchmark for `{other}`")),

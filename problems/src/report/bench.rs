@@ -1,10 +1,12 @@
-//! Benchmarks of `denmpc bench`: the update time of every scenario, and three targets of
+//! Benchmarks of `denmpc bench`: the update time of every scenario, and four targets of
 //! their own ([`EXTRA_TARGETS`]):
 //!
 //! - `formation-fixed-vs-modular`: thesis §7.5.1's problem as the fixed `ocp!` composition
 //!   [`FormationFixed`] and as its runtime [`Composition`] ([`FormationFixed::modular`]),
 //!   under the same generic solver loop with an explicit-Euler plant of the problem's own
 //!   dynamics, repetitions interleaved (ABBA) so that drifts of a shared machine hit both;
+//! - `cooperative-fixed-vs-modular`: the same for §7.5.4's cooperative manipulation, whose
+//!   end-effector kinematics make the kernels heavier;
 //! - `scaling`: n = 1, 2, 4, 8, 16, 32 RHMY agents with all-pairs collision avoidance and the
 //!   runtime-formation settings, then again with rtol 0 (every update runs all kmax GMRES
 //!   iterations); the growth exponent of the update time in the number of couplings;
@@ -27,17 +29,21 @@ use denmpc::{Ocp, Settings, Solver};
 
 use super::stats::{Timing, loglog_slope, median};
 use super::summary::{RunStats, human_us, trim_float};
-use crate::fixed::FormationFixed;
+use crate::fixed::{CooperativeFixed, FormationFixed};
 use crate::models::Rhmy;
 use crate::scenarios::common::{Options, Tuning, add_agent, add_constraint, add_coupling, plant};
 use crate::scenarios::{Scenario, ScenarioError};
 use crate::terms::{CollisionAvoidancePair, InputLimitsAuxiliary, InputLimitsBarrier};
 
 /// The benchmark targets that are not scenarios: `(name, what it measures)`.
-pub const EXTRA_TARGETS: [(&str, &str); 3] = [
+pub const EXTRA_TARGETS: [(&str, &str); 4] = [
     (
         "formation-fixed-vs-modular",
         "§7.5.1 formation as the fixed ocp! composition and as the runtime composition, side by side; ratio modular/fixed",
+    ),
+    (
+        "cooperative-fixed-vs-modular",
+        "§7.5.4 cooperative manipulation (end-effector kinematics) fixed vs modular, side by side: the cost of modularity with heavier kernels",
     ),
     (
         "scaling",
@@ -339,24 +345,59 @@ const FORMATION_STEP_AT: f64 = 10.0;
 const TARGET_ZERO: [f64; 6] = [0.0; 6];
 const TARGET_STEP: [f64; 6] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
+fn set_target_fixed(f: &mut FormationFixed, v: &[f64]) {
+    let r = Rhmy::P_X_DES;
+    f.params[FormationFixed::P_A + r.start..FormationFixed::P_A + r.end].copy_from_slice(v);
+}
+
+fn set_target_modular(c: &mut Composition, v: &[f64]) {
+    // Agent `a` exists by construction (FormationFixed::modular names it).
+    if let Ok(h) = c.handle("a") {
+        let _ = c.set_param(h, "x_des", v);
+    }
+}
+
+/// A parameter change at time `at`, for the fixed and for the modular composition.
+struct Step<F> {
+    at: f64,
+    fixed: fn(&mut F),
+    modular: fn(&mut Composition),
+}
+
+/// A parameter change of one composition: time and what to do.
+type ParamStep<O> = (f64, fn(&mut O));
+
+/// A problem measured as a fixed and as a modular composition under the same loop.
+struct Comparison<F> {
+    /// Bench target name.
+    name: &'static str,
+    settings: Settings,
+    /// Start state (global layout).
+    x0: Vec<f64>,
+    duration: f64,
+    /// A parameter step during the run: time and how to apply it to each composition.
+    step: Option<Step<F>>,
+    agents: usize,
+    thesis: [&'static str; 2],
+}
+
 /// One closed-loop run of `ocp` under `Solver` with an explicit-Euler plant of its own dynamics
 /// at the controller rate; appends the update times, returns the allocations inside the updates
 /// and the trajectory (states and controls of every step).
-fn formation_run<O: Ocp>(
+fn comparison_run<O: Ocp>(
     ocp: &mut O,
-    set_target: fn(&mut O, &[f64]),
+    case: (&Settings, &[f64], f64),
+    step: Option<ParamStep<O>>,
     times: &mut Vec<Duration>,
 ) -> Result<(u64, Vec<f64>), String> {
-    let settings = formation_settings();
+    let (settings, x0, duration) = case;
     let d = ocp.dims();
-    let mut solver = Solver::new(d, settings).map_err(|e| e.to_string())?;
-    set_target(ocp, &TARGET_ZERO);
-    let mut x = vec![0.0; d.nx];
-    x[Rhmy::NX + 1] = 1.0; // agent b starts at y = 1
+    let mut solver = Solver::new(d, *settings).map_err(|e| e.to_string())?;
+    let mut x = x0.to_vec();
     solver
         .initialize(ocp, 0.0, &x)
         .map_err(|e| format!("initialisation: {e}"))?;
-    let steps = (FORMATION_DURATION / settings.dt).round() as usize;
+    let steps = (duration / settings.dt).round() as usize;
     let mut dx = vec![0.0; d.nx];
     let mut w = vec![0.0; d.nw()];
     let mut trajectory = Vec::with_capacity(steps * (d.nx + d.nu));
@@ -364,8 +405,10 @@ fn formation_run<O: Ocp>(
     let mut allocs = 0;
     for k in 0..steps {
         let t = k as f64 * settings.dt;
-        if (t - FORMATION_STEP_AT).abs() < 1e-9 {
-            set_target(ocp, &TARGET_STEP);
+        if let Some((at, apply)) = step
+            && (t - at).abs() < 1e-9
+        {
+            apply(ocp);
         }
         let a0 = allocations();
         let start = Instant::now();
@@ -385,29 +428,45 @@ fn formation_run<O: Ocp>(
     Ok((allocs, trajectory))
 }
 
-fn set_target_fixed(f: &mut FormationFixed, v: &[f64]) {
-    let r = Rhmy::P_X_DES;
-    f.params[FormationFixed::P_A + r.start..FormationFixed::P_A + r.end].copy_from_slice(v);
-}
-
-fn set_target_modular(c: &mut Composition, v: &[f64]) {
-    // Agent `a` exists by construction (FormationFixed::modular names it).
-    if let Ok(h) = c.handle("a") {
-        let _ = c.set_param(h, "x_des", v);
-    }
-}
-
-/// The fixed and the modular composition of §7.5.1 side by side (`repeat` interleaved
-/// repetitions of a 20 s run, after one warm-up run each).
-pub fn fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
+/// Runs `case` with the fixed composition `fixed` and its modular twin side by side:
+/// `repeat` interleaved repetitions (ABBA) after one warm-up run each.
+fn compare<F: Ocp>(
+    case: &Comparison<F>,
+    make_fixed: &dyn Fn() -> F,
+    make_modular: &dyn Fn(&F) -> Result<Composition, String>,
+    repeat: usize,
+) -> Result<BenchReport, String> {
     let repeat = repeat.max(1);
-    let mut fixed = formation_fixed();
-    let mut modular = fixed.modular().map_err(|e| format!("composition: {e}"))?;
+    // Each run starts from the initial parameters (the step changes them).
+    let fresh = || -> Result<(F, Composition), String> {
+        let f = make_fixed();
+        let m = make_modular(&f)?;
+        Ok((f, m))
+    };
+    let args = (&case.settings, case.x0.as_slice(), case.duration);
+    let run_f = |times: &mut Vec<Duration>| {
+        let (mut f, _) = fresh()?;
+        comparison_run(
+            &mut f,
+            args,
+            case.step.as_ref().map(|s| (s.at, s.fixed)),
+            times,
+        )
+    };
+    let run_m = |times: &mut Vec<Duration>| {
+        let (_, mut m) = fresh()?;
+        comparison_run(
+            &mut m,
+            args,
+            case.step.as_ref().map(|s| (s.at, s.modular)),
+            times,
+        )
+    };
     let mut scratch = Vec::new();
     // Warm-up (caches, branch predictors, page faults of the first allocation).
-    formation_run(&mut fixed, set_target_fixed, &mut scratch)?;
-    let (_, traj_m) = formation_run(&mut modular, set_target_modular, &mut scratch)?;
-    let (_, traj_f) = formation_run(&mut fixed, set_target_fixed, &mut scratch)?;
+    run_f(&mut scratch)?;
+    let (_, traj_m) = run_m(&mut scratch)?;
+    let (_, traj_f) = run_f(&mut scratch)?;
     let max_rel = traj_f
         .iter()
         .zip(&traj_m)
@@ -421,11 +480,11 @@ pub fn fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
         let (mut rf, mut rm) = (Vec::new(), Vec::new());
         // ABBA order: a slow phase of the machine falls on both compositions alike.
         if k % 2 == 0 {
-            af += formation_run(&mut fixed, set_target_fixed, &mut rf)?.0;
-            am += formation_run(&mut modular, set_target_modular, &mut rm)?.0;
+            af += run_f(&mut rf)?.0;
+            am += run_m(&mut rm)?.0;
         } else {
-            am += formation_run(&mut modular, set_target_modular, &mut rm)?.0;
-            af += formation_run(&mut fixed, set_target_fixed, &mut rf)?.0;
+            am += run_m(&mut rm)?.0;
+            af += run_f(&mut rf)?.0;
         }
         ratios.push(Timing::of(&rm).mean_us / Timing::of(&rf).mean_us);
         tf.extend(rf);
@@ -435,30 +494,29 @@ pub fn fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
     let ratio_mean = sm.mean_us / sf.mean_us;
     let ratio_p50 = sm.p50_us / sf.p50_us;
     let ratio_median_rep = median(&ratios);
-    let settings = formation_settings();
-    let row = |composition: &'static str, t: Timing, allocs: u64, extra| BenchRow {
-        scenario: "formation-fixed-vs-modular".to_owned(),
+    let row = |composition: &'static str, t: Timing, allocs: u64, thesis: &str, extra| BenchRow {
+        scenario: case.name.to_owned(),
         run: composition.to_owned(),
         solver: "cmscgmres",
         composition,
-        agents: 2,
-        stages: settings.stages,
-        kmax: settings.kmax,
+        agents: case.agents,
+        stages: case.settings.stages,
+        kmax: case.settings.kmax,
         updates: t.count,
         timing: t,
         allocs_per_update: allocs as f64 / t.count.max(1) as f64,
-        thesis: match composition {
-            "fixed" => "explicit 3.057 ms".to_owned(),
-            _ => "modular 3.551 ms (+16 %)".to_owned(),
-        },
+        thesis: thesis.to_owned(),
         extra,
     };
     let mut report = BenchReport::default();
-    report.rows.push(row("fixed", sf, af, vec![]));
+    report
+        .rows
+        .push(row("fixed", sf, af, case.thesis[0], vec![]));
     report.rows.push(row(
         "modular",
         sm,
         am,
+        case.thesis[1],
         vec![
             ("ratio_mean", Value::Num(round3(ratio_mean))),
             ("ratio_p50", Value::Num(round3(ratio_p50))),
@@ -475,12 +533,87 @@ pub fn fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
             (l.min(r), h.max(r))
         });
     report.notes.push(format!(
-        "formation modular/fixed: ratio of means {ratio_mean:.3}, of medians {ratio_p50:.3}, median of {repeat} interleaved repetitions {ratio_median_rep:.3} (range {lo:.3}..{hi:.3}); target <= 1.05; thesis 1.16"
+        "{} modular/fixed: ratio of means {ratio_mean:.3}, of medians {ratio_p50:.3}, median of {repeat} interleaved repetitions {ratio_median_rep:.3} (range {lo:.3}..{hi:.3})",
+        case.name
     ));
     report.notes.push(format!(
-        "formation modular vs fixed trajectories: largest relative difference {max_rel:.1e}"
+        "{} modular vs fixed trajectories: largest relative difference {max_rel:.1e}",
+        case.name
     ));
     Ok(report)
+}
+
+/// The §7.5.1 formation as the fixed and the modular composition side by side (`repeat`
+/// interleaved repetitions of a 20 s run, after one warm-up run each). Target <= 1.05; the
+/// thesis measured 1.16.
+pub fn fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
+    let mut x0 = vec![0.0; FormationFixed::NX];
+    x0[FormationFixed::X_B + 1] = 1.0; // agent b starts at y = 1
+    let case = Comparison {
+        name: "formation-fixed-vs-modular",
+        settings: formation_settings(),
+        x0,
+        duration: FORMATION_DURATION,
+        step: Some(Step {
+            at: FORMATION_STEP_AT,
+            fixed: |f: &mut FormationFixed| set_target_fixed(f, &TARGET_STEP),
+            modular: |c: &mut Composition| set_target_modular(c, &TARGET_STEP),
+        }),
+        agents: 2,
+        thesis: ["explicit 3.057 ms", "modular 3.551 ms (+16 %)"],
+    };
+    let mut report = compare(
+        &case,
+        &|| {
+            let mut f = formation_fixed();
+            set_target_fixed(&mut f, &TARGET_ZERO);
+            f
+        },
+        &|f| f.modular().map_err(|e| format!("composition: {e}")),
+        repeat,
+    )?;
+    report
+        .notes
+        .push("formation target: modular/fixed <= 1.05; thesis 1.16".to_owned());
+    Ok(report)
+}
+
+/// The §7.5.4 cooperative manipulation (heavier kernels: the end-effector kinematics) as the
+/// fixed and the modular composition side by side, to show how the cost of modularity
+/// shrinks as the components' kernels grow.
+pub fn cooperative_fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
+    let mut x0 = vec![0.0; CooperativeFixed::NX];
+    let muav = CooperativeFixed::X_MUAV;
+    let ardrone = CooperativeFixed::X_ARDRONE;
+    x0[muav..muav + 5].copy_from_slice(&[1.0, 1.0, 1.5, 1.0, 0.0]);
+    // The AR.Drone starts turned slightly away (facing exactly the MUAV's heading is a
+    // stationary point of the facing cost).
+    x0[ardrone..ardrone + 5].copy_from_slice(&[1.0, 1.0, 2.0, 0.05f64.cos(), 0.05f64.sin()]);
+    let case = Comparison {
+        name: "cooperative-fixed-vs-modular",
+        settings: Settings {
+            zeta: 1.0,
+            alpha: 1.0,
+            dt: 0.1,
+            horizon: 1.0,
+            stages: 10,
+            fd_step: 1e-3,
+            rtol: 1e-8,
+            kmax: 10,
+            ..Settings::default()
+        },
+        x0,
+        duration: 20.0,
+        step: None,
+        agents: 2,
+        thesis: ["-", "mean 1.1 ms"],
+    };
+    compare(
+        &case,
+        &CooperativeFixed::default,
+        &|f| f.modular().map_err(|e| format!("composition: {e}")),
+        repeat,
+    )
 }
 
 // ---- scaling -------------------------------------------------------------------------------
