@@ -6,96 +6,13 @@
 //! - central finite differences of the *compiled* primal functions (value, dynamics,
 //!   residuals), where the scalar differentiated is well defined without the acts-on split.
 
-use denmpc_codegen::{Func, Graph, Id, Number, VectorId};
+#[path = "../../codegen/tests/common/dual.rs"]
+mod dual;
+
+use denmpc_codegen::{Graph, Id, Number, VectorId};
 use denmpc_problems::models::*;
 use denmpc_problems::terms::*;
-
-/// Forward-mode dual number `re + eps ε`.
-#[derive(Clone, Copy, Debug)]
-struct Dual {
-    re: f64,
-    eps: f64,
-}
-
-impl Number for Dual {
-    fn constant(c: f64) -> Self {
-        Dual { re: c, eps: 0.0 }
-    }
-    fn value(&self) -> f64 {
-        self.re
-    }
-    fn add(&self, b: &Self) -> Self {
-        Dual {
-            re: self.re + b.re,
-            eps: self.eps + b.eps,
-        }
-    }
-    fn sub(&self, b: &Self) -> Self {
-        Dual {
-            re: self.re - b.re,
-            eps: self.eps - b.eps,
-        }
-    }
-    fn mul(&self, b: &Self) -> Self {
-        Dual {
-            re: self.re * b.re,
-            eps: self.eps * b.re + self.re * b.eps,
-        }
-    }
-    fn div(&self, b: &Self) -> Self {
-        Dual {
-            re: self.re / b.re,
-            eps: (self.eps * b.re - self.re * b.eps) / (b.re * b.re),
-        }
-    }
-    fn neg(&self) -> Self {
-        Dual {
-            re: -self.re,
-            eps: -self.eps,
-        }
-    }
-    fn powi(&self, n: i32) -> Self {
-        Dual {
-            re: self.re.powi(n),
-            eps: f64::from(n) * self.re.powi(n - 1) * self.eps,
-        }
-    }
-    fn powf(&self, e: f64) -> Self {
-        Dual {
-            re: self.re.powf(e),
-            eps: e * self.re.powf(e - 1.0) * self.eps,
-        }
-    }
-    fn func(&self, f: Func) -> Self {
-        let x = self.re;
-        let (v, d) = match f {
-            Func::Sqrt => (x.sqrt(), 0.5 / x.sqrt()),
-            Func::Exp => (x.exp(), x.exp()),
-            Func::Ln => (x.ln(), 1.0 / x),
-            Func::Sin => (x.sin(), x.cos()),
-            Func::Cos => (x.cos(), -x.sin()),
-            Func::Tan => (x.tan(), 1.0 / x.cos().powi(2)),
-            Func::Tanh => (x.tanh(), 1.0 - x.tanh().powi(2)),
-            Func::Abs => (x.abs(), x.signum()),
-            Func::Sign => (x.signum(), 0.0),
-            Func::Logistic => {
-                let s = 1.0 / (1.0 + (-x).exp());
-                (s, s * (1.0 - s))
-            }
-        };
-        Dual {
-            re: v,
-            eps: d * self.eps,
-        }
-    }
-    fn atan2(&self, x: &Self) -> Self {
-        let r2 = self.re * self.re + x.re * x.re;
-        Dual {
-            re: self.re.atan2(x.re),
-            eps: (x.re * self.eps - self.re * x.eps) / r2,
-        }
-    }
-}
+use dual::Dual;
 
 /// xorshift64*: deterministic, dependency-free test randomness.
 struct Rng(u64);
