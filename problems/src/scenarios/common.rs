@@ -91,23 +91,7 @@ pub fn params(
     component: &dyn Component,
     overrides: &[(&str, &[f64])],
 ) -> Result<Vec<f64>, ScenarioError> {
-    let info = component.info();
-    let mut p = info.default_params.to_vec();
-    for (name, values) in overrides {
-        let pi = info.param(name).ok_or_else(|| {
-            ScenarioError::Setup(format!("{} has no parameter `{name}`", info.name))
-        })?;
-        if pi.len != values.len() {
-            return Err(ScenarioError::Setup(format!(
-                "{}.{name} has {} entries, got {}",
-                info.name,
-                pi.len,
-                values.len()
-            )));
-        }
-        p[pi.offset..pi.offset + pi.len].copy_from_slice(values);
-    }
-    Ok(p)
+    params_from(component, component.info().default_params, overrides)
 }
 
 /// Adds an agent named `name` with parameter overrides.
