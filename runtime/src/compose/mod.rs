@@ -154,6 +154,42 @@ struct Entry {
     /// For contiguous components: the global ranges of each side's states (in `x`) and
     /// controls (in `w`), set by every relayout.
     direct: Option<Direct>,
+    /// The inequality blocks with their methods' parameters resolved and their global aux
+    /// ranges, refreshed after every relayout and parameter change (capacity reserved when
+    /// the component is added, so refreshing never allocates).
+    blocks: Vec<BlockPlan>,
+}
+
+/// An inequality block ready for the stage loop.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BlockPlan {
+    pub(crate) name: &'static str,
+    /// Rows in the component's `cin`.
+    pub(crate) rows: (usize, usize),
+    /// Aux variables in `w`.
+    pub(crate) aux: (usize, usize),
+    pub(crate) handler: Handler,
+}
+
+impl Entry {
+    /// Re-resolves the inequality methods' parameters from `params` (the whole block) and
+    /// the aux ranges from the layout.
+    fn refresh_blocks(&mut self, params: &[f64]) {
+        let p = &params[self.layout.params.clone()];
+        self.blocks.clear();
+        let mut a = self.layout.aux.start;
+        for b in self.info.inequalities {
+            let handler = Handler::resolve(&b.method, p);
+            let n = handler.method().aux_per_row() * b.len;
+            self.blocks.push(BlockPlan {
+                name: b.name,
+                rows: (b.offset, b.offset + b.len),
+                aux: (a, a + n),
+                handler,
+            });
+            a += n;
+        }
+    }
 }
 
 /// Global ranges of a contiguous component's sides.
@@ -505,7 +541,20 @@ impl Composition {
         trial[p.offset..p.offset + p.len].copy_from_slice(values);
         check_params(info, &trial)?;
         self.params[range].copy_from_slice(&trial);
+        self.refresh(h);
         Ok(())
+    }
+
+    /// Re-resolves the cached inequality handlers of `h` after its parameters changed.
+    fn refresh(&mut self, h: Handle) {
+        let Self { slots, params, .. } = self;
+        if let Some(e) = slots
+            .get_mut(h.index as usize)
+            .filter(|s| s.generation == h.generation)
+            .and_then(|s| s.entry.as_mut())
+        {
+            e.refresh_blocks(params);
+        }
     }
 
     /// Resolves a named parameter once, for [`Composition::set_param_at`] in the control loop.
@@ -576,6 +625,7 @@ impl Composition {
             })?;
         }
         p[target].copy_from_slice(values);
+        self.refresh(i.handle);
         Ok(())
     }
 
@@ -585,6 +635,7 @@ impl Composition {
         check_params(e.info, values)?;
         let range = e.layout.params.clone();
         self.params[range].copy_from_slice(values);
+        self.refresh(h);
         Ok(())
     }
 
@@ -708,6 +759,7 @@ impl Composition {
             side_u: [0; 2],
             contiguous,
             direct: None,
+            blocks: Vec::with_capacity(info.inequalities.len()),
         };
         let h = self.insert(entry);
         self.order.push(h);
@@ -838,6 +890,11 @@ impl Composition {
         }
         self.params = params;
         self.dims = OcpDims { nx, nu, neq, naux };
+        for &i in &self.active {
+            if let Some(e) = self.slots.get_mut(i).and_then(|s| s.entry.as_mut()) {
+                e.refresh_blocks(&self.params);
+            }
+        }
 
         let sc = &mut self.scratch;
         for s in 0..2 {

@@ -113,19 +113,12 @@ fn gather<'a>(
     )
 }
 
-/// Calls `f(handler, rows, aux)` for every inequality block of `e`, with the block's rows in the
-/// component's `cin` and its aux range in `w`.
-fn for_blocks(
-    e: &Entry,
-    p: &[f64],
-    mut f: impl FnMut(&'static str, Handler, std::ops::Range<usize>, std::ops::Range<usize>),
-) {
-    let mut a = e.layout.aux.start;
-    for b in e.info.inequalities {
-        let h = Handler::resolve(&b.method, p);
-        let n = h.method().aux_per_row() * b.len;
-        f(b.name, h, b.offset..b.offset + b.len, a..a + n);
-        a += n;
+/// Calls `f(name, handler, rows, aux)` for every inequality block of `e`, with the block's rows
+/// in the component's `cin` and its aux range in `w` (resolved when the layout or the
+/// parameters last changed).
+fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, Range<usize>)) {
+    for b in &e.blocks {
+        f(b.name, b.handler, b.rows.0..b.rows.1, b.aux.0..b.aux.1);
     }
 }
 
@@ -181,7 +174,7 @@ impl Composition {
                 e.component.dynamics(&at, f);
                 h += dot(&lambda_next[e.layout.x.clone()], f);
             }
-            for_blocks(e, p, |_, m, rows, aux| {
+            for_blocks(e, |_, m, rows, aux| {
                 h += m.method().hamiltonian(&cin[rows], &w[aux]);
             });
         }
@@ -390,8 +383,8 @@ impl Ocp for Composition {
             if info.n_eq + info.n_in > 0 {
                 e.component.residuals(&at, ceq, cin);
                 residual[e.layout.eq.clone()].copy_from_slice(ceq);
-                for_blocks(e, p, |_, m, rows, aux| {
-                    m.method().stage(
+                for_blocks(e, |_, m, rows, aux| {
+                    m.stage(
                         &cin[rows.clone()],
                         &w[aux.clone()],
                         &mut weight[rows],
@@ -472,7 +465,7 @@ impl Ocp for Composition {
                 e.component
                     .residuals(&Point { t, x: xs, u: us, p }, ceq, cin);
             }
-            for_blocks(e, p, |_, m, rows, aux| {
+            for_blocks(e, |_, m, rows, aux| {
                 m.method().init(&cin[rows], &mut w[aux]);
             });
         }
@@ -485,8 +478,7 @@ impl Ocp for Composition {
             return;
         }
         for e in self.entries() {
-            let p = &self.params[e.layout.params.clone()];
-            for_blocks(e, p, |_, m, rows, aux| {
+            for_blocks(e, |_, m, rows, aux| {
                 m.method().project(rows.len(), &mut w[aux]);
             });
         }

@@ -15,8 +15,8 @@
 //!
 //! Adding a method (e.g. Fischer-Burmeister) means: a new module with a type implementing
 //! [`Method`], a variant of [`InequalityMethod`] with its parameter offsets, and one variant of
-//! [`Handler`] plus its arm in [`Handler::resolve`] and [`Handler::method`]. Nothing else in the
-//! runtime dispatches on the method.
+//! [`Handler`] plus its arms in [`Handler::resolve`], [`Handler::method`] and
+//! [`Handler::stage`]. Nothing else in the runtime dispatches on the method.
 //!
 //! Architecture invariant: nothing here allocates, panics or produces a NaN or an infinity from
 //! finite inputs and valid parameters ([`Method::validate`]).
@@ -140,6 +140,16 @@ impl Handler {
             Self::Barrier(m) => m,
             Self::Auxiliary(m) => m,
             Self::Sigmoid(m) => m,
+        }
+    }
+
+    /// [`Method::stage`] dispatched statically, so that the row functions inline into the
+    /// composed stage loop (its hot path).
+    pub fn stage(&self, cin: &[f64], aux: &[f64], weight: &mut [f64], aux_residual: &mut [f64]) {
+        match self {
+            Self::Barrier(m) => m.stage(cin, aux, weight, aux_residual),
+            Self::Auxiliary(m) => m.stage(cin, aux, weight, aux_residual),
+            Self::Sigmoid(m) => m.stage(cin, aux, weight, aux_residual),
         }
     }
 }
