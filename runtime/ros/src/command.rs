@@ -68,7 +68,7 @@ impl Path {
     }
 
     /// The event that adds the component.
-    pub fn add(self, s: &RobotScenario) -> Event {
+    pub fn add_event(self, s: &RobotScenario) -> Event {
         let name = self.name(s);
         match self {
             Self::Agent(k) => {
@@ -99,7 +99,7 @@ impl Path {
     }
 
     /// The event that removes the component.
-    pub fn remove(self, s: &RobotScenario) -> Event {
+    pub fn remove_event(self, s: &RobotScenario) -> Event {
         Event::Remove {
             target: self.name(s).into(),
         }
@@ -124,7 +124,11 @@ impl Path {
 
 /// The event of a Bool event topic: `true` adds the component, `false` removes it.
 pub fn bool_event(s: &RobotScenario, path: Path, value: bool) -> Event {
-    if value { path.add(s) } else { path.remove(s) }
+    if value {
+        path.add_event(s)
+    } else {
+        path.remove_event(s)
+    }
 }
 
 /// Parses a text command (see the [module documentation](self)); the error says why it was
@@ -142,15 +146,18 @@ pub fn parse_command(s: &RobotScenario, text: &str) -> Result<Event, String> {
         "add" | "remove" if !rest.is_empty() => {
             Err(format!("`{verb} {path_text}` takes nothing more"))
         }
-        "add" => Ok(path.add(s)),
-        "remove" => Ok(path.remove(s)),
+        "add" => Ok(path.add_event(s)),
+        "remove" => Ok(path.remove_event(s)),
         "set" => {
             let (name, values) = rest
                 .split_first()
                 .ok_or("`set` needs a parameter name and values")?;
             let values = values
                 .iter()
-                .map(|v| v.parse::<f64>().map_err(|_| format!("`{v}` is not a number")))
+                .map(|v| {
+                    v.parse::<f64>()
+                        .map_err(|_| format!("`{v}` is not a number"))
+                })
                 .collect::<Result<Vec<f64>, String>>()?;
             if values.is_empty() {
                 return Err(format!("`set {path_text} {name}` needs values"));
@@ -180,7 +187,13 @@ mod tests {
         let c = Path::parse(&s, "collision_avoidance/uav3/uav1").unwrap();
         assert_eq!(c, Path::Coupling(0, 0, 2));
         assert_eq!(c.name(&s), "collision_avoidance/uav1/uav3");
-        for bad in ["ghost", "uav1/nope", "collision_avoidance/uav1/uav1", "a/b/c/d", ""] {
+        for bad in [
+            "ghost",
+            "uav1/nope",
+            "collision_avoidance/uav1/uav1",
+            "a/b/c/d",
+            "",
+        ] {
             assert_eq!(Path::parse(&s, bad), None, "{bad}");
         }
         // 3 agents, 3 constraints, 3 pairs.
@@ -202,7 +215,10 @@ mod tests {
         }
         match parse_command(&s, "set uav1 weight_u 2 2 2 1").unwrap() {
             Event::SetParam { name, values, .. } => {
-                assert_eq!((name.as_str(), values), ("weight_u", vec![2.0, 2.0, 2.0, 1.0]))
+                assert_eq!(
+                    (name.as_str(), values),
+                    ("weight_u", vec![2.0, 2.0, 2.0, 1.0])
+                )
             }
             e => panic!("{e:?}"),
         }

@@ -185,7 +185,7 @@ impl VelocityEstimator {
         let ok = (1..=MAX_WINDOW).contains(&config.window)
             && config.max_gap > 0.0
             && config.resync_after > 0;
-        ok.then(|| Self {
+        ok.then_some(Self {
             config,
             last: None,
             yaw: 0.0,
@@ -212,7 +212,11 @@ impl VelocityEstimator {
         pose: &PoseSample,
         twist: Option<[f64; 4]>,
     ) -> Result<Estimate, Rejected> {
-        let finite = pose.position.iter().chain(&pose.orientation).all(|v| v.is_finite())
+        let finite = pose
+            .position
+            .iter()
+            .chain(&pose.orientation)
+            .all(|v| v.is_finite())
             && twist.is_none_or(|t| t.iter().all(|v| v.is_finite()));
         if !finite {
             return Err(Rejected::NonFinite);
@@ -379,7 +383,12 @@ mod tests {
         for v in 1..=6 {
             t += 10_000_000;
             x += v as f64 * 0.01;
-            out.push(e.update(&pose(t, [x, 0.0, 0.0], 0.0), None).unwrap().state.velocity[0]);
+            out.push(
+                e.update(&pose(t, [x, 0.0, 0.0], 0.0), None)
+                    .unwrap()
+                    .state
+                    .velocity[0],
+            );
         }
         let expect = [1.0, 1.5, 2.0, 2.5, 3.5, 4.5];
         for (a, b) in out.iter().zip(expect) {
@@ -395,7 +404,10 @@ mod tests {
         for k in 0..200 {
             let t = k as f64 * 0.01;
             let yaw = wrap_angle(3.0 + w * t);
-            st = Some(e.update(&pose(T0 + k * 10_000_000, [0.0; 3], yaw), None).unwrap());
+            st = Some(
+                e.update(&pose(T0 + k * 10_000_000, [0.0; 3], yaw), None)
+                    .unwrap(),
+            );
             assert!((st.unwrap().state.yaw_rate - if k == 0 { 0.0 } else { w }).abs() < 1e-6);
         }
         // Unwrapped: 3 + 2 * 1.99, past pi without a jump.
@@ -406,7 +418,9 @@ mod tests {
     fn out_of_order_duplicate_and_bad_poses_are_rejected_and_change_nothing() {
         let mut e = estimator(10);
         e.update(&pose(T0, [0.0; 3], 0.0), None).unwrap();
-        let a = e.update(&pose(T0 + 10_000_000, [0.01, 0.0, 0.0], 0.0), None).unwrap();
+        let a = e
+            .update(&pose(T0 + 10_000_000, [0.01, 0.0, 0.0], 0.0), None)
+            .unwrap();
         assert!(matches!(
             e.update(&pose(T0 + 5_000_000, [5.0, 0.0, 0.0], 0.0), None),
             Err(Rejected::OutOfOrder { .. })
@@ -420,9 +434,14 @@ mod tests {
         nan.position[0] = 0.0;
         nan.orientation = [0.0; 4];
         assert_eq!(e.update(&nan, None), Err(Rejected::BadQuaternion));
-        assert_eq!(e.update(&pose(0, [0.0; 3], 0.0), None), Err(Rejected::Unstamped));
+        assert_eq!(
+            e.update(&pose(0, [0.0; 3], 0.0), None),
+            Err(Rejected::Unstamped)
+        );
         // The stream goes on as if nothing had come.
-        let b = e.update(&pose(T0 + 20_000_000, [0.02, 0.0, 0.0], 0.0), None).unwrap();
+        let b = e
+            .update(&pose(T0 + 20_000_000, [0.02, 0.0, 0.0], 0.0), None)
+            .unwrap();
         assert!((a.state.velocity[0] - 1.0).abs() < 1e-9);
         assert!((b.state.velocity[0] - 1.0).abs() < 1e-9);
     }
@@ -438,11 +457,18 @@ mod tests {
         // A publisher restarted with an older clock.
         let old = 1_000_000_000;
         assert!(e.update(&pose(old, [1.0, 0.0, 0.0], 0.0), None).is_err());
-        assert!(e.update(&pose(old + 10_000_000, [1.0, 0.0, 0.0], 0.0), None).is_err());
-        let r = e.update(&pose(old + 20_000_000, [1.0, 0.0, 0.0], 0.0), None).unwrap();
+        assert!(
+            e.update(&pose(old + 10_000_000, [1.0, 0.0, 0.0], 0.0), None)
+                .is_err()
+        );
+        let r = e
+            .update(&pose(old + 20_000_000, [1.0, 0.0, 0.0], 0.0), None)
+            .unwrap();
         assert!(r.resynced);
         assert_eq!(r.state.velocity, [0.0; 3]);
-        let r = e.update(&pose(old + 30_000_000, [1.01, 0.0, 0.0], 0.0), None).unwrap();
+        let r = e
+            .update(&pose(old + 30_000_000, [1.01, 0.0, 0.0], 0.0), None)
+            .unwrap();
         assert!(!r.resynced);
         assert!((r.state.velocity[0] - 1.0).abs() < 1e-9);
     }
@@ -451,12 +477,17 @@ mod tests {
     fn a_gap_empties_the_average_and_odometry_twist_replaces_the_estimate() {
         let mut e = estimator(10);
         e.update(&pose(T0, [0.0; 3], 0.0), None).unwrap();
-        e.update(&pose(T0 + 10_000_000, [0.01, 0.0, 0.0], 0.0), None).unwrap();
+        e.update(&pose(T0 + 10_000_000, [0.01, 0.0, 0.0], 0.0), None)
+            .unwrap();
         // 2 s later, 5 m further: no 2.5 m/s quotient.
-        let r = e.update(&pose(T0 + 2_010_000_000, [5.01, 0.0, 0.0], 0.0), None).unwrap();
+        let r = e
+            .update(&pose(T0 + 2_010_000_000, [5.01, 0.0, 0.0], 0.0), None)
+            .unwrap();
         assert_eq!(r.state.velocity, [0.0; 3]);
         let tw = [0.3, -0.2, 0.1, 0.05];
-        let r = e.update(&pose(T0 + 2_020_000_000, [5.0, 0.0, 0.0], 0.0), Some(tw)).unwrap();
+        let r = e
+            .update(&pose(T0 + 2_020_000_000, [5.0, 0.0, 0.0], 0.0), Some(tw))
+            .unwrap();
         assert_eq!(r.state.velocity, [0.3, -0.2, 0.1]);
         assert_eq!(r.state.yaw_rate, 0.05);
         let bad = [f64::INFINITY, 0.0, 0.0, 0.0];

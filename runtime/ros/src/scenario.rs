@@ -122,14 +122,21 @@ fn template_from(
     let info = make().info();
     let params = base.unwrap_or(info.default_params);
     if params.len() != info.default_params.len() {
-        return Err(err(format!("{}: {} parameters given", info.name, params.len())));
+        return Err(err(format!(
+            "{}: {} parameters given",
+            info.name,
+            params.len()
+        )));
     }
     let mut params = params.to_vec();
     for (n, v) in overrides {
-        let p = info
-            .param(n)
-            .filter(|p| p.len == v.len())
-            .ok_or_else(|| err(format!("{} has no parameter `{n}` of length {}", info.name, v.len())))?;
+        let p = info.param(n).filter(|p| p.len == v.len()).ok_or_else(|| {
+            err(format!(
+                "{} has no parameter `{n}` of length {}",
+                info.name,
+                v.len()
+            ))
+        })?;
         params[p.offset..p.offset + p.len].copy_from_slice(v);
     }
     Ok(Template {
@@ -213,7 +220,10 @@ pub fn build(
     active: Option<&[String]>,
 ) -> Result<RobotScenario, ScenarioError> {
     let own = |d: &[&str]| -> Vec<String> {
-        names.map_or_else(|| d.iter().map(|s| (*s).to_owned()).collect(), <[_]>::to_vec)
+        names.map_or_else(
+            || d.iter().map(|s| (*s).to_owned()).collect(),
+            <[_]>::to_vec,
+        )
     };
     let title = SCENARIOS
         .iter()
@@ -238,7 +248,11 @@ pub fn build(
             id: "pose-dji",
             title,
             settings: pose_settings(),
-            agents: pose(&Hmdv::PARAMS_DJI_M100, [10.0, 10.0, 10.0, 1.0], &own(&["uav"]))?,
+            agents: pose(
+                &Hmdv::PARAMS_DJI_M100,
+                [10.0, 10.0, 10.0, 1.0],
+                &own(&["uav"]),
+            )?,
             couplings: Vec::new(),
         },
         "formation" => formation(title, &own(&["uav1", "uav2", "uav3"]))?,
@@ -263,7 +277,11 @@ pub fn build(
 /// (7.50), input limits by the relaxed barrier, the settings (7.51)-(7.52). The first two
 /// agents start active, the others join by event.
 fn formation(title: &'static str, names: &[String]) -> Result<RobotScenario, ScenarioError> {
-    const START: [[f64; 4]; 3] = [[0.0, -0.6, 2.0, 0.0], [0.0, 0.6, 2.0, 0.0], [2.4, 1.0, 2.0, 0.0]];
+    const START: [[f64; 4]; 3] = [
+        [0.0, -0.6, 2.0, 0.0],
+        [0.0, 0.6, 2.0, 0.0],
+        [2.4, 1.0, 2.0, 0.0],
+    ];
     let agents = names
         .iter()
         .enumerate()
@@ -283,7 +301,7 @@ fn formation(title: &'static str, names: &[String]) -> Result<RobotScenario, Sce
                 start: START
                     .get(k)
                     .copied()
-                    .unwrap_or([2.4 + 1.5 * (k - 2) as f64, -1.0, 2.0, 0.0]),
+                    .unwrap_or_else(|| [2.4 + 1.5 * (k - 2) as f64, -1.0, 2.0, 0.0]),
             })
         })
         .collect::<Result<Vec<_>, ScenarioError>>()?;

@@ -50,12 +50,10 @@ impl<const N: usize> SeqLock<N> {
                 continue;
             }
             // Acquire: the previous writer's stores come before ours.
-            match self.seq.compare_exchange_weak(
-                s,
-                s + 1,
-                Ordering::Acquire,
-                Ordering::Relaxed,
-            ) {
+            match self
+                .seq
+                .compare_exchange_weak(s, s + 1, Ordering::Acquire, Ordering::Relaxed)
+            {
                 Ok(_) => break,
                 Err(now) => s = now,
             }

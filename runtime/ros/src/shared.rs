@@ -8,7 +8,7 @@
 //! with the controller's.
 
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::thread::Thread;
 use std::time::Instant;
 
@@ -277,8 +277,7 @@ impl Shared {
 
     /// `instant` on the [`Shared::now_ns`] clock.
     pub fn ns_at(&self, instant: Instant) -> u64 {
-        u64::try_from(instant.saturating_duration_since(self.epoch).as_nanos())
-            .unwrap_or(u64::MAX)
+        u64::try_from(instant.saturating_duration_since(self.epoch).as_nanos()).unwrap_or(u64::MAX)
     }
 
     /// The slots of agent `k`.

@@ -27,11 +27,7 @@ pub struct InvalidStamp {
 
 impl fmt::Display for InvalidStamp {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "stamp {}.{} has nanoseconds >= 1e9",
-            self.sec, self.nsec
-        )
+        write!(f, "stamp {}.{} has nanoseconds >= 1e9", self.sec, self.nsec)
     }
 }
 
@@ -110,7 +106,10 @@ mod tests {
         let b = Stamp::new(11, 0).unwrap();
         assert!(a < b);
         assert_eq!(b.seconds_since(a), 1e-9);
-        assert_eq!(Stamp::new(11, 5).unwrap().cmp(&b), core::cmp::Ordering::Greater);
+        assert_eq!(
+            Stamp::new(11, 5).unwrap().cmp(&b),
+            core::cmp::Ordering::Greater
+        );
     }
 
     #[test]

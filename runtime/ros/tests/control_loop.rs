@@ -1,0 +1,200 @@
+//! The control loop without ROS: a fake transport (the simulated robots' plants and the pose
+//! estimator, as the I/O threads would run them) feeds the controller's slots. Checks that
+//! the loop converges, that it never allocates outside its event phase (counting allocator),
+//! and that the handover works with the I/O on another thread.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use denmpc::alloc_counter::{CountingAllocator, allocations};
+use denmpc_ros::command::{Path, parse_command};
+use denmpc_ros::controller::{Controller, ControllerConfig};
+use denmpc_ros::estimator::{EstimatorConfig, PoseSample, VelocityEstimator, quaternion_of_yaw};
+use denmpc_ros::robot_sim::SimRobot;
+use denmpc_ros::scenario::{RobotScenario, build};
+use denmpc_ros::shared::{CommandMode, Outcome, Shared};
+use denmpc_ros::stamp::Stamp;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+/// The robots of a scenario with their estimators: what the sim process and the controller's
+/// subscriptions do, without the wire.
+struct FakeTransport {
+    robots: Vec<SimRobot>,
+    estimators: Vec<VelocityEstimator>,
+}
+
+const EPOCH_NS: i64 = 1_700_000_000_000_000_000;
+
+impl FakeTransport {
+    fn new(s: &RobotScenario) -> Self {
+        Self {
+            robots: s.agents.iter().map(|a| SimRobot::new(a).unwrap()).collect(),
+            estimators: s
+                .agents
+                .iter()
+                .map(|_| VelocityEstimator::new(EstimatorConfig::default()).unwrap())
+                .collect(),
+        }
+    }
+
+    /// Applies the latest commands over `dt` and posts the new poses, stamped `now_ns`.
+    fn step(&mut self, shared: &Shared, now_ns: u64, dt: f64) {
+        for (k, (r, e)) in self.robots.iter_mut().zip(&mut self.estimators).enumerate() {
+            let u = shared.agent(k).command().map_or([0.0; 4], |(u, _)| u);
+            r.step(now_ns as f64 * 1e-9, u, dt).unwrap();
+            let (position, yaw) = r.pose();
+            let sample = PoseSample {
+                stamp: Stamp::from_nanos(EPOCH_NS + now_ns as i64),
+                position,
+                orientation: quaternion_of_yaw(yaw),
+            };
+            let est = e.update(&sample, None).unwrap();
+            shared.agent(k).post_measurement(&est.state, now_ns);
+        }
+    }
+
+    fn distance(&self, k: usize, p: [f64; 3]) -> f64 {
+        let (q, _) = self.robots[k].pose();
+        (0..3).map(|i| (q[i] - p[i]).powi(2)).sum::<f64>().sqrt()
+    }
+}
+
+fn controller(
+    id: &str,
+) -> (
+    Controller,
+    Arc<Shared>,
+    denmpc::event::EventSender,
+    Arc<RobotScenario>,
+) {
+    let s = Arc::new(build(id, None, None).unwrap());
+    let shared = Arc::new(Shared::new(s.agents.len()));
+    let (tx, rx) = denmpc::event::channel();
+    let c = Controller::new(
+        Arc::clone(&s),
+        Arc::clone(&shared),
+        ControllerConfig::default(),
+        rx,
+        None,
+    )
+    .unwrap();
+    (c, shared, tx, s)
+}
+
+/// Ticks `steps` times at `dt`; returns the allocations of the ticks without events and
+/// adoption and those of the others, and asserts every update solved.
+fn run(
+    c: &mut Controller,
+    io: &mut FakeTransport,
+    shared: &Shared,
+    from: u64,
+    steps: u64,
+    dt_ns: u64,
+) -> (u64, u64) {
+    let (mut allocs, mut event_allocs) = (0, 0);
+    for k in from..from + steps {
+        let now = k * dt_ns;
+        io.step(shared, now, dt_ns as f64 * 1e-9);
+        let before = allocations();
+        let t = c.tick(now + 1);
+        let n = allocations() - before;
+        if t.events == 0 && !t.adopted {
+            allocs += n;
+        } else {
+            event_allocs += n;
+        }
+        assert!(
+            matches!(
+                t.outcome,
+                Outcome::Converged | Outcome::MaxIterations | Outcome::Breakdown
+            ),
+            "step {k}: {t:?}"
+        );
+    }
+    (allocs, event_allocs)
+}
+
+#[test]
+fn formation_converges_and_the_loop_allocates_only_for_events() {
+    let (mut c, shared, tx, s) = controller("formation");
+    let mut io = FakeTransport::new(&s);
+    let dt = 10_000_000;
+    // Targets far enough apart for the collision avoidance to be negligible.
+    let targets = [[1.0, -1.5, 2.5], [-1.0, 1.5, 1.5], [2.5, 0.0, 2.0]];
+    for (k, p) in targets.iter().enumerate() {
+        shared.agent(k).post_target(*p, 0.0);
+    }
+    // The first tick initialises the solver.
+    io.step(&shared, 0, 0.01);
+    assert_eq!(c.tick(1).outcome, Outcome::Converged);
+    let (mut allocs, _) = run(&mut c, &mut io, &shared, 1, 3000, dt);
+    for k in 0..2 {
+        let d = io.distance(k, targets[k]);
+        assert!(d < 0.05, "uav{} {d} m from its target after 30 s", k + 1);
+    }
+    tx.send(Path::Agent(2).add_event(&s)).unwrap();
+    let (a, event_allocs) = run(&mut c, &mut io, &shared, 3001, 3000, dt);
+    allocs += a;
+    // The counter counts: the event phase allocates (new component, layout, solver buffers).
+    assert!(event_allocs > 0);
+    assert_eq!(c.status().active, 0b111);
+    assert!(io.distance(2, targets[2]) < 0.05, "uav3 at its target");
+    tx.send(parse_command(&s, "set uav1 weight_u 6 6 3 3.1").unwrap())
+        .unwrap();
+    tx.send(parse_command(&s, "remove uav3").unwrap()).unwrap();
+    allocs += run(&mut c, &mut io, &shared, 6001, 1000, dt).0;
+    assert_eq!(c.status().active, 0b011);
+    assert_eq!(shared.agent(2).command().unwrap().1, CommandMode::Inactive);
+    assert_eq!(c.status().events_refused, 0);
+    assert_eq!(allocs, 0, "allocations in 7000 updates without events");
+}
+
+#[test]
+fn pose_tracking_with_the_io_on_another_thread_never_allocates_in_the_loop() {
+    let (mut c, shared, _tx, s) = controller("pose-ardrone");
+    let target = [1.0, 0.5, 1.8];
+    shared.agent(0).post_target(target, 0.5);
+    let stop = Arc::new(AtomicBool::new(false));
+    // The fake I/O thread: 240 Hz poses as from a motion-capture system, on the wall clock.
+    let io_thread = {
+        let (shared, stop, s) = (Arc::clone(&shared), Arc::clone(&stop), Arc::clone(&s));
+        std::thread::spawn(move || {
+            let mut io = FakeTransport::new(&s);
+            let period = Duration::from_nanos(4_166_667);
+            let mut next = Instant::now();
+            while !stop.load(Ordering::Relaxed) {
+                io.step(&shared, shared.now_ns(), period.as_secs_f64());
+                next += period;
+                std::thread::sleep(next.saturating_duration_since(Instant::now()));
+            }
+            io.distance(0, target)
+        })
+    };
+    let dt = Duration::from_millis(10);
+    let start = Instant::now();
+    let mut next = start;
+    let (mut allocs, mut solved) = (0, 0);
+    while start.elapsed() < Duration::from_secs(8) {
+        let before = allocations();
+        let t = c.tick(shared.now_ns());
+        let n = allocations() - before;
+        if t.events == 0 && !t.adopted {
+            allocs += n;
+        }
+        solved += u64::from(matches!(
+            t.outcome,
+            Outcome::Converged | Outcome::MaxIterations | Outcome::Breakdown
+        ));
+        next += dt;
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    stop.store(true, Ordering::Relaxed);
+    let d = io_thread.join().unwrap();
+    assert_eq!(allocs, 0, "allocations in the control loop");
+    assert!(solved > 500, "{solved} solved updates");
+    assert!(d < 0.15, "{d} m from the target after 8 s");
+    assert_eq!(c.status().timed_out, 0);
+}
