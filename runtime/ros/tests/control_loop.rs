@@ -4,7 +4,7 @@
 //! and that the handover works with the I/O on another thread.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use denmpc::alloc_counter::{CountingAllocator, allocations};
@@ -158,26 +158,38 @@ fn pose_tracking_with_the_io_on_another_thread_never_allocates_in_the_loop() {
     let target = [1.0, 0.5, 1.8];
     shared.agent(0).post_target(target, 0.5);
     let stop = Arc::new(AtomicBool::new(false));
+    // Distance to the target as f64 bits, published by the I/O thread.
+    let distance = Arc::new(AtomicU64::new(f64::INFINITY.to_bits()));
     // The fake I/O thread: 240 Hz poses as from a motion-capture system, on the wall clock.
+    // The plant advances by the time that really passed (a loaded CI machine oversleeps), so
+    // it behaves like a physical robot rather than a simulation that falls behind.
     let io_thread = {
         let (shared, stop, s) = (Arc::clone(&shared), Arc::clone(&stop), Arc::clone(&s));
+        let distance = Arc::clone(&distance);
         std::thread::spawn(move || {
             let mut io = FakeTransport::new(&s);
             let period = Duration::from_nanos(4_166_667);
+            let mut last = shared.now_ns();
             let mut next = Instant::now();
             while !stop.load(Ordering::Relaxed) {
-                io.step(&shared, shared.now_ns(), period.as_secs_f64());
+                let now = shared.now_ns();
+                let dt = (now.saturating_sub(last) as f64 * 1e-9).clamp(1e-4, 0.05);
+                last = now;
+                io.step(&shared, now, dt);
+                distance.store(io.distance(0, target).to_bits(), Ordering::Relaxed);
                 next += period;
                 std::thread::sleep(next.saturating_duration_since(Instant::now()));
             }
-            io.distance(0, target)
         })
     };
     let dt = Duration::from_millis(10);
     let start = Instant::now();
     let mut next = start;
     let (mut allocs, mut solved) = (0, 0);
-    while start.elapsed() < Duration::from_secs(8) {
+    // Settling takes about 6 s on an idle machine; the deadline leaves room for a loaded one.
+    let deadline = Duration::from_secs(40);
+    let mut d = f64::INFINITY;
+    while start.elapsed() < deadline {
         let before = allocations();
         let t = c.tick(shared.now_ns());
         let n = allocations() - before;
@@ -188,13 +200,18 @@ fn pose_tracking_with_the_io_on_another_thread_never_allocates_in_the_loop() {
             t.outcome,
             Outcome::Converged | Outcome::MaxIterations | Outcome::Breakdown
         ));
+        d = f64::from_bits(distance.load(Ordering::Relaxed));
+        if d < 0.1 && start.elapsed() > Duration::from_secs(2) {
+            break;
+        }
         next += dt;
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
     }
+    let elapsed = start.elapsed();
     stop.store(true, Ordering::Relaxed);
-    let d = io_thread.join().unwrap();
+    io_thread.join().unwrap();
     assert_eq!(allocs, 0, "allocations in the control loop");
-    assert!(solved > 500, "{solved} solved updates");
-    assert!(d < 0.15, "{d} m from the target after 8 s");
+    assert!(solved > 100, "{solved} solved updates");
+    assert!(d < 0.1, "{d} m from the target after {elapsed:?}");
     assert_eq!(c.status().timed_out, 0);
 }
