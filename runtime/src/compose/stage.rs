@@ -23,8 +23,13 @@ pub struct Violation {
     pub value: f64,
 }
 
+// The helpers below run once per component and stage; `#[inline(always)]` because LLVM kept
+// them out of line, and inlining them cut the modular composition's instructions by 10 %
+// (BENCHMARKS.md, formation-fixed-vs-modular under callgrind).
+
 /// Copies the entries `local` (offset by `off`) of `src` into the front of `buf`, or zeros
 /// without `src`; returns the filled part.
+#[inline(always)]
 fn fill<'a>(local: &[usize], off: usize, src: Option<&[f64]>, buf: &'a mut [f64]) -> &'a [f64] {
     let buf = &mut buf[..local.len()];
     match src {
@@ -39,6 +44,7 @@ fn fill<'a>(local: &[usize], off: usize, src: Option<&[f64]>, buf: &'a mut [f64]
 }
 
 /// `dst[off + local[k]] += g[k]`.
+#[inline(always)]
 fn scatter(local: &[usize], off: usize, g: &[f64], dst: &mut [f64]) {
     for (&v, &k) in g.iter().zip(local) {
         dst[off + k] += v;
@@ -46,6 +52,7 @@ fn scatter(local: &[usize], off: usize, g: &[f64], dst: &mut [f64]) {
 }
 
 /// Zeroed front part of a gradient scratch buffer.
+#[inline(always)]
 fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
     let b = &mut buf[..n];
     b.fill(0.0);
@@ -56,6 +63,7 @@ type Sides<'a> = [&'a [f64]; 2];
 
 /// Disjoint mutable slices `buf[a]` and `buf[b]`: the ranges of two different agents never
 /// overlap, and an empty range never conflicts.
+#[inline(always)]
 fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &mut [f64]) {
     if b.is_empty() {
         return (&mut buf[a], &mut []);
@@ -75,6 +83,7 @@ fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &m
 /// States and controls of every side of `e`: slices of `x` and `w` where the side is bound to
 /// consecutive entries (an agent's own side always is), else the named entries gathered into
 /// the scratch. Controls are zeros when `w` is `None` (terminal cost).
+#[inline(always)]
 fn gather<'a>(
     e: &Entry,
     x: &'a [f64],
@@ -116,6 +125,7 @@ fn gather<'a>(
 /// Calls `f(name, handler, rows, aux)` for every inequality block of `e`, with the block's rows
 /// in the component's `cin` and its aux range in `w` (resolved when the layout or the
 /// parameters last changed).
+#[inline(always)]
 fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, Range<usize>)) {
     for b in &e.blocks {
         f(b.name, b.handler, b.rows.0..b.rows.1, b.aux.0..b.aux.1);

@@ -145,6 +145,7 @@ impl Handler {
 
     /// [`Method::stage`] dispatched statically, so that the row functions inline into the
     /// composed stage loop (its hot path).
+    #[inline(always)]
     pub fn stage(&self, cin: &[f64], aux: &[f64], weight: &mut [f64], aux_residual: &mut [f64]) {
         match self {
             Self::Barrier(m) => m.stage(cin, aux, weight, aux_residual),
