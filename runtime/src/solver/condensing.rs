@@ -85,8 +85,8 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
         let prev: &[f64] = if l == 0 { x0 } else { &done[(l - 1) * nx..] };
         let next = &mut rest[..nx];
         ocp.dynamics(grid.tau(l), prev, w, next);
-        for i in 0..nx {
-            next[i] = prev[i] + grid.dtau * next[i];
+        for (n, p) in next.iter_mut().zip(prev) {
+            *n = p + grid.dtau * *n;
         }
         if let Some(zx) = zx {
             for (ni, zi) in next.iter_mut().zip(&zx[l * nx..(l + 1) * nx]) {
@@ -124,8 +124,8 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
         );
         if l >= 1 {
             let lam = &mut head[(l - 1) * nx..];
-            for i in 0..nx {
-                lam[i] = lam_next[i] + grid.dtau * scratch[i];
+            for ((l, ln), s) in lam[..nx].iter_mut().zip(lam_next).zip(&*scratch) {
+                *l = ln + grid.dtau * s;
             }
             if let Some(zl) = zl {
                 for (li, zi) in lam.iter_mut().zip(&zl[(l - 1) * nx..l * nx]) {
@@ -166,23 +166,23 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
         let next = &xs[l * nx..(l + 1) * nx];
         let gxl = &mut gx[l * nx..(l + 1) * nx];
         ocp.dynamics(tau, prev, w, gxl);
-        for i in 0..nx {
-            gxl[i] = next[i] - prev[i] - grid.dtau * gxl[i];
+        for ((g, n), p) in gxl.iter_mut().zip(next).zip(prev) {
+            *g = n - p - grid.dtau * *g;
         }
         let lam_next = &lams[l * nx..(l + 1) * nx];
         ocp.stage(tau, prev, w, lam_next, scratch, fl);
         if l >= 1 {
             let lam = &lams[(l - 1) * nx..l * nx];
             let gll = &mut gl[(l - 1) * nx..l * nx];
-            for i in 0..nx {
-                gll[i] = lam[i] - lam_next[i] - grid.dtau * scratch[i];
+            for (((g, l), ln), s) in gll.iter_mut().zip(lam).zip(lam_next).zip(&*scratch) {
+                *g = l - ln - grid.dtau * s;
             }
         }
     }
     ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], scratch);
     let lam_n = &lams[(n - 1) * nx..];
     let gln = &mut gl[(n - 1) * nx..];
-    for i in 0..nx {
-        gln[i] = lam_n[i] - scratch[i];
+    for ((g, l), s) in gln.iter_mut().zip(lam_n).zip(&*scratch) {
+        *g = l - s;
     }
 }
