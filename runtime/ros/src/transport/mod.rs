@@ -478,3 +478,44 @@ pub fn publish_controller<B: Backend, P: TopicProvider>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every conversion a backend offers, out and back in: catches a field mapped to the
+    /// wrong place (the ROS 1 odometry path is not exercised end to end in CI).
+    fn round_trip<B: Backend>() {
+        let stamp = Stamp::new(1_700_000_123, 456_789).unwrap();
+        let (position, yaw, twist) = ([1.5, -2.25, 3.0], 2.5, [0.1, -0.2, 0.3, -0.4]);
+        let pose = B::pose_in(&B::pose_out(stamp, "world", position, yaw));
+        assert_eq!(pose.stamp, Some(stamp));
+        assert_eq!(pose.position, position);
+        assert!((pose.target().unwrap().1 - yaw).abs() < 1e-12);
+        let (odom, body) = B::odometry_in(&B::odometry_out(
+            stamp,
+            "world",
+            "uav/base_link",
+            position,
+            yaw,
+            twist,
+        ));
+        assert_eq!(odom.stamp, Some(stamp));
+        assert_eq!(odom.position, position);
+        assert!((odom.target().unwrap().1 - yaw).abs() < 1e-12);
+        assert_eq!(body, twist);
+        assert_eq!(B::twist_in(&B::twist_out(twist)), twist);
+        assert_eq!(B::text_in(&B::text_out("add uav3".into())), "add uav3");
+    }
+
+    #[test]
+    fn ros1_conversions_round_trip() {
+        round_trip::<ros1::Ros1>();
+    }
+
+    #[cfg(feature = "ros2")]
+    #[test]
+    fn ros2_conversions_round_trip() {
+        round_trip::<ros2::Ros2>();
+    }
+}
