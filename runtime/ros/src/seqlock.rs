@@ -148,7 +148,7 @@ mod tests {
                         l.write(&[(k << 1) | w; N]);
                         // Three busy threads on a two-core CI machine: leave the reader
                         // windows now and then, or it may almost never complete a read.
-                        if k % 16 == 0 {
+                        if k.is_multiple_of(16) {
                             std::thread::yield_now();
                         }
                     }
