@@ -199,16 +199,33 @@ where
 {
     tokio::spawn(async move {
         let mut errors = Reporter::default();
+        let mut in_a_row = 0u32;
         loop {
             match sub.next().await {
-                Ok(m) => f(m),
+                Ok(m) => {
+                    in_a_row = 0;
+                    f(m);
+                }
                 Err(e) => {
                     errors.report(&log, || format!("{topic}: receive error: {e}"));
-                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    in_a_row += 1;
+                    if let Some(pause) = pause_after_errors(in_a_row) {
+                        tokio::time::sleep(pause).await;
+                    }
                 }
             }
         }
     });
+}
+
+/// The pause after `in_a_row` consecutive receive errors. None after a single one: a lagged
+/// receiver (this task fell behind a burst and the oldest messages were dropped) has the
+/// retained ones ready, and pausing would let the queue overflow again, every time (a 50 ms
+/// pause at 100 Hz overflowed roslibrust's 10-message queue by 5 on every retry, so the
+/// controller never saw another pose). Repeated errors (a lost connection) pause, so that the
+/// loop does not spin.
+fn pause_after_errors(in_a_row: u32) -> Option<Duration> {
+    (in_a_row >= 2).then_some(Duration::from_millis(50))
 }
 
 /// Subscribes the controller's inputs: per agent its pose (or odometry) and target, and the
@@ -506,6 +523,64 @@ mod tests {
         assert_eq!(body, twist);
         assert_eq!(B::twist_in(&B::twist_out(twist)), twist);
         assert_eq!(B::text_in(&B::text_out("add uav3".into())), "add uav3");
+    }
+
+    /// A subscriber over a bounded broadcast queue, as roslibrust's ROS 1 subscriber is:
+    /// messages a slow receiver missed are dropped and reported as an error.
+    struct Lossy(tokio::sync::broadcast::Receiver<u64>);
+
+    type Float32 = <ros1::Ros1 as Backend>::Float32;
+
+    impl Subscribe<Float32> for Lossy {
+        async fn next(&mut self) -> roslibrust::Result<Float32> {
+            match self.0.recv().await {
+                Ok(v) => Ok(ros1::Ros1::float32_out(v as f32)),
+                Err(_) => Err(roslibrust::Error::Disconnected),
+            }
+        }
+    }
+
+    /// After an overflow the forwarder reads on at once and keeps up with a 1 kHz stream; it
+    /// used to pause 50 ms after every error, overflow the 10-message queue again, and never
+    /// deliver another message.
+    #[test]
+    fn a_lagged_subscription_recovers() {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_time()
+            .build()
+            .unwrap();
+        let (tx, rx) = tokio::sync::broadcast::channel::<u64>(10);
+        let (log, log_rx) = mpsc::channel();
+        let received = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        // A burst before the forwarder starts: its first read reports the overflow.
+        for k in 0..25 {
+            let _ = tx.send(k);
+        }
+        rt.block_on(async {
+            let r = Arc::clone(&received);
+            forward(Lossy(rx), "/counter".into(), log, move |_| {
+                r.fetch_add(1, Ordering::Relaxed);
+            });
+            for k in 25..1025 {
+                let _ = tx.send(k);
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        });
+        let n = received.load(Ordering::Relaxed);
+        let reports: Vec<String> = log_rx.try_iter().collect();
+        assert!(!reports.is_empty(), "the overflow is reported");
+        assert!(
+            n >= 500,
+            "{n} of 1010 retained messages delivered; log {reports:?}"
+        );
+    }
+
+    #[test]
+    fn pauses_only_after_repeated_errors() {
+        assert_eq!(pause_after_errors(1), None);
+        assert!(pause_after_errors(2).is_some());
     }
 
     #[test]
