@@ -124,8 +124,8 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
         );
         if l >= 1 {
             let lam = &mut head[(l - 1) * nx..];
-            for ((l, ln), s) in lam[..nx].iter_mut().zip(lam_next).zip(&*scratch) {
-                *l = ln + grid.dtau * s;
+            for ((li, next_i), s) in lam[..nx].iter_mut().zip(lam_next).zip(&*scratch) {
+                *li = next_i + grid.dtau * s;
             }
             if let Some(zl) = zl {
                 for (li, zi) in lam.iter_mut().zip(&zl[(l - 1) * nx..l * nx]) {
@@ -174,15 +174,15 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
         if l >= 1 {
             let lam = &lams[(l - 1) * nx..l * nx];
             let gll = &mut gl[(l - 1) * nx..l * nx];
-            for (((g, l), ln), s) in gll.iter_mut().zip(lam).zip(lam_next).zip(&*scratch) {
-                *g = l - ln - grid.dtau * s;
+            for (((g, li), next_i), s) in gll.iter_mut().zip(lam).zip(lam_next).zip(&*scratch) {
+                *g = li - next_i - grid.dtau * s;
             }
         }
     }
     ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], scratch);
     let lam_n = &lams[(n - 1) * nx..];
     let gln = &mut gl[(n - 1) * nx..];
-    for ((g, l), s) in gln.iter_mut().zip(lam_n).zip(&*scratch) {
-        *g = l - s;
+    for ((g, li), s) in gln.iter_mut().zip(lam_n).zip(&*scratch) {
+        *g = li - s;
     }
 }
