@@ -577,6 +577,78 @@ impl ::denmpc::component::Component for Hmy {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<32>(a.params, b.params())?;
+            let x0 = arr::<8>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            Hmy::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<8>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr_mut::<8>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            Hmy::dynamics(
+                t,
+                arr::<8>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<32>(params, b.params())?,
+                arr_mut::<8>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<32>(params, b.params())?;
+            let x0 = arr::<8>(x, b.own_states())?;
+            Hmy::final_gradient(t, x0, p, arr_mut::<8>(lambda, b.own_states())?);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Reduced hover model with yaw attitude (RHMY, (3.27)): position, yaw, planar velocities;
 /// `z' = bz uz` and `yaw' = ayaw yaw + byaw uw` (ayaw = 0 except in set (7.20)).
@@ -1204,6 +1276,78 @@ impl ::denmpc::component::Component for Rhmy {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<27>(a.params, b.params())?;
+            let x0 = arr::<6>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            Rhmy::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<6>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr_mut::<6>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            Rhmy::dynamics(
+                t,
+                arr::<6>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<27>(params, b.params())?,
+                arr_mut::<6>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<27>(params, b.params())?;
+            let x0 = arr::<6>(x, b.own_states())?;
+            Rhmy::final_gradient(t, x0, p, arr_mut::<6>(lambda, b.own_states())?);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Reduced hover model with direction-vector attitude (RHMDV, (3.37)), with `z' = bz uz`
 /// and `vy' = ay vy + by uy` as in (3.27). Default parameters: set (3.29).
@@ -1738,6 +1882,78 @@ impl ::denmpc::component::Component for Rhmdv {
             <&[f64; 28]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<28>(a.params, b.params())?;
+            let x0 = arr::<7>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            Rhmdv::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<7>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr_mut::<7>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            Rhmdv::dynamics(
+                t,
+                arr::<7>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<28>(params, b.params())?,
+                arr_mut::<7>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<28>(params, b.params())?;
+            let x0 = arr::<7>(x, b.own_states())?;
+            Rhmdv::final_gradient(t, x0, p, arr_mut::<7>(lambda, b.own_states())?);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }
 /// Hover model with direction-vector attitude (HMDV, (3.40)), the main model of chapters
@@ -2361,5 +2577,77 @@ impl ::denmpc::component::Component for Hmdv {
             <&[f64; 34]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<34>(a.params, b.params())?;
+            let x0 = arr::<9>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            Hmdv::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<9>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr_mut::<9>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            Hmdv::dynamics(
+                t,
+                arr::<9>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<34>(params, b.params())?,
+                arr_mut::<9>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<34>(params, b.params())?;
+            let x0 = arr::<9>(x, b.own_states())?;
+            Hmdv::final_gradient(t, x0, p, arr_mut::<9>(lambda, b.own_states())?);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }

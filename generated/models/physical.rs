@@ -682,6 +682,83 @@ impl ::denmpc::component::Component for PhysicalEuler {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<37>(a.params, b.params())?;
+            let x0 = arr::<12>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            PhysicalEuler::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<12>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr_mut::<12>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            PhysicalEuler::dynamics(
+                t,
+                arr::<12>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<37>(params, b.params())?,
+                arr_mut::<12>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<37>(params, b.params())?;
+            let x0 = arr::<12>(x, b.own_states())?;
+            PhysicalEuler::final_gradient(
+                t,
+                x0,
+                p,
+                arr_mut::<12>(lambda, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Physical model with a unit quaternion (3.18): global position and velocity, attitude
 /// quaternion (w, x, y, z), body rates. The rotation matrix is the standard one of a unit
@@ -1456,5 +1533,82 @@ impl ::denmpc::component::Component for PhysicalQuat {
             <&[f64; 39]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<39>(a.params, b.params())?;
+            let x0 = arr::<13>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            PhysicalQuat::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<13>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr_mut::<13>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            PhysicalQuat::dynamics(
+                t,
+                arr::<13>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<39>(params, b.params())?,
+                arr_mut::<13>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<39>(params, b.params())?;
+            let x0 = arr::<13>(x, b.own_states())?;
+            PhysicalQuat::final_gradient(
+                t,
+                x0,
+                p,
+                arr_mut::<13>(lambda, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }

@@ -506,6 +506,74 @@ impl ::denmpc::component::Component for FormationDistance {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, x1, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<2>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let u1 = &b.gather_controls::<0>(1, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            let mut gx1 = [0.0; 3];
+            let mut gu1 = [0.0; 0];
+            FormationDistance::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                x1,
+                u1,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            b.scatter_states(1, &gx1, a.dhdx);
+            b.scatter_controls(1, &gu1, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<2>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let mut gx0 = [0.0; 3];
+            let mut gx1 = [0.0; 3];
+            FormationDistance::final_gradient(t, x0, x1, p, &mut gx0, &mut gx1);
+            b.scatter_states(0, &gx0, lambda);
+            b.scatter_states(1, &gx1, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Pairwise collision avoidance (7.45) by the saturation function:
 /// kappa_h / (1 + exp(-kappa_a (d_min^2 - |p_i - p_j|^2))).
@@ -1032,6 +1100,74 @@ impl ::denmpc::component::Component for CollisionAvoidancePair {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, x1, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<3>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let u1 = &b.gather_controls::<0>(1, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            let mut gx1 = [0.0; 3];
+            let mut gu1 = [0.0; 0];
+            CollisionAvoidancePair::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                x1,
+                u1,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            b.scatter_states(1, &gx1, a.dhdx);
+            b.scatter_controls(1, &gu1, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<3>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let mut gx0 = [0.0; 3];
+            let mut gx1 = [0.0; 3];
+            CollisionAvoidancePair::final_gradient(t, x0, x1, p, &mut gx0, &mut gx1);
+            b.scatter_states(0, &gx0, lambda);
+            b.scatter_states(1, &gx1, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Camera facing (7.54): agent j hovers `d_des` in front of agent i, facing it:
 /// q_o |o_j + o_i|^2 + q_d |p_j - p_i - d_des [o_ix, o_iy, 0]|^2
@@ -1554,6 +1690,74 @@ impl ::denmpc::component::Component for CameraFacing {
             <&[f64; 3]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, x1, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<3>(a.params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let x1 = &b.gather_states::<5>(1, x)?;
+            let u1 = &b.gather_controls::<0>(1, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 5];
+            let mut gu0 = [0.0; 0];
+            let mut gx1 = [0.0; 5];
+            let mut gu1 = [0.0; 0];
+            CameraFacing::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                x1,
+                u1,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            b.scatter_states(1, &gx1, a.dhdx);
+            b.scatter_controls(1, &gu1, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<3>(params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let x1 = &b.gather_states::<5>(1, x)?;
+            let mut gx0 = [0.0; 5];
+            let mut gx1 = [0.0; 5];
+            CameraFacing::final_gradient(t, x0, x1, p, &mut gx0, &mut gx1);
+            b.scatter_states(0, &gx0, lambda);
+            b.scatter_states(1, &gx1, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }
 /// Agent i keeps agent j in its camera cone (5.71)-(5.74); acts on i only (§7.5.2).
@@ -2154,6 +2358,74 @@ impl ::denmpc::component::Component for SensorConePair {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, x1, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<6>(a.params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let u1 = &b.gather_controls::<0>(1, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 5];
+            let mut gu0 = [0.0; 0];
+            let mut gx1 = [0.0; 3];
+            let mut gu1 = [0.0; 0];
+            SensorConePair::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                x1,
+                u1,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            b.scatter_states(1, &gx1, a.dhdx);
+            b.scatter_controls(1, &gu1, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<6>(params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let mut gx0 = [0.0; 5];
+            let mut gx1 = [0.0; 3];
+            SensorConePair::final_gradient(t, x0, x1, p, &mut gx0, &mut gx1);
+            b.scatter_states(0, &gx0, lambda);
+            b.scatter_states(1, &gx1, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Minimum distance to agent j (5.80), acting on i only.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -2664,6 +2936,74 @@ impl ::denmpc::component::Component for MinDistancePair {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, x1, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<4>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let u1 = &b.gather_controls::<0>(1, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            let mut gx1 = [0.0; 3];
+            let mut gu1 = [0.0; 0];
+            MinDistancePair::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                x1,
+                u1,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            b.scatter_states(1, &gx1, a.dhdx);
+            b.scatter_controls(1, &gu1, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<4>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let mut gx0 = [0.0; 3];
+            let mut gx1 = [0.0; 3];
+            MinDistancePair::final_gradient(t, x0, x1, p, &mut gx0, &mut gx1);
+            b.scatter_states(0, &gx0, lambda);
+            b.scatter_states(1, &gx1, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Maximum distance to agent j (5.86), acting on i only.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -3173,5 +3513,73 @@ impl ::denmpc::component::Component for MaxDistancePair {
             <&[f64; 4]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, x1, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<4>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let u1 = &b.gather_controls::<0>(1, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            let mut gx1 = [0.0; 3];
+            let mut gu1 = [0.0; 0];
+            MaxDistancePair::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                x1,
+                u1,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+                &mut gx1,
+                &mut gu1,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            b.scatter_states(1, &gx1, a.dhdx);
+            b.scatter_controls(1, &gu1, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<4>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let x1 = &b.gather_states::<3>(1, x)?;
+            let mut gx0 = [0.0; 3];
+            let mut gx1 = [0.0; 3];
+            MaxDistancePair::final_gradient(t, x0, x1, p, &mut gx0, &mut gx1);
+            b.scatter_states(0, &gx0, lambda);
+            b.scatter_states(1, &gx1, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }

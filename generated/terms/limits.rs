@@ -331,6 +331,66 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<2>(a.params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let u0 = &b.gather_controls::<4>(0, w)?;
+            let mut ceq = [0.0; 0];
+            let mut cin = [0.0; 4];
+            InputLimitsBarrier::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
+            arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
+            let mut weight = [0.0; 4];
+            b.inequalities(&cin, w, &mut weight, a.residual);
+            let mut gx0 = [0.0; 0];
+            let mut gu0 = [0.0; 4];
+            InputLimitsBarrier::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<2>(params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let mut gx0 = [0.0; 0];
+            InputLimitsBarrier::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// |u_k| <= 1 by auxiliary variables (4.121)-(4.131).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -662,6 +722,66 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<2>(a.params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let u0 = &b.gather_controls::<4>(0, w)?;
+            let mut ceq = [0.0; 0];
+            let mut cin = [0.0; 4];
+            InputLimitsAuxiliary::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
+            arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
+            let mut weight = [0.0; 4];
+            b.inequalities(&cin, w, &mut weight, a.residual);
+            let mut gx0 = [0.0; 0];
+            let mut gu0 = [0.0; 4];
+            InputLimitsAuxiliary::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<2>(params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let mut gx0 = [0.0; 0];
+            InputLimitsAuxiliary::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// |u_k| <= 1 as a soft sigmoid constraint (4.141).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -992,5 +1112,65 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
             <&[f64; 2]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<2>(a.params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let u0 = &b.gather_controls::<4>(0, w)?;
+            let mut ceq = [0.0; 0];
+            let mut cin = [0.0; 4];
+            InputLimitsSigmoid::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
+            arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
+            let mut weight = [0.0; 4];
+            b.inequalities(&cin, w, &mut weight, a.residual);
+            let mut gx0 = [0.0; 0];
+            let mut gu0 = [0.0; 4];
+            InputLimitsSigmoid::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<2>(params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let mut gx0 = [0.0; 0];
+            InputLimitsSigmoid::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }

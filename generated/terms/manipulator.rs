@@ -588,6 +588,61 @@ impl ::denmpc::component::Component for EndEffectorTracking {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<22>(a.params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 5];
+            let mut gu0 = [0.0; 0];
+            EndEffectorTracking::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<22>(params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let mut gx0 = [0.0; 5];
+            EndEffectorTracking::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Heading to the object (6.9): the direction vector tracks the xy-projection of
 /// p_P - p (normalised), 0.5 q_psi |(p_P - p)_xy / d_xy - o|^2.
@@ -918,5 +973,60 @@ impl ::denmpc::component::Component for HeadingToObject {
             <&[f64; 3]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<3>(a.params, b.params())?;
+            let x0 = &b.gather_states::<4>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 4];
+            let mut gu0 = [0.0; 0];
+            HeadingToObject::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<3>(params, b.params())?;
+            let x0 = &b.gather_states::<4>(0, x)?;
+            let mut gx0 = [0.0; 4];
+            HeadingToObject::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }

@@ -344,6 +344,61 @@ impl ::denmpc::component::Component for ObstacleAvoidance {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<6>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            ObstacleAvoidance::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<6>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let mut gx0 = [0.0; 3];
+            ObstacleAvoidance::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Minimum distance with gradient (5.80):
 /// sig(d_min^2 - |p_o - p|^2, kappa_a) (kappa_h - kappa_g |p_o - p|^2).
@@ -686,6 +741,61 @@ impl ::denmpc::component::Component for MinDistance {
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
     }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<7>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            MinDistance::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<7>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let mut gx0 = [0.0; 3];
+            MinDistance::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
 }
 /// Maximum distance (cohesion) (5.86):
 /// sig(|p_o - p|^2 - d_max^2, kappa_a) (kappa_h + kappa_g |p_o - p|^2).
@@ -1027,6 +1137,61 @@ impl ::denmpc::component::Component for MaxDistance {
             <&[f64; 7]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<7>(a.params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 3];
+            let mut gu0 = [0.0; 0];
+            MaxDistance::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<7>(params, b.params())?;
+            let x0 = &b.gather_states::<3>(0, x)?;
+            let mut gx0 = [0.0; 3];
+            MaxDistance::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }
 /// Sensor cone (5.71) in sigmoid form, with the object `p_o` transformed into the sensor
@@ -1463,5 +1628,60 @@ impl ::denmpc::component::Component for SensorCone {
             <&[f64; 9]>::try_from(at.p),
         ) else { return f64::NAN };
         Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<9>(a.params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let u0 = &b.gather_controls::<0>(0, w)?;
+            let weight = [0.0; 0];
+            let mut gx0 = [0.0; 5];
+            let mut gu0 = [0.0; 0];
+            SensorCone::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<9>(params, b.params())?;
+            let x0 = &b.gather_states::<5>(0, x)?;
+            let mut gx0 = [0.0; 5];
+            SensorCone::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
     }
 }

@@ -170,6 +170,148 @@ pub struct Gradient<'a> {
     pub du: [&'a mut [f64]; 2],
 }
 
+/// Where a component's inputs and outputs live in the composed problem's global vectors, for the
+/// bound kernels ([`Component::stage_bound`] and siblings). The composition computes it at
+/// every relayout (and re-resolves the inequality blocks after every parameter change), so a
+/// bound kernel reads its inputs from, and adds its outputs to, the global buffers without the
+/// runtime building per-call slices: the same work an `ocp!` fixed composition does with
+/// constant offsets.
+///
+/// Indices are global and checked by the accessors' users with `get`, so a wrong binding
+/// shows up as a failed kernel (NaN outputs), never as a panic.
+#[derive(Clone, Debug, Default)]
+pub struct Binding {
+    /// Per side: global index in `x` (and in `lambda`, `dH/dx`) of each of the side's states.
+    pub(crate) x: [Vec<usize>; 2],
+    /// Per side: index in the stage vector `w` (and in `F`) of each of the side's controls.
+    pub(crate) u: [Vec<usize>; 2],
+    /// First state and first control of an agent (its own side is always consecutive).
+    pub(crate) own_x: usize,
+    pub(crate) own_u: usize,
+    /// First entry of the component's parameters in the composition's parameter vector.
+    pub(crate) params: usize,
+    /// First equality multiplier `mu` in `w` (and first `ceq` row of `F`).
+    pub(crate) eq: usize,
+    /// The inequality blocks with their methods' parameters resolved and their global aux
+    /// ranges (capacity reserved when the component is added, so refreshing never allocates).
+    pub(crate) blocks: Vec<BlockPlan>,
+}
+
+/// An inequality block ready for the stage loop.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BlockPlan {
+    pub(crate) name: &'static str,
+    /// Rows in the component's `cin`.
+    pub(crate) rows: (usize, usize),
+    /// Aux variables in `w`.
+    pub(crate) aux: (usize, usize),
+    pub(crate) handler: crate::inequality::Handler,
+}
+
+impl Binding {
+    /// First state of an agent in `x` (agents only).
+    #[inline(always)]
+    pub fn own_states(&self) -> usize {
+        self.own_x
+    }
+    /// First control of an agent in `w` (agents only).
+    #[inline(always)]
+    pub fn own_controls(&self) -> usize {
+        self.own_u
+    }
+    /// First entry of the component's parameters.
+    #[inline(always)]
+    pub fn params(&self) -> usize {
+        self.params
+    }
+    /// First equality multiplier in `w`, and first `ceq` row of `F`.
+    #[inline(always)]
+    pub fn equalities(&self) -> usize {
+        self.eq
+    }
+    /// The states of side `side` gathered from `x`, or `None` if the binding does not have
+    /// `N` of them or an index is out of range.
+    #[inline(always)]
+    pub fn gather_states<const N: usize>(&self, side: usize, x: &[f64]) -> Option<[f64; N]> {
+        gather(self.x.get(side)?, x)
+    }
+    /// The controls of side `side` gathered from `w`.
+    #[inline(always)]
+    pub fn gather_controls<const N: usize>(&self, side: usize, w: &[f64]) -> Option<[f64; N]> {
+        gather(self.u.get(side)?, w)
+    }
+    /// `dst[index of state k of side] += g[k]` (into `dH/dx` or `lambda`).
+    #[inline(always)]
+    pub fn scatter_states<const N: usize>(&self, side: usize, g: &[f64; N], dst: &mut [f64]) {
+        if let Some(idx) = self.x.get(side) {
+            scatter(idx, g, dst);
+        }
+    }
+    /// `dst[index of control k of side] += g[k]` (into `F`).
+    #[inline(always)]
+    pub fn scatter_controls<const N: usize>(&self, side: usize, g: &[f64; N], dst: &mut [f64]) {
+        if let Some(idx) = self.u.get(side) {
+            scatter(idx, g, dst);
+        }
+    }
+    /// Every inequality block's method at its rows `cin` (the component's residuals) and its
+    /// aux variables in `w`: the rows' gradient weights into `weight` (the component's
+    /// `n_in`), the aux rows of `F` into `residual`. The same arithmetic as the composition's
+    /// generic stage loop.
+    #[inline]
+    pub fn inequalities(&self, cin: &[f64], w: &[f64], weight: &mut [f64], residual: &mut [f64]) {
+        for b in &self.blocks {
+            let (rows, aux) = (b.rows.0..b.rows.1, b.aux.0..b.aux.1);
+            if let (Some(c), Some(a), Some(wt), Some(r)) = (
+                cin.get(rows.clone()),
+                w.get(aux.clone()),
+                weight.get_mut(rows),
+                residual.get_mut(aux),
+            ) {
+                b.handler.stage(c, a, wt, r);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn gather<const N: usize>(idx: &[usize], src: &[f64]) -> Option<[f64; N]> {
+    let idx: &[usize; N] = idx.try_into().ok()?;
+    let mut out = [0.0; N];
+    for (o, &i) in out.iter_mut().zip(idx) {
+        *o = *src.get(i)?;
+    }
+    Some(out)
+}
+
+#[inline(always)]
+fn scatter<const N: usize>(idx: &[usize], g: &[f64; N], dst: &mut [f64]) {
+    for (&v, &i) in g.iter().zip(idx) {
+        if let Some(d) = dst.get_mut(i) {
+            *d += v;
+        }
+    }
+}
+
+/// The global buffers of one [`crate::Ocp::stage`] call, handed to every bound kernel in turn.
+#[derive(Debug)]
+pub struct StageArgs<'a> {
+    /// Time of the stage.
+    pub t: f64,
+    /// Global state.
+    pub x: &'a [f64],
+    /// Stage vector (controls, multipliers, aux variables).
+    pub w: &'a [f64],
+    /// Costate of the next stage.
+    pub lambda_next: &'a [f64],
+    /// The composition's parameter vector.
+    pub params: &'a [f64],
+    /// `dH/dx` accumulator.
+    pub dhdx: &'a mut [f64],
+    /// Stage residual `F_l` accumulator (`dH/du`, `ceq`, aux rows).
+    pub residual: &'a mut [f64],
+}
+
 /// A component compiled from the DSL (or written by hand).
 ///
 /// The stage Hamiltonian contribution of a component is
@@ -196,4 +338,53 @@ pub trait Component: Send + Sync {
 
     /// Final cost `V`.
     fn final_cost(&self, at: &Point<'_>) -> f64;
+
+    /// True if the `*_bound` kernels below are implemented (the DSL generates them). The
+    /// composition asks once, when the component is added; otherwise it calls the methods
+    /// above with per-call slices.
+    fn has_bound_kernels(&self) -> bool {
+        false
+    }
+
+    /// False if `dV/dx` is identically zero: the composition then skips
+    /// [`Component::final_gradient`] (most constraints and couplings).
+    fn has_final_gradient(&self) -> bool {
+        true
+    }
+
+    /// The component's whole part of [`crate::Ocp::stage`] at binding `b`: residuals into the
+    /// `ceq` rows of `F`, inequality weights and aux rows through [`Binding::inequalities`],
+    /// then `dH/dx` and `dH/du` added into `a.dhdx` and the control rows of `a.residual`.
+    /// Returns false if a buffer did not fit the binding (nothing sensible was written).
+    fn stage_bound(&self, b: &Binding, a: &mut StageArgs<'_>) -> bool {
+        let _ = (b, a);
+        false
+    }
+
+    /// An agent's dynamics at binding `b` into its slice of the global `dx`.
+    fn dynamics_bound(
+        &self,
+        b: &Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+    ) -> bool {
+        let _ = (b, t, x, w, params, dx);
+        false
+    }
+
+    /// `dV/dx` at binding `b` added into the global `lambda`.
+    fn final_gradient_bound(
+        &self,
+        b: &Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        let _ = (b, t, x, params, lambda);
+        false
+    }
 }

@@ -69,8 +69,9 @@ fn weighted_rows(
     g.sum(&terms)
 }
 
-/// Builds every function of the component. Returns (atomic functions, fused kernels).
-fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
+/// Builds every function of the component. Returns (atomic functions, fused kernels, whether
+/// `dV/dx` is not identically zero).
+fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>, bool) {
     let n_eq = model.n_eq();
     let n_in = model.n_in();
     let kind = model.kind;
@@ -295,12 +296,13 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>) {
             .accumulate(format!("dhdu{s}"), du.to_vec());
     }
     fused.push(kernel);
+    let has_final_gradient = final_grads.iter().flatten().any(|&id| !g.is_const(id, 0.0));
     let mut fg = Function::new("final_gradient", &terminal).doc("Accumulates dV/dx of every side.");
     for (k, dx) in final_grads.into_iter().enumerate() {
         fg = fg.accumulate(format!("dvdx{}", side_suffix(kind, k)), dx);
     }
     fused.push(fg);
-    (atomic, fused)
+    (atomic, fused, has_final_gradient)
 }
 
 /// Slice-to-array conversions of a trait method, as one `let .. else` (the runtime checks the
@@ -359,7 +361,7 @@ fn const_name(param: &str) -> proc_macro2::Ident {
 
 /// Expands a checked model into items.
 pub fn expand(mut model: Model) -> TokenStream {
-    let (atomic, fused) = functions(&mut model);
+    let (atomic, fused, has_final_gradient) = functions(&mut model);
     let g = &model.graph;
     let mut fns = TokenStream::new();
     for f in atomic.iter().chain(&fused) {
@@ -619,6 +621,8 @@ pub fn expand(mut model: Model) -> TokenStream {
         quote!(#bind Self::final_cost(at.t, #(#args),*))
     };
 
+    let bound = bound_kernels(name, model.kind, &side_dims, np, n_eq, n_in);
+
     let type_doc = docs(doc);
     quote! {
         #type_doc
@@ -680,6 +684,184 @@ pub fn expand(mut model: Model) -> TokenStream {
             fn final_cost(&self, at: &::denmpc::component::Point<'_>) -> f64 {
                 #final_cost_body
             }
+            fn has_final_gradient(&self) -> bool {
+                #has_final_gradient
+            }
+            #bound
+        }
+    }
+}
+
+/// The bound kernels of the runtime trait (`has_bound_kernels`, `stage_bound`,
+/// `dynamics_bound`, `final_gradient_bound`): the same code an `ocp!` fixed composition emits
+/// per component, with the offsets read from the composition's `Binding` instead of constants.
+/// Agents read and write their own consecutive slices in place; constraints and couplings
+/// gather each side into arrays and scatter-add their gradients, in the fixed composition's
+/// order of operations (so the two give the same numbers).
+fn bound_kernels(
+    name: &proc_macro2::Ident,
+    kind: Kind,
+    side_dims: &[(usize, usize)],
+    np: usize,
+    n_eq: usize,
+    n_in: usize,
+) -> TokenStream {
+    let (np, neq, nin) = (lit(np), lit(n_eq), lit(n_in));
+    let agent = kind == Kind::Agent;
+    let (nx0, nu0) = (lit(side_dims[0].0), lit(side_dims[0].1));
+    // Inputs of every side: the arguments of the stage and terminal kernels.
+    let mut inputs = TokenStream::new();
+    let mut x_inputs = TokenStream::new();
+    let (mut stage_args, mut terminal_args) = (Vec::new(), Vec::new());
+    for (k, &(nx, nu)) in side_dims.iter().enumerate() {
+        let (xv, uv) = (format_ident!("x{}", k), format_ident!("u{}", k));
+        let (nx, nu, kl) = (lit(nx), lit(nu), lit(k));
+        if agent {
+            inputs.extend(quote! {
+                let #xv = arr::<#nx>(x, b.own_states())?;
+                let #uv = arr::<#nu>(w, b.own_controls())?;
+            });
+            x_inputs.extend(quote!(let #xv = arr::<#nx>(x, b.own_states())?;));
+        } else {
+            inputs.extend(quote! {
+                let #xv = &b.gather_states::<#nx>(#kl, x)?;
+                let #uv = &b.gather_controls::<#nu>(#kl, w)?;
+            });
+            x_inputs.extend(quote!(let #xv = &b.gather_states::<#nx>(#kl, x)?;));
+        }
+        stage_args.push(quote!(#xv));
+        stage_args.push(quote!(#uv));
+        terminal_args.push(quote!(#xv));
+    }
+    let constraints = if n_eq + n_in > 0 {
+        quote! {
+            let mut ceq = [0.0; #neq];
+            let mut cin = [0.0; #nin];
+            #name::residuals(a.t, #(#stage_args,)* p, &mut ceq, &mut cin);
+            arr_mut::<#neq>(a.residual, b.equalities())?.copy_from_slice(&ceq);
+            let mut weight = [0.0; #nin];
+            b.inequalities(&cin, w, &mut weight, a.residual);
+        }
+    } else {
+        quote!(let weight = [0.0; 0];)
+    };
+    let (gradient, final_gradient) = if agent {
+        (
+            quote! {
+                #name::stage_gradient(
+                    a.t, #(#stage_args,)* p,
+                    arr::<#nx0>(a.lambda_next, b.own_states())?,
+                    arr::<#neq>(w, b.equalities())?,
+                    &weight,
+                    arr_mut::<#nx0>(a.dhdx, b.own_states())?,
+                    arr_mut::<#nu0>(a.residual, b.own_controls())?,
+                );
+            },
+            quote! {
+                #name::final_gradient(t, #(#terminal_args,)* p, arr_mut::<#nx0>(lambda, b.own_states())?);
+            },
+        )
+    } else {
+        let (mut locals, mut x_locals) = (TokenStream::new(), TokenStream::new());
+        let (mut outs, mut x_outs) = (Vec::new(), Vec::new());
+        let (mut scatters, mut x_scatters) = (TokenStream::new(), TokenStream::new());
+        for (k, &(nx, nu)) in side_dims.iter().enumerate() {
+            let (gx, gu) = (format_ident!("gx{}", k), format_ident!("gu{}", k));
+            let (nx, nu, kl) = (lit(nx), lit(nu), lit(k));
+            locals.extend(quote!(let mut #gx = [0.0; #nx]; let mut #gu = [0.0; #nu];));
+            x_locals.extend(quote!(let mut #gx = [0.0; #nx];));
+            outs.push(quote!(&mut #gx));
+            outs.push(quote!(&mut #gu));
+            x_outs.push(quote!(&mut #gx));
+            scatters.extend(quote! {
+                b.scatter_states(#kl, &#gx, a.dhdx);
+                b.scatter_controls(#kl, &#gu, a.residual);
+            });
+            x_scatters.extend(quote!(b.scatter_states(#kl, &#gx, lambda);));
+        }
+        (
+            quote! {
+                #locals
+                #name::stage_gradient(
+                    a.t, #(#stage_args,)* p,
+                    arr::<#neq>(w, b.equalities())?,
+                    &weight,
+                    #(#outs),*
+                );
+                #scatters
+            },
+            quote! {
+                #x_locals
+                #name::final_gradient(t, #(#terminal_args,)* p, #(#x_outs),*);
+                #x_scatters
+            },
+        )
+    };
+    let dynamics = if agent {
+        quote! {
+            fn dynamics_bound(
+                &self,
+                b: &::denmpc::component::Binding,
+                t: f64,
+                x: &[f64],
+                w: &[f64],
+                params: &[f64],
+                dx: &mut [f64],
+            ) -> bool {
+                use ::denmpc::fixed::{arr, arr_mut};
+                let mut run = || -> ::core::option::Option<()> {
+                    #name::dynamics(
+                        t,
+                        arr::<#nx0>(x, b.own_states())?,
+                        arr::<#nu0>(w, b.own_controls())?,
+                        arr::<#np>(params, b.params())?,
+                        arr_mut::<#nx0>(dx, b.own_states())?,
+                    );
+                    ::core::option::Option::Some(())
+                };
+                run().is_some()
+            }
+        }
+    } else {
+        TokenStream::new()
+    };
+    quote! {
+        fn has_bound_kernels(&self) -> bool {
+            true
+        }
+        fn stage_bound(
+            &self,
+            b: &::denmpc::component::Binding,
+            a: &mut ::denmpc::component::StageArgs<'_>,
+        ) -> bool {
+            use ::denmpc::fixed::{arr, arr_mut};
+            let mut run = || -> ::core::option::Option<()> {
+                let (x, w) = (a.x, a.w);
+                let p = arr::<#np>(a.params, b.params())?;
+                #inputs
+                #constraints
+                #gradient
+                ::core::option::Option::Some(())
+            };
+            run().is_some()
+        }
+        #dynamics
+        fn final_gradient_bound(
+            &self,
+            b: &::denmpc::component::Binding,
+            t: f64,
+            x: &[f64],
+            params: &[f64],
+            lambda: &mut [f64],
+        ) -> bool {
+            use ::denmpc::fixed::{arr, arr_mut};
+            let mut run = || -> ::core::option::Option<()> {
+                let p = arr::<#np>(params, b.params())?;
+                #x_inputs
+                #final_gradient
+                ::core::option::Option::Some(())
+            };
+            run().is_some()
         }
     }
 }

@@ -44,7 +44,7 @@ pub use stage::Violation;
 use std::fmt;
 use std::ops::Range;
 
-use crate::component::{Component, ComponentInfo, Kind};
+use crate::component::{Binding, BlockPlan, Component, ComponentInfo, Kind};
 use crate::inequality::{self, Handler};
 use crate::ocp::OcpDims;
 
@@ -154,21 +154,13 @@ struct Entry {
     /// For contiguous components: the global ranges of each side's states (in `x`) and
     /// controls (in `w`), set by every relayout.
     direct: Option<Direct>,
-    /// The inequality blocks with their methods' parameters resolved and their global aux
-    /// ranges, refreshed after every relayout and parameter change (capacity reserved when
-    /// the component is added, so refreshing never allocates).
-    blocks: Vec<BlockPlan>,
-}
-
-/// An inequality block ready for the stage loop.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct BlockPlan {
-    pub(crate) name: &'static str,
-    /// Rows in the component's `cin`.
-    pub(crate) rows: (usize, usize),
-    /// Aux variables in `w`.
-    pub(crate) aux: (usize, usize),
-    pub(crate) handler: Handler,
+    /// Global positions of the component's inputs and outputs and its resolved inequality
+    /// blocks, refreshed after every relayout and parameter change.
+    binding: Binding,
+    /// The component has bound kernels ([`Component::has_bound_kernels`]).
+    bound: bool,
+    /// The component has a final-cost gradient ([`Component::has_final_gradient`]).
+    has_final_gradient: bool,
 }
 
 impl Entry {
@@ -176,12 +168,13 @@ impl Entry {
     /// the aux ranges from the layout.
     fn refresh_blocks(&mut self, params: &[f64]) {
         let p = &params[self.layout.params.clone()];
-        self.blocks.clear();
+        let blocks = &mut self.binding.blocks;
+        blocks.clear();
         let mut a = self.layout.aux.start;
         for b in self.info.inequalities {
             let handler = Handler::resolve(&b.method, p);
             let n = handler.method().aux_per_row() * b.len;
-            self.blocks.push(BlockPlan {
+            blocks.push(BlockPlan {
                 name: b.name,
                 rows: (b.offset, b.offset + b.len),
                 aux: (a, a + n),
@@ -744,6 +737,16 @@ impl Composition {
         let contiguous = x_local.iter().chain(&u_local).all(|l| consecutive(l));
         let start = self.params.len();
         self.params.extend_from_slice(&params);
+        let binding = Binding {
+            x: [0, 1].map(|k| Vec::with_capacity(x_local[k].len())),
+            u: [0, 1].map(|k| Vec::with_capacity(u_local[k].len())),
+            blocks: Vec::with_capacity(info.inequalities.len()),
+            ..Binding::default()
+        };
+        let (bound, has_final_gradient) = (
+            component.has_bound_kernels(),
+            component.has_final_gradient(),
+        );
         let entry = Entry {
             component,
             info,
@@ -759,7 +762,9 @@ impl Composition {
             side_u: [0; 2],
             contiguous,
             direct: None,
-            blocks: Vec::with_capacity(info.inequalities.len()),
+            binding,
+            bound,
+            has_final_gradient,
         };
         let h = self.insert(entry);
         self.order.push(h);
@@ -881,6 +886,15 @@ impl Composition {
             let start = params.len();
             params.extend_from_slice(&self.params[r.clone()]);
             e.layout.params = start..start + r.len();
+            let b = &mut e.binding;
+            for s in 0..2 {
+                b.x[s].clear();
+                b.x[s].extend(e.x_local[s].iter().map(|&k| side_x[s] + k));
+                b.u[s].clear();
+                b.u[s].extend(e.u_local[s].iter().map(|&k| side_u[s] + k));
+            }
+            (b.own_x, b.own_u) = (e.layout.x.start, e.layout.u.start);
+            (b.params, b.eq) = (e.layout.params.start, e.layout.eq.start);
             for s in 0..e.n_sides() {
                 scratch_len[s] = scratch_len[s].max(e.info.sides[s].states.len());
                 scratch_len[2 + s] = scratch_len[2 + s].max(e.info.sides[s].controls.len());

@@ -6,7 +6,7 @@
 use std::ops::Range;
 
 use super::{Composition, Entry, Handle, Scratch};
-use crate::component::{Gradient, Kind, Multipliers, Point};
+use crate::component::{Gradient, Kind, Multipliers, Point, StageArgs};
 use crate::inequality::{self, Handler};
 use crate::ocp::{Ocp, OcpDims};
 
@@ -127,8 +127,96 @@ fn gather<'a>(
 /// parameters last changed).
 #[inline(always)]
 fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, Range<usize>)) {
-    for b in &e.blocks {
+    for b in &e.binding.blocks {
         f(b.name, b.handler, b.rows.0..b.rows.1, b.aux.0..b.aux.1);
+    }
+}
+
+/// One component's part of [`Ocp::stage`] through the per-call slice interface (components
+/// without bound kernels): gather its inputs, residuals and inequality weights, the fused
+/// gradient kernel, scatter its outputs.
+#[inline(always)]
+fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
+    let StageArgs {
+        t,
+        x,
+        w,
+        lambda_next,
+        params,
+        ref mut dhdx,
+        ref mut residual,
+    } = *a;
+    let Scratch {
+        x: sx,
+        u: su,
+        gx,
+        gu,
+        ceq,
+        cin,
+        weight,
+        ..
+    } = scratch;
+    let info = e.info;
+    let p = &params[e.layout.params.clone()];
+    let (xs, us) = gather(e, x, Some(w), sx, su);
+    let at = Point { t, x: xs, u: us, p };
+
+    let (ceq, cin) = (&mut ceq[..info.n_eq], &mut cin[..info.n_in]);
+    let weight = &mut weight[..info.n_in];
+    // Components without constraint rows (most agents and couplings) skip this part.
+    if info.n_eq + info.n_in > 0 {
+        e.component.residuals(&at, ceq, cin);
+        residual[e.layout.eq.clone()].copy_from_slice(ceq);
+        for_blocks(e, |_, m, rows, aux| {
+            m.stage(
+                &cin[rows.clone()],
+                &w[aux.clone()],
+                &mut weight[rows],
+                &mut residual[aux],
+            );
+        });
+    }
+
+    let agent = e.kind() == Kind::Agent;
+    let m = Multipliers {
+        lambda: if agent {
+            &lambda_next[e.layout.x.clone()]
+        } else {
+            &[]
+        },
+        mu: &w[e.layout.eq.clone()],
+        weight,
+    };
+    if agent {
+        let out = Gradient {
+            dx: [&mut dhdx[e.layout.x.clone()], &mut []],
+            du: [&mut residual[e.layout.u.clone()], &mut []],
+        };
+        e.component.stage_gradient(&at, &m, out);
+    } else if let Some(d) = &e.direct {
+        // Kernels accumulate, so they add into the global slices directly.
+        let (dx0, dx1) = two_mut(dhdx, d.x[0].clone(), d.x[1].clone());
+        let (du0, du1) = two_mut(residual, d.u[0].clone(), d.u[1].clone());
+        let out = Gradient {
+            dx: [dx0, dx1],
+            du: [du0, du1],
+        };
+        e.component.stage_gradient(&at, &m, out);
+    } else {
+        let ([gx0, gx1], [gu0, gu1]) = (gx, gu);
+        let gx0 = zeroed(gx0, e.x_local[0].len());
+        let gx1 = zeroed(gx1, e.x_local[1].len());
+        let gu0 = zeroed(gu0, e.u_local[0].len());
+        let gu1 = zeroed(gu1, e.u_local[1].len());
+        let out = Gradient {
+            dx: [&mut *gx0, &mut *gx1],
+            du: [&mut *gu0, &mut *gu1],
+        };
+        e.component.stage_gradient(&at, &m, out);
+        scatter(&e.x_local[0], e.side_x[0], gx0, dhdx);
+        scatter(&e.x_local[1], e.side_x[1], gx1, dhdx);
+        scatter(&e.u_local[0], e.side_u[0], gu0, residual);
+        scatter(&e.u_local[1], e.side_u[1], gu1, residual);
     }
 }
 
@@ -282,8 +370,15 @@ impl Ocp for Composition {
             return;
         }
         dx.fill(0.0);
+        let mut fitted = true;
         for e in self.entries() {
             if e.kind() != Kind::Agent {
+                continue;
+            }
+            if e.bound {
+                fitted &= e
+                    .component
+                    .dynamics_bound(&e.binding, t, x, w, &self.params, dx);
                 continue;
             }
             let at = Point {
@@ -293,6 +388,9 @@ impl Ocp for Composition {
                 p: &self.params[e.layout.params.clone()],
             };
             e.component.dynamics(&at, &mut dx[e.layout.x.clone()]);
+        }
+        if !fitted {
+            dx.fill(f64::NAN);
         }
     }
 
@@ -313,10 +411,20 @@ impl Ocp for Composition {
         let Scratch {
             x: sx, u: su, gx, ..
         } = scratch;
+        let mut fitted = true;
         for &i in active.iter() {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
+            if !e.has_final_gradient {
+                continue;
+            }
+            if e.bound {
+                fitted &= e
+                    .component
+                    .final_gradient_bound(&e.binding, t, x, params, lambda);
+                continue;
+            }
             let p = &params[e.layout.params.clone()];
             let (xs, us) = gather(e, x, None, sx, su);
             let at = Point { t, x: xs, u: us, p };
@@ -334,6 +442,9 @@ impl Ocp for Composition {
                 scatter(&e.x_local[0], e.side_x[0], g0, lambda);
                 scatter(&e.x_local[1], e.side_x[1], g1, lambda);
             }
+        }
+        if !fitted {
+            lambda.fill(f64::NAN);
         }
     }
 
@@ -368,82 +479,29 @@ impl Ocp for Composition {
             scratch,
             ..
         } = self;
-        let Scratch {
-            x: sx,
-            u: su,
-            gx,
-            gu,
-            ceq,
-            cin,
-            weight,
-            ..
-        } = scratch;
+        let mut a = StageArgs {
+            t,
+            x,
+            w,
+            lambda_next,
+            params,
+            dhdx,
+            residual,
+        };
+        let mut fitted = true;
         for &i in active.iter() {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
-            let info = e.info;
-            let p = &params[e.layout.params.clone()];
-            let (xs, us) = gather(e, x, Some(w), sx, su);
-            let at = Point { t, x: xs, u: us, p };
-
-            let (ceq, cin) = (&mut ceq[..info.n_eq], &mut cin[..info.n_in]);
-            let weight = &mut weight[..info.n_in];
-            // Components without constraint rows (most agents and couplings) skip this part.
-            if info.n_eq + info.n_in > 0 {
-                e.component.residuals(&at, ceq, cin);
-                residual[e.layout.eq.clone()].copy_from_slice(ceq);
-                for_blocks(e, |_, m, rows, aux| {
-                    m.stage(
-                        &cin[rows.clone()],
-                        &w[aux.clone()],
-                        &mut weight[rows],
-                        &mut residual[aux],
-                    );
-                });
-            }
-
-            let agent = e.kind() == Kind::Agent;
-            let m = Multipliers {
-                lambda: if agent {
-                    &lambda_next[e.layout.x.clone()]
-                } else {
-                    &[]
-                },
-                mu: &w[e.layout.eq.clone()],
-                weight,
-            };
-            if agent {
-                let out = Gradient {
-                    dx: [&mut dhdx[e.layout.x.clone()], &mut []],
-                    du: [&mut residual[e.layout.u.clone()], &mut []],
-                };
-                e.component.stage_gradient(&at, &m, out);
-            } else if let Some(d) = &e.direct {
-                // Kernels accumulate, so they add into the global slices directly.
-                let (dx0, dx1) = two_mut(dhdx, d.x[0].clone(), d.x[1].clone());
-                let (du0, du1) = two_mut(residual, d.u[0].clone(), d.u[1].clone());
-                let out = Gradient {
-                    dx: [dx0, dx1],
-                    du: [du0, du1],
-                };
-                e.component.stage_gradient(&at, &m, out);
+            if e.bound {
+                fitted &= e.component.stage_bound(&e.binding, &mut a);
             } else {
-                let ([gx0, gx1], [gu0, gu1]) = (&mut *gx, &mut *gu);
-                let gx0 = zeroed(gx0, e.x_local[0].len());
-                let gx1 = zeroed(gx1, e.x_local[1].len());
-                let gu0 = zeroed(gu0, e.u_local[0].len());
-                let gu1 = zeroed(gu1, e.u_local[1].len());
-                let out = Gradient {
-                    dx: [&mut *gx0, &mut *gx1],
-                    du: [&mut *gu0, &mut *gu1],
-                };
-                e.component.stage_gradient(&at, &m, out);
-                scatter(&e.x_local[0], e.side_x[0], gx0, dhdx);
-                scatter(&e.x_local[1], e.side_x[1], gx1, dhdx);
-                scatter(&e.u_local[0], e.side_u[0], gu0, residual);
-                scatter(&e.u_local[1], e.side_u[1], gu1, residual);
+                generic_stage(e, &mut a, scratch);
             }
+        }
+        if !fitted {
+            a.dhdx.fill(f64::NAN);
+            a.residual.fill(f64::NAN);
         }
     }
 
