@@ -236,6 +236,10 @@ pub struct Composition {
     order: Vec<Handle>,
     /// Slot indices of `order`, for the loops of the Ocp methods.
     active: Vec<usize>,
+    /// The agents of `active` (for the dynamics) and the components with a final-cost
+    /// gradient (for the terminal costate), in the same order.
+    active_agents: Vec<usize>,
+    active_final: Vec<usize>,
     params: Vec<f64>,
     dims: OcpDims,
     scratch: Scratch,
@@ -904,6 +908,15 @@ impl Composition {
         }
         self.params = params;
         self.dims = OcpDims { nx, nu, neq, naux };
+        let entry = |i: &usize| slots[*i].entry.as_ref();
+        self.active_agents = (self.active.iter())
+            .filter(|i| entry(i).is_some_and(|e| e.kind() == Kind::Agent))
+            .copied()
+            .collect();
+        self.active_final = (self.active.iter())
+            .filter(|i| entry(i).is_some_and(|e| e.has_final_gradient))
+            .copied()
+            .collect();
         for &i in &self.active {
             if let Some(e) = self.slots.get_mut(i).and_then(|s| s.entry.as_mut()) {
                 e.refresh_blocks(&self.params);

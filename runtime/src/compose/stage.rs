@@ -132,10 +132,60 @@ fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, 
     }
 }
 
-/// One component's part of [`Ocp::stage`] through the per-call slice interface (components
-/// without bound kernels): gather its inputs, residuals and inequality weights, the fused
-/// gradient kernel, scatter its outputs.
-#[inline(always)]
+// The generic paths below serve components without bound kernels (hand-written ones). They
+// stay out of line so that the composed functions' loops over bound kernels stay small: when
+// inlined, their scratch set-up was hoisted into every call (~100 instructions per call).
+
+/// An agent's dynamics through the per-call slice interface (its range of `dx` zeroed first,
+/// in case a hand-written kernel leaves entries unwritten).
+#[inline(never)]
+fn generic_dynamics(e: &Entry, t: f64, x: &[f64], w: &[f64], params: &[f64], dx: &mut [f64]) {
+    let at = Point {
+        t,
+        x: [&x[e.layout.x.clone()], &[]],
+        u: [&w[e.layout.u.clone()], &[]],
+        p: &params[e.layout.params.clone()],
+    };
+    let dx = &mut dx[e.layout.x.clone()];
+    dx.fill(0.0);
+    e.component.dynamics(&at, dx);
+}
+
+/// A component's `dV/dx` through the per-call slice interface, added into `lambda`.
+#[inline(never)]
+fn generic_final_gradient(
+    e: &Entry,
+    t: f64,
+    x: &[f64],
+    params: &[f64],
+    scratch: &mut Scratch,
+    lambda: &mut [f64],
+) {
+    let Scratch {
+        x: sx, u: su, gx, ..
+    } = scratch;
+    let p = &params[e.layout.params.clone()];
+    let (xs, us) = gather(e, x, None, sx, su);
+    let at = Point { t, x: xs, u: us, p };
+    if e.kind() == Kind::Agent {
+        let own = &mut lambda[e.layout.x.clone()];
+        e.component.final_gradient(&at, [own, &mut []]);
+    } else if let Some(d) = &e.direct {
+        let (g0, g1) = two_mut(lambda, d.x[0].clone(), d.x[1].clone());
+        e.component.final_gradient(&at, [g0, g1]);
+    } else {
+        let [g0, g1] = gx;
+        let g0 = zeroed(g0, e.x_local[0].len());
+        let g1 = zeroed(g1, e.x_local[1].len());
+        e.component.final_gradient(&at, [&mut *g0, &mut *g1]);
+        scatter(&e.x_local[0], e.side_x[0], g0, lambda);
+        scatter(&e.x_local[1], e.side_x[1], g1, lambda);
+    }
+}
+
+/// One component's part of [`Ocp::stage`] through the per-call slice interface: gather its
+/// inputs, residuals and inequality weights, the fused gradient kernel, scatter its outputs.
+#[inline(never)]
 fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
     let StageArgs {
         t,
@@ -369,25 +419,19 @@ impl Ocp for Composition {
             dx.fill(f64::NAN);
             return;
         }
-        dx.fill(0.0);
+        // No zero fill: the agents' state ranges tile `dx` and each kernel assigns its range.
         let mut fitted = true;
-        for e in self.entries() {
-            if e.kind() != Kind::Agent {
+        for &i in &self.active_agents {
+            let Some(e) = self.slots[i].entry.as_ref() else {
                 continue;
-            }
+            };
             if e.bound {
                 fitted &= e
                     .component
                     .dynamics_bound(&e.binding, t, x, w, &self.params, dx);
-                continue;
+            } else {
+                generic_dynamics(e, t, x, w, &self.params, dx);
             }
-            let at = Point {
-                t,
-                x: [&x[e.layout.x.clone()], &[]],
-                u: [&w[e.layout.u.clone()], &[]],
-                p: &self.params[e.layout.params.clone()],
-            };
-            e.component.dynamics(&at, &mut dx[e.layout.x.clone()]);
         }
         if !fitted {
             dx.fill(f64::NAN);
@@ -403,44 +447,22 @@ impl Ocp for Composition {
         lambda.fill(0.0);
         let Self {
             slots,
-            active,
+            active_final,
             params,
             scratch,
             ..
         } = self;
-        let Scratch {
-            x: sx, u: su, gx, ..
-        } = scratch;
         let mut fitted = true;
-        for &i in active.iter() {
+        for &i in active_final.iter() {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
-            if !e.has_final_gradient {
-                continue;
-            }
             if e.bound {
                 fitted &= e
                     .component
                     .final_gradient_bound(&e.binding, t, x, params, lambda);
-                continue;
-            }
-            let p = &params[e.layout.params.clone()];
-            let (xs, us) = gather(e, x, None, sx, su);
-            let at = Point { t, x: xs, u: us, p };
-            if e.kind() == Kind::Agent {
-                let own = &mut lambda[e.layout.x.clone()];
-                e.component.final_gradient(&at, [own, &mut []]);
-            } else if let Some(d) = &e.direct {
-                let (g0, g1) = two_mut(lambda, d.x[0].clone(), d.x[1].clone());
-                e.component.final_gradient(&at, [g0, g1]);
             } else {
-                let [g0, g1] = gx;
-                let g0 = zeroed(g0, e.x_local[0].len());
-                let g1 = zeroed(g1, e.x_local[1].len());
-                e.component.final_gradient(&at, [&mut *g0, &mut *g1]);
-                scatter(&e.x_local[0], e.side_x[0], g0, lambda);
-                scatter(&e.x_local[1], e.side_x[1], g1, lambda);
+                generic_final_gradient(e, t, x, params, scratch, lambda);
             }
         }
         if !fitted {
