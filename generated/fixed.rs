@@ -389,14 +389,16 @@ impl FormationFixed {
             let mut weight = [0.0; <Rhmy>::NIN];
             <Rhmy>::residuals(t, xs, us, p, &mut ceq, &mut cin);
             arr_mut::<{ <Rhmy>::NEQ }>(residual, Self::EQ_A)?.copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<Rhmy>::INFO,
-                p,
-                &cin,
-                w.get(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
-                &mut weight,
-                residual.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
-            );
+            if <Rhmy>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<Rhmy>::INFO,
+                    p,
+                    &cin,
+                    w.get(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
+                    &mut weight,
+                    residual.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
+                );
+            }
             <Rhmy>::stage_gradient(
                 t,
                 xs,
@@ -420,14 +422,16 @@ impl FormationFixed {
             let mut weight = [0.0; <Rhmy>::NIN];
             <Rhmy>::residuals(t, xs, us, p, &mut ceq, &mut cin);
             arr_mut::<{ <Rhmy>::NEQ }>(residual, Self::EQ_B)?.copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<Rhmy>::INFO,
-                p,
-                &cin,
-                w.get(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
-                &mut weight,
-                residual.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
-            );
+            if <Rhmy>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<Rhmy>::INFO,
+                    p,
+                    &cin,
+                    w.get(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
+                    &mut weight,
+                    residual.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
+                );
+            }
             <Rhmy>::stage_gradient(
                 t,
                 xs,
@@ -458,22 +462,24 @@ impl FormationFixed {
                 { <InputLimitsAuxiliary>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_A)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<InputLimitsAuxiliary>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
-                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
-                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
-                    )?,
-            );
+            if <InputLimitsAuxiliary>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<InputLimitsAuxiliary>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
+                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
+                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <InputLimitsAuxiliary>::NX];
             let mut gu0 = [0.0; <InputLimitsAuxiliary>::NU];
             <InputLimitsAuxiliary>::stage_gradient(
@@ -519,22 +525,24 @@ impl FormationFixed {
                 { <InputLimitsAuxiliary>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_B)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<InputLimitsAuxiliary>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
-                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
-                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
-                    )?,
-            );
+            if <InputLimitsAuxiliary>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<InputLimitsAuxiliary>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
+                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
+                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <InputLimitsAuxiliary>::NX];
             let mut gu0 = [0.0; <InputLimitsAuxiliary>::NU];
             <InputLimitsAuxiliary>::stage_gradient(
@@ -586,22 +594,24 @@ impl FormationFixed {
                 { <FormationDistance>::NEQ },
             >(residual, Self::EQ_FORMATION_DISTANCE_A_B)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<FormationDistance>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
-                            + Self::NAUX_FORMATION_DISTANCE_A_B,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
-                            + Self::NAUX_FORMATION_DISTANCE_A_B,
-                    )?,
-            );
+            if <FormationDistance>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<FormationDistance>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
+                                + Self::NAUX_FORMATION_DISTANCE_A_B,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
+                                + Self::NAUX_FORMATION_DISTANCE_A_B,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <FormationDistance>::NXI];
             let mut gu0 = [0.0; <FormationDistance>::NUI];
             let mut gx1 = [0.0; <FormationDistance>::NXJ];
@@ -1368,14 +1378,16 @@ impl CooperativeFixed {
             let mut weight = [0.0; <Hmdv>::NIN];
             <Hmdv>::residuals(t, xs, us, p, &mut ceq, &mut cin);
             arr_mut::<{ <Hmdv>::NEQ }>(residual, Self::EQ_MUAV)?.copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<Hmdv>::INFO,
-                p,
-                &cin,
-                w.get(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
-                &mut weight,
-                residual.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
-            );
+            if <Hmdv>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<Hmdv>::INFO,
+                    p,
+                    &cin,
+                    w.get(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+                    &mut weight,
+                    residual.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+                );
+            }
             <Hmdv>::stage_gradient(
                 t,
                 xs,
@@ -1400,15 +1412,19 @@ impl CooperativeFixed {
             <Hmdv>::residuals(t, xs, us, p, &mut ceq, &mut cin);
             arr_mut::<{ <Hmdv>::NEQ }>(residual, Self::EQ_ARDRONE)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<Hmdv>::INFO,
-                p,
-                &cin,
-                w.get(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
-                &mut weight,
-                residual
-                    .get_mut(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
-            );
+            if <Hmdv>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<Hmdv>::INFO,
+                    p,
+                    &cin,
+                    w.get(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE,
+                        )?,
+                );
+            }
             <Hmdv>::stage_gradient(
                 t,
                 xs,
@@ -1439,22 +1455,24 @@ impl CooperativeFixed {
                 { <EndEffectorTracking>::NEQ },
             >(residual, Self::EQ_END_EFFECTOR_TRACKING_ON_MUAV)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<EndEffectorTracking>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
-                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
-                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
-                    )?,
-            );
+            if <EndEffectorTracking>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<EndEffectorTracking>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                                + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                                + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <EndEffectorTracking>::NX];
             let mut gu0 = [0.0; <EndEffectorTracking>::NU];
             <EndEffectorTracking>::stage_gradient(
@@ -1500,22 +1518,24 @@ impl CooperativeFixed {
                 { <InputLimitsBarrier>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_MUAV)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<InputLimitsBarrier>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
-                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
-                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
-                    )?,
-            );
+            if <InputLimitsBarrier>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<InputLimitsBarrier>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
             let mut gu0 = [0.0; <InputLimitsBarrier>::NU];
             <InputLimitsBarrier>::stage_gradient(
@@ -1561,22 +1581,24 @@ impl CooperativeFixed {
                 { <InputLimitsBarrier>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<InputLimitsBarrier>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
-                    )?,
-            );
+            if <InputLimitsBarrier>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<InputLimitsBarrier>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
             let mut gu0 = [0.0; <InputLimitsBarrier>::NU];
             <InputLimitsBarrier>::stage_gradient(
@@ -1628,22 +1650,24 @@ impl CooperativeFixed {
                 { <CameraFacing>::NEQ },
             >(residual, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?
                 .copy_from_slice(&ceq);
-            ::denmpc::fixed::inequalities(
-                &<CameraFacing>::INFO,
-                p,
-                &cin,
-                w
-                    .get(
-                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
-                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
-                    )?,
-                &mut weight,
-                residual
-                    .get_mut(
-                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
-                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
-                    )?,
-            );
+            if <CameraFacing>::NIN > 0 {
+                ::denmpc::fixed::inequalities(
+                    &<CameraFacing>::INFO,
+                    p,
+                    &cin,
+                    w
+                        .get(
+                            Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                                + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                        )?,
+                    &mut weight,
+                    residual
+                        .get_mut(
+                            Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                                + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                        )?,
+                );
+            }
             let mut gx0 = [0.0; <CameraFacing>::NXI];
             let mut gu0 = [0.0; <CameraFacing>::NUI];
             let mut gx1 = [0.0; <CameraFacing>::NXJ];

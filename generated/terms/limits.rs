@@ -353,7 +353,16 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
             InputLimitsBarrier::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
             let mut weight = [0.0; 4];
-            b.inequalities(&cin, w, &mut weight, a.residual);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsBarrier::INFO);
+            let aux = b.aux();
+            ::denmpc::fixed::inequalities(
+                &InputLimitsBarrier::INFO,
+                p,
+                &cin,
+                w.get(aux..aux + NAUX)?,
+                &mut weight,
+                a.residual.get_mut(aux..aux + NAUX)?,
+            );
             let mut gx0 = [0.0; 0];
             let mut gu0 = [0.0; 4];
             InputLimitsBarrier::stage_gradient(
@@ -744,7 +753,16 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
             InputLimitsAuxiliary::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
             let mut weight = [0.0; 4];
-            b.inequalities(&cin, w, &mut weight, a.residual);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsAuxiliary::INFO);
+            let aux = b.aux();
+            ::denmpc::fixed::inequalities(
+                &InputLimitsAuxiliary::INFO,
+                p,
+                &cin,
+                w.get(aux..aux + NAUX)?,
+                &mut weight,
+                a.residual.get_mut(aux..aux + NAUX)?,
+            );
             let mut gx0 = [0.0; 0];
             let mut gu0 = [0.0; 4];
             InputLimitsAuxiliary::stage_gradient(
@@ -1135,7 +1153,16 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
             InputLimitsSigmoid::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
             let mut weight = [0.0; 4];
-            b.inequalities(&cin, w, &mut weight, a.residual);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsSigmoid::INFO);
+            let aux = b.aux();
+            ::denmpc::fixed::inequalities(
+                &InputLimitsSigmoid::INFO,
+                p,
+                &cin,
+                w.get(aux..aux + NAUX)?,
+                &mut weight,
+                a.residual.get_mut(aux..aux + NAUX)?,
+            );
             let mut gx0 = [0.0; 0];
             let mut gu0 = [0.0; 4];
             InputLimitsSigmoid::stage_gradient(

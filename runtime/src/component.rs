@@ -192,8 +192,11 @@ pub struct Binding {
     pub(crate) params: usize,
     /// First equality multiplier `mu` in `w` (and first `ceq` row of `F`).
     pub(crate) eq: usize,
+    /// First aux variable in `w` (and first aux row of `F`).
+    pub(crate) aux: usize,
     /// The inequality blocks with their methods' parameters resolved and their global aux
-    /// ranges (capacity reserved when the component is added, so refreshing never allocates).
+    /// ranges, for the composition's generic path (capacity reserved when the component is
+    /// added, so refreshing never allocates).
     pub(crate) blocks: Vec<BlockPlan>,
 }
 
@@ -254,23 +257,10 @@ impl Binding {
             scatter(idx, g, dst);
         }
     }
-    /// Every inequality block's method at its rows `cin` (the component's residuals) and its
-    /// aux variables in `w`: the rows' gradient weights into `weight` (the component's
-    /// `n_in`), the aux rows of `F` into `residual`. The same arithmetic as the composition's
-    /// generic stage loop.
-    #[inline]
-    pub fn inequalities(&self, cin: &[f64], w: &[f64], weight: &mut [f64], residual: &mut [f64]) {
-        for b in &self.blocks {
-            let (rows, aux) = (b.rows.0..b.rows.1, b.aux.0..b.aux.1);
-            if let (Some(c), Some(a), Some(wt), Some(r)) = (
-                cin.get(rows.clone()),
-                w.get(aux.clone()),
-                weight.get_mut(rows),
-                residual.get_mut(aux),
-            ) {
-                b.handler.stage(c, a, wt, r);
-            }
-        }
+    /// First aux variable of the component in `w` (and first aux row of `F`).
+    #[inline(always)]
+    pub fn aux(&self) -> usize {
+        self.aux
     }
 }
 
@@ -353,7 +343,7 @@ pub trait Component: Send + Sync {
     }
 
     /// The component's whole part of [`crate::Ocp::stage`] at binding `b`: residuals into the
-    /// `ceq` rows of `F`, inequality weights and aux rows through [`Binding::inequalities`],
+    /// `ceq` rows of `F`, inequality weights and aux rows by the blocks' methods,
     /// then `dH/dx` and `dH/du` added into `a.dhdx` and the control rows of `a.residual`.
     /// Returns false if a buffer did not fit the binding (nothing sensible was written).
     fn stage_bound(&self, b: &Binding, a: &mut StageArgs<'_>) -> bool {

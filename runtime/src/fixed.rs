@@ -91,7 +91,9 @@ pub const fn param(info: &ComponentInfo, name: &str) -> Option<(usize, usize)> {
 }
 
 /// Weights and aux rows of every inequality block of a component (the per-component part of
-/// the modular composition's stage loop): `cin` its residuals, `aux` its slice of `w`.
+/// the modular composition's stage loop): `cin` its residuals, `aux` its slice of `w`. Inline:
+/// the block list is a constant of the caller, so the loop unrolls into its blocks.
+#[inline]
 pub fn inequalities(
     info: &ComponentInfo,
     p: &[f64],

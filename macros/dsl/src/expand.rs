@@ -740,7 +740,15 @@ fn bound_kernels(
             #name::residuals(a.t, #(#stage_args,)* p, &mut ceq, &mut cin);
             arr_mut::<#neq>(a.residual, b.equalities())?.copy_from_slice(&ceq);
             let mut weight = [0.0; #nin];
-            b.inequalities(&cin, w, &mut weight, a.residual);
+            // The blocks' methods are constants of the component: inlined and unrolled, with
+            // their parameters read from `p` (as in a fixed composition).
+            const NAUX: usize = ::denmpc::fixed::aux_len(&#name::INFO);
+            let aux = b.aux();
+            ::denmpc::fixed::inequalities(
+                &#name::INFO, p, &cin,
+                w.get(aux..aux + NAUX)?, &mut weight,
+                a.residual.get_mut(aux..aux + NAUX)?,
+            );
         }
     } else {
         quote!(let weight = [0.0; 0];)

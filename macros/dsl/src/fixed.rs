@@ -400,11 +400,14 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                         let mut weight = [0.0; <#ty>::NIN];
                         <#ty>::residuals(t, xs, us, p, &mut ceq, &mut cin);
                         arr_mut::<{ <#ty>::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
-                        ::denmpc::fixed::inequalities(
-                            &<#ty>::INFO, p, &cin,
-                            w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
-                            residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
-                        );
+                        // Constant condition: components without inequality rows skip the call.
+                        if <#ty>::NIN > 0 {
+                            ::denmpc::fixed::inequalities(
+                                &<#ty>::INFO, p, &cin,
+                                w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
+                                residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
+                            );
+                        }
                         <#ty>::stage_gradient(
                             t, xs, us, p,
                             arr::<{ <#ty>::NX }>(lambda_next, Self::#x)?,
@@ -520,11 +523,14 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                         let mut weight = [0.0; <#ty>::NIN];
                         <#ty>::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
                         arr_mut::<{ <#ty>::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
-                        ::denmpc::fixed::inequalities(
-                            &<#ty>::INFO, p, &cin,
-                            w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
-                            residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
-                        );
+                        // Constant condition: components without inequality rows skip the call.
+                        if <#ty>::NIN > 0 {
+                            ::denmpc::fixed::inequalities(
+                                &<#ty>::INFO, p, &cin,
+                                w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
+                                residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
+                            );
+                        }
                         #grads
                         <#ty>::stage_gradient(
                             t, #(#args,)* p,

@@ -898,7 +898,8 @@ impl Composition {
                 b.u[s].extend(e.u_local[s].iter().map(|&k| side_u[s] + k));
             }
             (b.own_x, b.own_u) = (e.layout.x.start, e.layout.u.start);
-            (b.params, b.eq) = (e.layout.params.start, e.layout.eq.start);
+            (b.params, b.eq, b.aux) =
+                (e.layout.params.start, e.layout.eq.start, e.layout.aux.start);
             for s in 0..e.n_sides() {
                 scratch_len[s] = scratch_len[s].max(e.info.sides[s].states.len());
                 scratch_len[2 + s] = scratch_len[2 + s].max(e.info.sides[s].controls.len());
