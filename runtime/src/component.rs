@@ -9,7 +9,18 @@
 //! uses. An agent's single side is all of its states and controls; a constraint or coupling
 //! names only what it needs (a collision-avoidance coupling names `x, y, z` on both sides), so
 //! one coupling serves every agent type that has those names. The runtime binds sides to agents
-//! by name when the component is added and gathers the named entries into contiguous buffers.
+//! by name when the component is added.
+//!
+//! Two calling conventions serve the composition's hot path:
+//! - the *slice interface* ([`Component::stage_gradient`] and the other required methods): the
+//!   runtime gathers each side's named entries into contiguous buffers per call; enough for
+//!   hand-written components;
+//! - the *bound kernels* ([`Component::stage_bound`], [`Component::dynamics_bound`],
+//!   [`Component::final_gradient_bound`]), which the DSL generates: the component reads its
+//!   inputs from, and adds its outputs to, the global buffers itself, at the positions of a
+//!   [`Binding`] the runtime computes once per layout change. This is the code an `ocp!` fixed
+//!   composition emits per component, with the offsets read at run time instead of being
+//!   constants, and it makes the modular composition cost about what the fixed one does.
 //!
 //! The `denmpc-macros` crate generates implementations of [`Component`] from the DSL; hand
 //! implementations are possible (tests do this). The trait is object safe: the runtime composes

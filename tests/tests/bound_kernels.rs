@@ -5,7 +5,9 @@
 //! model, including sides whose names are scattered over their agent's layout, and after
 //! removing a component (which moves every offset).
 
-use denmpc::component::{Component, ComponentInfo, Gradient, Multipliers, Point};
+use denmpc::component::{
+    Binding, Component, ComponentInfo, Gradient, Multipliers, Point, StageArgs,
+};
 use denmpc::{AddOptions, Composition, Handle, Ocp};
 use denmpc_problems::models::*;
 use denmpc_problems::terms::*;
@@ -209,6 +211,32 @@ fn a_wrong_buffer_length_gives_nan_not_a_panic() {
     let (mut g, mut r) = (vec![0.0; d.nx], vec![0.0; d.nw()]);
     c.stage(0.0, &x, &w[1..], &x, &mut g, &mut r);
     assert!(g.iter().chain(&r).all(|v| v.is_nan()));
+}
+
+#[test]
+fn a_binding_that_does_not_fit_the_buffers_fails_without_panicking() {
+    let (x, w) = ([0.5; 3], [0.5; 2]);
+    let (mut g, mut r) = ([0.0; 3], [0.0; 2]);
+    let unbound = Binding::default();
+    for c in [
+        b::<Rhmy>(),
+        b::<InputLimitsAuxiliary>(),
+        b::<FormationDistance>(),
+    ] {
+        let mut a = StageArgs {
+            t: 0.0,
+            x: &x,
+            w: &w,
+            lambda_next: &x,
+            params: &[],
+            dhdx: &mut g,
+            residual: &mut r,
+        };
+        assert!(!c.stage_bound(&unbound, &mut a), "{}", c.info().name);
+        assert!(!c.final_gradient_bound(&unbound, 0.0, &x, &[], &mut g));
+    }
+    assert!(!Rhmy.dynamics_bound(&unbound, 0.0, &x, &w, &[], &mut g));
+    assert_eq!((g, r), ([0.0; 3], [0.0; 2]), "nothing written");
 }
 
 #[test]
