@@ -12,6 +12,15 @@ use denmpc::{AddOptions, Composition, Handle, Ocp};
 use denmpc_problems::models::*;
 use denmpc_problems::terms::*;
 
+mod support;
+use support::{Rng, assert_close};
+
+/// The two sides compared (bound kernels vs the slice interface; they agree up to
+/// summation order: the generic path adds consecutive sides' gradients in place, the bound
+/// kernels through local arrays).
+const NAMES: [&str; 2] = ["bound", "generic"];
+const RTOL: f64 = 1e-12;
+
 denmpc_macros::agent! {
     /// A hover model whose states and controls are declared in a scrambled order, so that
     /// every constraint and coupling on it gathers and scatters non-consecutive entries.
@@ -133,31 +142,6 @@ fn compose(bound: bool) -> (Composition, Vec<Handle>) {
     (c, handles)
 }
 
-/// xorshift64: deterministic test randomness.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-    fn vec(&mut self, n: usize) -> Vec<f64> {
-        (0..n).map(|_| self.next()).collect()
-    }
-}
-
-/// Same values up to summation order (the generic path adds contiguous sides' gradients in
-/// place, the bound kernels through local arrays).
-fn assert_close(what: &str, bound: &[f64], generic: &[f64]) {
-    assert_eq!(bound.len(), generic.len(), "{what}: lengths");
-    for (k, (x, y)) in bound.iter().zip(generic).enumerate() {
-        let tol = 1e-12 * x.abs().max(y.abs()).max(1.0);
-        assert!((x - y).abs() <= tol, "{what}[{k}]: bound {x}, generic {y}");
-    }
-}
-
 fn agree_at_random_points(bound: &mut Composition, generic: &mut Composition, seed: u64) {
     let d = bound.dims();
     assert_eq!(d, generic.dims(), "same layout");
@@ -173,16 +157,16 @@ fn agree_at_random_points(bound: &mut Composition, generic: &mut Composition, se
         let (mut a, mut b) = (vec![7.0; d.nx], vec![-7.0; d.nx]);
         bound.dynamics(t, &x, &w, &mut a);
         generic.dynamics(t, &x, &w, &mut b);
-        assert_close("dynamics", &a, &b);
+        assert_close("dynamics", NAMES, RTOL, &a, &b);
         bound.final_costate(t, &x, &mut a);
         generic.final_costate(t, &x, &mut b);
-        assert_close("final_costate", &a, &b);
+        assert_close("final_costate", NAMES, RTOL, &a, &b);
         let (mut ra, mut rb) = (vec![7.0; d.nw()], vec![-7.0; d.nw()]);
         bound.stage(t, &x, &w, &lam, &mut a, &mut ra);
         generic.stage(t, &x, &w, &lam, &mut b, &mut rb);
         assert!(a.iter().chain(&ra).all(|v| v.is_finite()), "finite stage");
-        assert_close("stage dH/dx", &a, &b);
-        assert_close("stage F", &ra, &rb);
+        assert_close("stage dH/dx", NAMES, RTOL, &a, &b);
+        assert_close("stage F", NAMES, RTOL, &ra, &rb);
     }
 }
 

@@ -1,32 +1,19 @@
 //! The fixed composition emitted by `ocp!` and the modular composition of the same components
-//! give the same numbers: every Ocp function at random points, and whole closed-loop
+//! give the same numbers: every Ocp function at random points (bit for bit), and whole closed-loop
 //! trajectories under CMSC/GMRES (thesis §7.5.1: "modular and monolithic trajectories
 //! identical").
 
 use denmpc::{Ocp, Settings, Solver};
 use denmpc_problems::fixed::{CooperativeFixed, FormationFixed};
 
-struct Rng(u64);
+mod support;
+use support::{Rng, assert_close};
 
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-    fn vec(&mut self, n: usize) -> Vec<f64> {
-        (0..n).map(|_| self.next()).collect()
-    }
-}
-
-fn assert_close(what: &str, a: &[f64], b: &[f64]) {
-    assert_eq!(a.len(), b.len(), "{what}: lengths");
-    for (k, (x, y)) in a.iter().zip(b).enumerate() {
-        let tol = 1e-12 * x.abs().max(y.abs()).max(1.0);
-        assert!((x - y).abs() <= tol, "{what}[{k}]: fixed {x}, modular {y}");
-    }
-}
+/// The two sides compared, for the failure messages.
+const NAMES: [&str; 2] = ["fixed", "modular"];
+/// Exact: the modular composition runs the components' bound kernels, which are the fixed
+/// composition's per-component code with the offsets read at run time, in the same order.
+const RTOL: f64 = 0.0;
 
 #[test]
 fn every_ocp_function_agrees_at_random_points() {
@@ -54,28 +41,28 @@ fn agree_at_random_points(fixed: &mut impl Ocp, modular: &mut impl Ocp) {
         let (mut a, mut b) = (vec![0.0; d.nx], vec![0.0; d.nx]);
         fixed.dynamics(t, &x, &w, &mut a);
         modular.dynamics(t, &x, &w, &mut b);
-        assert_close("dynamics", &a, &b);
+        assert_close("dynamics", NAMES, RTOL, &a, &b);
         fixed.final_costate(t, &x, &mut a);
         modular.final_costate(t, &x, &mut b);
-        assert_close("final_costate", &a, &b);
+        assert_close("final_costate", NAMES, RTOL, &a, &b);
         let (mut ra, mut rb) = (vec![0.0; d.nw()], vec![0.0; d.nw()]);
         fixed.stage(t, &x, &w, &lam, &mut a, &mut ra);
         modular.stage(t, &x, &w, &lam, &mut b, &mut rb);
-        assert_close("stage dH/dx", &a, &b);
-        assert_close("stage F", &ra, &rb);
+        assert_close("stage dH/dx", NAMES, RTOL, &a, &b);
+        assert_close("stage F", NAMES, RTOL, &ra, &rb);
         let (mut wa, mut wb) = (w.clone(), w.clone());
         fixed.init_aux(t, &x, &mut wa);
         modular.init_aux(t, &x, &mut wb);
-        assert_close("init_aux", &wa, &wb);
+        assert_close("init_aux", NAMES, RTOL, &wa, &wb);
         for v in wa.iter_mut().chain(wb.iter_mut()) {
             *v = -v.abs();
         }
         fixed.project(&mut wa);
         modular.project(&mut wb);
-        assert_close("project", &wa, &wb);
+        assert_close("project", NAMES, RTOL, &wa, &wb);
         fixed.initial_guess(&mut wa);
         modular.initial_guess(&mut wb);
-        assert_close("initial_guess", &wa, &wb);
+        assert_close("initial_guess", NAMES, RTOL, &wa, &wb);
     }
 }
 

@@ -1,4 +1,5 @@
-//! Shared by the workspace tests: the DSL sources of every component in `problems/`.
+//! Shared by the workspace tests: the DSL sources of every component in `problems/`, test
+//! randomness and the comparison of two compositions' outputs.
 #![allow(dead_code)]
 
 use denmpc_dsl::Kind;
@@ -47,4 +48,34 @@ pub fn component_source(name: &str) -> (Kind, TokenStream) {
 pub fn model(name: &str) -> denmpc_dsl::model::Model {
     let (kind, tokens) = component_source(name);
     denmpc_dsl::check_source(kind, &tokens.to_string()).expect("problem components are valid")
+}
+
+/// xorshift64: deterministic, dependency-free test randomness, uniform in [-1, 1).
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+    pub fn vec(&mut self, n: usize) -> Vec<f64> {
+        (0..n).map(|_| self.next()).collect()
+    }
+}
+
+/// `a` and `b` (produced by the two sides `names`) agree to `rtol`, relative above 1 (`rtol`
+/// 0: exactly).
+pub fn assert_close(what: &str, names: [&str; 2], rtol: f64, a: &[f64], b: &[f64]) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        let tol = rtol * x.abs().max(y.abs()).max(1.0);
+        assert!(
+            (x - y).abs() <= tol,
+            "{what}[{k}]: {} {x}, {} {y}",
+            names[0],
+            names[1]
+        );
+    }
 }
