@@ -826,7 +826,9 @@ impl Composition {
 
     /// Recomputes every offset, compacts the parameter block and resizes the scratch.
     fn relayout(&mut self) {
-        self.active = self.order.iter().map(|h| h.index as usize).collect();
+        self.active.clear();
+        self.active
+            .extend(self.order.iter().map(|h| h.index as usize));
         let slots = &mut self.slots;
 
         let (mut nx, mut nu) = (0, 0);
@@ -913,14 +915,15 @@ impl Composition {
         self.params = params;
         self.dims = OcpDims { nx, nu, neq, naux };
         let entry = |i: &usize| slots[*i].entry.as_ref();
-        self.active_agents = (self.active.iter())
-            .filter(|i| entry(i).is_some_and(|e| e.kind() == Kind::Agent))
-            .copied()
-            .collect();
-        self.active_final = (self.active.iter())
-            .filter(|i| entry(i).is_some_and(|e| e.has_final_gradient))
-            .copied()
-            .collect();
+        // Refilled in place: no allocation once the capacity has grown to the largest set.
+        self.active_agents.clear();
+        self.active_agents.extend(
+            (self.active.iter()).filter(|i| entry(i).is_some_and(|e| e.kind() == Kind::Agent)),
+        );
+        self.active_final.clear();
+        self.active_final.extend(
+            (self.active.iter()).filter(|i| entry(i).is_some_and(|e| e.has_final_gradient)),
+        );
         for &i in &self.active {
             if let Some(e) = self.slots.get_mut(i).and_then(|s| s.entry.as_mut()) {
                 e.refresh_blocks(&self.params);
