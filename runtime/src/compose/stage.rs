@@ -1,8 +1,8 @@
 //! The composed OCP functions (Listing 7.1): loops over the components in the global order,
 //! calling each component's bound kernel with its binding, or (components without bound
 //! kernels) gathering each side's inputs, calling the slice interface and adding its outputs
-//! into the global slices. No allocation and no panic: every index below is within the layout computed by
-//! `Composition::relayout`, and buffer lengths are checked once on entry.
+//! into the global slices. No allocation and no panic: every index below is within the layout
+//! computed by `Composition::relayout`, and buffer lengths are checked once on entry.
 
 use std::ops::Range;
 
