@@ -183,8 +183,7 @@ pub struct Gradient<'a> {
 
 /// Where a component's inputs and outputs live in the composed problem's global vectors, for the
 /// bound kernels ([`Component::stage_bound`] and siblings). The composition computes it at
-/// every relayout (and re-resolves the inequality blocks after every parameter change), so a
-/// bound kernel reads its inputs from, and adds its outputs to, the global buffers without the
+/// every relayout, so a bound kernel reads its inputs from, and adds its outputs to, the global buffers without the
 /// runtime building per-call slices: the same work an `ocp!` fixed composition does with
 /// constant offsets.
 ///
@@ -205,21 +204,6 @@ pub struct Binding {
     pub(crate) eq: usize,
     /// First aux variable in `w` (and first aux row of `F`).
     pub(crate) aux: usize,
-    /// The inequality blocks with their methods' parameters resolved and their global aux
-    /// ranges, for the composition's generic path (capacity reserved when the component is
-    /// added, so refreshing never allocates).
-    pub(crate) blocks: Vec<BlockPlan>,
-}
-
-/// An inequality block ready for the stage loop.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct BlockPlan {
-    pub(crate) name: &'static str,
-    /// Rows in the component's `cin`.
-    pub(crate) rows: (usize, usize),
-    /// Aux variables in `w`.
-    pub(crate) aux: (usize, usize),
-    pub(crate) handler: crate::inequality::Handler,
 }
 
 impl Binding {
@@ -258,14 +242,14 @@ impl Binding {
     #[inline(always)]
     pub fn scatter_states<const N: usize>(&self, side: usize, g: &[f64; N], dst: &mut [f64]) {
         if let Some(idx) = self.x.get(side) {
-            scatter(idx, g, dst);
+            scatter_add(idx, g, dst);
         }
     }
     /// `dst[index of control k of side] += g[k]` (into `F`).
     #[inline(always)]
     pub fn scatter_controls<const N: usize>(&self, side: usize, g: &[f64; N], dst: &mut [f64]) {
         if let Some(idx) = self.u.get(side) {
-            scatter(idx, g, dst);
+            scatter_add(idx, g, dst);
         }
     }
     /// First aux variable of the component in `w` (and first aux row of `F`).
@@ -285,8 +269,10 @@ fn gather<const N: usize>(idx: &[usize], src: &[f64]) -> Option<[f64; N]> {
     Some(out)
 }
 
+/// `dst[idx[k]] += g[k]`, skipping indices out of range (also the composition's generic
+/// path, whose indices always are in range).
 #[inline(always)]
-fn scatter<const N: usize>(idx: &[usize], g: &[f64; N], dst: &mut [f64]) {
+pub(crate) fn scatter_add(idx: &[usize], g: &[f64], dst: &mut [f64]) {
     for (&v, &i) in g.iter().zip(idx) {
         if let Some(d) = dst.get_mut(i) {
             *d += v;

@@ -47,7 +47,7 @@ pub use stage::Violation;
 use std::fmt;
 use std::ops::Range;
 
-use crate::component::{Binding, BlockPlan, Component, ComponentInfo, Kind};
+use crate::component::{Binding, Component, ComponentInfo, Kind};
 use crate::inequality::{self, Handler};
 use crate::ocp::OcpDims;
 
@@ -147,9 +147,6 @@ struct Entry {
     /// Side `s` entry `k` is entry `u_local[s][k]` of the bound agent's controls.
     u_local: [Vec<usize>; 2],
     layout: ComponentLayout,
-    /// Global offsets of the bound agents' states (in `x`) and controls (in `w`).
-    side_x: [usize; 2],
-    side_u: [usize; 2],
     /// True if every side's names are consecutive entries of its agent (e.g. `x, y, z` of
     /// an agent whose first states are `x, y, z`): the component then reads and accumulates
     /// into the global slices directly instead of gathering and scattering.
@@ -157,9 +154,13 @@ struct Entry {
     /// For contiguous components: the global ranges of each side's states (in `x`) and
     /// controls (in `w`), set by every relayout.
     direct: Option<Direct>,
-    /// Global positions of the component's inputs and outputs and its resolved inequality
-    /// blocks, refreshed after every relayout and parameter change.
+    /// Global positions of the component's inputs and outputs (`x_local` offset by the bound
+    /// agents' layouts), refreshed by every relayout; the generic path gathers through them too.
     binding: Binding,
+    /// The inequality blocks with their methods' parameters resolved and their global aux
+    /// ranges, refreshed after every relayout and parameter change (capacity reserved when
+    /// the component is added, so refreshing never allocates).
+    blocks: Vec<BlockPlan>,
     /// The component has bound kernels ([`Component::has_bound_kernels`]).
     bound: bool,
     /// The component has a final-cost gradient ([`Component::has_final_gradient`]).
@@ -171,7 +172,7 @@ impl Entry {
     /// the aux ranges from the layout.
     fn refresh_blocks(&mut self, params: &[f64]) {
         let p = &params[self.layout.params.clone()];
-        let blocks = &mut self.binding.blocks;
+        let blocks = &mut self.blocks;
         blocks.clear();
         let mut a = self.layout.aux.start;
         for b in self.info.inequalities {
@@ -186,6 +187,17 @@ impl Entry {
             a += n;
         }
     }
+}
+
+/// An inequality block ready for the stage loop.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BlockPlan {
+    pub(crate) name: &'static str,
+    /// Rows in the component's `cin`.
+    pub(crate) rows: (usize, usize),
+    /// Aux variables in `w`.
+    pub(crate) aux: (usize, usize),
+    pub(crate) handler: Handler,
 }
 
 /// Global ranges of a contiguous component's sides.
@@ -747,7 +759,6 @@ impl Composition {
         let binding = Binding {
             x: [0, 1].map(|k| Vec::with_capacity(x_local[k].len())),
             u: [0, 1].map(|k| Vec::with_capacity(u_local[k].len())),
-            blocks: Vec::with_capacity(info.inequalities.len()),
             ..Binding::default()
         };
         let (bound, has_final_gradient) = (
@@ -765,11 +776,10 @@ impl Composition {
                 params: start..start + params.len(),
                 ..ComponentLayout::default()
             },
-            side_x: [0; 2],
-            side_u: [0; 2],
             contiguous,
             direct: None,
             binding,
+            blocks: Vec::with_capacity(info.inequalities.len()),
             bound,
             has_final_gradient,
         };
@@ -879,18 +889,6 @@ impl Composition {
                 }
             }
             let Some(e) = live(slots, i) else { continue };
-            e.side_x = side_x;
-            e.side_u = side_u;
-            e.direct = e.contiguous.then(|| {
-                let range = |off: usize, local: &[usize]| {
-                    let start = off + local.first().copied().unwrap_or(0);
-                    start..start + local.len()
-                };
-                Direct {
-                    x: [0, 1].map(|s| range(side_x[s], &e.x_local[s])),
-                    u: [0, 1].map(|s| range(side_u[s], &e.u_local[s])),
-                }
-            });
             let r = e.layout.params.clone();
             let start = params.len();
             params.extend_from_slice(&self.params[r.clone()]);
@@ -902,6 +900,15 @@ impl Composition {
                 b.u[s].clear();
                 b.u[s].extend(e.u_local[s].iter().map(|&k| side_u[s] + k));
             }
+            // Consecutive indices as ranges (an empty side gives an empty range).
+            let range = |idx: &[usize]| {
+                let start = idx.first().copied().unwrap_or(0);
+                start..start + idx.len()
+            };
+            e.direct = e.contiguous.then(|| Direct {
+                x: [0, 1].map(|s| range(&b.x[s])),
+                u: [0, 1].map(|s| range(&b.u[s])),
+            });
             (b.own_x, b.own_u) = (e.layout.x.start, e.layout.u.start);
             (b.params, b.eq, b.aux) =
                 (e.layout.params.start, e.layout.eq.start, e.layout.aux.start);

@@ -7,7 +7,7 @@
 use std::ops::Range;
 
 use super::{Composition, Entry, Handle, Scratch};
-use crate::component::{Gradient, Kind, Multipliers, Point, StageArgs};
+use crate::component::{Binding, Gradient, Kind, Multipliers, Point, StageArgs, scatter_add};
 use crate::inequality::{self, Handler};
 use crate::ocp::{Ocp, OcpDims};
 
@@ -28,28 +28,20 @@ pub struct Violation {
 // them out of line, and inlining them cut the modular composition's instructions by 10 %
 // (BENCHMARKS.md, formation-fixed-vs-modular under callgrind).
 
-/// Copies the entries `local` (offset by `off`) of `src` into the front of `buf`, or zeros
-/// without `src`; returns the filled part.
+/// Copies the entries `idx` of `src` into the front of `buf`, or zeros without `src`;
+/// returns the filled part.
 #[inline(always)]
-fn fill<'a>(local: &[usize], off: usize, src: Option<&[f64]>, buf: &'a mut [f64]) -> &'a [f64] {
-    let buf = &mut buf[..local.len()];
+fn fill<'a>(idx: &[usize], src: Option<&[f64]>, buf: &'a mut [f64]) -> &'a [f64] {
+    let buf = &mut buf[..idx.len()];
     match src {
         Some(src) => {
-            for (b, &k) in buf.iter_mut().zip(local) {
-                *b = src[off + k];
+            for (b, &i) in buf.iter_mut().zip(idx) {
+                *b = src[i];
             }
         }
         None => buf.fill(0.0),
     }
     buf
-}
-
-/// `dst[off + local[k]] += g[k]`.
-#[inline(always)]
-fn scatter(local: &[usize], off: usize, g: &[f64], dst: &mut [f64]) {
-    for (&v, &k) in g.iter().zip(local) {
-        dst[off + k] += v;
-    }
 }
 
 /// Zeroed front part of a gradient scratch buffer.
@@ -111,15 +103,10 @@ fn gather<'a>(
         };
         return ([&x[d.x[0].clone()], &x[d.x[1].clone()]], us);
     }
+    let Binding { x: bx, u: bu, .. } = &e.binding;
     (
-        [
-            fill(&e.x_local[0], e.side_x[0], Some(x), sx0),
-            fill(&e.x_local[1], e.side_x[1], Some(x), sx1),
-        ],
-        [
-            fill(&e.u_local[0], e.side_u[0], w, su0),
-            fill(&e.u_local[1], e.side_u[1], w, su1),
-        ],
+        [fill(&bx[0], Some(x), sx0), fill(&bx[1], Some(x), sx1)],
+        [fill(&bu[0], w, su0), fill(&bu[1], w, su1)],
     )
 }
 
@@ -128,7 +115,7 @@ fn gather<'a>(
 /// parameters last changed).
 #[inline(always)]
 fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, Range<usize>)) {
-    for b in &e.binding.blocks {
+    for b in &e.blocks {
         f(b.name, b.handler, b.rows.0..b.rows.1, b.aux.0..b.aux.1);
     }
 }
@@ -179,8 +166,8 @@ fn generic_final_gradient(
         let g0 = zeroed(g0, e.x_local[0].len());
         let g1 = zeroed(g1, e.x_local[1].len());
         e.component.final_gradient(&at, [&mut *g0, &mut *g1]);
-        scatter(&e.x_local[0], e.side_x[0], g0, lambda);
-        scatter(&e.x_local[1], e.side_x[1], g1, lambda);
+        scatter_add(&e.binding.x[0], g0, lambda);
+        scatter_add(&e.binding.x[1], g1, lambda);
     }
 }
 
@@ -264,10 +251,10 @@ fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
             du: [&mut *gu0, &mut *gu1],
         };
         e.component.stage_gradient(&at, &m, out);
-        scatter(&e.x_local[0], e.side_x[0], gx0, dhdx);
-        scatter(&e.x_local[1], e.side_x[1], gx1, dhdx);
-        scatter(&e.u_local[0], e.side_u[0], gu0, residual);
-        scatter(&e.u_local[1], e.side_u[1], gu1, residual);
+        scatter_add(&e.binding.x[0], gx0, dhdx);
+        scatter_add(&e.binding.x[1], gx1, dhdx);
+        scatter_add(&e.binding.u[0], gu0, residual);
+        scatter_add(&e.binding.u[1], gu1, residual);
     }
 }
 
