@@ -371,6 +371,7 @@ impl FormationFixed {
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: ::core::option::Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
@@ -395,6 +396,10 @@ impl FormationFixed {
                     p,
                     &cin,
                     w.get(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_A..Self::AUX_A + Self::NAUX_A,
+                    )?,
                     &mut weight,
                     residual.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
                 );
@@ -428,6 +433,10 @@ impl FormationFixed {
                     p,
                     &cin,
                     w.get(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_B..Self::AUX_B + Self::NAUX_B,
+                    )?,
                     &mut weight,
                     residual.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
                 );
@@ -472,6 +481,11 @@ impl FormationFixed {
                             Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
                                 + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
+                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -535,6 +549,11 @@ impl FormationFixed {
                             Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
                                 + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
+                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -604,6 +623,11 @@ impl FormationFixed {
                             Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
                                 + Self::NAUX_FORMATION_DISTANCE_A_B,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
+                            + Self::NAUX_FORMATION_DISTANCE_A_B,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -884,11 +908,16 @@ impl ::denmpc::Ocp for FormationFixed {
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: ::core::option::Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
-        if self.stage_impl(t, x, w, lambda_next, dhdx, residual).is_none() {
+        if aux_target.is_some_and(|z| z.len() != w.len())
+            || self
+                .stage_impl(t, x, w, aux_target, lambda_next, dhdx, residual)
+                .is_none()
+        {
             dhdx.fill(f64::NAN);
             residual.fill(f64::NAN);
         }
@@ -1360,6 +1389,7 @@ impl CooperativeFixed {
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: ::core::option::Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
@@ -1384,6 +1414,10 @@ impl CooperativeFixed {
                     p,
                     &cin,
                     w.get(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV,
+                    )?,
                     &mut weight,
                     residual.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
                 );
@@ -1418,6 +1452,10 @@ impl CooperativeFixed {
                     p,
                     &cin,
                     w.get(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -1465,6 +1503,11 @@ impl CooperativeFixed {
                             Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
                                 + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
+                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -1528,6 +1571,11 @@ impl CooperativeFixed {
                             Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
                                 + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -1591,6 +1639,11 @@ impl CooperativeFixed {
                             Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
                                 + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
+                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -1660,6 +1713,11 @@ impl CooperativeFixed {
                             Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
                                 + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
                         )?,
+                    ::denmpc::fixed::window(
+                        aux_target,
+                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
+                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                    )?,
                     &mut weight,
                     residual
                         .get_mut(
@@ -1979,11 +2037,16 @@ impl ::denmpc::Ocp for CooperativeFixed {
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: ::core::option::Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
-        if self.stage_impl(t, x, w, lambda_next, dhdx, residual).is_none() {
+        if aux_target.is_some_and(|z| z.len() != w.len())
+            || self
+                .stage_impl(t, x, w, aux_target, lambda_next, dhdx, residual)
+                .is_none()
+        {
             dhdx.fill(f64::NAN);
             residual.fill(f64::NAN);
         }

@@ -360,6 +360,7 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
                 p,
                 &cin,
                 w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
                 &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );
@@ -760,6 +761,7 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
                 p,
                 &cin,
                 w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
                 &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );
@@ -1160,6 +1162,7 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
                 p,
                 &cin,
                 w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
                 &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );

@@ -289,13 +289,17 @@ pub struct StageArgs<'a> {
     pub x: &'a [f64],
     /// Stage vector (controls, multipliers, aux variables).
     pub w: &'a [f64],
+    /// Target residuals of the aux rows when the aux variables are condensed (stage-vector
+    /// shaped, only the aux part is read), see [`crate::Ocp::stage`].
+    pub aux_target: Option<&'a [f64]>,
     /// Costate of the next stage.
     pub lambda_next: &'a [f64],
     /// The composition's parameter vector.
     pub params: &'a [f64],
     /// `dH/dx` accumulator.
     pub dhdx: &'a mut [f64],
-    /// Stage residual `F_l` accumulator (`dH/du`, `ceq`, aux rows).
+    /// Stage residual `F_l` accumulator (`dH/du`, `ceq`, aux rows; with `aux_target` the aux
+    /// part receives the condensed aux values instead).
     pub residual: &'a mut [f64],
 }
 

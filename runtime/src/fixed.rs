@@ -91,31 +91,51 @@ pub const fn param(info: &ComponentInfo, name: &str) -> Option<(usize, usize)> {
 }
 
 /// Weights and aux rows of every inequality block of a component (the per-component part of
-/// the modular composition's stage loop): `cin` its residuals, `aux` its slice of `w`. Inline:
-/// the block list is a constant of the caller, so the loop unrolls into its blocks.
+/// the modular composition's stage loop): `cin` its residuals, `aux` its slice of `w`,
+/// `target` its slice of the aux target (condensed aux variables, see [`crate::Ocp::stage`]),
+/// `out` its slice of the aux part of `F`. Inline: the block list is a constant of the caller,
+/// so the loop unrolls into its blocks.
 #[inline]
 pub fn inequalities(
     info: &ComponentInfo,
     p: &[f64],
     cin: &[f64],
     aux: &[f64],
+    target: Option<&[f64]>,
     weight: &mut [f64],
-    aux_residual: &mut [f64],
+    out: &mut [f64],
 ) {
     let mut a = 0;
     for b in info.inequalities {
         let h = Handler::resolve(&b.method, p);
         let n = h.method().aux_per_row() * b.len;
         let rows = b.offset..b.offset + b.len;
+        let z = match target {
+            Some(z) => match z.get(a..a + n) {
+                Some(z) => Some(z),
+                None => return,
+            },
+            None => None,
+        };
         if let (Some(c), Some(w), Some(x), Some(r)) = (
             cin.get(rows.clone()),
             weight.get_mut(rows),
             aux.get(a..a + n),
-            aux_residual.get_mut(a..a + n),
+            out.get_mut(a..a + n),
         ) {
-            h.method().stage(c, x, w, r);
+            h.method().stage(c, x, z, w, r);
         }
         a += n;
+    }
+}
+
+/// `target[range]` when there is a target: the slice a component hands to [`inequalities`];
+/// `None` (not fitting) if the range is out of bounds.
+#[inline]
+pub fn window(target: Option<&[f64]>, range: core::ops::Range<usize>) -> Option<Option<&[f64]>> {
+    match target {
+        Some(z) => z.get(range).map(Some),
+        None => Some(None),
     }
 }
 

@@ -9,6 +9,10 @@
 //! equality constraints, and the extra variables of inequality methods that need them (for the
 //! auxiliary-variable method two per row: slack `nu` and multiplier `lambda_in`). The stage
 //! residual `F_l` has the same length and order: `[dH/du, ceq, aux rows]`.
+//!
+//! Condensed aux variables. The solvers eliminate the aux variables stage by stage in closed
+//! form, like the states and costates of multiple shooting, so that GMRES works on the
+//! controls and equality multipliers only ([`Ocp::stage`] with an `aux_target`).
 
 /// Sizes of an [`Ocp`] as the solver sees it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -46,11 +50,20 @@ pub trait Ocp {
 
     /// One stage of the optimality conditions at `(t, x, w)` with the costate `lambda_next` of the
     /// following node: writes `dhdx = dH/dx` (length `nx`) and `residual = F_l` (length `nw`).
+    ///
+    /// With `aux_target = Some(z)` (length `nw`, only its aux part is read) the aux variables
+    /// are condensed: from the reference values in the aux part of `w` and the target residual
+    /// `z` of the aux rows, each inequality method first computes aux values at which those
+    /// rows equal `z` (to first order) at this `(x, u)`, in closed form, and evaluates the
+    /// stage there; the aux part of `residual` then receives these condensed aux values instead
+    /// of the aux rows. With the aux rows' own residual as target the condensed values are the
+    /// reference values. Without aux variables both forms are the same.
     fn stage(
         &mut self,
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],

@@ -74,7 +74,7 @@ fn ocp_methods_and_event_polling_do_not_allocate() {
         c.init_aux(t, &x, &mut w);
         c.dynamics(t, &x, &w, &mut dx);
         c.final_costate(t, &x, &mut lambda_n);
-        c.stage(t, &x, &w, &lam, &mut dhdx, &mut residual);
+        c.stage(t, &x, &w, None, &lam, &mut dhdx, &mut residual);
         c.project(&mut w);
         acc += c.hamiltonian(t, &x, &w, &lam) + c.final_cost(t, &x);
         acc += c.max_violation(t, &x, &w).map_or(0.0, |v| v.value);

@@ -384,7 +384,7 @@ fn init_aux_solves_the_aux_rows_and_project_clips() {
     s.c.init_aux(0.0, &x, &mut w);
     let mut dhdx = vec![0.0; d.nx];
     let mut f = vec![0.0; d.nw()];
-    s.c.stage(0.0, &x, &w, &x, &mut dhdx, &mut f);
+    s.c.stage(0.0, &x, &w, None, &x, &mut dhdx, &mut f);
     for k in d.nu + d.neq..d.nw() {
         assert!(f[k].abs() < 1e-12, "aux row {k}: {}", f[k]);
     }
@@ -428,7 +428,7 @@ fn wrong_buffer_lengths_give_nan_not_a_panic() {
     assert!(dx.iter().all(|v| v.is_nan()));
     let mut g = vec![0.0; 8];
     let mut f = vec![0.0; 10];
-    s.c.stage(0.0, &[0.0; 8], &[0.0; 11], &[0.0; 8], &mut g, &mut f);
+    s.c.stage(0.0, &[0.0; 8], &[0.0; 11], None, &[0.0; 8], &mut g, &mut f);
     assert!(g.iter().chain(&f).all(|v| v.is_nan()));
     assert!(
         s.c.hamiltonian(0.0, &[0.0; 8], &[0.0; 3], &[0.0; 8])

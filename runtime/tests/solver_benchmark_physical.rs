@@ -220,7 +220,7 @@ fn hand_derivatives_match_central_differences() {
     let mut w = [0.0; 4];
     w.copy_from_slice(&u);
     let (mut gx, mut gu) = ([0.0; 12], [0.0; 4]);
-    ocp.stage(0.0, &x, &w, &lambda, &mut gx, &mut gu);
+    ocp.stage(0.0, &x, &w, None, &lambda, &mut gx, &mut gu);
     let e = 1e-6;
     for i in 0..12 {
         let (mut xp, mut xm) = (x, x);

@@ -162,11 +162,21 @@ fn agree_at_random_points(bound: &mut Composition, generic: &mut Composition, se
         generic.final_costate(t, &x, &mut b);
         assert_close("final_costate", NAMES, RTOL, &a, &b);
         let (mut ra, mut rb) = (vec![7.0; d.nw()], vec![-7.0; d.nw()]);
-        bound.stage(t, &x, &w, &lam, &mut a, &mut ra);
-        generic.stage(t, &x, &w, &lam, &mut b, &mut rb);
+        bound.stage(t, &x, &w, None, &lam, &mut a, &mut ra);
+        generic.stage(t, &x, &w, None, &lam, &mut b, &mut rb);
         assert!(a.iter().chain(&ra).all(|v| v.is_finite()), "finite stage");
         assert_close("stage dH/dx", NAMES, RTOL, &a, &b);
         assert_close("stage F", NAMES, RTOL, &ra, &rb);
+        // Condensed aux variables: the same through both paths.
+        let target = rng.vec(d.nw());
+        bound.stage(t, &x, &w, Some(&target), &lam, &mut a, &mut ra);
+        generic.stage(t, &x, &w, Some(&target), &lam, &mut b, &mut rb);
+        assert!(
+            a.iter().chain(&ra).all(|v| v.is_finite()),
+            "finite condensed stage"
+        );
+        assert_close("condensed stage dH/dx", NAMES, RTOL, &a, &b);
+        assert_close("condensed stage F", NAMES, RTOL, &ra, &rb);
     }
 }
 
@@ -193,7 +203,7 @@ fn a_wrong_buffer_length_gives_nan_not_a_panic() {
     c.dynamics(0.0, &x, &w, &mut dx);
     assert!(dx.iter().all(|v| v.is_nan()));
     let (mut g, mut r) = (vec![0.0; d.nx], vec![0.0; d.nw()]);
-    c.stage(0.0, &x, &w[1..], &x, &mut g, &mut r);
+    c.stage(0.0, &x, &w[1..], None, &x, &mut g, &mut r);
     assert!(g.iter().chain(&r).all(|v| v.is_nan()));
 }
 
@@ -211,6 +221,7 @@ fn a_binding_that_does_not_fit_the_buffers_fails_without_panicking() {
             t: 0.0,
             x: &x,
             w: &w,
+            aux_target: None,
             lambda_next: &x,
             params: &[],
             dhdx: &mut g,

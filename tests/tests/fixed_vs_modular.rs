@@ -46,10 +46,15 @@ fn agree_at_random_points(fixed: &mut impl Ocp, modular: &mut impl Ocp) {
         modular.final_costate(t, &x, &mut b);
         assert_close("final_costate", NAMES, RTOL, &a, &b);
         let (mut ra, mut rb) = (vec![0.0; d.nw()], vec![0.0; d.nw()]);
-        fixed.stage(t, &x, &w, &lam, &mut a, &mut ra);
-        modular.stage(t, &x, &w, &lam, &mut b, &mut rb);
+        fixed.stage(t, &x, &w, None, &lam, &mut a, &mut ra);
+        modular.stage(t, &x, &w, None, &lam, &mut b, &mut rb);
         assert_close("stage dH/dx", NAMES, RTOL, &a, &b);
         assert_close("stage F", NAMES, RTOL, &ra, &rb);
+        let target = rng.vec(d.nw());
+        fixed.stage(t, &x, &w, Some(&target), &lam, &mut a, &mut ra);
+        modular.stage(t, &x, &w, Some(&target), &lam, &mut b, &mut rb);
+        assert_close("condensed stage dH/dx", NAMES, RTOL, &a, &b);
+        assert_close("condensed stage F", NAMES, RTOL, &ra, &rb);
         let (mut wa, mut wb) = (w.clone(), w.clone());
         fixed.init_aux(t, &x, &mut wa);
         modular.init_aux(t, &x, &mut wb);

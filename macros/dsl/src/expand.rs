@@ -746,7 +746,9 @@ fn bound_kernels(
             let aux = b.aux();
             ::denmpc::fixed::inequalities(
                 &#name::INFO, p, &cin,
-                w.get(aux..aux + NAUX)?, &mut weight,
+                w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
+                &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );
         }

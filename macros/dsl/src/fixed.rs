@@ -404,7 +404,11 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                         if <#ty>::NIN > 0 {
                             ::denmpc::fixed::inequalities(
                                 &<#ty>::INFO, p, &cin,
-                                w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
+                                w.get(Self::#aux..Self::#aux + Self::#naux)?,
+                                ::denmpc::fixed::window(
+                                    aux_target, Self::#aux..Self::#aux + Self::#naux,
+                                )?,
+                                &mut weight,
                                 residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
                             );
                         }
@@ -527,7 +531,11 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                         if <#ty>::NIN > 0 {
                             ::denmpc::fixed::inequalities(
                                 &<#ty>::INFO, p, &cin,
-                                w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
+                                w.get(Self::#aux..Self::#aux + Self::#naux)?,
+                                ::denmpc::fixed::window(
+                                    aux_target, Self::#aux..Self::#aux + Self::#naux,
+                                )?,
+                                &mut weight,
                                 residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
                             );
                         }
@@ -617,8 +625,8 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
             }
 
             fn stage_impl(
-                &self, t: f64, x: &[f64], w: &[f64], lambda_next: &[f64],
-                dhdx: &mut [f64], residual: &mut [f64],
+                &self, t: f64, x: &[f64], w: &[f64], aux_target: ::core::option::Option<&[f64]>,
+                lambda_next: &[f64], dhdx: &mut [f64], residual: &mut [f64],
             ) -> ::core::option::Option<()> {
                 use ::denmpc::fixed::{arr, arr_mut};
                 dhdx.fill(0.0);
@@ -663,10 +671,12 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                 }
             }
             fn stage(
-                &mut self, t: f64, x: &[f64], w: &[f64], lambda_next: &[f64],
-                dhdx: &mut [f64], residual: &mut [f64],
+                &mut self, t: f64, x: &[f64], w: &[f64], aux_target: ::core::option::Option<&[f64]>,
+                lambda_next: &[f64], dhdx: &mut [f64], residual: &mut [f64],
             ) {
-                if self.stage_impl(t, x, w, lambda_next, dhdx, residual).is_none() {
+                if aux_target.is_some_and(|z| z.len() != w.len())
+                    || self.stage_impl(t, x, w, aux_target, lambda_next, dhdx, residual).is_none()
+                {
                     dhdx.fill(f64::NAN);
                     residual.fill(f64::NAN);
                 }

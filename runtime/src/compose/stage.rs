@@ -179,6 +179,7 @@ fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
         t,
         x,
         w,
+        aux_target,
         lambda_next,
         params,
         ref mut dhdx,
@@ -209,6 +210,7 @@ fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
             m.stage(
                 &cin[rows.clone()],
                 &w[aux.clone()],
+                aux_target.map(|z| &z[aux.clone()]),
                 &mut weight[rows],
                 &mut residual[aux],
             );
@@ -458,20 +460,23 @@ impl Ocp for Composition {
         }
     }
 
-    /// Per component: residuals, inequality weights and aux rows, then the fused gradient
-    /// kernel with `lambda_next` (agents), `mu` and the weights; `ceq` goes to the component's
-    /// `mu` rows of `F_l`, `dH/du` to the `u` rows of the bound agents, `dH/dx` to `dhdx`.
+    /// Per component: residuals, inequality weights and aux rows (or condensed aux values),
+    /// then the fused gradient kernel with `lambda_next` (agents), `mu` and the weights; `ceq`
+    /// goes to the component's `mu` rows of `F_l`, `dH/du` to the `u` rows of the bound
+    /// agents, `dH/dx` to `dhdx`.
     fn stage(
         &mut self,
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
         let d = self.dims;
         if !self.fits(x, Some(w))
+            || aux_target.is_some_and(|z| z.len() != d.nw())
             || lambda_next.len() != d.nx
             || dhdx.len() != d.nx
             || residual.len() != d.nw()
@@ -493,6 +498,7 @@ impl Ocp for Composition {
             t,
             x,
             w,
+            aux_target,
             lambda_next,
             params,
             dhdx,

@@ -68,6 +68,25 @@ impl Method for Auxiliary {
         lambda
     }
 
+    fn row_condense(&self, c: f64, aux: &[f64], target: &[f64], aux_out: &mut [f64]) -> f64 {
+        let [nu, lambda] = pair(aux);
+        let [z_nu, z_lambda] = pair(target);
+        // One Newton step of the two aux rows from the reference (nu, lambda) towards the
+        // target residuals, at this c: exact at the reference (target = own residual gives
+        // the reference back) and the linearised elimination elsewhere. The Jacobian
+        // [[2 lambda, 2 nu], [2 nu, 0]] is regular for nu >= nu_min > 0 (the projection keeps
+        // the reference there; `max` also maps a NaN slack to nu_min).
+        let nu_ref = nu.max(self.nu_min);
+        let d_nu = (z_lambda - (c + nu * nu)) / (2.0 * nu_ref);
+        let d_lambda = (z_nu - (2.0 * nu * lambda - self.r) - 2.0 * lambda * d_nu) / (2.0 * nu_ref);
+        let lambda_out = saturate(lambda + d_lambda);
+        if let [n, l] = aux_out {
+            *n = saturate(nu + d_nu);
+            *l = lambda_out;
+        }
+        lambda_out
+    }
+
     fn row_init(&self, c: f64, aux: &mut [f64]) {
         // `max` also maps a NaN margin to nu_min, so the start is always on the physical branch.
         let nu = (-c).max(0.0).sqrt().max(self.nu_min);

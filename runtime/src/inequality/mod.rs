@@ -51,17 +51,41 @@ pub trait Method {
     /// Weight `v = dh/dc` of one row; writes `dh/da` into `aux_residual`.
     fn row_stage(&self, c: f64, aux: &[f64], aux_residual: &mut [f64]) -> f64;
 
+    /// The condensed form of [`Method::row_stage`] (see [`crate::ocp::Ocp::stage`]): the row's
+    /// aux variables are eliminated in closed form. From the reference values `aux` and the
+    /// target residual `target` of the row's aux rows, writes into `aux_out` the aux values at
+    /// which the aux rows take (to first order) the value `target` at this `c`, and returns the
+    /// weight at those values. Methods without aux variables have nothing to eliminate: the
+    /// default is [`Method::row_stage`].
+    fn row_condense(&self, c: f64, aux: &[f64], target: &[f64], aux_out: &mut [f64]) -> f64 {
+        let _ = target;
+        self.row_stage(c, aux, aux_out)
+    }
+
     /// Closed-form start values of the row's aux variables from `c`.
     fn row_init(&self, _c: f64, _aux: &mut [f64]) {}
 
     /// Projection of the row's aux variables after an explicit update step.
     fn row_project(&self, _aux: &mut [f64]) {}
 
-    /// Weights and aux rows of a block ([`Method::row_stage`] per row).
-    fn stage(&self, cin: &[f64], aux: &[f64], weight: &mut [f64], aux_residual: &mut [f64]) {
+    /// Weights and aux rows of a block: [`Method::row_stage`] per row without `target`
+    /// (`out` receives the aux rows `dh/da`), [`Method::row_condense`] with it (`out` receives
+    /// the condensed aux values).
+    fn stage(
+        &self,
+        cin: &[f64],
+        aux: &[f64],
+        target: Option<&[f64]>,
+        weight: &mut [f64],
+        out: &mut [f64],
+    ) {
         let n = self.aux_per_row();
         for (k, (&c, v)) in cin.iter().zip(weight.iter_mut()).enumerate() {
-            *v = self.row_stage(c, slot(aux, k, n), slot_mut(aux_residual, k, n));
+            let (a, o) = (slot(aux, k, n), slot_mut(out, k, n));
+            *v = match target {
+                None => self.row_stage(c, a, o),
+                Some(z) => self.row_condense(c, a, slot(z, k, n), o),
+            };
         }
     }
 
@@ -146,11 +170,18 @@ impl Handler {
     /// [`Method::stage`] dispatched statically, so that the row functions inline into the
     /// composed stage loop (its hot path).
     #[inline(always)]
-    pub fn stage(&self, cin: &[f64], aux: &[f64], weight: &mut [f64], aux_residual: &mut [f64]) {
+    pub fn stage(
+        &self,
+        cin: &[f64],
+        aux: &[f64],
+        target: Option<&[f64]>,
+        weight: &mut [f64],
+        out: &mut [f64],
+    ) {
         match self {
-            Self::Barrier(m) => m.stage(cin, aux, weight, aux_residual),
-            Self::Auxiliary(m) => m.stage(cin, aux, weight, aux_residual),
-            Self::Sigmoid(m) => m.stage(cin, aux, weight, aux_residual),
+            Self::Barrier(m) => m.stage(cin, aux, target, weight, out),
+            Self::Auxiliary(m) => m.stage(cin, aux, target, weight, out),
+            Self::Sigmoid(m) => m.stage(cin, aux, target, weight, out),
         }
     }
 }
@@ -300,7 +331,7 @@ mod tests {
         assert_eq!(aux, [0.5, 0.1, 1e-3, 50.0]);
         let mut w = [0.0; 2];
         let mut res = [0.0; 4];
-        m.stage(&cin, &aux, &mut w, &mut res);
+        m.stage(&cin, &aux, None, &mut w, &mut res);
         assert_eq!(w, [0.1, 50.0]);
         assert!(res[0].abs() < 1e-15 && res[1].abs() < 1e-15);
         assert!((res[3] - (0.5 + 1e-6)).abs() < 1e-15);

@@ -10,7 +10,7 @@
 //! (the [`crate::solver::Solver`] allocates them so at construction); all index ranges below
 //! stay inside those lengths, so no slicing can panic.
 
-use crate::ocp::Ocp;
+use crate::ocp::{Ocp, OcpDims};
 
 /// Sizes of one horizon discretisation.
 #[derive(Clone, Copy, Debug)]
@@ -19,14 +19,29 @@ pub(crate) struct Layout {
     pub nx: usize,
     /// Stage vector length.
     pub nw: usize,
+    /// Entries of a stage vector that GMRES iterates: controls and equality multipliers (the
+    /// leading `nr` of `w`; the aux variables behind them are condensed).
+    pub nr: usize,
     /// Number of stages `N >= 1`.
     pub n: usize,
 }
 
 impl Layout {
+    pub fn new(dims: OcpDims, stages: usize) -> Self {
+        Self {
+            nx: dims.nx,
+            nw: dims.nw(),
+            nr: dims.nu + dims.neq,
+            n: stages,
+        }
+    }
     /// Length of `U` and `F`.
     pub fn nu_total(&self) -> usize {
         self.n * self.nw
+    }
+    /// The GMRES dimension: the length of the reduced `U` and `F` (`N nr`).
+    pub fn nr_total(&self) -> usize {
+        self.n * self.nr
     }
     /// Length of `X`, `G` and `Z`.
     pub fn nx_total(&self) -> usize {
@@ -56,13 +71,19 @@ impl Grid {
 /// lambda_{l+1}) + Z_lambda,l`. The same `Ocp::stage` call gives `dH/dx` and `F_l`, so one
 /// sweep costs `N` dynamics, `N` stage and one terminal evaluation. `z = None` means `Z = 0`.
 ///
-/// Lengths: `u`, `f`: `N nw`; `z`, `x`: `2 N nx`; `x0`, `scratch`: `nx`.
+/// With `z_aux` (the aux rows' target residuals, `U`-shaped) the aux variables are condensed
+/// too: stage `l` evaluates at the aux values that give its aux rows the residual `z_aux,l`
+/// from the reference values in `u` ([`Ocp::stage`]), and the aux part of `F_l` receives
+/// those values. `z_aux = None`: the aux variables are those of `u`, `F_l` their rows.
+///
+/// Lengths: `u`, `f`, `z_aux`: `N nw`; `z`, `x`: `2 N nx`; `x0`, `scratch`: `nx`.
 pub(crate) fn condense<O: Ocp + ?Sized>(
     ocp: &mut O,
     d: Layout,
     grid: Grid,
     u: &[f64],
     z: Option<&[f64]>,
+    z_aux: Option<&[f64]>,
     x0: &[f64],
     x: &mut [f64],
     f: &mut [f64],
@@ -118,6 +139,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
             grid.tau(l),
             xl,
             w,
+            z_aux.map(|z| &z[l * nw..(l + 1) * nw]),
             lam_next,
             scratch,
             &mut f[l * nw..(l + 1) * nw],
@@ -170,7 +192,7 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
             *g = n - p - grid.dtau * *g;
         }
         let lam_next = &lams[l * nx..(l + 1) * nx];
-        ocp.stage(tau, prev, w, lam_next, scratch, fl);
+        ocp.stage(tau, prev, w, None, lam_next, scratch, fl);
         if l >= 1 {
             let lam = &lams[(l - 1) * nx..l * nx];
             let gll = &mut gl[(l - 1) * nx..l * nx];

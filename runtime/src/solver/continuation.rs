@@ -234,8 +234,12 @@ pub(super) struct Work {
     pub(super) f0: Vec<f64>,
     /// `F' = F(U, S(U, Z', x_0', t'), x_0', t')`.
     pub(super) fp: Vec<f64>,
-    /// GMRES right-hand side.
+    /// GMRES right-hand side (reduced: `N nr`).
     pub(super) b: Vec<f64>,
+    /// The reduced `Udot`, GMRES's unknown (`N nr`).
+    pub(super) ur: Vec<f64>,
+    /// `Z'_a = (1 - h zeta) E_a`: the aux rows' target residuals (`N nw`, aux entries read).
+    pub(super) za: Vec<f64>,
     /// `F` of the final condensation (unused values).
     pub(super) fs: Vec<f64>,
     /// `U + h v`.
@@ -251,7 +255,7 @@ pub(super) struct Work {
 
 impl Work {
     pub(super) fn new(dims: OcpDims, d: Layout) -> Self {
-        let (nu, nx) = (d.nu_total(), d.nx_total());
+        let (nu, nx, nr) = (d.nu_total(), d.nx_total(), d.nr_total());
         let v = |n| vec![0.0; n];
         Self {
             u: v(nu),
@@ -264,7 +268,9 @@ impl Work {
             control: v(dims.nu),
             f0: v(nu),
             fp: v(nu),
-            b: v(nu),
+            b: v(nr),
+            ur: v(nr),
+            za: v(nu),
             fs: v(nu),
             us: v(nu),
             z: v(nx),
@@ -315,6 +321,51 @@ pub(super) fn norm(a: &[f64]) -> f64 {
     a.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
+// The reduced vectors of GMRES hold the leading `nr` entries of every stage (controls and
+// equality multipliers); with `nr == nw` (no aux variables) they are the whole vectors.
+
+/// `out` = the reduced part of `full` (`N nw` -> `N nr`).
+fn gather(d: Layout, full: &[f64], out: &mut [f64]) {
+    for (o, f) in out.chunks_exact_mut(d.nr).zip(full.chunks_exact(d.nw)) {
+        o.copy_from_slice(&f[..d.nr]);
+    }
+}
+
+/// The reduced part of `full` set from `reduced` (`N nr` -> `N nw`, aux entries kept).
+fn scatter(d: Layout, reduced: &[f64], full: &mut [f64]) {
+    for (f, r) in full.chunks_exact_mut(d.nw).zip(reduced.chunks_exact(d.nr)) {
+        f[..d.nr].copy_from_slice(r);
+    }
+}
+
+/// `out` = the reduced part of `a - b`.
+fn gather_difference(d: Layout, a: &[f64], b: &[f64], out: &mut [f64]) {
+    for ((o, a), b) in out
+        .chunks_exact_mut(d.nr)
+        .zip(a.chunks_exact(d.nw))
+        .zip(b.chunks_exact(d.nw))
+    {
+        for ((o, a), b) in o.iter_mut().zip(a).zip(b) {
+            *o = a - b;
+        }
+    }
+}
+
+/// `us = u + h v` on the reduced entries (`v` reduced), the aux entries of `u` unchanged (they
+/// are the reference values of the condensing).
+fn displace(d: Layout, u: &[f64], h: f64, v: &[f64], us: &mut [f64]) {
+    for ((s, ul), vl) in us
+        .chunks_exact_mut(d.nw)
+        .zip(u.chunks_exact(d.nw))
+        .zip(v.chunks_exact(d.nr))
+    {
+        for ((s, ui), vi) in s.iter_mut().zip(ul).zip(vl) {
+            *s = ui + h * vi;
+        }
+        s[d.nr..].copy_from_slice(&ul[d.nr..]);
+    }
+}
+
 /// The continuation NMPC solver (algorithm.md §3): CMSC/GMRES or C/GMRES on an [`Ocp`].
 ///
 /// Unknowns: `U = (w_0, .., w_{N-1})`, for multiple shooting also `X = (x_1, lambda_1, ..,
@@ -359,12 +410,8 @@ impl Solver {
     /// warnings of [`Settings::validate`] are kept in [`Solver::warnings`].
     pub fn new(dims: OcpDims, settings: Settings) -> Result<Self, SettingsError> {
         let warnings = settings.validate()?;
-        let layout = Layout {
-            nx: dims.nx,
-            nw: dims.nw(),
-            n: settings.stages,
-        };
-        let n = layout.nu_total();
+        let layout = Layout::new(dims, settings.stages);
+        let n = layout.nr_total();
         // Exact arithmetic exhausts the Krylov space after n iterations.
         let kmax = settings.kmax.min(n);
         Ok(Self {
@@ -476,6 +523,7 @@ impl Solver {
             grid,
             &work.u,
             None,
+            None,
             x0,
             &mut work.x,
             &mut work.f0,
@@ -524,10 +572,8 @@ impl Solver {
         let nu = self.dims.nu;
         // The input for [t, t + dt] is u_0 of U(t), the value on entry.
         self.work.control.copy_from_slice(&self.work.u[..nu]);
-        let result = match self.settings.shooting {
-            Shooting::Multiple => self.step_multiple(ocp, t, dt, x0),
-            Shooting::Single => self.step_single(ocp, t, dt, x0),
-        };
+        let multiple = self.settings.shooting == Shooting::Multiple;
+        let result = self.step(ocp, t, dt, x0, multiple);
         let result = match result {
             Ok(step) if self.work.solution_is_finite() => Ok(step),
             Ok(step) => Err((Failure::NonFiniteStep, step)),
@@ -619,33 +665,54 @@ impl Solver {
         }
     }
 
-    /// CMSC/GMRES step (multiple shooting).
-    fn step_multiple<O: Ocp + ?Sized>(
+    /// One continuation step, CMSC/GMRES (`multiple`) or C/GMRES. The aux variables are
+    /// condensed like the states and costates: their rows' residual `E_a` on entry is asked to
+    /// decay like `G` (`Z'_a = (1 - h zeta) E_a`), every sweep below evaluates at the aux values
+    /// that meet that target in closed form ([`Ocp::stage`]), and GMRES solves for the reduced
+    /// `Udot` (controls and equality multipliers). The aux rate is the forward difference of
+    /// the condensed aux values along `Udot`, so `U <- U + dt Udot` moves them as `X` moves.
+    fn step<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,
         dt: f64,
         x0: &[f64],
+        multiple: bool,
     ) -> Result<Step, (Failure, Step)> {
         let (grid, grid_p) = self.prepare(ocp, t, x0);
         let d = self.layout;
         let h = self.settings.fd_step;
         let c = 1.0 - h * self.settings.zeta;
         let w = &mut self.work;
-        residuals(
-            ocp,
-            d,
-            grid,
-            &w.u,
-            &w.x,
-            x0,
-            &mut w.f0,
-            &mut w.z,
-            &mut w.scratch,
-        );
+        if multiple {
+            residuals(
+                ocp,
+                d,
+                grid,
+                &w.u,
+                &w.x,
+                x0,
+                &mut w.f0,
+                &mut w.z,
+                &mut w.scratch,
+            );
+        } else {
+            condense(
+                ocp,
+                d,
+                grid,
+                &w.u,
+                None,
+                None,
+                x0,
+                &mut w.x,
+                &mut w.f0,
+                &mut w.scratch,
+            );
+        }
         let mut step = self.check_entry(Step {
             f_norm: norm(&self.work.f0),
-            g_norm: norm(&self.work.z),
+            g_norm: if multiple { norm(&self.work.z) } else { 0.0 },
             gmres: None,
         })?;
         let Work {
@@ -658,26 +725,44 @@ impl Solver {
             fs,
             us,
             z,
+            za,
+            ur,
             xs,
             x0p,
             scratch,
             ..
         } = &mut self.work;
+        let condensed = d.nr < d.nw;
         z.iter_mut().for_each(|e| *e *= c);
-        condense(ocp, d, grid_p, u, Some(z), x0p, xs, fp, scratch);
-        for ((bi, f), p) in b.iter_mut().zip(f0.iter()).zip(fp.iter()) {
-            *bi = c * f - p;
+        for (a, f) in za.iter_mut().zip(f0.iter()) {
+            *a = c * f;
         }
-        let mut op = |v: &[f64], out: &mut [f64]| {
-            for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(v) {
-                *s = ui + h * vi;
+        let zx = multiple.then_some(&z[..]);
+        let za = condensed.then_some(&za[..]);
+        condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch);
+        for ((bl, f), p) in b
+            .chunks_exact_mut(d.nr)
+            .zip(f0.chunks_exact(d.nw))
+            .zip(fp.chunks_exact(d.nw))
+        {
+            for ((bi, f), p) in bl.iter_mut().zip(f).zip(p) {
+                *bi = c * f - p;
             }
-            condense(ocp, d, grid_p, us, Some(z), x0p, xs, out, scratch);
-            for (o, p) in out.iter_mut().zip(fp.iter()) {
-                *o -= p;
+        }
+        gather(d, udot, ur);
+        let mut op = |v: &[f64], out: &mut [f64]| {
+            displace(d, u, h, v, us);
+            if condensed {
+                condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch);
+                gather_difference(d, fs, fp, out);
+            } else {
+                condense(ocp, d, grid_p, us, zx, za, x0p, xs, out, scratch);
+                for (o, p) in out.iter_mut().zip(fp.iter()) {
+                    *o -= p;
+                }
             }
         };
-        let info = match self.gmres.solve(&mut op, b, udot, &self.gmres_params) {
+        let info = match self.gmres.solve(&mut op, b, ur, &self.gmres_params) {
             Ok(info) => info,
             // Unreachable: the workspace was built for these sizes; treat as a failed step.
             Err(_) => return Err((Failure::NonFiniteStep, step)),
@@ -686,80 +771,28 @@ impl Solver {
         if info.status == GmresStatus::NonFinite {
             return Err((Failure::NonFiniteStep, step));
         }
-        // X <- X + (dt/h) (S(U + h Udot, Z', x_0', t') - X).
-        for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(udot.iter()) {
-            *s = ui + h * vi;
-        }
-        condense(ocp, d, grid_p, us, Some(z), x0p, xs, fs, scratch);
-        let r = dt / h;
-        for (xi, si) in x.iter_mut().zip(xs.iter()) {
-            *xi += r * (si - *xi);
-        }
-        self.advance(ocp, dt);
-        Ok(step)
-    }
-
-    /// C/GMRES step (single shooting).
-    fn step_single<O: Ocp + ?Sized>(
-        &mut self,
-        ocp: &mut O,
-        t: f64,
-        dt: f64,
-        x0: &[f64],
-    ) -> Result<Step, (Failure, Step)> {
-        let (grid, grid_p) = self.prepare(ocp, t, x0);
-        let d = self.layout;
-        let h = self.settings.fd_step;
-        let c = 1.0 - h * self.settings.zeta;
-        let w = &mut self.work;
-        condense(
-            ocp,
-            d,
-            grid,
-            &w.u,
-            None,
-            x0,
-            &mut w.x,
-            &mut w.f0,
-            &mut w.scratch,
-        );
-        let mut step = self.check_entry(Step {
-            f_norm: norm(&self.work.f0),
-            g_norm: 0.0,
-            gmres: None,
-        })?;
-        let Work {
-            u,
-            udot,
-            f0,
-            fp,
-            b,
-            us,
-            xs,
-            x0p,
-            scratch,
-            ..
-        } = &mut self.work;
-        condense(ocp, d, grid_p, u, None, x0p, xs, fp, scratch);
-        for ((bi, f), p) in b.iter_mut().zip(f0.iter()).zip(fp.iter()) {
-            *bi = c * f - p;
-        }
-        let mut op = |v: &[f64], out: &mut [f64]| {
-            for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(v) {
-                *s = ui + h * vi;
+        scatter(d, ur, udot);
+        if multiple || condensed {
+            // S(U + h Udot, Z', x_0', t'): X <- X + (dt/h) (S - X) and the aux rate.
+            displace(d, u, h, ur, us);
+            condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch);
+            if multiple {
+                let r = dt / h;
+                for (xi, si) in x.iter_mut().zip(xs.iter()) {
+                    *xi += r * (si - *xi);
+                }
             }
-            condense(ocp, d, grid_p, us, None, x0p, xs, out, scratch);
-            for (o, p) in out.iter_mut().zip(fp.iter()) {
-                *o -= p;
+            if condensed {
+                for ((rate, a), ui) in udot
+                    .chunks_exact_mut(d.nw)
+                    .zip(fs.chunks_exact(d.nw))
+                    .zip(u.chunks_exact(d.nw))
+                {
+                    for ((r, a), ui) in rate[d.nr..].iter_mut().zip(&a[d.nr..]).zip(&ui[d.nr..]) {
+                        *r = (a - ui) / h;
+                    }
+                }
             }
-        };
-        let info = match self.gmres.solve(&mut op, b, udot, &self.gmres_params) {
-            Ok(info) => info,
-            Err(_) => return Err((Failure::NonFiniteStep, step)),
-        };
-        step.gmres = Some(info);
-        if info.status == GmresStatus::NonFinite {
-            return Err((Failure::NonFiniteStep, step));
         }
         self.advance(ocp, dt);
         Ok(step)

@@ -202,6 +202,7 @@ impl Solver {
                     grid,
                     &w.u,
                     None,
+                    None,
                     x0,
                     &mut w.xs,
                     &mut w.fs,
@@ -263,11 +264,7 @@ impl Solver {
 
     fn carry(&mut self, map: &LayoutMap) {
         let (old, new) = (map.old, map.new);
-        let layout = Layout {
-            nx: new.nx,
-            nw: new.nw(),
-            n: self.settings.stages,
-        };
+        let layout = Layout::new(new, self.settings.stages);
         let mut work = Work::new(new, layout);
         let src = &self.work;
         map.carry_w(&src.u, &mut work.u, 0.0);
@@ -293,7 +290,7 @@ impl Solver {
         work.backup();
         self.work = work;
         if new != old {
-            let n = layout.nu_total();
+            let n = layout.nr_total();
             let kmax = self.settings.kmax.min(n);
             self.gmres = Gmres::new(n, kmax);
             self.gmres_params.kmax = kmax;
@@ -450,6 +447,7 @@ impl Solver {
             grid,
             &work.u,
             z,
+            None,
             x0,
             &mut work.x,
             &mut work.f0,
@@ -660,6 +658,7 @@ impl Local<'_> {
             self.grid,
             &self.u,
             self.z,
+            None,
             self.x0,
             &mut self.x,
             &mut self.f,

@@ -79,7 +79,7 @@ impl Newton {
         match u {
             Unknowns::All(m) => {
                 ocp.init_aux(t, x0, w);
-                ocp.stage(t, x0, w, lam, b.dhdx, b.full);
+                ocp.stage(t, x0, w, None, lam, b.dhdx, b.full);
                 r.copy_from_slice(&b.full[..m]);
             }
             Unknowns::Subset { rows, aux } => {
@@ -89,7 +89,7 @@ impl Newton {
                 for &k in aux {
                     w[k] = b.aux[k];
                 }
-                ocp.stage(t, x0, w, lam, b.dhdx, b.full);
+                ocp.stage(t, x0, w, None, lam, b.dhdx, b.full);
                 for (ri, &k) in r.iter_mut().zip(rows) {
                     *ri = b.full[k];
                 }

@@ -611,7 +611,7 @@ pub fn outputs(c: &mut denmpc::Composition, x: &[f64], w: &[f64], lambda: &[f64]
     };
     c.dynamics(0.3, x, w, &mut o.dx);
     c.final_costate(0.3, x, &mut o.lambda_n);
-    c.stage(0.3, x, w, lambda, &mut o.dhdx, &mut o.residual);
+    c.stage(0.3, x, w, None, lambda, &mut o.dhdx, &mut o.residual);
     o.h = c.hamiltonian(0.3, x, w, lambda);
     o
 }

@@ -1,6 +1,7 @@
 //! Hand-written test OCPs and an independent dense Newton oracle for the solver tests.
 #![allow(dead_code)] // each test binary uses a subset
 
+use denmpc::inequality::{Auxiliary, Method};
 use denmpc::{Ocp, OcpDims};
 use nalgebra::{DMatrix, DVector};
 
@@ -154,6 +155,7 @@ impl Ocp for Quadrotor {
         _t: f64,
         x: &[f64],
         w: &[f64],
+        _aux_target: Option<&[f64]>,
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
@@ -223,6 +225,7 @@ impl Ocp for Lq {
         _t: f64,
         x: &[f64],
         w: &[f64],
+        _aux_target: Option<&[f64]>,
         l: &[f64],
         dhdx: &mut [f64],
         res: &mut [f64],
@@ -310,6 +313,7 @@ impl Ocp for Pendulum {
         _t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: Option<&[f64]>,
         l: &[f64],
         dhdx: &mut [f64],
         res: &mut [f64],
@@ -318,10 +322,23 @@ impl Ocp for Pendulum {
         dhdx[1] = 2.0 * self.q[1] * x[1] + l[0] - self.b * l[1];
         res[0] = 2.0 * self.r * w[0] + l[1];
         if let Some(umax) = self.bound {
-            let (nu, lin) = (w[1], w[2]);
+            let c = w[0] * w[0] - umax * umax;
+            // The row's weight is lambda_in: as stored (F holds the aux rows, written out here
+            // by hand), or condensed towards the target by the runtime's method.
+            let lin = match aux_target {
+                None => {
+                    let (nu, lin) = (w[1], w[2]);
+                    res[1] = 2.0 * lin * nu - self.r_aux;
+                    res[2] = c + nu * nu;
+                    lin
+                }
+                Some(z) => Auxiliary {
+                    r: self.r_aux,
+                    nu_min: self.nu_min,
+                }
+                .row_condense(c, &w[1..3], &z[1..3], &mut res[1..3]),
+            };
             res[0] += 2.0 * lin * w[0];
-            res[1] = 2.0 * lin * nu - self.r_aux;
-            res[2] = w[0] * w[0] - umax * umax + nu * nu;
         }
         if self.nan_in_calls.contains(&self.stage_calls) {
             res[0] = f64::NAN;
@@ -388,6 +405,7 @@ pub fn condensed_residual<O: Ocp>(
             t + l as f64 * dtau,
             &xs[l],
             &u[l * nw..(l + 1) * nw],
+            None,
             &lam,
             &mut dhdx,
             &mut f[l * nw..(l + 1) * nw],
