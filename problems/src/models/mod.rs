@@ -3,8 +3,10 @@
 //! Every model parameter, weight and target is a runtime parameter; the thesis's identified
 //! parameter sets are `param_set`s (constants `PARAMS_<SET>` on each type).
 
+mod cartpole;
 mod hover;
 mod physical;
 
+pub use cartpole::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
 pub use hover::{Hmdv, Hmy, Rhmdv, Rhmy};
 pub use physical::{PhysicalEuler, PhysicalQuat};

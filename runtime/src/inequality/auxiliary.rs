@@ -21,10 +21,31 @@
 //!
 //! Start values (closed form, not Newton, which can land on the mirrored branch `nu < 0`,
 //! `lambda_in < 0`): `nu = max(sqrt(max(-c, 0)), nu_min)`, `lambda_in = r / (2 nu)`; they solve
-//! both rows exactly whenever `-c >= nu_min^2`. After every update the slack is clipped,
-//! `nu <- max(nu, nu_min)` (default `nu_min = 1e-3`, set in the DSL): without it the slack can
-//! cross zero and the method flips to the non-physical branch, violating `lambda_in >= 0`
-//! (4.129).
+//! both rows exactly whenever `-c >= nu_min^2`.
+//!
+//! Condensing ([`Method::row_condense`]): the solver does not iterate `nu` and `lambda_in` in
+//! GMRES; per row and stage it takes one Newton step of the two rows from the reference values
+//! towards their target residuals `z` at the current `c`:
+//!
+//! ```text
+//! d_nu     = (z_lambda - (c + nu^2)) / (2 nu)
+//! d_lambda = (z_nu - (2 nu lambda_in - r) - 2 lambda_in d_nu) / (2 nu)
+//! ```
+//!
+//! which is exact at the reference (target = own residual gives zero steps) and, differentiated
+//! along a direction of `u`, the linearised elimination of the two rows.
+//!
+//! Projection after every update (the method's feasible region, (4.129)): the slack is clipped,
+//! `nu <- max(nu, nu_min)` (default `nu_min = 1e-3`, set in the DSL), and the multiplier of an
+//! inequality is kept non-negative, `lambda_in <- max(lambda_in, 0)`. Without the clip the slack
+//! can cross zero and the method flips to the non-physical branch. A clip from a positive `nu`
+//! scales `lambda_in` by `nu / nu_min`, which keeps the product `nu lambda_in` and so the
+//! residual `2 nu lambda_in - r` of the slack row: the projection changes which point on the
+//! row the solver holds, not how far the row is from being met.
+//!
+//! At a fixed point `2 nu lambda_in = r` with `nu >= nu_min`, so the multiplier the method can
+//! reach with both rows satisfied is at most `r / (2 nu_min)`; an active bound that needs more
+//! stays slightly violated (reported by [`crate::inequality::max_violation`]).
 //!
 //! Parameters: `r > 0` finite, `nu_min > 0` finite.
 
@@ -97,8 +118,14 @@ impl Method for Auxiliary {
     }
 
     fn row_project(&self, aux: &mut [f64]) {
-        if let [n, _] = aux {
-            *n = n.max(self.nu_min);
+        if let [n, l] = aux {
+            if n.is_nan() || *n < self.nu_min {
+                if *n > 0.0 {
+                    *l *= *n / self.nu_min;
+                }
+                *n = self.nu_min;
+            }
+            *l = l.max(0.0);
         }
     }
 }
@@ -166,13 +193,52 @@ mod tests {
     }
 
     #[test]
-    fn projection_clips_only_the_slack() {
+    fn projection_clips_the_slack_and_keeps_the_multiplier_non_negative() {
         let mut aux = [-0.5, -3.0];
         A.row_project(&mut aux);
-        assert_eq!(aux, [1e-3, -3.0]);
+        assert_eq!(aux, [1e-3, 0.0]);
         let mut aux = [0.4, 1.0];
         A.row_project(&mut aux);
         assert_eq!(aux, [0.4, 1.0]);
+        // A clip from a positive slack keeps nu * lambda_in, so the slack row's residual.
+        let mut aux = [2.5e-4, 8.0];
+        A.row_project(&mut aux);
+        assert_eq!(aux[0], 1e-3);
+        assert!((aux[0] * aux[1] - 2.5e-4 * 8.0).abs() < 1e-18);
+        let mut aux = [f64::NAN, 1.0];
+        A.row_project(&mut aux);
+        assert_eq!(aux[0], 1e-3);
+    }
+
+    #[test]
+    fn condensing_at_the_own_residual_returns_the_reference() {
+        let (aux, c) = ([0.7, 0.2], -0.3);
+        let mut res = [0.0; 2];
+        A.row_stage(c, &aux, &mut res);
+        let mut out = [0.0; 2];
+        let v = A.row_condense(c, &aux, &res, &mut out);
+        assert!((out[0] - aux[0]).abs() < 1e-15 && (out[1] - aux[1]).abs() < 1e-15);
+        assert_eq!(v, out[1]);
+    }
+
+    #[test]
+    fn condensed_values_meet_the_target_to_second_order() {
+        // From the reference, move c and the target by eps: the rows at the condensed values
+        // equal the target up to O(eps^2) (one Newton step of a smooth system).
+        let (aux, c) = ([0.7, 0.2], -0.3);
+        let mut r0 = [0.0; 2];
+        A.row_stage(c, &aux, &mut r0);
+        let mut errors = Vec::new();
+        for eps in [1e-2, 1e-3] {
+            let target = [r0[0] - 0.5 * eps, r0[1] + 0.3 * eps];
+            let mut out = [0.0; 2];
+            A.row_condense(c + eps, &aux, &target, &mut out);
+            let mut r = [0.0; 2];
+            A.row_stage(c + eps, &out, &mut r);
+            errors.push((r[0] - target[0]).abs() + (r[1] - target[1]).abs());
+        }
+        assert!(errors[0] < 1e-3, "{errors:?}");
+        assert!(errors[1] < errors[0] / 50.0, "second order: {errors:?}");
     }
 
     #[test]
@@ -184,6 +250,11 @@ mod tests {
             let mut res = [0.0; 2];
             assert!(A.row_stage(c, &aux, &mut res).is_finite());
             assert!(res.iter().all(|a| a.is_finite()), "c={c} {res:?}");
+            for z in [[0.0, 0.0], [c, -c], [f64::MAX, f64::MAX]] {
+                let mut out = [0.0; 2];
+                assert!(A.row_condense(c, &aux, &z, &mut out).is_finite());
+                assert!(out.iter().all(|a| a.is_finite()), "c={c} z={z:?} {out:?}");
+            }
         }
     }
 

@@ -824,6 +824,12 @@ impl Solver {
         self.dims
     }
 
+    /// Length of the vectors GMRES iterates: `N (nu + neq)`, the controls and equality
+    /// multipliers of every stage (the auxiliary variables are condensed).
+    pub fn gmres_dimension(&self) -> usize {
+        self.layout.nr_total()
+    }
+
     /// Whether [`Solver::initialize`] has succeeded.
     pub fn is_initialized(&self) -> bool {
         self.clock.initialized
