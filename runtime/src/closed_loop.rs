@@ -49,8 +49,8 @@ use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
 use crate::ocp::Ocp;
 use crate::sim::{Plant, SimError};
 use crate::solver::{
-    AdoptError, AdoptInfo, InitError, InitInfo, Settings, SettingsError, Solver, Status,
-    UpdateError,
+    AdoptError, AdoptInfo, InitError, InitInfo, InitialGuess, Settings, SettingsError, Solver,
+    Status, UpdateError,
 };
 
 /// An event of the closed loop: a composition event, or one that also concerns plants.
@@ -794,6 +794,12 @@ impl ClosedLoop {
     /// Measures the plants and initialises the solver at `t_0` (done by the first step if
     /// not called). Errors: an agent without a plant, an initialisation failure.
     pub fn start(&mut self) -> Result<InitInfo, LoopError> {
+        self.start_with(InitialGuess::Ocp)
+    }
+
+    /// [`ClosedLoop::start`] with the solver initialised from `guess`
+    /// ([`Solver::initialize_with`]).
+    pub fn start_with(&mut self, guess: InitialGuess<'_>) -> Result<InitInfo, LoopError> {
         if self.started {
             return Err(LoopError::AlreadyStarted);
         }
@@ -812,7 +818,7 @@ impl ClosedLoop {
         self.x_meas.copy_from_slice(&self.x_plant);
         let info = self
             .solver
-            .initialize(&mut self.composition, self.t0, &self.x_meas)
+            .initialize_with(&mut self.composition, self.t0, &self.x_meas, guess)
             .map_err(LoopError::Init)?;
         self.u.copy_from_slice(self.solver.control());
         self.started = true;

@@ -101,6 +101,22 @@ pub enum ComposeError {
         /// What is wrong.
         reason: &'static str,
     },
+    /// A control vector for an agent has the wrong length.
+    ControlLength {
+        /// Agent type name.
+        component: &'static str,
+        /// The agent's control count.
+        expected: usize,
+        /// Given length.
+        found: usize,
+    },
+    /// A control value is NaN or infinite.
+    NonFiniteControl {
+        /// Agent type name.
+        component: &'static str,
+        /// Entry of the control vector.
+        index: usize,
+    },
     /// The user-chosen name is already taken.
     DuplicateName(String),
     /// The component's static description is inconsistent (a bug in generated or hand code).
@@ -170,6 +186,20 @@ impl fmt::Display for ComposeError {
                 block,
                 reason,
             } => write!(f, "inequality `{block}` of `{component}`: {reason}"),
+            Self::ControlLength {
+                component,
+                expected,
+                found,
+            } => write!(
+                f,
+                "agent `{component}` has {expected} controls, {found} given"
+            ),
+            Self::NonFiniteControl { component, index } => {
+                write!(
+                    f,
+                    "control entry {index} for agent `{component}` is not finite"
+                )
+            }
             Self::DuplicateName(n) => write!(f, "the name `{n}` is already taken"),
             Self::InvalidInfo { component, reason } => {
                 write!(

@@ -165,6 +165,9 @@ struct Entry {
     bound: bool,
     /// The component has a final-cost gradient ([`Component::has_final_gradient`]).
     has_final_gradient: bool,
+    /// Agents: the controls [`Ocp::initial_guess`] starts from, if set by
+    /// [`Composition::set_initial_controls`].
+    initial_controls: Option<Vec<f64>>,
 }
 
 impl Entry {
@@ -557,6 +560,43 @@ impl Composition {
         Ok(())
     }
 
+    /// Sets the controls the solver's initialisation starts from for agent `h` (length: its
+    /// control count; see [`crate::solver::InitialGuess::Ocp`]); they replace the agent's
+    /// parameter `u_des` as the guess. `None` goes back to `u_des` (or zeros).
+    pub fn set_initial_controls(
+        &mut self,
+        h: Handle,
+        controls: Option<&[f64]>,
+    ) -> Result<(), ComposeError> {
+        let e = self.entry(h)?;
+        if e.kind() != Kind::Agent {
+            return Err(ComposeError::NotAnAgent {
+                handle: h,
+                kind: e.kind(),
+            });
+        }
+        if let Some(c) = controls {
+            let expected = e.layout.u.len();
+            if c.len() != expected {
+                return Err(ComposeError::ControlLength {
+                    component: e.info.name,
+                    expected,
+                    found: c.len(),
+                });
+            }
+            if let Some(index) = c.iter().position(|v| !v.is_finite()) {
+                return Err(ComposeError::NonFiniteControl {
+                    component: e.info.name,
+                    index,
+                });
+            }
+        }
+        if let Some(e) = self.slots[h.index as usize].entry.as_mut() {
+            e.initial_controls = controls.map(<[f64]>::to_vec);
+        }
+        Ok(())
+    }
+
     /// Re-resolves the cached inequality handlers of `h` after its parameters changed.
     fn refresh(&mut self, h: Handle) {
         let Self { slots, params, .. } = self;
@@ -782,6 +822,7 @@ impl Composition {
             blocks: Vec::with_capacity(info.inequalities.len()),
             bound,
             has_final_gradient,
+            initial_controls: None,
         };
         let h = self.insert(entry);
         self.order.push(h);

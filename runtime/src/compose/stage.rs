@@ -568,8 +568,9 @@ impl Ocp for Composition {
         }
     }
 
-    /// Controls from each agent's parameter `u_des` if it has one of the right length, else 0;
-    /// multipliers 0; the aux part is left alone.
+    /// Controls per agent: those set by [`Composition::set_initial_controls`], else its
+    /// parameter `u_des` if it has one of the right length, else 0; multipliers 0; the aux part
+    /// is left alone.
     fn initial_guess(&self, w: &mut [f64]) {
         let d = self.dims;
         if w.len() != d.nw() {
@@ -581,7 +582,9 @@ impl Ocp for Composition {
             if e.kind() != Kind::Agent {
                 continue;
             }
-            if let Some(pi) = e.info.param("u_des")
+            if let Some(c) = &e.initial_controls {
+                w[e.layout.u.clone()].copy_from_slice(c);
+            } else if let Some(pi) = e.info.param("u_des")
                 && pi.len == e.layout.u.len()
             {
                 let start = e.layout.params.start + pi.offset;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use super::condensing::{Grid, Layout, condense, residuals};
 use super::events::EventState;
 use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
-use super::init::{InitInfo, Newton};
+use super::init::{InitInfo, InitialGuess, Newton};
 use super::settings::{Settings, SettingsError, Shooting, Warning};
 use crate::ocp::{Ocp, OcpDims};
 
@@ -137,6 +137,8 @@ pub enum InitError {
     NonFiniteMeasurement,
     /// The OCP produced a NaN or an infinity during the zero-horizon solve or the condensing.
     NonFiniteResidual,
+    /// The initial guess contains a NaN or an infinity.
+    NonFiniteGuess,
     /// A vector argument has the wrong length.
     DimensionMismatch {
         /// Which argument.
@@ -162,6 +164,7 @@ impl fmt::Display for InitError {
             Self::NonFiniteResidual => {
                 f.write_str("the OCP produced a non-finite value during initialisation")
             }
+            Self::NonFiniteGuess => f.write_str("the initial guess is not finite"),
             Self::DimensionMismatch {
                 what,
                 expected,
@@ -240,7 +243,8 @@ pub(super) struct Work {
     pub(super) ur: Vec<f64>,
     /// `Z'_a = (1 - h zeta) E_a`: the aux rows' target residuals (`N nw`, aux entries read).
     pub(super) za: Vec<f64>,
-    /// `F` of the final condensation (unused values).
+    /// `F` of a condensation along a direction (the GMRES operator's, then the final one's,
+    /// whose aux part holds the condensed aux values).
     pub(super) fs: Vec<f64>,
     /// `U + h v`.
     pub(super) us: Vec<f64>,
@@ -382,6 +386,12 @@ fn displace(d: Layout, u: &[f64], h: f64, v: &[f64], us: &mut [f64]) {
 /// U    <- U + dt Udot,   then Ocp::project on every stage
 /// ```
 ///
+/// The auxiliary variables of inequality methods are condensed like `X`: their rows' residual
+/// `E_a` on entry gets the target `Z'_a = (1 - h zeta) E_a`, every `S` above evaluates each
+/// stage at the aux values meeting it in closed form ([`Ocp::stage`]), GMRES solves for the
+/// controls and equality multipliers of `Udot` only ([`Solver::gmres_dimension`]), and the aux
+/// part of `Udot` is the difference quotient of the condensed aux values along it.
+///
 /// Single shooting drops `X` from the iteration (`X = S(U, 0, x_0, t)`, `Z' = 0`). Horizon
 /// `T(t) = T_f (1 - exp(-alpha (t - t_0)))`, stages `dtau = T / N`, nodes `tau_l = t + l dtau`
 /// (absolute time is passed to the [`Ocp`]).
@@ -463,6 +473,7 @@ impl Solver {
     /// rows of `F_0(x_0, w, dV/dx(x_0)) = 0` from [`Ocp::initial_guess`], the aux part of `w`
     /// set in closed form by [`Ocp::init_aux`] in every evaluation; then `w_l = w` for all
     /// stages, `X = S(U, 0, x_0, t_0)`, `Udot = 0`, and the horizon clock starts at `t0`.
+    /// [`Solver::initialize_with`] starts from other guesses.
     ///
     /// Does not allocate. A Newton solve that does not reach [`Settings::init_tol`] still
     /// initialises the solver (`converged == false` in the info); errors leave the solver as it
@@ -473,9 +484,41 @@ impl Solver {
         t0: f64,
         x0: &[f64],
     ) -> Result<InitInfo, InitError> {
+        self.initialize_with(ocp, t0, x0, InitialGuess::Ocp)
+    }
+
+    /// [`Solver::initialize`] from `guess`: the OCP's guess, given controls for every stage
+    /// (refined by the zero-horizon solve unless [`Settings::init_max_iterations`] is 0), or a
+    /// whole control trajectory used as it is. Recoveries inside later updates re-initialise
+    /// from the OCP's guess. A guess of the wrong length or with non-finite entries is refused
+    /// ([`InitError::DimensionMismatch`] with `what: "guess"`, [`InitError::NonFiniteGuess`]).
+    pub fn initialize_with<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t0: f64,
+        x0: &[f64],
+        guess: InitialGuess<'_>,
+    ) -> Result<InitInfo, InitError> {
         self.check_input(ocp.dims(), t0, x0)?;
+        let expected = match guess {
+            InitialGuess::Ocp => None,
+            InitialGuess::Controls(c) => Some((c, self.dims.nu)),
+            InitialGuess::Trajectory(c) => Some((c, self.dims.nu * self.layout.n)),
+        };
+        if let Some((c, expected)) = expected {
+            if c.len() != expected {
+                return Err(InitError::DimensionMismatch {
+                    what: "guess",
+                    expected,
+                    found: c.len(),
+                });
+            }
+            if !c.iter().all(|v| v.is_finite()) {
+                return Err(InitError::NonFiniteGuess);
+            }
+        }
         self.work.backup();
-        match self.reinitialize(ocp, t0, x0) {
+        match self.reinitialize_with(ocp, t0, x0, guess) {
             Some((info, f_norm)) => {
                 self.f_norm = f_norm;
                 self.clock = Clock {
@@ -493,33 +536,80 @@ impl Solver {
     }
 
     /// The zero-horizon solve and the derived `U`, `X`, `Udot`, control for a horizon clock
-    /// started at `t`. Returns the Newton info and `||F||`, or `None` on a non-finite value
-    /// (then `U`, `X`, `Udot` may be clobbered; the caller restores them).
+    /// started at `t`, from the OCP's guess. Returns the Newton info and `||F||`, or `None` on a
+    /// non-finite value (then `U`, `X`, `Udot` may be clobbered; the caller restores them).
     pub(super) fn reinitialize<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,
         x0: &[f64],
     ) -> Option<(InitInfo, f64)> {
+        self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp)
+    }
+
+    fn reinitialize_with<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        guess: InitialGuess<'_>,
+    ) -> Option<(InitInfo, f64)> {
         let s = &self.settings;
-        let info = self
-            .newton
-            .solve(ocp, t, x0, s.init_max_iterations, s.init_tol)
-            .ok()?;
-        let w = &mut self.newton.w;
-        ocp.project(w);
-        let work = &mut self.work;
-        for wl in work.u.chunks_exact_mut(self.layout.nw) {
-            wl.copy_from_slice(w);
-        }
-        work.udot.fill(0.0);
+        let d = self.layout;
         let grid = Grid {
             t,
             dtau: s.horizon_at(0.0) / s.stages as f64,
         };
+        let work = &mut self.work;
+        let info = match guess {
+            InitialGuess::Ocp | InitialGuess::Controls(_) => {
+                let controls = match guess {
+                    InitialGuess::Controls(c) => Some(c),
+                    _ => None,
+                };
+                let info = self
+                    .newton
+                    .solve(ocp, t, x0, controls, s.init_max_iterations, s.init_tol)
+                    .ok()?;
+                let w = &mut self.newton.w;
+                ocp.project(w);
+                for wl in work.u.chunks_exact_mut(d.nw) {
+                    wl.copy_from_slice(w);
+                }
+                info
+            }
+            InitialGuess::Trajectory(controls) => {
+                // Controls as given, multipliers zero, aux variables in closed form at the
+                // states the trajectory predicts on the initial grid.
+                let nu = self.dims.nu;
+                let (x, dx) = (&mut work.x0p, &mut work.xdot);
+                x.copy_from_slice(x0);
+                for (l, (wl, ul)) in work
+                    .u
+                    .chunks_exact_mut(d.nw)
+                    .zip(controls.chunks_exact(nu))
+                    .enumerate()
+                {
+                    wl.fill(0.0);
+                    wl[..nu].copy_from_slice(ul);
+                    ocp.init_aux(grid.tau(l), x, wl);
+                    ocp.project(wl);
+                    ocp.dynamics(grid.tau(l), x, wl, dx);
+                    for (xi, v) in x.iter_mut().zip(dx.iter()) {
+                        *xi += grid.dtau * v;
+                    }
+                }
+                InitInfo {
+                    iterations: 0,
+                    residual: f64::NAN,
+                    converged: false,
+                }
+            }
+        };
+        work.udot.fill(0.0);
         condense(
             ocp,
-            self.layout,
+            d,
             grid,
             &work.u,
             None,

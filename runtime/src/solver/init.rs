@@ -17,6 +17,25 @@ pub struct InitInfo {
     pub converged: bool,
 }
 
+/// Where [`crate::solver::Solver::initialize_with`] starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum InitialGuess<'a> {
+    /// The OCP's own guess ([`crate::Ocp::initial_guess`]; for a
+    /// [`crate::compose::Composition`] per agent the controls set by
+    /// [`crate::compose::Composition::set_initial_controls`], else its parameter `u_des`, else
+    /// zeros), refined by the zero-horizon Newton solve and copied to every stage.
+    #[default]
+    Ocp,
+    /// These controls (length `nu`, all agents in layout order) as the start of the
+    /// zero-horizon Newton solve, whose result is copied to every stage
+    /// ([`crate::Settings::init_max_iterations`] `= 0`: used as they are).
+    Controls(&'a [f64]),
+    /// A control trajectory, `N` stages of `nu` controls, used as it is (no Newton solve):
+    /// equality multipliers zero, auxiliary variables in closed form at the states the
+    /// trajectory predicts.
+    Trajectory(&'a [f64]),
+}
+
 /// The Newton iteration met a NaN or infinity (at the start, or in every trial step).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct NonFinite;
@@ -97,18 +116,24 @@ impl Newton {
         }
     }
 
-    /// Solves the zero-horizon problem at `(t, x0)` from `ocp.initial_guess`; the result is in
-    /// `self.w`. `x0.len() == nx` is the caller's responsibility.
+    /// Solves the zero-horizon problem at `(t, x0)` from `ocp.initial_guess`, with its controls
+    /// replaced by `controls` if given (length `nu`); the result is in `self.w`. Zero
+    /// iterations keep the start (its aux part in closed form). `x0.len() == nx` and the length
+    /// of `controls` are the caller's responsibility.
     pub fn solve<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,
         x0: &[f64],
+        controls: Option<&[f64]>,
         max_iterations: usize,
         tol: f64,
     ) -> Result<InitInfo, NonFinite> {
         self.w.fill(0.0);
         ocp.initial_guess(&mut self.w);
+        if let Some(c) = controls {
+            self.w[..c.len()].copy_from_slice(c);
+        }
         let m = self.m;
         self.iterate(ocp, t, x0, Unknowns::All(m), max_iterations, tol)
     }

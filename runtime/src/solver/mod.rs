@@ -23,5 +23,5 @@ mod settings;
 pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateInfo};
 pub use events::{AdoptError, AdoptInfo, PreEventInfo};
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
-pub use init::InitInfo;
+pub use init::{InitInfo, InitialGuess};
 pub use settings::{Settings, SettingsError, Shooting, Warning};

@@ -17,9 +17,13 @@ pub enum Shooting {
 
 /// Parameters of the continuation solver (algorithm.md §3, thesis Table 4.3 and (5.20)-(5.21)).
 ///
-/// The thesis's names are given in brackets. [`Default`] is the parametrisation the thesis uses
-/// for its pose-tracking experiments (5.20)-(5.21): `zeta 1, alpha 1, dt 0.01, T 1, N 10,
-/// h 1e-3, rtol 1e-8, kmax 10`.
+/// The thesis's names are given in brackets. Constructors:
+/// - [`Settings::fixed_horizon`] and [`Settings::growing_horizon`]: a horizon, a stage count and
+///   an update interval of the user's problem, the other fields by the rules documented there;
+/// - [`Settings::thesis_pose_tracking`], also [`Default`]: the parametrisation the thesis uses
+///   for its pose-tracking experiments (5.20)-(5.21), `zeta 1, alpha 1, dt 0.01, T 1, N 10,
+///   h 1e-3, rtol 1e-8, kmax 10` (a slow continuation rate for a 100 Hz loop; fine for those
+///   robots, not a general choice).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
     /// Continuation rate `zeta` (xi): the optimality residuals are asked to decay like
@@ -42,7 +46,8 @@ pub struct Settings {
     /// disables it, so that every test is relative as algorithm.md §3 asks.
     pub atol: f64,
     /// Maximum GMRES iterations per update `kmax` (imax), at least 1. Capped internally at the
-    /// GMRES dimension `N * nw`, where the Krylov space is exhausted.
+    /// GMRES dimension `N (nu + neq)` ([`crate::solver::Solver::gmres_dimension`]), where the
+    /// Krylov space is exhausted.
     pub kmax: usize,
     /// Nominal control update interval `dt` (seconds). Only the first update after
     /// [`crate::solver::Solver::initialize`] uses it; later updates use the real interval
@@ -50,7 +55,8 @@ pub struct Settings {
     pub dt: f64,
     /// Multiple (CMSC/GMRES, default) or single (C/GMRES) shooting.
     pub shooting: Shooting,
-    /// Iteration cap of the zero-horizon Newton solve of the initialisation, at least 1.
+    /// Iteration cap of the zero-horizon Newton solve of the initialisation. `0` uses the
+    /// initial guess as it is ([`crate::solver::InitialGuess`]).
     pub init_max_iterations: usize,
     /// Absolute tolerance on `||F_0||` (the `u` and `mu` rows) of the zero-horizon Newton solve.
     pub init_tol: f64,
@@ -170,11 +176,57 @@ impl fmt::Display for Warning {
 }
 
 impl Settings {
+    /// A fixed horizon of length `horizon` (seconds) over `stages` stages, updated every `dt`
+    /// (seconds), with the rules:
+    ///
+    /// - `zeta = 0.5 / dt`: residuals decay by half an update interval's worth each update,
+    ///   half way to the explicit step's stability edge `zeta dt = 1`;
+    /// - `fd_step = 1e-6` (forward differences of order-one variables), `kmax = 10`,
+    ///   `rtol = 1e-6`;
+    /// - zero-horizon initialisation with up to 50 Newton iterations to `1e-10`,
+    ///   `max_residual = 1e6`, multiple shooting.
+    ///
+    /// A fixed horizon starts at full length from the initial guess: give a good guess
+    /// ([`crate::solver::InitialGuess`]) or use [`Settings::growing_horizon`].
+    pub fn fixed_horizon(horizon: f64, stages: usize, dt: f64) -> Self {
+        Self {
+            zeta: 0.5 / dt,
+            alpha: 0.0,
+            horizon,
+            stages,
+            fd_step: 1e-6,
+            rtol: 1e-6,
+            atol: 0.0,
+            kmax: 10,
+            dt,
+            shooting: Shooting::Multiple,
+            init_max_iterations: 50,
+            init_tol: 1e-10,
+            max_residual: 1e6,
+            event_refine_iterations: 0,
+        }
+    }
+
+    /// As [`Settings::fixed_horizon`], with the horizon growing from zero,
+    /// `T(t) = horizon (1 - exp(-alpha t))`: the zero-horizon solution is exact at the start,
+    /// so the solver needs no guess (the thesis's start). `alpha` about `3 / (time to reach
+    /// 95 % of the horizon)`.
+    pub fn growing_horizon(horizon: f64, stages: usize, dt: f64, alpha: f64) -> Self {
+        Self {
+            alpha,
+            ..Self::fixed_horizon(horizon, stages, dt)
+        }
+    }
+
+    /// The thesis's pose-tracking parametrisation (5.20)-(5.21), the [`Default`].
+    pub fn thesis_pose_tracking() -> Self {
+        Self::default()
+    }
+
     /// Checks the settings (setup time only; allocates the warning list).
     ///
     /// Errors: non-finite reals; `zeta`, `horizon`, `fd_step`, `dt`, `init_tol`, `max_residual`
-    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax`, `init_max_iterations`
-    /// zero. Warnings: see [`Warning`].
+    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero. Warnings: see [`Warning`].
     pub fn validate(&self) -> Result<Vec<Warning>, SettingsError> {
         let reals = [
             ("zeta", self.zeta),
@@ -214,11 +266,7 @@ impl Settings {
                 return Err(SettingsError::Negative { field, value });
             }
         }
-        for (field, value) in [
-            ("stages", self.stages),
-            ("kmax", self.kmax),
-            ("init_max_iterations", self.init_max_iterations),
-        ] {
+        for (field, value) in [("stages", self.stages), ("kmax", self.kmax)] {
             if value == 0 {
                 return Err(SettingsError::ZeroCount { field });
             }
