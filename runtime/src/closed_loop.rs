@@ -46,6 +46,7 @@ use crate::alloc_counter::allocations;
 use crate::component::Component;
 use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex};
 use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
+use crate::num::Num;
 use crate::ocp::Ocp;
 use crate::sim::{Plant, SimError};
 use crate::solver::{
@@ -157,6 +158,8 @@ pub enum LoopError {
     AlreadyStarted,
     /// A duration or time that is NaN, infinite or negative.
     InvalidTime(f64),
+    /// A start time at which `f64` cannot resolve the update interval (`t0 + dt == t0`, say).
+    TimeResolution(f64),
 }
 
 impl fmt::Display for LoopError {
@@ -174,7 +177,12 @@ impl fmt::Display for LoopError {
             }
             Self::Init(e) => write!(f, "solver initialisation: {e}"),
             Self::AlreadyStarted => f.write_str("the loop has already started"),
-            Self::InvalidTime(t) => write!(f, "invalid time {t}"),
+            Self::InvalidTime(t) => write!(f, "invalid time {}", Num(*t)),
+            Self::TimeResolution(t) => write!(
+                f,
+                "start time {} is too large for f64 to resolve the update interval: use a recent origin",
+                Num(*t)
+            ),
         }
     }
 }
@@ -696,6 +704,10 @@ impl ClosedLoop {
         }
         if !t0.is_finite() {
             return Err(LoopError::InvalidTime(t0));
+        }
+        let dt = self.settings.dt;
+        if ((t0 + dt) - t0 - dt).abs() > 1e-6 * dt {
+            return Err(LoopError::TimeResolution(t0));
         }
         self.t0 = t0;
         Ok(())

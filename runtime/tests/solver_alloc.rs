@@ -62,10 +62,10 @@ fn run(shooting: Shooting, steps: u32) {
                 } = info.status
                 {
                     recovered += 1;
-                    assert!(matches!(
-                        cause,
-                        Failure::NonFiniteResidual | Failure::NonFiniteStep
-                    ));
+                    assert!(
+                        matches!(cause, Failure::NonFiniteResidual | Failure::NonFiniteStep),
+                        "{cause:?} at {k}"
+                    );
                     if reinitialized {
                         reinit += 1;
                     } else {

@@ -293,3 +293,141 @@ fn divergence_threshold_triggers_recovery() {
     );
     assert!(info.f_norm <= 50.0, "{info:?}");
 }
+
+#[test]
+fn implausible_states_are_refused_by_the_guard() {
+    let (mut ocp, mut solver, _, t) = settled(50);
+    let before = snapshot(&solver);
+    for big in [1e20, -1e154] {
+        let err = solver.update(&mut ocp, t, &[0.0, big]).unwrap_err();
+        assert_eq!(
+            err,
+            UpdateError::ImplausibleState {
+                index: 1,
+                value: big,
+                limit: 1e12
+            }
+        );
+        assert!(err.to_string().contains("e20") || err.to_string().contains("e154"));
+        assert_eq!(snapshot(&solver), before);
+    }
+}
+
+#[test]
+fn without_the_guard_a_huge_state_is_caught_at_the_update_it_arrives() {
+    // max_state off: the continuity residual of the first node makes the update recover at
+    // once instead of advancing U from the absurd state.
+    let mut ocp = Pendulum::default();
+    let settings = Settings {
+        zeta: 10.0,
+        max_state: f64::INFINITY,
+        ..Settings::default()
+    };
+    let mut solver = Solver::new(ocp.dims(), settings).unwrap();
+    solver.initialize(&mut ocp, 0.0, &[0.0, 0.0]).unwrap();
+    solver.update(&mut ocp, 0.0, &[0.0, 0.0]).unwrap();
+    let info = solver.update(&mut ocp, 0.01, &[0.0, 1e20]).unwrap();
+    assert!(
+        matches!(
+            info.status,
+            Status::Recovered {
+                cause: Failure::ResidualTooLarge | Failure::NonFiniteResidual,
+                ..
+            }
+        ),
+        "{info:?}"
+    );
+}
+
+#[test]
+fn a_jump_in_time_beyond_the_horizon_reinitialises() {
+    let (mut ocp, mut solver, x, t) = settled(50);
+    let horizon = solver.settings().horizon;
+    let later = t + 1e6;
+    let info = solver.update(&mut ocp, later, &x).unwrap();
+    assert_eq!(
+        info.status,
+        Status::Recovered {
+            cause: Failure::IntervalTooLong,
+            reinitialized: true
+        }
+    );
+    assert_eq!(solver.time_origin(), later, "horizon clock restarted");
+    assert!(solver.stage_vectors().iter().all(|v| v.is_finite()));
+    // The next update is a normal one; a gap just under the horizon is stepped as usual.
+    let info = solver.update(&mut ocp, later + 0.01, &x).unwrap();
+    assert!(!matches!(info.status, Status::Recovered { .. }), "{info:?}");
+    let info = solver
+        .update(&mut ocp, later + 0.01 + 0.9 * horizon, &x)
+        .unwrap();
+    assert!(
+        !matches!(
+            info.status,
+            Status::Recovered {
+                cause: Failure::IntervalTooLong,
+                ..
+            }
+        ),
+        "{info:?}"
+    );
+}
+
+#[test]
+fn a_start_time_f64_cannot_resolve_is_refused_readably() {
+    let mut ocp = Pendulum::default();
+    let mut solver = Solver::new(ocp.dims(), Settings::default()).unwrap();
+    let err = solver.initialize(&mut ocp, 1e300, &[0.0, 0.0]).unwrap_err();
+    assert_eq!(
+        err,
+        InitError::TimeResolution {
+            t0: 1e300,
+            dt: 0.01
+        }
+    );
+    let text = err.to_string();
+    assert!(text.contains("1e300") && text.len() < 200, "{text}");
+    assert!(!solver.is_initialized());
+    // Long runs from an ordinary origin keep advancing: a year of 10 ms updates is resolvable.
+    let year = 3.2e7;
+    solver.initialize(&mut ocp, year, &[0.0, 0.0]).unwrap();
+    solver.update(&mut ocp, year, &[0.0, 0.0]).unwrap();
+    solver.update(&mut ocp, year + 0.01, &[0.0, 0.0]).unwrap();
+    // A time that does not advance is reported with readable numbers.
+    let text = UpdateError::TimeNotIncreasing {
+        t: 1e300,
+        previous: 1e300,
+    }
+    .to_string();
+    assert_eq!(text, "time 1e300 does not advance past 1e300");
+}
+
+#[test]
+fn guard_settings_are_validated() {
+    for (s, field) in [
+        (
+            Settings {
+                max_state: 0.0,
+                ..Settings::default()
+            },
+            "max_state",
+        ),
+        (
+            Settings {
+                max_interval: Some(-1.0),
+                ..Settings::default()
+            },
+            "max_interval",
+        ),
+    ] {
+        assert!(matches!(
+            s.validate(),
+            Err(SettingsError::NotPositive { field: f, .. }) if f == field
+        ));
+    }
+    let off = Settings {
+        max_state: f64::INFINITY,
+        max_interval: Some(f64::INFINITY),
+        ..Settings::default()
+    };
+    assert_eq!(off.validate(), Ok(vec![]));
+}

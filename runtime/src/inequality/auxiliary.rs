@@ -32,8 +32,9 @@
 //! d_lambda = (z_nu - (2 nu lambda_in - r) - 2 lambda_in d_nu) / (2 nu)
 //! ```
 //!
-//! which is exact at the reference (target = own residual gives zero steps) and, differentiated
-//! along a direction of `u`, the linearised elimination of the two rows.
+//! exact at the reference (target = own residual gives zero steps) and the linearised
+//! elimination of the two rows. The map is affine in `c`, so the solver's forward differences
+//! are exact for it at any step size; the non-smooth safeguards belong to the projection.
 //!
 //! Projection after every update (the method's feasible region, (4.129)): the slack is clipped,
 //! `nu <- max(nu, nu_min)` (default `nu_min = 1e-3`, set in the DSL), and the multiplier of an
@@ -92,17 +93,19 @@ impl Method for Auxiliary {
     fn row_condense(&self, c: f64, aux: &[f64], target: &[f64], aux_out: &mut [f64]) -> f64 {
         let [nu, lambda] = pair(aux);
         let [z_nu, z_lambda] = pair(target);
-        // One Newton step of the two aux rows from the reference (nu, lambda) towards the
-        // target residuals, at this c: exact at the reference (target = own residual gives
-        // the reference back) and the linearised elimination elsewhere. The Jacobian
-        // [[2 lambda, 2 nu], [2 nu, 0]] is regular for nu >= nu_min > 0 (the projection keeps
-        // the reference there; `max` also maps a NaN slack to nu_min).
+        // One Newton step of the two rows from the reference towards their targets. The map
+        // is affine in c, so the solver's forward differences along u are exact for it
+        // whatever their step; nonlinear safeguards (clamps, exact square roots) inside it
+        // made those differences wrong near an active bound, where nu is small. The
+        // safeguards act in the projection after the update instead. The projection keeps the
+        // reference at nu >= nu_min > 0; `max` also maps a NaN slack there.
         let nu_ref = nu.max(self.nu_min);
-        let d_nu = (z_lambda - (c + nu * nu)) / (2.0 * nu_ref);
-        let d_lambda = (z_nu - (2.0 * nu * lambda - self.r) - 2.0 * lambda * d_nu) / (2.0 * nu_ref);
+        let d_nu = saturate(z_lambda - (c + nu_ref * nu_ref)) / (2.0 * nu_ref);
+        let d_lambda = saturate(z_nu - (2.0 * nu_ref * lambda - self.r) - 2.0 * lambda * d_nu)
+            / (2.0 * nu_ref);
         let lambda_out = saturate(lambda + d_lambda);
         if let [n, l] = aux_out {
-            *n = saturate(nu + d_nu);
+            *n = saturate(nu_ref + d_nu);
             *l = lambda_out;
         }
         lambda_out

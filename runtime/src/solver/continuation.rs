@@ -9,6 +9,7 @@ use super::events::EventState;
 use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
 use super::init::{InitInfo, InitialGuess, Newton};
 use super::settings::{Settings, SettingsError, Shooting, Warning};
+use crate::num::Num;
 use crate::ocp::{Ocp, OcpDims};
 
 /// What went wrong inside an update that the solver recovered from.
@@ -20,6 +21,9 @@ pub enum Failure {
     ResidualTooLarge,
     /// The continuation step produced a NaN or infinity in `Udot`, `U` or `X`.
     NonFiniteStep,
+    /// The interval since the previous update exceeded [`Settings::max_interval`]: the held
+    /// prediction no longer covers the present, so the solver re-initialised.
+    IntervalTooLong,
 }
 
 impl fmt::Display for Failure {
@@ -28,6 +32,7 @@ impl fmt::Display for Failure {
             Self::NonFiniteResidual => "non-finite optimality residual",
             Self::ResidualTooLarge => "optimality residual above max_residual",
             Self::NonFiniteStep => "non-finite continuation step",
+            Self::IntervalTooLong => "interval since the previous update above max_interval",
         })
     }
 }
@@ -80,6 +85,15 @@ pub enum UpdateError {
     NotInitialized,
     /// The measured state or time contains a NaN or an infinity.
     NonFiniteMeasurement,
+    /// A measured state entry beyond [`Settings::max_state`] (a sensor fault, not a state).
+    ImplausibleState {
+        /// Entry of the state vector.
+        index: usize,
+        /// Its value.
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
     /// A vector argument has the wrong length.
     DimensionMismatch {
         /// Which argument.
@@ -110,6 +124,16 @@ impl fmt::Display for UpdateError {
         match *self {
             Self::NotInitialized => f.write_str("solver update before initialize"),
             Self::NonFiniteMeasurement => f.write_str("measured state or time is not finite"),
+            Self::ImplausibleState {
+                index,
+                value,
+                limit,
+            } => write!(
+                f,
+                "measured state entry {index} is {}, beyond the plausible magnitude {} (max_state)",
+                Num(value),
+                Num(limit)
+            ),
             Self::DimensionMismatch {
                 what,
                 expected,
@@ -122,7 +146,7 @@ impl fmt::Display for UpdateError {
                 )
             }
             Self::TimeNotIncreasing { t, previous } => {
-                write!(f, "time {t} does not advance past {previous}")
+                write!(f, "time {} does not advance past {}", Num(t), Num(previous))
             }
         }
     }
@@ -139,6 +163,23 @@ pub enum InitError {
     NonFiniteResidual,
     /// The initial guess contains a NaN or an infinity.
     NonFiniteGuess,
+    /// A measured state entry beyond [`Settings::max_state`].
+    ImplausibleState {
+        /// Entry of the state vector.
+        index: usize,
+        /// Its value.
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
+    /// `t0` is so large that `f64` cannot resolve the update interval at it (`t0 + dt` is
+    /// not `dt` later): pass times relative to a recent origin.
+    TimeResolution {
+        /// The start time.
+        t0: f64,
+        /// The update interval [`Settings::dt`].
+        dt: f64,
+    },
     /// A vector argument has the wrong length.
     DimensionMismatch {
         /// Which argument.
@@ -165,6 +206,22 @@ impl fmt::Display for InitError {
                 f.write_str("the OCP produced a non-finite value during initialisation")
             }
             Self::NonFiniteGuess => f.write_str("the initial guess is not finite"),
+            Self::ImplausibleState {
+                index,
+                value,
+                limit,
+            } => write!(
+                f,
+                "initial state entry {index} is {}, beyond the plausible magnitude {} (max_state)",
+                Num(value),
+                Num(limit)
+            ),
+            Self::TimeResolution { t0, dt } => write!(
+                f,
+                "start time {} cannot resolve the update interval {} in f64: pass times relative to a recent origin",
+                Num(t0),
+                Num(dt)
+            ),
             Self::DimensionMismatch {
                 what,
                 expected,
@@ -186,14 +243,34 @@ impl std::error::Error for InitError {}
 #[derive(Clone, Copy, Debug)]
 pub(super) enum Rejected {
     NonFinite,
-    Length { expected: usize, found: usize },
-    Dims { expected: OcpDims, found: OcpDims },
+    Implausible {
+        index: usize,
+        value: f64,
+        limit: f64,
+    },
+    Length {
+        expected: usize,
+        found: usize,
+    },
+    Dims {
+        expected: OcpDims,
+        found: OcpDims,
+    },
 }
 
 impl From<Rejected> for UpdateError {
     fn from(r: Rejected) -> Self {
         match r {
             Rejected::NonFinite => Self::NonFiniteMeasurement,
+            Rejected::Implausible {
+                index,
+                value,
+                limit,
+            } => Self::ImplausibleState {
+                index,
+                value,
+                limit,
+            },
             Rejected::Length { expected, found } => Self::DimensionMismatch {
                 what: "x0",
                 expected,
@@ -208,6 +285,15 @@ impl From<Rejected> for InitError {
     fn from(r: Rejected) -> Self {
         match r {
             Rejected::NonFinite => Self::NonFiniteMeasurement,
+            Rejected::Implausible {
+                index,
+                value,
+                limit,
+            } => Self::ImplausibleState {
+                index,
+                value,
+                limit,
+            },
             Rejected::Length { expected, found } => Self::DimensionMismatch {
                 what: "x0",
                 expected,
@@ -449,7 +535,7 @@ impl Solver {
     }
 
     /// The checks of every entry point on `(dims of the OCP, t, x0)`, in the order dims,
-    /// length, finiteness.
+    /// length, finiteness, plausibility ([`Settings::max_state`]).
     pub(super) fn check_input(&self, found: OcpDims, t: f64, x0: &[f64]) -> Result<(), Rejected> {
         if found != self.dims {
             return Err(Rejected::Dims {
@@ -465,6 +551,14 @@ impl Solver {
         }
         if !t.is_finite() || !x0.iter().all(|v| v.is_finite()) {
             return Err(Rejected::NonFinite);
+        }
+        let limit = self.settings.max_state;
+        if let Some(index) = x0.iter().position(|v| v.abs() > limit) {
+            return Err(Rejected::Implausible {
+                index,
+                value: x0[index],
+                limit,
+            });
         }
         Ok(())
     }
@@ -500,6 +594,10 @@ impl Solver {
         guess: InitialGuess<'_>,
     ) -> Result<InitInfo, InitError> {
         self.check_input(ocp.dims(), t0, x0)?;
+        let dt = self.settings.dt;
+        if ((t0 + dt) - t0 - dt).abs() > 1e-6 * dt {
+            return Err(InitError::TimeResolution { t0, dt });
+        }
         let expected = match guess {
             InitialGuess::Ocp => None,
             InitialGuess::Controls(c) => Some((c, self.dims.nu)),
@@ -663,7 +761,17 @@ impl Solver {
         // The input for [t, t + dt] is u_0 of U(t), the value on entry.
         self.work.control.copy_from_slice(&self.work.u[..nu]);
         let multiple = self.settings.shooting == Shooting::Multiple;
-        let result = self.step(ocp, t, dt, x0, multiple);
+        let result = if dt > self.settings.max_interval() {
+            let nan = f64::NAN;
+            let step = Step {
+                f_norm: nan,
+                g_norm: nan,
+                gmres: None,
+            };
+            Err((Failure::IntervalTooLong, step))
+        } else {
+            self.step(ocp, t, dt, x0, multiple)
+        };
         let result = match result {
             Ok(step) if self.work.solution_is_finite() => Ok(step),
             Ok(step) => Err((Failure::NonFiniteStep, step)),
@@ -748,7 +856,7 @@ impl Solver {
     fn check_entry(&self, step: Step) -> Result<Step, (Failure, Step)> {
         if !(step.f_norm.is_finite() && step.g_norm.is_finite()) {
             Err((Failure::NonFiniteResidual, step))
-        } else if step.f_norm > self.settings.max_residual {
+        } else if step.f_norm.max(step.g_norm) > self.settings.max_residual {
             Err((Failure::ResidualTooLarge, step))
         } else {
             Ok(step)

@@ -60,10 +60,22 @@ pub struct Settings {
     pub init_max_iterations: usize,
     /// Absolute tolerance on `||F_0||` (the `u` and `mu` rows) of the zero-horizon Newton solve.
     pub init_tol: f64,
-    /// Divergence threshold: an update that meets `||F|| > max_residual` at its entry (or any
-    /// non-finite value) rolls back and re-initialises (see
-    /// [`crate::solver::Status::Recovered`]). Default `1e6`; scale it with the problem.
+    /// Divergence threshold: an update that meets `||F|| > max_residual` or
+    /// `||G|| > max_residual` at its entry (or any non-finite value) rolls back and
+    /// re-initialises (see [`crate::solver::Status::Recovered`]). Default `1e6`; scale it with
+    /// the problem.
     pub max_residual: f64,
+    /// Plausibility guard on measurements: a measured state entry with magnitude above
+    /// `max_state` is refused ([`crate::solver::UpdateError::ImplausibleState`], the solver
+    /// unchanged): no robot state is 1e20, a sensor fault or a unit error is. Default `1e12`;
+    /// `f64::INFINITY` turns the guard off.
+    pub max_state: f64,
+    /// Guard on time jumps: an update whose interval since the previous one exceeds this
+    /// re-initialises at the measurement instead of extrapolating the held solution over the
+    /// gap ([`crate::solver::Failure::IntervalTooLong`]). `None` (default): the horizon length
+    /// `T_f`, beyond which the held prediction says nothing; `Some(f64::INFINITY)` turns the
+    /// guard off.
+    pub max_interval: Option<f64>,
     /// Beyond algorithm.md §6 (which stops at the zero-horizon solve): Newton iterations on the
     /// new components' controls and multipliers over the whole horizon after a structural
     /// event ([`crate::solver::Solver::adopt_layout`]), staying entries fixed, aux variables in
@@ -88,6 +100,8 @@ impl Default for Settings {
             init_max_iterations: 50,
             init_tol: 1e-10,
             max_residual: 1e6,
+            max_state: 1e12,
+            max_interval: None,
             event_refine_iterations: 0,
         }
     }
@@ -203,6 +217,8 @@ impl Settings {
             init_max_iterations: 50,
             init_tol: 1e-10,
             max_residual: 1e6,
+            max_state: 1e12,
+            max_interval: None,
             event_refine_iterations: 0,
         }
     }
@@ -271,6 +287,16 @@ impl Settings {
                 return Err(SettingsError::ZeroCount { field });
             }
         }
+        for (field, value) in [
+            ("max_state", Some(self.max_state)),
+            ("max_interval", self.max_interval),
+        ] {
+            match value {
+                Some(v) if v.is_nan() => return Err(SettingsError::NonFinite { field, value: v }),
+                Some(v) if v <= 0.0 => return Err(SettingsError::NotPositive { field, value: v }),
+                _ => {}
+            }
+        }
         let mut warnings = Vec::new();
         let zeta_dt = self.zeta * self.dt;
         if zeta_dt > 1.0 {
@@ -281,6 +307,11 @@ impl Settings {
             warnings.push(Warning::FdStepTooLarge { h_zeta });
         }
         Ok(warnings)
+    }
+
+    /// The interval above which an update re-initialises ([`Settings::max_interval`]).
+    pub fn max_interval(&self) -> f64 {
+        self.max_interval.unwrap_or(self.horizon)
     }
 
     /// Horizon length `T(t) = T_f (1 - exp(-alpha t))` at time `t` since initialisation

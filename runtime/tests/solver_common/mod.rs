@@ -354,8 +354,13 @@ impl Ocp for Pendulum {
         }
     }
     fn project(&self, w: &mut [f64]) {
+        // The runtime's projection, consistent with its condensing used in `stage`.
         if self.bound.is_some() {
-            w[1] = w[1].max(self.nu_min);
+            Auxiliary {
+                r: self.r_aux,
+                nu_min: self.nu_min,
+            }
+            .row_project(&mut w[1..3]);
         }
     }
     fn initial_guess(&self, w: &mut [f64]) {
