@@ -123,6 +123,8 @@ impl Hmy {
                 name: "Hmy",
                 states: &["x", "y", "z", "yaw", "vx", "vy", "vz", "wyaw"],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"],
+                control_units: &["m/s", "m/s", "m/s", "rad/s"],
             },
         ],
         params: &[
@@ -843,6 +845,8 @@ impl Rhmy {
                 name: "Rhmy",
                 states: &["x", "y", "z", "yaw", "vx", "vy"],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &["m", "m", "m", "rad", "m/s", "m/s"],
+                control_units: &["m/s", "m/s", "m/s", "rad/s"],
             },
         ],
         params: &[
@@ -1452,6 +1456,8 @@ impl Rhmdv {
                 name: "Rhmdv",
                 states: &["x", "y", "z", "ox", "oy", "vx", "vy"],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &["m", "m", "m", "", "", "m/s", "m/s"],
+                control_units: &["m/s", "m/s", "m/s", "rad/s"],
             },
         ],
         params: &[
@@ -2120,6 +2126,8 @@ impl Hmdv {
                 name: "Hmdv",
                 states: &["x", "y", "z", "ox", "oy", "vx", "vy", "vz", "wyaw"],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &["m", "m", "m", "", "", "m/s", "m/s", "m/s", "rad/s"],
+                control_units: &["m/s", "m/s", "m/s", "rad/s"],
             },
         ],
         params: &[

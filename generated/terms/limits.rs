@@ -44,6 +44,8 @@ impl InputLimitsBarrier {
                 name: "InputLimitsBarrier",
                 states: &[],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &[],
+                control_units: &["", "", "", ""],
             },
         ],
         params: &[
@@ -444,6 +446,8 @@ impl InputLimitsAuxiliary {
                 name: "InputLimitsAuxiliary",
                 states: &[],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &[],
+                control_units: &["", "", "", ""],
             },
         ],
         params: &[
@@ -844,6 +848,8 @@ impl InputLimitsSigmoid {
                 name: "InputLimitsSigmoid",
                 states: &[],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &[],
+                control_units: &["", "", "", ""],
             },
         ],
         params: &[

@@ -93,6 +93,8 @@ impl EndEffectorTracking {
                 name: "EndEffectorTracking",
                 states: &["x", "y", "z", "ox", "oy"],
                 controls: &[],
+                state_units: &["", "", "", "", ""],
+                control_units: &[],
             },
         ],
         params: &[
@@ -688,6 +690,8 @@ impl HeadingToObject {
                 name: "HeadingToObject",
                 states: &["x", "y", "ox", "oy"],
                 controls: &[],
+                state_units: &["", "", "", ""],
+                control_units: &[],
             },
         ],
         params: &[

@@ -47,6 +47,8 @@ impl ObstacleAvoidance {
                 name: "ObstacleAvoidance",
                 states: &["x", "y", "z"],
                 controls: &[],
+                state_units: &["", "", ""],
+                control_units: &[],
             },
         ],
         params: &[
@@ -448,6 +450,8 @@ impl MinDistance {
                 name: "MinDistance",
                 states: &["x", "y", "z"],
                 controls: &[],
+                state_units: &["", "", ""],
+                control_units: &[],
             },
         ],
         params: &[
@@ -845,6 +849,8 @@ impl MaxDistance {
                 name: "MaxDistance",
                 states: &["x", "y", "z"],
                 controls: &[],
+                state_units: &["", "", ""],
+                control_units: &[],
             },
         ],
         params: &[
@@ -1251,6 +1257,8 @@ impl SensorCone {
                 name: "SensorCone",
                 states: &["x", "y", "z", "ox", "oy"],
                 controls: &[],
+                state_units: &["", "", "", "", ""],
+                control_units: &[],
             },
         ],
         params: &[

@@ -299,6 +299,10 @@ pub struct AgentLayout {
     pub states: &'static [&'static str],
     /// Control names.
     pub controls: &'static [&'static str],
+    /// State units ([`crate::component::Side::state_units`]: one per state, or empty).
+    pub state_units: &'static [&'static str],
+    /// Control units (one per control, or empty).
+    pub control_units: &'static [&'static str],
 }
 
 /// A run of steps with one layout (a new one starts at every structural event).
@@ -1153,6 +1157,8 @@ impl ClosedLoop {
                 u: l.u,
                 states: info.sides[0].states,
                 controls: info.sides[0].controls,
+                state_units: info.sides[0].state_units,
+                control_units: info.sides[0].control_units,
             });
         }
         self.x_plant.resize(d.nx, 0.0);

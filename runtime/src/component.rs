@@ -50,6 +50,39 @@ pub struct Side {
     pub states: &'static [&'static str],
     /// Control names, in the order of the component's control buffer for this side.
     pub controls: &'static [&'static str],
+    /// The unit of each state (`"m"`, `"m/s"`; `""` where none was declared), as declared in
+    /// the DSL (`state x [m], v [m/s];`): the same length as `states`, or empty when the
+    /// component declares no units at all (hand-written components may).
+    pub state_units: &'static [&'static str],
+    /// The unit of each control, as `state_units`.
+    pub control_units: &'static [&'static str],
+}
+
+impl Side {
+    /// A side without units.
+    pub const fn new(
+        name: &'static str,
+        states: &'static [&'static str],
+        controls: &'static [&'static str],
+    ) -> Self {
+        Self {
+            name,
+            states,
+            controls,
+            state_units: &[],
+            control_units: &[],
+        }
+    }
+
+    /// The unit of state `k` (`""` if none is declared).
+    pub fn state_unit(&self, k: usize) -> &'static str {
+        self.state_units.get(k).copied().unwrap_or("")
+    }
+
+    /// The unit of control `k` (`""` if none is declared).
+    pub fn control_unit(&self, k: usize) -> &'static str {
+        self.control_units.get(k).copied().unwrap_or("")
+    }
 }
 
 /// A runtime parameter (scalar or vector) in the component's parameter vector.

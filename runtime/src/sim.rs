@@ -523,6 +523,8 @@ mod tests {
             name: "own",
             states: &["p", "v", "ox", "oy"],
             controls: &["u"],
+            state_units: &[],
+            control_units: &[],
         }],
         params: &[
             ParamInfo {

@@ -13,7 +13,8 @@
 //!               | "stage_cost" "=" Expr ";" | "final_cost" "=" Expr ";"
 //!               | "equality" Ident ":" Expr ";"
 //!               | "inequality" Ident ":" Expr "," Ident "(" ( Ident "=" Expr ),* ")" ";" )
-//! names      := ( attr* Ident ),+
+//! names      := ( attr* Ident unit? ),+
+//! unit       := "[" ( Ident | Int | "/" | "*" | "^" | "-" | "." )+ "]"   e.g. [m/s^2], [N m]
 //! params     := ( attr* Ident "=" Expr ),+
 //! ```
 
@@ -55,6 +56,8 @@ pub struct NameDecl {
     pub attrs: Vec<Attribute>,
     /// The name.
     pub name: Ident,
+    /// Its unit (`x [m/s]`), as written without spaces around operators (`""` if none).
+    pub unit: String,
 }
 
 /// A parameter with its default value.
@@ -142,7 +145,12 @@ fn names(input: ParseStream) -> syn::Result<Vec<NameDecl>> {
     loop {
         let attrs = input.call(Attribute::parse_outer)?;
         let name: Ident = input.parse()?;
-        out.push(NameDecl { attrs, name });
+        let unit = if input.peek(syn::token::Bracket) {
+            unit(input)?
+        } else {
+            String::new()
+        };
+        out.push(NameDecl { attrs, name, unit });
         if input.peek(Token![,]) {
             input.parse::<Token![,]>()?;
             if input.peek(Token![;]) || input.is_empty() {
@@ -153,6 +161,53 @@ fn names(input: ParseStream) -> syn::Result<Vec<NameDecl>> {
         }
     }
     Ok(out)
+}
+
+/// A unit in brackets after a state or control name: names, integers and `/ * ^ - .`, e.g.
+/// `[m]`, `[m/s^2]`, `[N m]`, `[1/s]`. Names next to each other are separated by one space.
+fn unit(input: ParseStream) -> syn::Result<String> {
+    use proc_macro2::TokenTree;
+    let body;
+    let bracket = syn::bracketed!(body in input);
+    const RULE: &str = "a unit is written in brackets after the name, e.g. `v [m/s]`, `w [rad/s^2]`, `tau [N m]`, with names, integers and `/ * ^ - .`";
+    let mut s = String::new();
+    let mut word = false;
+    while !body.is_empty() {
+        let tt: TokenTree = body.parse()?;
+        match &tt {
+            TokenTree::Ident(i) => {
+                if word {
+                    s.push(' ');
+                }
+                s.push_str(&i.to_string());
+                word = true;
+            }
+            TokenTree::Literal(l) if l.to_string().bytes().all(|b| b.is_ascii_digit()) => {
+                if word && !s.ends_with(|c: char| c.is_ascii_digit()) && !s.ends_with('^') {
+                    s.push(' ');
+                }
+                s.push_str(&l.to_string());
+                word = true;
+            }
+            TokenTree::Punct(p) if "/*^-.".contains(p.as_char()) => {
+                s.push(p.as_char());
+                word = false;
+            }
+            _ => {
+                return Err(syn::Error::new(
+                    tt.span(),
+                    format!("`{tt}` is not allowed in a unit: {RULE}"),
+                ));
+            }
+        }
+    }
+    if s.is_empty() {
+        return Err(syn::Error::new(
+            bracket.span.join(),
+            format!("empty unit: {RULE}; leave the brackets out for no unit"),
+        ));
+    }
+    Ok(s)
 }
 
 fn assignments(input: ParseStream) -> syn::Result<Vec<(Ident, Expr)>> {

@@ -398,7 +398,16 @@ pub fn expand(mut model: Model) -> TokenStream {
                 .map(|x| x.name.clone())
                 .collect::<Vec<_>>(),
         );
-        quote!(::denmpc::component::Side { name: #n, states: #st, controls: #ct })
+        let su = str_array(&s.states.iter().map(|x| x.unit.clone()).collect::<Vec<_>>());
+        let cu = str_array(
+            &s.controls
+                .iter()
+                .map(|x| x.unit.clone())
+                .collect::<Vec<_>>(),
+        );
+        quote!(::denmpc::component::Side {
+            name: #n, states: #st, controls: #ct, state_units: #su, control_units: #cu,
+        })
     });
     let params = model.params.iter().map(|p| {
         let (n, o, l, d) = (&p.name, lit(p.offset), lit(p.len), &p.doc);

@@ -41,6 +41,8 @@ pub struct Named {
     pub name: String,
     /// Its doc comment.
     pub doc: String,
+    /// Its unit (`""` if none was declared).
+    pub unit: String,
 }
 
 /// One side of a component: the states and controls it reads from one agent.
@@ -356,6 +358,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     let to_named = |d: &NameDecl| Named {
         name: d.name.to_string(),
         doc: doc_text(&d.attrs),
+        unit: d.unit.clone(),
     };
     if kind == Kind::Coupling {
         for (k, s) in sides_decl.iter().enumerate() {

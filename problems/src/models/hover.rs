@@ -1,12 +1,16 @@
 //! Hover models with velocity-reference inputs (thesis §3.4-§3.5): the commercial UAV's inner
 //! controller makes each velocity channel a first-order lag `v' = a v + b u`.
+//!
+//! Units as the thesis labels them (Figure 3.4): positions [m], yaw [rad], velocities [m/s],
+//! the velocity references [m/s] and [rad/s] (for the identification they are normalised,
+//! (3.54)); the direction vector `(ox, oy)` has none.
 
 denmpc_macros::agent! {
     /// Hover model with yaw attitude (HMY, (3.24)): position, yaw, velocities in the vehicle
     /// frame V1, yaw rate. Row 3 of (3.24) is read as `z' = vz`.
     pub struct Hmy {
-        state x, y, z, yaw, vx, vy, vz, wyaw;
-        control ux, uy, uz, uw;
+        state x [m], y [m], z [m], yaw [rad], vx [m/s], vy [m/s], vz [m/s], wyaw [rad/s];
+        control ux [m/s], uy [m/s], uz [m/s], uw [rad/s];
         param ax = -0.6, bx = 1.2, ay = -0.6, by = 1.2, az = -1.9, bz = 2.1, ayaw = -5, byaw = 9;
         param weight_x = [1; 8], weight_u = [1; 4], x_des = [0; 8], u_des = [0; 4];
         dynamics {
@@ -28,8 +32,8 @@ denmpc_macros::agent! {
     /// `z' = bz uz` and `yaw' = ayaw yaw + byaw uw` (ayaw = 0 except in set (7.20)).
     /// Default parameters: set (3.29).
     pub struct Rhmy {
-        state x, y, z, yaw, vx, vy;
-        control ux, uy, uz, uw;
+        state x [m], y [m], z [m], yaw [rad], vx [m/s], vy [m/s];
+        control ux [m/s], uy [m/s], uz [m/s], uw [rad/s];
         param ax = -0.5092, bx = 1.458, ay = -0.5092, by = 1.458, bz = 1, ayaw = 0, byaw = 1.6;
         param weight_x = [1; 6], weight_u = [1; 4], x_des = [0; 6], u_des = [0; 4];
         /// Set (5.32), identified for §5.4.
@@ -56,8 +60,8 @@ denmpc_macros::agent! {
     /// Reduced hover model with direction-vector attitude (RHMDV, (3.37)), with `z' = bz uz`
     /// and `vy' = ay vy + by uy` as in (3.27). Default parameters: set (3.29).
     pub struct Rhmdv {
-        state x, y, z, ox, oy, vx, vy;
-        control ux, uy, uz, uw;
+        state x [m], y [m], z [m], ox, oy, vx [m/s], vy [m/s];
+        control ux [m/s], uy [m/s], uz [m/s], uw [rad/s];
         param ax = -0.5092, bx = 1.458, ay = -0.5092, by = 1.458, bz = 1, byaw = 1.6;
         param weight_x = [1; 7], weight_u = [1; 4], x_des = [0, 0, 0, 1, 0, 0, 0], u_des = [0; 4];
         dynamics {
@@ -77,8 +81,8 @@ denmpc_macros::agent! {
     /// Hover model with direction-vector attitude (HMDV, (3.40)), the main model of chapters
     /// 5-7. Default parameters: AR.Drone 2.0 (3.49), Table 3.2.
     pub struct Hmdv {
-        state x, y, z, ox, oy, vx, vy, vz, wyaw;
-        control ux, uy, uz, uw;
+        state x [m], y [m], z [m], ox, oy, vx [m/s], vy [m/s], vz [m/s], wyaw [rad/s];
+        control ux [m/s], uy [m/s], uz [m/s], uw [rad/s];
         param ax = -0.6, bx = 1.2, ay = -0.6, by = 1.2, az = -1.9, bz = 2.1, ayaw = -5, byaw = 9;
         param weight_x = [1, 1, 1, 1, 1, 0, 0, 0, 0], weight_u = [1; 4];
         param x_des = [0, 0, 0, 1, 0, 0, 0, 0, 0], u_des = [0; 4];

@@ -4,8 +4,9 @@ denmpc_macros::agent! {
     /// Physical model with Euler angles (3.14): global position and velocity, roll, pitch, yaw,
     /// body rates p, q, r; inputs thrust and body torques. Defaults: the §4.4 benchmark.
     pub struct PhysicalEuler {
-        state x, y, z, vx, vy, vz, roll, pitch, yaw, p, q, r;
-        control thrust, tau_x, tau_y, tau_z;
+        state x [m], y [m], z [m], vx [m/s], vy [m/s], vz [m/s], roll [rad], pitch [rad], yaw [rad],
+            p [rad/s], q [rad/s], r [rad/s];
+        control thrust [N], tau_x [N m], tau_y [N m], tau_z [N m];
         /// Gravity [m/s^2].
         param g = 9.81;
         /// Mass [kg].
@@ -36,8 +37,9 @@ denmpc_macros::agent! {
     /// quaternion (the thesis's (2.23) prints two entry pairs with swapped signs, which is not
     /// orthogonal); the quaternion rate is (3.17) with the body rates rotated into G.
     pub struct PhysicalQuat {
-        state x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r;
-        control thrust, tau_x, tau_y, tau_z;
+        state x [m], y [m], z [m], vx [m/s], vy [m/s], vz [m/s], qw, qx, qy, qz,
+            p [rad/s], q [rad/s], r [rad/s];
+        control thrust [N], tau_x [N m], tau_y [N m], tau_z [N m];
         param g = 9.81, m = 1, ix = 1, iy = 1, iz = 0.5;
         param weight_x = [10, 10, 10, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0], weight_u = [0.1; 4];
         param x_des = [0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0], u_des = [9.81, 0, 0, 0];

@@ -319,6 +319,21 @@ fn check_info(info: &ComponentInfo) -> Result<(), String> {
             info.sides.len()
         ));
     }
+    for s in info.sides {
+        for (what, units, names) in [
+            ("state", s.state_units, s.states),
+            ("control", s.control_units, s.controls),
+        ] {
+            if !units.is_empty() && units.len() != names.len() {
+                return Err(format!(
+                    "side `{}` has {} {what} units for {} {what}s (give one per name, or none)",
+                    s.name,
+                    units.len(),
+                    names.len()
+                ));
+            }
+        }
+    }
     if info.kind == Kind::Agent {
         let s = &info.sides[0];
         for names in [s.states, s.controls] {

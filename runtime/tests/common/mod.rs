@@ -45,6 +45,8 @@ const PM_SIDE: [Side; 1] = [Side {
     name: "own",
     states: &["x", "y", "vx", "vy"],
     controls: &["ux", "uy"],
+    state_units: &[],
+    control_units: &[],
 }];
 
 const PM_PARAMS: [ParamInfo; 9] = [
@@ -211,6 +213,8 @@ const LIMIT_SIDE: [Side; 1] = [Side {
     name: "own",
     states: &[],
     controls: &["ux", "uy"],
+    state_units: &[],
+    control_units: &[],
 }];
 
 macro_rules! limit_info {
@@ -322,6 +326,8 @@ static DAMPING: ComponentInfo = ComponentInfo {
         name: "own",
         states: &["vx"],
         controls: &["ux"],
+        state_units: &[],
+        control_units: &[],
     }],
     params: &[param("k", 0, 1), param("kf", 1, 1)],
     default_params: &DAMPING_DEFAULTS,
@@ -392,11 +398,15 @@ static DISTANCE: ComponentInfo = ComponentInfo {
             name: "i",
             states: &["x", "y"],
             controls: &["ux", "uy"],
+            state_units: &[],
+            control_units: &[],
         },
         Side {
             name: "j",
             states: &["y", "x"],
             controls: &["ux", "uy"],
+            state_units: &[],
+            control_units: &[],
         },
     ],
     params: &[
@@ -502,11 +512,15 @@ static NEEDS_Z: ComponentInfo = ComponentInfo {
             name: "i",
             states: &["x"],
             controls: &[],
+            state_units: &[],
+            control_units: &[],
         },
         Side {
             name: "j",
             states: &["x", "z"],
             controls: &[],
+            state_units: &[],
+            control_units: &[],
         },
     ],
     params: &[],
