@@ -44,7 +44,7 @@ use std::time::{Duration, Instant};
 
 use crate::alloc_counter::allocations;
 use crate::component::Component;
-use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex};
+use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex, Who};
 use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
 use crate::ocp::Ocp;
 use crate::sim::{Plant, SimError};
@@ -137,17 +137,17 @@ pub enum LoopError {
     /// A plant operation was refused.
     Sim(SimError),
     /// The agent has no plant.
-    MissingPlant(Handle),
+    MissingPlant(Who),
     /// An agent added by [`LoopEvent::Ocp`] without a staged plant of its name.
     NoPlantFor(Option<String>),
     /// The component is not an agent.
-    NotAnAgent(Handle),
+    NotAnAgent(Who),
     /// The agent already has a plant.
-    DuplicatePlant(Handle),
+    DuplicatePlant(Who),
     /// The plant does not fit its agent.
     PlantMismatch {
-        /// Type name of the agent component.
-        agent: &'static str,
+        /// The agent.
+        agent: Who,
         /// What differs.
         reason: &'static str,
     },
@@ -165,12 +165,21 @@ impl fmt::Display for LoopError {
             Self::Settings(e) => write!(f, "solver settings: {e}"),
             Self::Compose(e) => write!(f, "composition: {e}"),
             Self::Sim(e) => write!(f, "plant: {e}"),
-            Self::MissingPlant(h) => write!(f, "agent {h} has no plant"),
-            Self::NoPlantFor(n) => write!(f, "no plant staged for the added agent {n:?}"),
-            Self::NotAnAgent(h) => write!(f, "component {h} is not an agent"),
-            Self::DuplicatePlant(h) => write!(f, "agent {h} already has a plant"),
+            Self::MissingPlant(a) => write!(
+                f,
+                "agent {a} has no plant (attach one with `ClosedLoop::add_plant`)"
+            ),
+            Self::NoPlantFor(Some(n)) => write!(
+                f,
+                "no plant staged for the added agent `{n}` (`ClosedLoop::stage_plant`)"
+            ),
+            Self::NoPlantFor(None) => {
+                f.write_str("an agent added by an event needs a name under which a plant is staged")
+            }
+            Self::NotAnAgent(c) => write!(f, "component {c} is not an agent"),
+            Self::DuplicatePlant(a) => write!(f, "agent {a} already has a plant"),
             Self::PlantMismatch { agent, reason } => {
-                write!(f, "plant does not fit agent `{agent}`: {reason}")
+                write!(f, "plant does not fit agent {agent}: {reason}")
             }
             Self::Init(e) => write!(f, "solver initialisation: {e}"),
             Self::AlreadyStarted => f.write_str("the loop has already started"),
@@ -714,12 +723,12 @@ impl ClosedLoop {
     pub fn add_plant(&mut self, agent: Handle, plant: Plant) -> Result<(), LoopError> {
         let info = self.composition.info(agent)?;
         if info.kind != crate::Kind::Agent {
-            return Err(LoopError::NotAnAgent(agent));
+            return Err(LoopError::NotAnAgent(self.composition.who(agent)));
         }
         if self.plants.iter().any(|s| s.agent == agent) {
-            return Err(LoopError::DuplicatePlant(agent));
+            return Err(LoopError::DuplicatePlant(self.composition.who(agent)));
         }
-        check_plant(info, &plant)?;
+        check_plant(info, &plant, || self.composition.who(agent))?;
         self.plants.push(Slot {
             agent,
             plant,
@@ -806,7 +815,7 @@ impl ClosedLoop {
             .agents()
             .find(|h| !self.plants.iter().any(|s| s.agent == *h))
         {
-            return Err(LoopError::MissingPlant(h));
+            return Err(LoopError::MissingPlant(self.composition.who(h)));
         }
         self.relayout(self.record.len());
         // A reservation made before the dimensions were known.
@@ -1084,11 +1093,9 @@ impl ClosedLoop {
                 values,
             } => {
                 let h = self.composition.resolve(&agent)?;
-                let slot = self
-                    .plants
-                    .iter_mut()
-                    .find(|s| s.agent == h)
-                    .ok_or(LoopError::MissingPlant(h))?;
+                let Some(slot) = self.plants.iter_mut().find(|s| s.agent == h) else {
+                    return Err(LoopError::MissingPlant(self.composition.who(h)));
+                };
                 Ok(slot.plant.set_param(&name, &values)?)
             }
         }
@@ -1104,7 +1111,7 @@ impl ClosedLoop {
         plant: Plant,
         map: &mut Option<LayoutMap>,
     ) -> Result<(), (LoopError, Plant)> {
-        if let Err(e) = check_component_plant(component.as_ref(), &plant) {
+        if let Err(e) = check_component_plant(component.as_ref(), options.name.as_deref(), &plant) {
             return Err((e, plant));
         }
         let applied = match self
@@ -1301,7 +1308,11 @@ impl ClosedLoop {
 }
 
 /// A plant fits an agent when both name the same states and controls in the same order.
-fn check_plant(info: &crate::ComponentInfo, plant: &Plant) -> Result<(), LoopError> {
+fn check_plant(
+    info: &crate::ComponentInfo,
+    plant: &Plant,
+    who: impl FnOnce() -> Who,
+) -> Result<(), LoopError> {
     let (a, p) = (&info.sides[0], &plant.info().sides[0]);
     let reason = if a.states != p.states {
         "state names differ"
@@ -1313,18 +1324,23 @@ fn check_plant(info: &crate::ComponentInfo, plant: &Plant) -> Result<(), LoopErr
         return Ok(());
     };
     Err(LoopError::PlantMismatch {
-        agent: info.name,
+        agent: who(),
         reason,
     })
 }
 
-fn check_component_plant(component: &dyn Component, plant: &Plant) -> Result<(), LoopError> {
+fn check_component_plant(
+    component: &dyn Component,
+    name: Option<&str>,
+    plant: &Plant,
+) -> Result<(), LoopError> {
     let info = component.info();
+    let who = || Who::of_type(info.name, name);
     if info.kind != crate::Kind::Agent || info.sides.is_empty() {
         return Err(LoopError::PlantMismatch {
-            agent: info.name,
+            agent: who(),
             reason: "the component is not an agent",
         });
     }
-    check_plant(info, plant)
+    check_plant(info, plant, who)
 }

@@ -18,6 +18,7 @@
 use core::fmt;
 
 use crate::component::{Component, ComponentInfo, Kind, Point};
+use crate::compose::{Suggest, closest};
 
 /// Integration method of a [`Plant`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -47,9 +48,19 @@ pub enum SimError {
         found: usize,
     },
     /// The agent has no state of this name.
-    UnknownState(String),
+    UnknownState {
+        /// The name asked for.
+        name: String,
+        /// The closest state name, if one is close.
+        suggestion: Option<String>,
+    },
     /// The agent has no parameter of this name.
-    UnknownParam(String),
+    UnknownParam {
+        /// The name asked for.
+        name: String,
+        /// The closest parameter name, if one is close.
+        suggestion: Option<String>,
+    },
     /// A parameter, state, noise level or bias is NaN or infinite.
     NonFinite {
         /// Which value.
@@ -70,8 +81,12 @@ impl fmt::Display for SimError {
                 expected,
                 found,
             } => write!(f, "`{what}` has length {found}, expected {expected}"),
-            Self::UnknownState(n) => write!(f, "no state `{n}`"),
-            Self::UnknownParam(n) => write!(f, "no parameter `{n}`"),
+            Self::UnknownState { name, suggestion } => {
+                write!(f, "no state `{name}`{}", Suggest(suggestion))
+            }
+            Self::UnknownParam { name, suggestion } => {
+                write!(f, "no parameter `{name}`{}", Suggest(suggestion))
+            }
             Self::NonFinite { what } => write!(f, "`{what}` is not finite"),
             Self::ZeroSubsteps => f.write_str("substeps must be at least 1"),
             Self::InvalidStep(dt) => write!(f, "step length {dt} is not positive and finite"),
@@ -343,7 +358,11 @@ impl Plant {
             .states
             .iter()
             .position(|&n| n == name)
-            .ok_or_else(|| SimError::UnknownState(name.to_owned()))
+            .ok_or_else(|| SimError::UnknownState {
+                name: name.to_owned(),
+                suggestion: closest(name, self.info.sides[0].states.iter().copied())
+                    .map(str::to_owned),
+            })
     }
 
     /// The agent's description (state and control names).
@@ -379,7 +398,11 @@ impl Plant {
         let p = self
             .info
             .param(name)
-            .ok_or_else(|| SimError::UnknownParam(name.to_owned()))?;
+            .ok_or_else(|| SimError::UnknownParam {
+                name: name.to_owned(),
+                suggestion: closest(name, self.info.params.iter().map(|p| p.name))
+                    .map(str::to_owned),
+            })?;
         if values.len() != p.len {
             return Err(SimError::Length {
                 what: "parameter",
@@ -674,7 +697,10 @@ mod tests {
                 .unwrap()
                 .normalize(&["oz"])
                 .err(),
-            Some(SimError::UnknownState("oz".into()))
+            Some(SimError::UnknownState {
+                name: "oz".into(),
+                suggestion: Some("ox".into())
+            })
         );
     }
 

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use common::{
     Damping, Distance, Inert, InputLimit, LIMIT_BARRIER_DEFAULTS, Method, PointMass, Rng, outputs,
 };
-use denmpc::compose::{ComponentLayout, Var};
+use denmpc::compose::{ComponentLayout, Var, Who};
 use denmpc::event::{self, Applied, TimedEvents};
 use denmpc::{
     AddOptions, ComponentRef, ComposeError, Composition, Event, Handle, Kind, LayoutMap, Ocp,
@@ -476,7 +476,7 @@ fn invalid_events_leave_the_composition_unchanged() {
             Event::Remove {
                 target: "ghost".into(),
             },
-            |e| matches!(e, ComposeError::UnknownName(n) if n == "ghost"),
+            |e| matches!(e, ComposeError::UnknownName { name, .. } if name == "ghost"),
         ),
         (Event::Remove { target: a3.into() }, |e| {
             matches!(e, ComposeError::UnknownHandle(_))
@@ -513,7 +513,7 @@ fn invalid_events_leave_the_composition_unchanged() {
                 name: "nope".into(),
                 values: vec![1.0],
             },
-            |e| matches!(e, ComposeError::UnknownParam { component: "Distance", name } if name == "nope"),
+            |e| matches!(e, ComposeError::UnknownParam { component, name, .. } if name == "nope" && component.component == "Distance" && component.name.as_deref() == Some("k")),
         ),
         (
             Event::SetParam {
@@ -553,7 +553,7 @@ fn invalid_events_leave_the_composition_unchanged() {
                 agent: "nobody".into(),
                 options: AddOptions::default(),
             },
-            |e| matches!(e, ComposeError::UnknownName(_)),
+            |e| matches!(e, ComposeError::UnknownName { .. }),
         ),
         (
             Event::AddAgent {
@@ -596,13 +596,14 @@ fn invalid_events_leave_the_composition_unchanged() {
                 options: AddOptions::default(),
             },
             |e| {
-                *e == ComposeError::MissingName {
-                    component: "NeedsZ",
+                matches!(e, ComposeError::MissingName {
+                    component,
                     side: "j",
                     var: Var::State,
                     name: "z",
-                    agent: "LimitedPointMass",
-                }
+                    agent,
+                } if component.component == "NeedsZ" && agent.component == "LimitedPointMass"
+                    && agent.name.as_deref() == Some("a2"))
             },
         ),
         (
@@ -672,10 +673,7 @@ fn invalid_events_leave_the_composition_unchanged() {
             |e| {
                 matches!(
                     e,
-                    ComposeError::InvalidInfo {
-                        component: "BadBlocks",
-                        ..
-                    }
+                    ComposeError::InvalidInfo { component, .. } if component.component == "BadBlocks"
                 )
             },
         ),
@@ -699,7 +697,10 @@ fn invalid_events_leave_the_composition_unchanged() {
     ));
     assert!(matches!(
         c.state_index(a1, "z"),
-        Err(ComposeError::UnknownName(_))
+        Err(ComposeError::UnknownVar {
+            var: Var::State,
+            ..
+        })
     ));
     // A valid event still works afterwards.
     assert!(c.apply(agent()).is_ok());
@@ -708,15 +709,47 @@ fn invalid_events_leave_the_composition_unchanged() {
 #[test]
 fn error_messages_name_the_culprit() {
     let e = ComposeError::MissingName {
-        component: "NeedsZ",
+        component: Who::of_type("NeedsZ", None),
         side: "j",
         var: Var::State,
         name: "z",
-        agent: "PointMass",
+        agent: Who::of_type("PointMass", Some("uav2")),
     };
     assert_eq!(
         e.to_string(),
-        "`NeedsZ` side `j` needs state `z`, which agent `PointMass` does not have"
+        "`NeedsZ` side `j` needs state `z`, which agent `uav2` (PointMass) does not have"
+    );
+
+    // Parameter, state and component names get a suggestion when one is close.
+    let mut c = Composition::new();
+    let a = c
+        .add_agent(PointMass::plain(), AddOptions::named("uav1"))
+        .unwrap();
+    let e = c.set_param(a, "x_dse", &[0.0; 4]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "`uav1` (PointMass) has no parameter `x_dse`; did you mean `x_des`?"
+    );
+    let e = c.state_index(a, "vz").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "agent `uav1` (PointMass) has no state `vz`; did you mean `vx`?"
+    );
+    let e = c.handle("uav2").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "no component named `uav2`; did you mean `uav1`?"
+    );
+    let e = c.handle("obstacle").unwrap_err();
+    assert_eq!(e.to_string(), "no component named `obstacle`");
+    // Unnamed components are named by type and handle.
+    let b = c
+        .add_agent(PointMass::plain(), AddOptions::default())
+        .unwrap();
+    let e = c.set_param(b, "m", &[f64::NAN]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!("parameter entry 0 of `PointMass` {b} is not finite")
     );
 }
 

@@ -258,15 +258,24 @@ fn target_position_control_removes_the_tracking_lag() {
 #[test]
 fn setup_errors() {
     let (mut sim, a) = single();
-    assert_eq!(
-        sim.add_plant(a, Plant::new(PointMass::plain(), &[0.0; 4]).unwrap()),
-        Err(LoopError::DuplicatePlant(a))
+    let err = sim
+        .add_plant(a, Plant::new(PointMass::plain(), &[0.0; 4]).unwrap())
+        .unwrap_err();
+    assert!(
+        matches!(&err, LoopError::DuplicatePlant(w) if w.handle == Some(a)),
+        "{err:?}"
     );
     let mut c = Composition::new();
     c.add_agent(PointMass::plain(), AddOptions::named("x"))
         .unwrap();
     let mut bare = ClosedLoop::new(c, Settings::default()).unwrap();
-    assert!(matches!(bare.start(), Err(LoopError::MissingPlant(_))));
+    let err = bare.start().unwrap_err();
+    assert!(matches!(err, LoopError::MissingPlant(_)));
+    // Errors name agents by the name given at add time, not by handle.
+    assert_eq!(
+        err.to_string(),
+        "agent `x` (PointMass) has no plant (attach one with `ClosedLoop::add_plant`)"
+    );
     // A step without plants does not panic either.
     let rep = bare.step();
     assert!(matches!(rep.status, StepStatus::Refused(_)));

@@ -5,6 +5,51 @@ use std::fmt;
 use super::Handle;
 use crate::component::Kind;
 
+/// A component as errors name it: by the name it was given at add time
+/// ([`super::AddOptions::named`]), else by its type and handle.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Who {
+    /// Type name of the component (`Rhmy`).
+    pub component: &'static str,
+    /// The name given at add time (`uav1`), if any.
+    pub name: Option<String>,
+    /// Its handle, once it is in a composition.
+    pub handle: Option<Handle>,
+}
+
+impl Who {
+    /// A component of type `component` not (yet) in a composition.
+    pub fn of_type(component: &'static str, name: Option<&str>) -> Self {
+        Self {
+            component,
+            name: name.map(str::to_owned),
+            handle: None,
+        }
+    }
+}
+
+impl fmt::Display for Who {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (&self.name, self.handle) {
+            (Some(n), _) => write!(f, "`{n}` ({})", self.component),
+            (None, Some(h)) => write!(f, "`{}` {h}", self.component),
+            (None, None) => write!(f, "`{}`", self.component),
+        }
+    }
+}
+
+/// `, did you mean `x`?` or nothing.
+pub(crate) struct Suggest<'a>(pub(crate) &'a Option<String>);
+
+impl fmt::Display for Suggest<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0 {
+            Some(s) => write!(f, "; did you mean `{s}`?"),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Whether a name that could not be bound is a state or a control.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Var {
@@ -29,12 +74,28 @@ pub enum ComposeError {
     /// The handle names no live component (never issued, or its component was removed).
     UnknownHandle(Handle),
     /// No component has this user-chosen name.
-    UnknownName(String),
+    UnknownName {
+        /// The name asked for.
+        name: String,
+        /// The closest name in use, if one is close.
+        suggestion: Option<String>,
+    },
+    /// An agent has no state or control of this name.
+    UnknownVar {
+        /// The agent.
+        agent: Who,
+        /// State or control.
+        var: Var,
+        /// The name asked for.
+        name: String,
+        /// The closest name the agent has, if one is close.
+        suggestion: Option<String>,
+    },
     /// A component of the wrong kind was passed to `add_agent`, `add_constraint` or
     /// `add_coupling`.
     WrongKind {
-        /// Component type name.
-        component: &'static str,
+        /// The component.
+        component: Who,
         /// The kind the operation needs.
         expected: Kind,
         /// The component's kind.
@@ -42,35 +103,35 @@ pub enum ComposeError {
     },
     /// An operation that needs an agent (attaching, state lookup) was given another kind.
     NotAnAgent {
-        /// The handle given.
-        handle: Handle,
+        /// The component given.
+        component: Who,
         /// Its kind.
         kind: Kind,
     },
     /// A coupling was attached with `i == j`.
     SelfCoupling {
-        /// Coupling type name.
-        component: &'static str,
+        /// The coupling.
+        component: Who,
         /// The agent given twice.
-        agent: Handle,
+        agent: Who,
     },
     /// A side names a state or control the bound agent does not have.
     MissingName {
-        /// Component type name.
-        component: &'static str,
+        /// The constraint or coupling.
+        component: Who,
         /// Side name (`i`, `j`, ...).
         side: &'static str,
         /// State or control.
         var: Var,
         /// The missing name.
         name: &'static str,
-        /// Type name of the agent the side was bound to.
-        agent: &'static str,
+        /// The agent the side was bound to.
+        agent: Who,
     },
     /// A parameter vector (or one parameter, if named) has the wrong length.
     ParamLength {
-        /// Component type name.
-        component: &'static str,
+        /// The component.
+        component: Who,
         /// The parameter, or `None` for the whole vector.
         param: Option<&'static str>,
         /// Required length.
@@ -80,22 +141,24 @@ pub enum ComposeError {
     },
     /// The component has no parameter of this name.
     UnknownParam {
-        /// Component type name.
-        component: &'static str,
+        /// The component.
+        component: Who,
         /// The name asked for.
         name: String,
+        /// The closest parameter name, if one is close.
+        suggestion: Option<String>,
     },
     /// A parameter value is NaN or infinite.
     NonFiniteParam {
-        /// Component type name.
-        component: &'static str,
+        /// The component.
+        component: Who,
         /// Entry of the component's parameter vector.
         index: usize,
     },
     /// Parameters of an inequality method out of their domain (e.g. `delta <= 0`).
     InvalidMethodParam {
-        /// Component type name.
-        component: &'static str,
+        /// The component.
+        component: Who,
         /// Inequality block name.
         block: &'static str,
         /// What is wrong.
@@ -105,8 +168,8 @@ pub enum ComposeError {
     DuplicateName(String),
     /// The component's static description is inconsistent (a bug in generated or hand code).
     InvalidInfo {
-        /// Component type name.
-        component: &'static str,
+        /// The component.
+        component: Who,
         /// What is inconsistent.
         reason: String,
     },
@@ -116,22 +179,34 @@ impl fmt::Display for ComposeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::UnknownHandle(h) => write!(f, "no component with handle {h}"),
-            Self::UnknownName(n) => write!(f, "no component named `{n}`"),
+            Self::UnknownName { name, suggestion } => {
+                write!(f, "no component named `{name}`{}", Suggest(suggestion))
+            }
+            Self::UnknownVar {
+                agent,
+                var,
+                name,
+                suggestion,
+            } => write!(
+                f,
+                "agent {agent} has no {var} `{name}`{}",
+                Suggest(suggestion)
+            ),
             Self::WrongKind {
                 component,
                 expected,
                 found,
             } => write!(
                 f,
-                "`{component}` is a {found:?}, but a {expected:?} is required here"
+                "{component} is a {found:?}, but a {expected:?} is required here"
             ),
-            Self::NotAnAgent { handle, kind } => {
-                write!(f, "component {handle} is a {kind:?}, not an agent")
+            Self::NotAnAgent { component, kind } => {
+                write!(f, "{component} is a {kind:?}, not an agent")
             }
             Self::SelfCoupling { component, agent } => {
                 write!(
                     f,
-                    "coupling `{component}` attached to agent {agent} on both sides"
+                    "coupling {component} attached to agent {agent} on both sides"
                 )
             }
             Self::MissingName {
@@ -142,7 +217,7 @@ impl fmt::Display for ComposeError {
                 agent,
             } => write!(
                 f,
-                "`{component}` side `{side}` needs {var} `{name}`, which agent `{agent}` does not have"
+                "{component} side `{side}` needs {var} `{name}`, which agent {agent} does not have"
             ),
             Self::ParamLength {
                 component,
@@ -152,29 +227,37 @@ impl fmt::Display for ComposeError {
             } => match param {
                 Some(p) => write!(
                     f,
-                    "parameter `{p}` of `{component}` has {expected} entries, {found} given"
+                    "parameter `{p}` of {component} has {expected} entries, {found} given"
                 ),
                 None => write!(
                     f,
-                    "`{component}` has {expected} parameter entries, {found} given"
+                    "{component} has {expected} parameter entries, {found} given"
                 ),
             },
-            Self::UnknownParam { component, name } => {
-                write!(f, "`{component}` has no parameter `{name}`")
+            Self::UnknownParam {
+                component,
+                name,
+                suggestion,
+            } => {
+                write!(
+                    f,
+                    "{component} has no parameter `{name}`{}",
+                    Suggest(suggestion)
+                )
             }
             Self::NonFiniteParam { component, index } => {
-                write!(f, "parameter entry {index} of `{component}` is not finite")
+                write!(f, "parameter entry {index} of {component} is not finite")
             }
             Self::InvalidMethodParam {
                 component,
                 block,
                 reason,
-            } => write!(f, "inequality `{block}` of `{component}`: {reason}"),
+            } => write!(f, "inequality `{block}` of {component}: {reason}"),
             Self::DuplicateName(n) => write!(f, "the name `{n}` is already taken"),
             Self::InvalidInfo { component, reason } => {
                 write!(
                     f,
-                    "inconsistent component description of `{component}`: {reason}"
+                    "inconsistent component description of {component}: {reason}"
                 )
             }
         }
@@ -182,3 +265,76 @@ impl fmt::Display for ComposeError {
 }
 
 impl std::error::Error for ComposeError {}
+
+/// The candidate closest to `name` by edit distance, if it is close enough to be a typo: at
+/// most one edit for names of up to four characters, two up to eight, three beyond (a
+/// transposition counts as one edit). Ties go to the first candidate.
+pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let limit = match name.chars().count() {
+        0..=4 => 1,
+        5..=8 => 2,
+        _ => 3,
+    };
+    let mut best: Option<(usize, &str)> = None;
+    for c in candidates {
+        if c == name {
+            continue;
+        }
+        let d = edit_distance(name, c);
+        if d <= limit && best.is_none_or(|(b, _)| d < b) {
+            best = Some((d, c));
+        }
+    }
+    best.map(|(_, c)| c)
+}
+
+/// Optimal string alignment distance: insertions, deletions, substitutions and transpositions
+/// of adjacent characters, each one edit.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let w = b.len() + 1;
+    let mut d = vec![0usize; (a.len() + 1) * w];
+    for i in 0..=a.len() {
+        d[i * w] = i;
+    }
+    for j in 0..=b.len() {
+        d[j] = j;
+    }
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut v = (d[(i - 1) * w + j] + 1)
+                .min(d[i * w + j - 1] + 1)
+                .min(d[(i - 1) * w + j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                v = v.min(d[(i - 2) * w + j - 2] + 1);
+            }
+            d[i * w + j] = v;
+        }
+    }
+    d[a.len() * w + b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edit_distances() {
+        assert_eq!(edit_distance("x_des", "x_des"), 0);
+        assert_eq!(edit_distance("x_dse", "x_des"), 1);
+        assert_eq!(edit_distance("weight", "wieght"), 1);
+        assert_eq!(edit_distance("uav", "uav12"), 2);
+        assert_eq!(edit_distance("", "abc"), 3);
+    }
+
+    #[test]
+    fn closest_names() {
+        let params = ["weight_x", "weight_u", "x_des", "u_des"];
+        assert_eq!(closest("x_dse", params), Some("x_des"));
+        assert_eq!(closest("weight_y", params), Some("weight_x"));
+        assert_eq!(closest("speed", params), None);
+        assert_eq!(closest("uav3", ["uav1", "uav2"]), Some("uav1"));
+        assert_eq!(closest("obstacle", ["uav1"]), None);
+    }
+}

@@ -40,7 +40,8 @@ mod error;
 mod layout;
 mod stage;
 
-pub use error::{ComposeError, Var};
+pub(crate) use error::Suggest;
+pub use error::{ComposeError, Var, Who, closest, edit_distance};
 pub use layout::{LayoutMap, LayoutSnapshot};
 pub use stage::Violation;
 
@@ -378,10 +379,14 @@ fn check_info(info: &ComponentInfo) -> Result<(), String> {
 }
 
 /// Checks a whole parameter vector of a component: finite entries, valid method parameters.
-fn check_params(info: &'static ComponentInfo, p: &[f64]) -> Result<(), ComposeError> {
+fn check_params(
+    who: &dyn Fn() -> Who,
+    info: &'static ComponentInfo,
+    p: &[f64],
+) -> Result<(), ComposeError> {
     if p.len() != info.n_params() {
         return Err(ComposeError::ParamLength {
-            component: info.name,
+            component: who(),
             param: None,
             expected: info.n_params(),
             found: p.len(),
@@ -389,7 +394,7 @@ fn check_params(info: &'static ComponentInfo, p: &[f64]) -> Result<(), ComposeEr
     }
     if let Some(index) = p.iter().position(|v| !v.is_finite()) {
         return Err(ComposeError::NonFiniteParam {
-            component: info.name,
+            component: who(),
             index,
         });
     }
@@ -398,7 +403,7 @@ fn check_params(info: &'static ComponentInfo, p: &[f64]) -> Result<(), ComposeEr
             .method()
             .validate()
             .map_err(|reason| ComposeError::InvalidMethodParam {
-                component: info.name,
+                component: who(),
                 block: b.name,
                 reason,
             })?;
@@ -436,7 +441,56 @@ impl Composition {
         let e = self.entry(h)?;
         match e.kind() {
             Kind::Agent => Ok(e),
-            kind => Err(ComposeError::NotAnAgent { handle: h, kind }),
+            kind => Err(ComposeError::NotAnAgent {
+                component: self.who(h),
+                kind,
+            }),
+        }
+    }
+
+    /// How errors name the component `h` (its given name, else type and handle). Allocates:
+    /// for error paths only.
+    pub fn who(&self, h: Handle) -> Who {
+        match self.entry(h) {
+            Ok(e) => Who {
+                component: e.info.name,
+                name: e.name.clone(),
+                handle: Some(h),
+            },
+            Err(_) => Who {
+                component: "?",
+                name: None,
+                handle: Some(h),
+            },
+        }
+    }
+
+    /// The user-chosen names of the live components, in the global order.
+    pub fn names(&self) -> impl Iterator<Item = &str> + '_ {
+        self.entries().filter_map(|e| e.name.as_deref())
+    }
+
+    fn unknown_name(&self, name: &str) -> ComposeError {
+        ComposeError::UnknownName {
+            name: name.to_owned(),
+            suggestion: closest(name, self.names()).map(str::to_owned),
+        }
+    }
+
+    fn unknown_param(&self, h: Handle, info: &'static ComponentInfo, name: &str) -> ComposeError {
+        ComposeError::UnknownParam {
+            component: self.who(h),
+            name: name.to_owned(),
+            suggestion: closest(name, info.params.iter().map(|p| p.name)).map(str::to_owned),
+        }
+    }
+
+    fn unknown_var(&self, h: Handle, var: Var, names: &[&str], name: &str) -> ComposeError {
+        ComposeError::UnknownVar {
+            agent: self.who(h),
+            var,
+            name: name.to_owned(),
+            suggestion: closest(name, names.iter().copied()).map(str::to_owned),
         }
     }
 
@@ -489,7 +543,7 @@ impl Composition {
             .iter()
             .copied()
             .find(|&h| self.entry(h).is_ok_and(|e| e.name.as_deref() == Some(name)))
-            .ok_or_else(|| ComposeError::UnknownName(name.to_owned()))
+            .ok_or_else(|| self.unknown_name(name))
     }
 
     /// The agents a constraint (`[Some(a), None]`) or coupling (`[Some(i), Some(j)]`) is
@@ -506,17 +560,19 @@ impl Composition {
     /// Index in the global `x` of the agent's state `name`.
     pub fn state_index(&self, agent: Handle, name: &str) -> Result<usize, ComposeError> {
         let e = self.agent(agent)?;
-        let k = e.info.sides[0].states.iter().position(|&n| n == name);
+        let names = e.info.sides[0].states;
+        let k = names.iter().position(|&n| n == name);
         k.map(|k| e.layout.x.start + k)
-            .ok_or_else(|| ComposeError::UnknownName(name.to_owned()))
+            .ok_or_else(|| self.unknown_var(agent, Var::State, names, name))
     }
 
     /// Index in `w` of the agent's control `name`.
     pub fn control_index(&self, agent: Handle, name: &str) -> Result<usize, ComposeError> {
         let e = self.agent(agent)?;
-        let k = e.info.sides[0].controls.iter().position(|&n| n == name);
+        let names = e.info.sides[0].controls;
+        let k = names.iter().position(|&n| n == name);
         k.map(|k| e.layout.u.start + k)
-            .ok_or_else(|| ComposeError::UnknownName(name.to_owned()))
+            .ok_or_else(|| self.unknown_var(agent, Var::Control, names, name))
     }
 
     /// The whole parameter block (all components in the global order).
@@ -536,10 +592,7 @@ impl Composition {
         let p = e
             .info
             .param(name)
-            .ok_or_else(|| ComposeError::UnknownParam {
-                component: e.info.name,
-                name: name.to_owned(),
-            })?;
+            .ok_or_else(|| self.unknown_param(h, e.info, name))?;
         let start = e.layout.params.start + p.offset;
         Ok(&self.params[start..start + p.len])
     }
@@ -551,13 +604,12 @@ impl Composition {
     pub fn set_param(&mut self, h: Handle, name: &str, values: &[f64]) -> Result<(), ComposeError> {
         let e = self.entry(h)?;
         let info = e.info;
-        let p = info.param(name).ok_or_else(|| ComposeError::UnknownParam {
-            component: info.name,
-            name: name.to_owned(),
-        })?;
+        let p = info
+            .param(name)
+            .ok_or_else(|| self.unknown_param(h, info, name))?;
         if values.len() != p.len {
             return Err(ComposeError::ParamLength {
-                component: info.name,
+                component: self.who(h),
                 param: Some(p.name),
                 expected: p.len,
                 found: values.len(),
@@ -566,7 +618,7 @@ impl Composition {
         let range = e.layout.params.clone();
         let mut trial = self.params[range.clone()].to_vec();
         trial[p.offset..p.offset + p.len].copy_from_slice(values);
-        check_params(info, &trial)?;
+        check_params(&|| self.who(h), info, &trial)?;
         self.params[range].copy_from_slice(&trial);
         self.refresh(h);
         Ok(())
@@ -587,10 +639,9 @@ impl Composition {
     /// Resolves a named parameter once, for [`Composition::set_param_at`] in the control loop.
     pub fn param_index(&self, h: Handle, name: &str) -> Result<ParamIndex, ComposeError> {
         let info = self.entry(h)?.info;
-        let p = info.param(name).ok_or_else(|| ComposeError::UnknownParam {
-            component: info.name,
-            name: name.to_owned(),
-        })?;
+        let p = info
+            .param(name)
+            .ok_or_else(|| self.unknown_param(h, info, name))?;
         Ok(ParamIndex {
             handle: h,
             name: p.name,
@@ -613,7 +664,7 @@ impl Composition {
         let info = e.info;
         if values.len() != i.len {
             return Err(ComposeError::ParamLength {
-                component: info.name,
+                component: self.who(i.handle),
                 param: Some(i.name),
                 expected: i.len,
                 found: values.len(),
@@ -621,7 +672,7 @@ impl Composition {
         }
         if let Some(k) = values.iter().position(|v| !v.is_finite()) {
             return Err(ComposeError::NonFiniteParam {
-                component: info.name,
+                component: self.who(i.handle),
                 index: i.offset + k,
             });
         }
@@ -645,11 +696,13 @@ impl Composition {
             for (o, v) in offs.into_iter().zip(old) {
                 p[o] = v;
             }
-            valid.map_err(|reason| ComposeError::InvalidMethodParam {
-                component: info.name,
-                block: b.name,
-                reason,
-            })?;
+            if let Err(reason) = valid {
+                return Err(ComposeError::InvalidMethodParam {
+                    component: self.who(i.handle),
+                    block: b.name,
+                    reason,
+                });
+            }
         }
         p[target].copy_from_slice(values);
         self.refresh(i.handle);
@@ -659,7 +712,7 @@ impl Composition {
     /// Replaces the component's whole parameter vector.
     pub fn set_params(&mut self, h: Handle, values: &[f64]) -> Result<(), ComposeError> {
         let e = self.entry(h)?;
-        check_params(e.info, values)?;
+        check_params(&|| self.who(h), e.info, values)?;
         let range = e.layout.params.clone();
         self.params[range].copy_from_slice(values);
         self.refresh(h);
@@ -707,21 +760,22 @@ impl Composition {
         options: AddOptions,
     ) -> Result<Handle, ComposeError> {
         let info = component.info();
+        let who = || Who::of_type(info.name, options.name.as_deref());
         if info.kind != kind {
             return Err(ComposeError::WrongKind {
-                component: info.name,
+                component: who(),
                 expected: kind,
                 found: info.kind,
             });
         }
         check_info(info).map_err(|reason| ComposeError::InvalidInfo {
-            component: info.name,
+            component: who(),
             reason,
         })?;
         let params = options
             .params
             .unwrap_or_else(|| info.default_params.to_vec());
-        check_params(info, &params)?;
+        check_params(&who, info, &params)?;
         if let Some(n) = &options.name
             && self.handle(n).is_ok()
         {
@@ -731,8 +785,8 @@ impl Composition {
             && i == j
         {
             return Err(ComposeError::SelfCoupling {
-                component: info.name,
-                agent: i,
+                component: who(),
+                agent: self.who(i),
             });
         }
         let mut x_local: [Vec<usize>; 2] = Default::default();
@@ -743,25 +797,24 @@ impl Composition {
                 None => side,
                 Some(a) => &self.agent(a)?.info.sides[0],
             };
-            let agent_name = match agents[s] {
-                None => info.name,
-                Some(a) => self.agent(a)?.info.name,
+            let agent = || match agents[s] {
+                None => who(),
+                Some(a) => self.who(a),
             };
             for (var, names, all, out) in [
                 (Var::State, side.states, own.states, &mut x_local[s]),
                 (Var::Control, side.controls, own.controls, &mut u_local[s]),
             ] {
                 for &name in names {
-                    let k =
-                        all.iter()
-                            .position(|&n| n == name)
-                            .ok_or(ComposeError::MissingName {
-                                component: info.name,
-                                side: side.name,
-                                var,
-                                name,
-                                agent: agent_name,
-                            })?;
+                    let k = all.iter().position(|&n| n == name).ok_or_else(|| {
+                        ComposeError::MissingName {
+                            component: who(),
+                            side: side.name,
+                            var,
+                            name,
+                            agent: agent(),
+                        }
+                    })?;
                     out.push(k);
                 }
             }
