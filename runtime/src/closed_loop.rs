@@ -431,6 +431,12 @@ impl Record {
     pub fn segments(&self) -> &[Segment] {
         &self.segments
     }
+    /// Labels (`"agent.param"`) and lengths of the tracked parameters, in order.
+    pub fn tracked(&self) -> impl Iterator<Item = (&str, usize)> + '_ {
+        self.tracked
+            .iter()
+            .map(|t| (t.label.as_str(), t.index.len()))
+    }
 
     fn segment(&self, step: usize) -> Option<&Segment> {
         let k = self.segments.partition_point(|s| s.first_step <= step);
@@ -600,6 +606,11 @@ pub struct Summary {
     pub refused: usize,
     /// Updates in which the solver rolled back ([`Status::Recovered`]).
     pub recoveries: usize,
+    /// Updates whose GMRES met its tolerance ([`Status::Converged`] or a happy
+    /// [`Status::Breakdown`]).
+    pub converged: usize,
+    /// Updates whose GMRES stopped at `kmax` without meeting `rtol` ([`Status::MaxIterations`]).
+    pub max_iterations: usize,
     /// Events applied.
     pub events_applied: usize,
     /// Events refused.
@@ -620,6 +631,44 @@ pub struct Summary {
     pub max_f_norm: f64,
     /// `||F||` of the last update the solver ran.
     pub final_f_norm: f64,
+}
+
+impl fmt::Display for Summary {
+    /// A few lines for people: updates by outcome, update times, allocations, `||F||`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let us = |d: Duration| d.as_secs_f64() * 1e6;
+        writeln!(
+            f,
+            "{} steps, {} updates: {} converged, {} at kmax (MaxIterations), {} recovered, {} refused",
+            self.steps,
+            self.updates,
+            self.converged,
+            self.max_iterations,
+            self.recoveries,
+            self.refused
+        )?;
+        writeln!(
+            f,
+            "update time [µs]: mean {:.1}, p50 {:.1}, p99 {:.1}, max {:.1}",
+            us(self.update_mean),
+            us(self.update_p50),
+            us(self.update_p99),
+            us(self.update_max)
+        )?;
+        writeln!(
+            f,
+            "events: {} applied, {} refused; allocations: largest in one update {}, steps that allocated {}",
+            self.events_applied,
+            self.events_failed,
+            self.max_update_allocations,
+            self.steps_with_allocations
+        )?;
+        write!(
+            f,
+            "||F||: final {:.3e}, max {:.3e}",
+            self.final_f_norm, self.max_f_norm
+        )
+    }
 }
 
 /// A plant bound to an agent.
@@ -764,7 +813,8 @@ impl ClosedLoop {
     }
 
     /// Records a parameter of a component (e.g. an agent's target `x_des`) at every step,
-    /// labelled `"agent.param"` in the [`Record`] (before starting).
+    /// labelled `"agent.param"` in the [`Record`] (before starting). Tracking the same
+    /// parameter again does nothing.
     pub fn track_param(
         &mut self,
         component: impl Into<ComponentRef>,
@@ -776,6 +826,9 @@ impl ClosedLoop {
         let h = self.composition.resolve(&component.into())?;
         let index = self.composition.param_index(h, name)?;
         let label = format!("{}.{name}", self.label(h));
+        if self.record.tracked.iter().any(|t| t.index == index) {
+            return Ok(());
+        }
         self.record.param_width += index.len();
         self.record.tracked.push(Tracked { index, label });
         Ok(())
@@ -1259,14 +1312,16 @@ impl ClosedLoop {
     pub fn summary(&self) -> Summary {
         let r = &self.record;
         let mut times = Vec::new();
-        let (mut refused, mut recoveries) = (0, 0);
+        let (mut refused, mut recoveries, mut converged, mut max_iterations) = (0, 0, 0, 0);
         let (mut max_f, mut final_f) = (0.0f64, f64::NAN);
         for (k, st) in r.status.iter().enumerate() {
             match st {
                 StepStatus::Solved(s) => {
                     times.push(r.update_time[k]);
-                    if matches!(s, Status::Recovered { .. }) {
-                        recoveries += 1;
+                    match s {
+                        Status::Recovered { .. } => recoveries += 1,
+                        Status::Converged | Status::Breakdown => converged += 1,
+                        Status::MaxIterations => max_iterations += 1,
                     }
                     max_f = max_f.max(r.f_norm[k]);
                     final_f = r.f_norm[k];
@@ -1289,6 +1344,8 @@ impl ClosedLoop {
             updates: times.len(),
             refused,
             recoveries,
+            converged,
+            max_iterations,
             events_applied: self.event_log.len() - failed,
             events_failed: failed,
             update_mean: if times.is_empty() {

@@ -6,9 +6,14 @@ use super::Handle;
 use crate::component::Kind;
 
 /// A component as errors name it: by the name it was given at add time
-/// ([`super::AddOptions::named`]), else by its type and handle.
+/// ([`super::AddOptions::named`]), else by its type and handle. Boxed, so that errors stay
+/// small on the paths that return them.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Who {
+pub struct Who(Box<WhoData>);
+
+/// What a [`Who`] holds (its fields are reached through `Deref`: `who.name`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WhoData {
     /// Type name of the component (`Rhmy`).
     pub component: &'static str,
     /// The name given at add time (`uav1`), if any.
@@ -17,14 +22,26 @@ pub struct Who {
     pub handle: Option<Handle>,
 }
 
+impl std::ops::Deref for Who {
+    type Target = WhoData;
+    fn deref(&self) -> &WhoData {
+        &self.0
+    }
+}
+
 impl Who {
+    /// A component of type `component`, with its given name and handle if it has them.
+    pub fn new(component: &'static str, name: Option<String>, handle: Option<Handle>) -> Self {
+        Self(Box::new(WhoData {
+            component,
+            name,
+            handle,
+        }))
+    }
+
     /// A component of type `component` not (yet) in a composition.
     pub fn of_type(component: &'static str, name: Option<&str>) -> Self {
-        Self {
-            component,
-            name: name.map(str::to_owned),
-            handle: None,
-        }
+        Self::new(component, name.map(str::to_owned), None)
     }
 }
 

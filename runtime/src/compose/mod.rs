@@ -41,7 +41,7 @@ mod layout;
 mod stage;
 
 pub(crate) use error::Suggest;
-pub use error::{ComposeError, Var, Who, closest, edit_distance};
+pub use error::{ComposeError, Var, Who, WhoData, closest, edit_distance};
 pub use layout::{LayoutMap, LayoutSnapshot};
 pub use stage::Violation;
 
@@ -452,16 +452,8 @@ impl Composition {
     /// for error paths only.
     pub fn who(&self, h: Handle) -> Who {
         match self.entry(h) {
-            Ok(e) => Who {
-                component: e.info.name,
-                name: e.name.clone(),
-                handle: Some(h),
-            },
-            Err(_) => Who {
-                component: "?",
-                name: None,
-                handle: Some(h),
-            },
+            Ok(e) => Who::new(e.info.name, e.name.clone(), Some(h)),
+            Err(_) => Who::new("?", None, Some(h)),
         }
     }
 
@@ -530,6 +522,11 @@ impl Composition {
     /// The component's static description.
     pub fn info(&self, h: Handle) -> Result<&'static ComponentInfo, ComposeError> {
         Ok(self.entry(h)?.info)
+    }
+
+    /// The component itself (e.g. to evaluate its constraints for a report).
+    pub fn component(&self, h: Handle) -> Result<&dyn Component, ComposeError> {
+        Ok(self.entry(h)?.component.as_ref())
     }
 
     /// The component's user-chosen name, if any.
