@@ -82,7 +82,7 @@ fn run_writes_csv_files_and_svg_plots() {
         "p99",
         "max",
         "allocations per update: 0",
-        "recoveries 0",
+        "0 recovered, 0 refused",
         "files in ",
     ] {
         assert!(out.contains(want), "summary lacks `{want}`:\n{out}");
@@ -111,25 +111,47 @@ fn run_writes_csv_files_and_svg_plots() {
         assert_eq!(lines.count(), rows, "{run}.csv rows");
     }
 
-    // Every plot of the scenario as a non-empty SVG.
+    // Each run's report: states and controls (one panel per unit), residual, update times,
+    // summary; every file listed.
     let svgs: Vec<PathBuf> = std::fs::read_dir(&out_dir)
         .expect("output directory")
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|e| e == "svg"))
         .collect();
-    let scenario = scenarios::find("benchmark-physical").expect("registered");
-    let prepared = (scenario.build)(&scenarios::Options::default()).expect("builds");
-    assert_eq!(svgs.len(), prepared.plots.len(), "{svgs:?}");
+    for run in ["dt-0.1", "dt-0.01"] {
+        for plot in [
+            "quadrotor-states",
+            "quadrotor-controls",
+            "xy-path",
+            "optimality-residual",
+            "computation-time",
+        ] {
+            let p = out_dir.join(format!("{run}-{plot}.svg"));
+            assert!(svgs.contains(&p), "{} missing: {svgs:?}", p.display());
+        }
+        assert!(out_dir.join(format!("{run}-summary.txt")).exists());
+    }
     for p in &svgs {
         let svg = std::fs::read_to_string(p).expect("readable");
         assert!(svg.contains("<svg"), "{}", p.display());
         assert!(svg.contains("<polyline"), "{} has no line", p.display());
         assert!(out.contains(p.file_name().unwrap().to_str().unwrap()));
     }
-    assert!(out_dir.join("dt-0.01-computation-time.svg").exists());
+    let states =
+        std::fs::read_to_string(out_dir.join("dt-0.01-quadrotor-states.svg")).expect("readable");
+    for unit in ["[m]", "[m/s]", "[rad]", "[rad/s]"] {
+        assert!(states.contains(unit), "states plot has an axis {unit}");
+    }
     let time_plot =
         std::fs::read_to_string(out_dir.join("dt-0.01-computation-time.svg")).expect("readable");
-    assert!(time_plot.contains("update time [ms]"), "time plot in ms");
+    assert!(
+        time_plot.contains("update time [ms] (log)"),
+        "time plot in ms, log axis"
+    );
+    assert!(
+        time_plot.contains("t_c = dt = 10 ms"),
+        "sampling time reference"
+    );
 }
 
 #[test]

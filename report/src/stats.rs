@@ -88,6 +88,38 @@ pub fn loglog_slope(points: &[(f64, f64)]) -> f64 {
     if sxx == 0.0 { f64::NAN } else { sxy / sxx }
 }
 
+/// The `q`-quantile (nearest rank, `0 <= q <= 1`) of the finite values of `v`; NaN for none.
+pub fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.sort_unstable_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize]
+}
+
+/// Quantiles `qs` of `v` over a centred window of `window` samples (shorter at the ends), one
+/// row per sample: the band of a noisy series such as update times.
+pub fn rolling_quantiles(v: &[f64], window: usize, qs: &[f64]) -> Vec<Vec<f64>> {
+    let half = window.max(1) / 2;
+    let mut out = vec![Vec::with_capacity(v.len()); qs.len()];
+    let mut buf: Vec<f64> = Vec::with_capacity(window + 1);
+    for k in 0..v.len() {
+        let (a, b) = (k.saturating_sub(half), (k + half + 1).min(v.len()));
+        buf.clear();
+        buf.extend(v[a..b].iter().copied().filter(|x| x.is_finite()));
+        buf.sort_unstable_by(f64::total_cmp);
+        for (o, &q) in out.iter_mut().zip(qs) {
+            o.push(if buf.is_empty() {
+                f64::NAN
+            } else {
+                buf[((buf.len() - 1) as f64 * q).round() as usize]
+            });
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -102,6 +134,21 @@ mod tests {
         assert_eq!(t.p99_us, 99.0);
         assert_eq!(t.max_us, 100.0);
         assert_eq!(Timing::of(&[]), Timing::default());
+    }
+
+    #[test]
+    fn rolling_band_ignores_a_spike() {
+        let mut v = vec![1.0; 101];
+        v[50] = 100.0;
+        let band = rolling_quantiles(&v, 21, &[0.1, 0.5, 0.9]);
+        assert_eq!(band.len(), 3);
+        assert!(
+            band[1].iter().all(|&m| m == 1.0),
+            "the median ignores one spike"
+        );
+        assert_eq!(quantile(&v, 1.0), 100.0);
+        assert_eq!(quantile(&v, 0.5), 1.0);
+        assert!(quantile(&[f64::NAN], 0.5).is_nan());
     }
 
     #[test]

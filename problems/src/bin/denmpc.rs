@@ -10,7 +10,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand, ValueEnum};
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc::solver::Shooting;
-use denmpc_problems::report::summary::{RunStats, check_line, check_text, runs_text};
+use denmpc_problems::report::summary::{check_line, check_text, runs_text};
 use denmpc_problems::report::{bench, csv, plot};
 use denmpc_problems::scenarios::{self, Options, Scenario};
 
@@ -234,17 +234,19 @@ fn run(args: RunArgs) -> Result<(), String> {
         .run_with_progress(&mut |k, f| progress.update(k, f))
         .map_err(|e| format!("{}: {e}", scenario.id))?;
 
-    let stats = RunStats::of_prepared(&prepared);
-    print!("{}", runs_text(&scenario, &stats));
+    print!("{}", runs_text(&scenario, &prepared));
     print!("{}", check_text(&prepared.evaluate()));
 
     let derived = (prepared.derived)(&prepared.records());
-    let mut files = csv::write_all(&dir, &prepared, &derived).map_err(|e| e.to_string())?;
-    let (svgs, warnings) = plot::write_all(&dir, &prepared, &derived).map_err(|e| e.to_string())?;
+    let mut taken = Vec::new();
+    let (mut files, warnings) =
+        plot::write_all(&dir, &prepared, &derived, &mut taken).map_err(|e| e.to_string())?;
+    files.extend(
+        csv::write_derived(&dir, &prepared, &derived, &mut taken).map_err(|e| e.to_string())?,
+    );
     for w in warnings {
         eprintln!("denmpc: warning: {w}");
     }
-    files.extend(svgs);
     println!("files in {}:", dir.display());
     for f in &files {
         let name = f.file_name().map_or_else(

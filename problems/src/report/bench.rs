@@ -266,7 +266,7 @@ pub fn scenario(scenario: &Scenario, repeat: usize) -> Result<BenchReport, Scena
         ));
         let mut p = (scenario.build)(&Options::default())?;
         p.run()?;
-        reps.push(RunStats::of_prepared(&p));
+        reps.push(super::summary::stats_of(&p));
     }
     let runs = reps.first().map_or(0, Vec::len);
     let mut report = BenchReport::default();

@@ -17,7 +17,7 @@ use super::common::{
     derived_plot, failed_updates, plant, positions, ran_until, row, schedule_param, series,
     standard_plots, step_at,
 };
-use super::{Check, Prepared, Run, Scenario, ScenarioError};
+use super::{Check, Obstacle, Plot, Prepared, Run, Scenario, ScenarioError};
 use crate::models::Rhmy;
 use crate::terms::{InputLimitsAuxiliary, ObstacleAvoidance};
 
@@ -107,6 +107,14 @@ fn build(options: &Options) -> Result<Prepared, ScenarioError> {
     let changes: Vec<(f64, Vec<f64>)> = TARGETS[1..].iter().map(|&(t, p)| (t, target(p))).collect();
     schedule_param(&mut cl, "uav", "x_des", &changes)?;
     let mut plots = standard_plots(0, "ca", &cl);
+    if let Some(Plot::Run { obstacles, .. }) = plots.first_mut() {
+        // The keep-out sphere's section in the flight plane z = 1.
+        obstacles.push(Obstacle {
+            center: [OBSTACLE[0], OBSTACLE[1]],
+            radius: D_DES,
+            name: "obstacle (d_des)".into(),
+        });
+    }
     plots.push(derived_plot(
         "distance to the obstacle",
         "distance [m]",

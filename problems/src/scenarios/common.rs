@@ -149,58 +149,14 @@ pub fn plant(
     Ok(Plant::new(Box::new(component), x0)?.with_params(&p)?)
 }
 
-/// Standard plots of run `run` (titles prefixed with `label`): every agent's states and
-/// controls, the x-y paths, `||F||` and the update time.
-pub fn standard_plots(run: usize, label: &str, cl: &ClosedLoop) -> Vec<Plot> {
-    let c = cl.composition();
-    let mut plots = Vec::new();
-    let mut agents = Vec::new();
-    for h in c.agents() {
-        let (Ok(Some(name)), Ok(info)) = (c.name(h), c.info(h)) else {
-            continue;
-        };
-        let side = &info.sides[0];
-        let state = |n: &&str| SeriesRef::State {
-            run,
-            agent: name.to_string(),
-            name: n.to_string(),
-        };
-        let control = |n: &&str| SeriesRef::Control {
-            run,
-            agent: name.to_string(),
-            name: n.to_string(),
-        };
-        plots.push(Plot::Time {
-            title: format!("{label} {name} states"),
-            y_label: "state".into(),
-            series: side.states.iter().map(state).collect(),
-        });
-        plots.push(Plot::Time {
-            title: format!("{label} {name} controls"),
-            y_label: "control".into(),
-            series: side.controls.iter().map(control).collect(),
-        });
-        if side.states.contains(&"x") && side.states.contains(&"y") {
-            agents.push((run, name.to_string()));
-        }
-    }
-    if !agents.is_empty() {
-        plots.push(Plot::Path {
-            title: format!("{label} xy path"),
-            agents,
-        });
-    }
-    plots.push(Plot::Time {
-        title: format!("{label} optimality residual"),
-        y_label: "||F||".into(),
-        series: vec![SeriesRef::FNorm(run)],
-    });
-    plots.push(Plot::Time {
-        title: format!("{label} computation time"),
-        y_label: "update time [ms]".into(),
-        series: vec![SeriesRef::UpdateTime(run)],
-    });
-    plots
+/// The standard plots of run `run`: its generic report ([`Plot::Run`]), files prefixed with
+/// `label`.
+pub fn standard_plots(run: usize, label: &str, _cl: &ClosedLoop) -> Vec<Plot> {
+    vec![Plot::Run {
+        run,
+        label: label.to_owned(),
+        obstacles: Vec::new(),
+    }]
 }
 
 /// A state series of an agent, or an error naming what is missing.
@@ -279,6 +235,8 @@ pub fn closed_loop(
     for (h, p) in plants {
         cl.add_plant(h, p)?;
     }
+    // The reports draw the targets as they change.
+    denmpc_report::track_targets(&mut cl)?;
     Ok(cl)
 }
 

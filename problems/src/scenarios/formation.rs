@@ -21,7 +21,7 @@ use super::common::{
     distance, failed_updates, params, plant, positions, ran_until, row, schedule_param, series,
     standard_plots, step_at,
 };
-use super::{Check, Plot, Prepared, Run, Scenario, ScenarioError, SeriesRef};
+use super::{Check, Prepared, Run, Scenario, ScenarioError};
 use crate::fixed::FormationFixed;
 use crate::models::Rhmy;
 use crate::terms::{CollisionAvoidancePair, InputLimitsAuxiliary, InputLimitsBarrier};
@@ -381,36 +381,8 @@ fn build_runtime(options: &Options) -> Result<Prepared, ScenarioError> {
             target: NAMES[2].into(),
         },
     )?;
+    // The report follows the record's segments: UAV 3 is in it from its arrival on.
     let mut plots = standard_plots(0, "formation", &cl);
-    // The standard plots know the agents at build time; UAV 3 joins later.
-    let uav3 = |names: &[&str], state: bool| -> Vec<SeriesRef> {
-        names
-            .iter()
-            .map(|n| {
-                let (run, agent, name) = (0, NAMES[2].to_owned(), (*n).to_owned());
-                if state {
-                    SeriesRef::State { run, agent, name }
-                } else {
-                    SeriesRef::Control { run, agent, name }
-                }
-            })
-            .collect()
-    };
-    plots.push(Plot::Time {
-        title: "formation uav3 states".into(),
-        y_label: "state".into(),
-        series: uav3(&Rhmy::STATES, true),
-    });
-    plots.push(Plot::Time {
-        title: "formation uav3 controls".into(),
-        y_label: "control".into(),
-        series: uav3(&Rhmy::CONTROLS, false),
-    });
-    for p in &mut plots {
-        if let Plot::Path { agents, .. } = p {
-            agents.push((0, NAMES[2].to_owned()));
-        }
-    }
     plots.push(derived_plot(
         "distances between the UAVs",
         "distance [m]",

@@ -115,6 +115,17 @@ impl Prepared {
 /// A plot, drawn from the records (see the `denmpc` command).
 #[derive(Clone, Debug)]
 pub enum Plot {
+    /// The generic report of run `run` ([`denmpc_report::Report`]): states and controls
+    /// per unit with targets and limits, the x-y paths, constraint values, `||F||`, update
+    /// times; files prefixed with `label`.
+    Run {
+        /// Run index.
+        run: usize,
+        /// File prefix and title.
+        label: String,
+        /// Obstacles drawn on the x-y path.
+        obstacles: Vec<Obstacle>,
+    },
     /// Series over time.
     Time {
         /// File stem and title.
@@ -124,13 +135,17 @@ pub enum Plot {
         /// The series.
         series: Vec<SeriesRef>,
     },
-    /// Paths in the x-y plane of the named agents.
-    Path {
-        /// File stem and title.
-        title: String,
-        /// `(run index, agent name)`.
-        agents: Vec<(usize, String)>,
-    },
+}
+
+/// An obstacle on the x-y path plots: a keep-out circle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Centre (x, y) [m].
+    pub center: [f64; 2],
+    /// Radius [m].
+    pub radius: f64,
+    /// Legend entry.
+    pub name: String,
 }
 
 /// A series of a recorded run.
@@ -305,8 +320,5 @@ pub fn find(id: &str) -> Option<Scenario> {
 
 /// The shooting method of an options value (for the command line).
 pub fn shooting_name(s: Shooting) -> &'static str {
-    match s {
-        Shooting::Multiple => "cmscgmres",
-        Shooting::Single => "cgmres",
-    }
+    denmpc_report::summary::solver_name(s)
 }
