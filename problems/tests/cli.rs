@@ -271,3 +271,97 @@ fn check_ends_with_the_counts() {
     assert_eq!(lines[1], "1 passed, 0 failed");
     assert!(o.status.success());
 }
+
+/// The first line of stderr, for one-line usage errors.
+fn first_err_line(o: &Output) -> String {
+    stderr(o).lines().next().unwrap_or("").to_owned()
+}
+
+#[test]
+fn usage_errors_say_what_is_wrong() {
+    // A negative duration is a value, not an option: no "use '-- -1'" tip.
+    let o = denmpc(&["run", "benchmark-physical", "--duration", "-1"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("the duration must be positive and finite, got -1"),
+        "{err}"
+    );
+    assert!(!err.contains("-- -1"), "{err}");
+
+    let o = denmpc(&["bench", "benchmark-physical", "--repeat", "0"]);
+    assert!(!o.status.success());
+    let err = first_err_line(&o);
+    assert!(
+        err.contains("the number of repetitions must be at least 1, got 0"),
+        "{err}"
+    );
+    assert!(!err.contains("18446744073709551615"), "{err}");
+
+    // `--out` naming a file.
+    let dir = TempDir::new("out-file");
+    let file = dir.path().join("results.txt");
+    std::fs::write(&file, "x").expect("file");
+    let o = denmpc(&["run", "benchmark-physical", "--out", file.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("names a file; give a directory"), "{err}");
+    assert!(!err.contains("os error"), "{err}");
+    assert!(stdout(&o).is_empty(), "nothing ran");
+}
+
+#[test]
+fn unknown_names_get_a_suggestion() {
+    for (args, want) in [
+        (&["run", "colision-avoidance"][..], "collision-avoidance"),
+        (&["run", "collision"], "collision-avoidance"),
+        (&["check", "pose-tracking-ardron"], "pose-tracking-ardrone"),
+        (&["bench", "scalng"], "scaling"),
+    ] {
+        let o = denmpc(args);
+        assert!(!o.status.success(), "{args:?}");
+        let err = stderr(&o);
+        assert!(
+            err.contains(&format!("did you mean `{want}`?")),
+            "{args:?}: {err}"
+        );
+    }
+    let o = denmpc(&["run", "zzzz"]);
+    assert!(!stderr(&o).contains("did you mean"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_check_under_other_options_says_it_assumes_the_defaults() {
+    let dir = TempDir::new("cgmres");
+    let o = denmpc(&[
+        "run",
+        "benchmark-physical",
+        "--duration",
+        "1",
+        "--solver",
+        "cgmres",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    // 1 s is shorter than the check needs: it fails, and says it is made for the defaults.
+    assert!(out.contains("check: FAILED"), "{out}");
+    assert!(
+        out.contains("note: the checks hold for the default options")
+            && out.contains("this run used --solver cgmres --duration 1"),
+        "{out}"
+    );
+    // The defaults pass without the note.
+    let dir = TempDir::new("defaults");
+    let o = denmpc(&[
+        "run",
+        "benchmark-physical",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    let out = stdout(&o);
+    assert!(out.contains("check: PASSED"), "{out}");
+    assert!(!out.contains("note: the checks hold"), "{out}");
+}

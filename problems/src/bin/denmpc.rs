@@ -58,7 +58,7 @@ struct RunArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Simulated duration in seconds [default: the scenario's].
-    #[arg(long, value_name = "S", value_parser = parse_duration)]
+    #[arg(long, value_name = "S", value_parser = parse_duration, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Solver: CMSC/GMRES (multiple shooting) or C/GMRES (single shooting).
     #[arg(long, value_enum, default_value_t = SolverArg::Cmscgmres)]
@@ -75,7 +75,7 @@ struct BenchArgs {
     json: bool,
     /// Repetitions; rows report medians [default: 1 for scenarios, 30 for
     /// formation-fixed-vs-modular and event-cost, 3 for scaling].
-    #[arg(long, value_name = "R", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "R", value_parser = parse_repeat, allow_negative_numbers = true)]
     repeat: Option<u64>,
 }
 
@@ -118,6 +118,29 @@ fn parse_duration(s: &str) -> Result<f64, String> {
     }
 }
 
+fn parse_repeat(s: &str) -> Result<u64, String> {
+    match s.parse::<u64>() {
+        Ok(0) => Err("the number of repetitions must be at least 1, got 0".to_owned()),
+        Ok(r) => Ok(r),
+        Err(_) => Err(format!(
+            "`{s}` is not a number of repetitions (a whole number, at least 1)"
+        )),
+    }
+}
+
+/// `; did you mean `x`?` for the name closest to `name` among `candidates` (by edit distance,
+/// else the one candidate containing it), or nothing.
+fn did_you_mean<'a>(name: &str, candidates: impl Iterator<Item = &'a str> + Clone) -> String {
+    let close = denmpc::compose::closest(name, candidates.clone()).or_else(|| {
+        let mut containing = candidates.filter(|c| !name.is_empty() && c.contains(name));
+        match (containing.next(), containing.next()) {
+            (Some(c), None) => Some(c),
+            _ => None,
+        }
+    });
+    close.map_or_else(String::new, |c| format!("; did you mean `{c}`?"))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -140,7 +163,13 @@ fn main() -> ExitCode {
 }
 
 fn find(id: &str) -> Result<Scenario, String> {
-    scenarios::find(id).ok_or_else(|| format!("unknown scenario `{id}` (see `denmpc list`)"))
+    scenarios::find(id).ok_or_else(|| {
+        let all = scenarios::all();
+        format!(
+            "unknown scenario `{id}`{} (see `denmpc list`)",
+            did_you_mean(id, all.iter().map(|s| s.id))
+        )
+    })
 }
 
 fn list() {
@@ -194,6 +223,12 @@ impl Progress {
 
 /// Creates `dir` and makes sure a file can be written there before anything runs.
 fn prepare_dir(dir: &Path) -> Result<(), String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "--out {} names a file; give a directory (it is created if needed)",
+            dir.display()
+        ));
+    }
     let fail =
         |e: std::io::Error| format!("cannot write to output directory {}: {e}", dir.display());
     std::fs::create_dir_all(dir).map_err(fail)?;
@@ -235,7 +270,26 @@ fn run(args: RunArgs) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", scenario.id))?;
 
     print!("{}", runs_text(&scenario, &prepared));
-    print!("{}", check_text(&prepared.evaluate()));
+    let check = prepared.evaluate();
+    print!("{}", check_text(&check));
+    if !check.passed() && options != Options::default() {
+        let mut used = Vec::new();
+        if options.shooting != Options::default().shooting {
+            used.push(format!(
+                "--solver {}",
+                scenarios::shooting_name(options.shooting)
+            ));
+        }
+        if let Some(d) = options.duration {
+            used.push(format!("--duration {d}"));
+        }
+        println!(
+            "  note: the checks hold for the default options (solver cmscgmres, the scenario's {} s); this run used {}, so a failed item may reflect the options rather than a fault (`denmpc check {}` checks the defaults)",
+            scenario.duration,
+            used.join(" "),
+            scenario.id
+        );
+    }
 
     let derived = (prepared.derived)(&prepared.records());
     let mut taken = Vec::new();
@@ -313,7 +367,10 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
         Some(name) => match bench::EXTRA_TARGETS.iter().find(|t| t.0 == name) {
             Some(t) => vec![Target::Extra(t.0)],
             None => vec![Target::Scenario(scenarios::find(name).ok_or_else(|| {
-                format!("unknown benchmark target `{name}` (a scenario id of `denmpc list` or one of: {})",
+                let all = scenarios::all();
+                let names = all.iter().map(|s| s.id).chain(bench::EXTRA_TARGETS.iter().map(|t| t.0));
+                format!("unknown benchmark target `{name}`{} (a scenario id of `denmpc list` or one of: {})",
+                    did_you_mean(name, names),
                     bench::EXTRA_TARGETS.map(|t| t.0).join(", "))
             })?)],
         },
