@@ -17,7 +17,6 @@
 //! composition, agents, N, kmax, updates, mean/p50/p99/max µs, allocations per update), shown
 //! as a table or as JSON lines, plus notes for people.
 
-use std::fmt::Write as _;
 use std::time::{Duration, Instant};
 
 use denmpc::alloc_counter::allocations;
@@ -67,35 +66,33 @@ pub enum Value {
 }
 
 impl Value {
-    fn json(&self) -> String {
+    /// As a JSON value (non-finite numbers become `null`, which JSON has instead of NaN).
+    fn json(&self) -> serde_json::Value {
         match self {
-            Self::Num(v) if v.is_finite() => format!("{v}"),
-            Self::Num(_) => "null".to_owned(),
-            Self::Int(v) => v.to_string(),
-            Self::Str(s) => json_string(s),
+            Self::Num(v) => {
+                serde_json::Number::from_f64(*v).map_or(serde_json::Value::Null, Into::into)
+            }
+            Self::Int(v) => (*v).into(),
+            Self::Str(s) => s.as_str().into(),
         }
     }
 }
 
-/// A JSON string literal.
-pub fn json_string(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 2);
-    out.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            '\r' => out.push_str("\\r"),
-            '\t' => out.push_str("\\t"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "\\u{:04x}", c as u32);
-            }
-            c => out.push(c),
+/// A JSON object of `fields`, in their order, on one line. Keys and values are written by
+/// serde_json (escaping of quotes, backslashes, control characters), the object's braces and
+/// separators here so that the keys keep the order given (serde_json's map is sorted).
+pub fn json_object(fields: &[(&str, serde_json::Value)]) -> String {
+    let mut s = String::from("{");
+    for (k, (key, value)) in fields.iter().enumerate() {
+        if k > 0 {
+            s.push(',');
         }
+        s.push_str(&serde_json::Value::from(*key).to_string());
+        s.push(':');
+        s.push_str(&value.to_string());
     }
-    out.push('"');
-    out
+    s.push('}');
+    s
 }
 
 /// One measured configuration.
@@ -132,29 +129,25 @@ impl BenchRow {
     /// extra keys).
     pub fn to_json(&self) -> String {
         let t = &self.timing;
-        let num = |v: f64| Value::Num(v).json();
-        let mut s = format!(
-            "{{\"scenario\":{},\"solver\":{},\"composition\":{},\"agents\":{},\"N\":{},\"kmax\":{},\"updates\":{},\"mean_us\":{},\"p50_us\":{},\"p99_us\":{},\"max_us\":{},\"allocs_per_update\":{},\"run\":{},\"thesis_tc\":{}",
-            json_string(&self.scenario),
-            json_string(self.solver),
-            json_string(self.composition),
-            self.agents,
-            self.stages,
-            self.kmax,
-            self.updates,
-            num(round3(t.mean_us)),
-            num(round3(t.p50_us)),
-            num(round3(t.p99_us)),
-            num(round3(t.max_us)),
-            num(round3(self.allocs_per_update)),
-            json_string(&self.run),
-            json_string(&self.thesis),
-        );
-        for (k, v) in &self.extra {
-            let _ = write!(s, ",{}:{}", json_string(k), v.json());
-        }
-        s.push('}');
-        s
+        let num = |v: f64| Value::Num(round3(v)).json();
+        let mut fields: Vec<(&str, serde_json::Value)> = vec![
+            ("scenario", self.scenario.as_str().into()),
+            ("solver", self.solver.into()),
+            ("composition", self.composition.into()),
+            ("agents", self.agents.into()),
+            ("N", self.stages.into()),
+            ("kmax", self.kmax.into()),
+            ("updates", self.updates.into()),
+            ("mean_us", num(t.mean_us)),
+            ("p50_us", num(t.p50_us)),
+            ("p99_us", num(t.p99_us)),
+            ("max_us", num(t.max_us)),
+            ("allocs_per_update", num(self.allocs_per_update)),
+            ("run", self.run.as_str().into()),
+            ("thesis_tc", self.thesis.as_str().into()),
+        ];
+        fields.extend(self.extra.iter().map(|(k, v)| (*k, v.json())));
+        json_object(&fields)
     }
 
     fn of_stats(scenario: &Scenario, r: &RunStats) -> Self {
@@ -1116,4 +1109,62 @@ pub fn event_cost(repeat: usize) -> Result<BenchReport, String> {
         "event-cost: {repeat} repetitions; times are per event (the row's updates column counts events); the warm event phase includes the composition changes, the new plant, the record's new segment, prepare_events and adopt_layout; the cold restart includes building the 3-agent loop and its zero-horizon initialisation"
     ));
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(scenario: &str) -> BenchRow {
+        BenchRow {
+            scenario: scenario.to_owned(),
+            run: "main".into(),
+            solver: "cmscgmres",
+            composition: "modular",
+            agents: 2,
+            stages: 10,
+            kmax: 5,
+            updates: 100,
+            timing: Timing {
+                count: 100,
+                mean_us: 12.3456,
+                p50_us: 10.0,
+                p99_us: f64::NAN,
+                max_us: 40.0,
+            },
+            allocs_per_update: 0.0,
+            thesis: "mean 0.77 ms".into(),
+            extra: vec![
+                ("note", Value::Str("tab\there".into())),
+                ("ratio", Value::Num(f64::INFINITY)),
+                ("count", Value::Int(7)),
+            ],
+        }
+    }
+
+    #[test]
+    fn json_lines_parse_back_with_every_character() {
+        // Quotes, backslashes, control characters and non-ASCII text survive the escaping.
+        let name = "a \"quoted\" back\\slash, new\nline, bell \u{7}, é, 🚁";
+        let line = row(name).to_json();
+        assert!(!line.contains('\n'), "one line: {line}");
+        let v: serde_json::Value = serde_json::from_str(&line).expect("valid JSON");
+        assert_eq!(v["scenario"], name);
+        assert_eq!(v["note"], "tab\there");
+        assert_eq!(v["mean_us"], 12.346);
+        assert!(v["p99_us"].is_null(), "NaN is null");
+        assert!(v["ratio"].is_null(), "infinity is null");
+        assert_eq!(v["count"], 7);
+        assert_eq!(v["N"], 10);
+        // The keys of the issue first, in order.
+        assert!(line.starts_with("{\"scenario\":"), "{line}");
+        let keys: Vec<&str> = ["scenario", "solver", "composition", "agents", "N", "kmax"]
+            .into_iter()
+            .collect();
+        let pos: Vec<usize> = keys
+            .iter()
+            .map(|k| line.find(&format!("\"{k}\":")).unwrap())
+            .collect();
+        assert!(pos.windows(2).all(|w| w[0] < w[1]), "{line}");
+    }
 }
