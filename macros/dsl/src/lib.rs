@@ -31,6 +31,10 @@
 //! ```
 //!
 //! - `state`, `control`: named scalars; `states`, `controls` are the whole vectors; `t` is time.
+//!   A name may carry its unit in brackets, `state x [m], v [m/s], w [rad/s^2];`,
+//!   `control tau [N m];` (names, integers and `/ * ^ - .`); units change nothing in the
+//!   mathematics, they reach `ComponentInfo` (`Side::state_units`, `""` where none is given)
+//!   so that reports label and group their plots by unit.
 //! - `param name = default`: a runtime parameter (scalar or vector, by its default), changeable
 //!   by events without recompiling.
 //! - `let name = expr;` binds an intermediate value (scalar, vector `[a, b]`, matrix

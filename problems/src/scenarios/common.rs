@@ -405,7 +405,9 @@ pub fn params_from(
     let mut p = base.to_vec();
     for (name, values) in overrides {
         let pi = info.param(name).ok_or_else(|| {
-            ScenarioError::Setup(format!("{} has no parameter `{name}`", info.name))
+            let close = denmpc::compose::closest(name, info.params.iter().map(|p| p.name));
+            let hint = close.map_or_else(String::new, |c| format!("; did you mean `{c}`?"));
+            ScenarioError::Setup(format!("{} has no parameter `{name}`{hint}", info.name))
         })?;
         if pi.len != values.len() {
             return Err(ScenarioError::Setup(format!(
@@ -492,5 +494,22 @@ pub fn check_input_limits(c: &mut Check, r: &Record, agents: &[&str]) {
             max_abs_control(r, a, &["ux", "uy", "uz", "uw"]),
             1.0,
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::Rhmy;
+
+    #[test]
+    fn parameter_typos_get_a_suggestion() {
+        let e = params(&Rhmy, &[("x_dse", &[0.0; 6])]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "Rhmy has no parameter `x_dse`; did you mean `x_des`?"
+        );
+        let e = params(&Rhmy, &[("speed", &[1.0])]).unwrap_err();
+        assert_eq!(e.to_string(), "Rhmy has no parameter `speed`");
     }
 }
