@@ -46,11 +46,22 @@ pub(crate) fn label(c: &Composition, h: Handle) -> String {
     }
 }
 
-/// How reports name component `h`: its given name, else its type and handle.
+/// How reports name component `h`: its given name, else its type and the agents it is on
+/// (`InputLimits on uav1`, `CollisionAvoidance uav1-uav2`).
 pub(crate) fn component_label(c: &Composition, h: Handle) -> String {
     match (c.name(h), c.info(h)) {
         (Ok(Some(n)), _) => n.to_owned(),
-        (_, Ok(info)) => format!("{} {h}", info.name),
+        (_, Ok(info)) => {
+            let agents: Vec<String> = match c.attached(h) {
+                Ok(a) => a.into_iter().flatten().map(|a| label(c, a)).collect(),
+                Err(_) => Vec::new(),
+            };
+            match agents.as_slice() {
+                [] => format!("{} {h}", info.name),
+                [a] => format!("{} on {a}", info.name),
+                many => format!("{} {}", info.name, many.join("-")),
+            }
+        }
         _ => h.to_string(),
     }
 }

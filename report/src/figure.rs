@@ -31,8 +31,10 @@ pub enum Stroke {
 pub enum Colour {
     /// Entry `k` (modulo ten) of the "tab10" palette.
     Palette(usize),
-    /// Mid grey (raw data behind a band, event markers).
+    /// Mid grey (shared limits, event markers).
     Grey,
+    /// Light grey (raw data behind a band and its median).
+    LightGrey,
     /// Red (the sampling-time reference, refused events).
     Red,
     /// Black (obstacles, the zero line of constraints).
@@ -221,6 +223,7 @@ fn rgb(c: Colour) -> RGBColor {
     match c {
         Colour::Palette(k) => PALETTE[k % PALETTE.len()],
         Colour::Grey => RGBColor(150, 150, 150),
+        Colour::LightGrey => RGBColor(205, 205, 205),
         Colour::Red => RGBColor(200, 30, 30),
         Colour::Black => RGBColor(20, 20, 20),
     }
@@ -352,13 +355,15 @@ fn panel_ys(p: &Panel) -> Vec<f64> {
     ys
 }
 
-fn panel_xs(p: &Panel) -> Vec<f64> {
+/// Every abscissa a panel draws; time panels (`all`) span their lines' whole time axis, so
+/// that an agent present for part of the run is seen against the whole run.
+fn panel_xs(p: &Panel, all: bool) -> Vec<f64> {
     let mut xs: Vec<f64> = Vec::new();
     for l in &p.lines {
         xs.extend(
             l.x.iter()
                 .zip(&l.y)
-                .filter(|(_, y)| y.is_finite())
+                .filter(|(_, y)| all || y.is_finite())
                 .map(|(x, _)| *x),
         );
     }
@@ -400,7 +405,7 @@ pub fn render_svg(fig: &Figure, path: &Path) -> Result<(), String> {
     let x_range = if fig.path {
         None
     } else {
-        let xs: Vec<f64> = fig.panels.iter().flat_map(panel_xs).collect();
+        let xs: Vec<f64> = fig.panels.iter().flat_map(|p| panel_xs(p, true)).collect();
         Some(bounds(xs.into_iter()))
     };
     let areas = root.split_evenly((n, 1));
@@ -423,7 +428,7 @@ fn draw_panel(
     let (w, h) = area.dim_in_pixel();
     let width = f64::from(w.saturating_sub(y_area + 2 * margin).max(50));
     let height = f64::from(h.saturating_sub(x_area + 2 * margin).max(50));
-    let (mut x0, mut x1) = x_range.unwrap_or_else(|| bounds(panel_xs(panel).into_iter()));
+    let (mut x0, mut x1) = x_range.unwrap_or_else(|| bounds(panel_xs(panel, false).into_iter()));
     let (mut y0, mut y1) = bounds(panel_ys(panel).into_iter());
     if fig.path {
         let aspect = width / height;
@@ -473,6 +478,18 @@ fn draw_panel(
 
     let (half_px_x, half_px_y) = (0.5 * (x1 - x0) / width, 0.5 * (y1 - y0) / height);
     let mut legend = false;
+    // Raw data (light grey) below the bands, everything else above them.
+    let (back, front): (Vec<&Line>, Vec<&Line>) = panel
+        .lines
+        .iter()
+        .partition(|l| l.colour == Colour::LightGrey);
+    draw_lines(
+        &mut chart,
+        &back,
+        log_y,
+        (half_px_x, half_px_y),
+        &mut legend,
+    )?;
     for b in &panel.bands {
         let colour = rgb(b.colour);
         let pts: Vec<(f64, f64, f64)> =
@@ -503,32 +520,13 @@ fn draw_panel(
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 22, y + 5)], fill.filled()));
         legend = true;
     }
-    for line in &panel.lines {
-        let colour = rgb(line.colour);
-        let style = colour.stroke_width(line.width);
-        let mut labelled = line.name.is_none();
-        for seg in segments(&line.x, &line.y, log_y) {
-            let seg = thin(&seg, half_px_x, half_px_y);
-            let drawn = if seg.len() == 1 {
-                // A lone point between gaps: a dot, so that it does not vanish.
-                chart.draw_series(std::iter::once(Circle::new(seg[0], 2, style.filled())))?
-            } else {
-                match line.stroke {
-                    Stroke::Solid => chart.draw_series(LineSeries::new(seg, style))?,
-                    Stroke::Dashed => chart.draw_series(DashedLineSeries::new(seg, 9, 5, style))?,
-                    Stroke::Dotted => chart.draw_series(DashedLineSeries::new(seg, 2, 4, style))?,
-                }
-            };
-            if !labelled && let Some(name) = &line.name {
-                let stroke = line.stroke;
-                drawn
-                    .label(name.as_str())
-                    .legend(move |(x, y)| legend_line(x, y, stroke, style));
-                labelled = true;
-                legend = true;
-            }
-        }
-    }
+    draw_lines(
+        &mut chart,
+        &front,
+        log_y,
+        (half_px_x, half_px_y),
+        &mut legend,
+    )?;
     for h in &panel.hlines {
         let y = to_axis(h.y, log_y);
         if !y.is_finite() {
@@ -599,6 +597,43 @@ fn draw_panel(
     Ok(())
 }
 
+/// Draws `lines` (the segments between non-finite values, thinned to half a pixel).
+fn draw_lines<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    lines: &[&Line],
+    log_y: bool,
+    (half_px_x, half_px_y): (f64, f64),
+    legend: &mut bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    for line in lines {
+        let colour = rgb(line.colour);
+        let style = colour.stroke_width(line.width);
+        let mut labelled = line.name.is_none();
+        for seg in segments(&line.x, &line.y, log_y) {
+            let seg = thin(&seg, half_px_x, half_px_y);
+            let drawn = if seg.len() == 1 {
+                // A lone point between gaps: a dot, so that it does not vanish.
+                chart.draw_series(std::iter::once(Circle::new(seg[0], 2, style.filled())))?
+            } else {
+                match line.stroke {
+                    Stroke::Solid => chart.draw_series(LineSeries::new(seg, style))?,
+                    Stroke::Dashed => chart.draw_series(DashedLineSeries::new(seg, 9, 5, style))?,
+                    Stroke::Dotted => chart.draw_series(DashedLineSeries::new(seg, 2, 4, style))?,
+                }
+            };
+            if !labelled && let Some(name) = &line.name {
+                let stroke = line.stroke;
+                drawn
+                    .label(name.as_str())
+                    .legend(move |(x, y)| legend_line(x, y, stroke, style));
+                labelled = true;
+                *legend = true;
+            }
+        }
+    }
+    Ok(())
+}
+
 fn legend_line<'b>(
     x: i32,
     y: i32,
@@ -662,7 +697,7 @@ fn draw_events(
         if first && e.t - last_label > 0.04 * (x1 - x0) {
             chart.draw_series(std::iter::once(Text::new(
                 e.label.clone(),
-                (e.t + 0.004 * (x1 - x0), y1),
+                (e.t + 0.008 * (x1 - x0), y1),
                 ("sans-serif", 12)
                     .into_font()
                     .transform(FontTransform::Rotate90)

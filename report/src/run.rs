@@ -611,7 +611,7 @@ impl<'a> Report<'a> {
             name: Some("each update".into()),
             x: t.to_vec(),
             y: ms,
-            colour: Colour::Grey,
+            colour: Colour::LightGrey,
             stroke: Stroke::Solid,
             width: 1,
         });

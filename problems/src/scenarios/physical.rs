@@ -48,6 +48,7 @@ fn closed_loop(dt: f64, options: &Options) -> Result<ClosedLoop, ScenarioError> 
     };
     let mut cl = ClosedLoop::new(c, tuning.settings(options))?;
     cl.add_plant(a, p)?;
+    denmpc_report::track_targets(&mut cl)?;
     Ok(cl)
 }
 
