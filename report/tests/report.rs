@@ -328,3 +328,81 @@ fn a_struggling_run_says_so_with_causes() {
     let text = Report::new(&good).diagnosis().to_string();
     assert!(!text.contains("stays large"), "{text}");
 }
+
+#[test]
+fn tracking_twice_records_once() {
+    let mut c = Composition::new();
+    let puck = c
+        .add_agent(Box::new(Puck), AddOptions::named("puck"))
+        .unwrap();
+    let mut cl = ClosedLoop::new(c, settings()).unwrap();
+    cl.add_plant(puck, Plant::new(Box::new(Puck), &[0.0; 4]).unwrap())
+        .unwrap();
+    track_targets(&mut cl).unwrap();
+    track_targets(&mut cl).unwrap();
+    cl.track_param("puck", "x_des").unwrap();
+    cl.run(0.05).unwrap();
+    let csv = cl.record().to_csv();
+    let header = csv.lines().next().unwrap();
+    assert_eq!(header.matches("puck.x_des[0]").count(), 1, "{header}");
+    assert_eq!(cl.record().tracked().count(), 2, "x_des and u_des");
+}
+
+/// A hand-written agent whose side declares units for some states only: refused.
+struct HalfUnits;
+
+static HALF_UNITS: denmpc::component::ComponentInfo = denmpc::component::ComponentInfo {
+    name: "HalfUnits",
+    doc: "",
+    kind: denmpc::component::Kind::Agent,
+    sides: &[denmpc::component::Side {
+        name: "own",
+        states: &["p", "v"],
+        controls: &["f"],
+        state_units: &["m"],
+        control_units: &[],
+    }],
+    params: &[],
+    default_params: &[],
+    equalities: &[],
+    n_eq: 0,
+    inequalities: &[],
+    n_in: 0,
+};
+
+impl denmpc::Component for HalfUnits {
+    fn info(&self) -> &'static denmpc::component::ComponentInfo {
+        &HALF_UNITS
+    }
+    fn dynamics(&self, at: &denmpc::component::Point<'_>, dx: &mut [f64]) {
+        dx[0] = at.x[0][1];
+        dx[1] = at.u[0][0];
+    }
+    fn residuals(&self, _: &denmpc::component::Point<'_>, _: &mut [f64], _: &mut [f64]) {}
+    fn stage_gradient(
+        &self,
+        _: &denmpc::component::Point<'_>,
+        _: &denmpc::component::Multipliers<'_>,
+        _: denmpc::component::Gradient<'_>,
+    ) {
+    }
+    fn final_gradient(&self, _: &denmpc::component::Point<'_>, _: [&mut [f64]; 2]) {}
+    fn stage_cost(&self, _: &denmpc::component::Point<'_>) -> f64 {
+        0.0
+    }
+    fn final_cost(&self, _: &denmpc::component::Point<'_>) -> f64 {
+        0.0
+    }
+}
+
+#[test]
+fn units_of_the_wrong_length_are_refused() {
+    let mut c = Composition::new();
+    let e = c
+        .add_agent(Box::new(HalfUnits), AddOptions::named("cart"))
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "inconsistent component description of `cart` (HalfUnits): side `own` has 1 state units for 2 states (give one per name, or none)"
+    );
+}
