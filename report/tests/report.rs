@@ -69,10 +69,23 @@ fn settings() -> Settings {
 
 /// The puck goes to (2, 0), then to (2, 1) from t = 3 s.
 fn run(settings: Settings, duration: f64) -> ClosedLoop {
+    run_weighted(settings, duration, None)
+}
+
+/// [`run`] with other weights `(weight_x, weight_u)`.
+fn run_weighted(
+    settings: Settings,
+    duration: f64,
+    weights: Option<([f64; 4], [f64; 2])>,
+) -> ClosedLoop {
     let mut c = Composition::new();
     let puck = c
         .add_agent(Box::new(Puck), AddOptions::named("puck"))
         .unwrap();
+    if let Some((wx, wu)) = weights {
+        c.set_param(puck, "weight_x", &wx).unwrap();
+        c.set_param(puck, "weight_u", &wu).unwrap();
+    }
     let mut x_des = vec![2.0, 0.0, 0.0, 0.0];
     c.set_param(puck, "x_des", &x_des).unwrap();
     c.add_constraint(Box::new(AccelBox), puck, AddOptions::named("box"))
@@ -315,6 +328,16 @@ fn a_struggling_run_says_so_with_causes() {
     );
     assert!(text.contains("||F|| stays large"), "{text}");
     assert!(text.contains("zeta dt = 0.005 is small"), "{text}");
+
+    assert!(!text.contains("badly scaled"), "weights 0.1 to 1: {text}");
+
+    // Weights over six decades are named as a likely cause.
+    let scaled = run_weighted(bad, 2.0, Some(([1e3, 1e3, 0.0, 0.0], [1e-3, 1e-3])));
+    let text = Report::new(&scaled).diagnosis().to_string();
+    assert!(
+        text.contains("badly scaled weights: the cost weights range from 1.0e-3 to 1.0e3"),
+        "{text}"
+    );
 
     // The runtime's summary in words.
     let s = cl.summary().to_string();
