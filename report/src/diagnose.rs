@@ -246,6 +246,18 @@ impl Diagnosis {
                 )
             };
             let mut causes = Vec::new();
+            if grows && !large {
+                if let Some(last) = cl.event_log().last() {
+                    causes.push(format!(
+                        "a change the continuation is still absorbing: {} event(s), the last at t = {:.3} s",
+                        cl.event_log().len(),
+                        last.t
+                    ));
+                }
+                causes.push(
+                    "a disturbance or model mismatch in the plant that the prediction model does not know".into(),
+                );
+            }
             if zeta_dt > 1.0 {
                 causes.push(format!(
                     "zeta dt = {zeta_dt:.3} > 1: past the stability edge of the explicit continuation step; lower zeta or dt"
