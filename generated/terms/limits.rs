@@ -362,6 +362,7 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
                 p,
                 &cin,
                 w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
                 &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );
@@ -764,6 +765,7 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
                 p,
                 &cin,
                 w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
                 &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );
@@ -1166,6 +1168,7 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
                 p,
                 &cin,
                 w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
                 &mut weight,
                 a.residual.get_mut(aux..aux + NAUX)?,
             );

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use super::condensing::{Grid, Layout, condense, residuals};
 use super::events::EventState;
 use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
-use super::init::{InitInfo, Newton};
+use super::init::{InitInfo, InitialGuess, Newton};
 use super::settings::{Settings, SettingsError, Shooting, Warning};
 use crate::ocp::{Ocp, OcpDims};
 
@@ -137,6 +137,8 @@ pub enum InitError {
     NonFiniteMeasurement,
     /// The OCP produced a NaN or an infinity during the zero-horizon solve or the condensing.
     NonFiniteResidual,
+    /// The initial guess contains a NaN or an infinity.
+    NonFiniteGuess,
     /// A vector argument has the wrong length.
     DimensionMismatch {
         /// Which argument.
@@ -162,6 +164,7 @@ impl fmt::Display for InitError {
             Self::NonFiniteResidual => {
                 f.write_str("the OCP produced a non-finite value during initialisation")
             }
+            Self::NonFiniteGuess => f.write_str("the initial guess is not finite"),
             Self::DimensionMismatch {
                 what,
                 expected,
@@ -234,9 +237,14 @@ pub(super) struct Work {
     pub(super) f0: Vec<f64>,
     /// `F' = F(U, S(U, Z', x_0', t'), x_0', t')`.
     pub(super) fp: Vec<f64>,
-    /// GMRES right-hand side.
+    /// GMRES right-hand side (reduced: `N nr`).
     pub(super) b: Vec<f64>,
-    /// `F` of the final condensation (unused values).
+    /// The reduced `Udot`, GMRES's unknown (`N nr`).
+    pub(super) ur: Vec<f64>,
+    /// `Z'_a = (1 - h zeta) E_a`: the aux rows' target residuals (`N nw`, aux entries read).
+    pub(super) za: Vec<f64>,
+    /// `F` of a condensation along a direction (the GMRES operator's, then the final one's,
+    /// whose aux part holds the condensed aux values).
     pub(super) fs: Vec<f64>,
     /// `U + h v`.
     pub(super) us: Vec<f64>,
@@ -251,7 +259,7 @@ pub(super) struct Work {
 
 impl Work {
     pub(super) fn new(dims: OcpDims, d: Layout) -> Self {
-        let (nu, nx) = (d.nu_total(), d.nx_total());
+        let (nu, nx, nr) = (d.nu_total(), d.nx_total(), d.nr_total());
         let v = |n| vec![0.0; n];
         Self {
             u: v(nu),
@@ -264,7 +272,9 @@ impl Work {
             control: v(dims.nu),
             f0: v(nu),
             fp: v(nu),
-            b: v(nu),
+            b: v(nr),
+            ur: v(nr),
+            za: v(nu),
             fs: v(nu),
             us: v(nu),
             z: v(nx),
@@ -315,6 +325,51 @@ pub(super) fn norm(a: &[f64]) -> f64 {
     a.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
+// The reduced vectors of GMRES hold the leading `nr` entries of every stage (controls and
+// equality multipliers); with `nr == nw` (no aux variables) they are the whole vectors.
+
+/// `out` = the reduced part of `full` (`N nw` -> `N nr`).
+fn gather(d: Layout, full: &[f64], out: &mut [f64]) {
+    for (o, f) in out.chunks_exact_mut(d.nr).zip(full.chunks_exact(d.nw)) {
+        o.copy_from_slice(&f[..d.nr]);
+    }
+}
+
+/// The reduced part of `full` set from `reduced` (`N nr` -> `N nw`, aux entries kept).
+fn scatter(d: Layout, reduced: &[f64], full: &mut [f64]) {
+    for (f, r) in full.chunks_exact_mut(d.nw).zip(reduced.chunks_exact(d.nr)) {
+        f[..d.nr].copy_from_slice(r);
+    }
+}
+
+/// `out` = the reduced part of `a - b`.
+fn gather_difference(d: Layout, a: &[f64], b: &[f64], out: &mut [f64]) {
+    for ((o, a), b) in out
+        .chunks_exact_mut(d.nr)
+        .zip(a.chunks_exact(d.nw))
+        .zip(b.chunks_exact(d.nw))
+    {
+        for ((o, a), b) in o.iter_mut().zip(a).zip(b) {
+            *o = a - b;
+        }
+    }
+}
+
+/// `us = u + h v` on the reduced entries (`v` reduced), the aux entries of `u` unchanged (they
+/// are the reference values of the condensing).
+fn displace(d: Layout, u: &[f64], h: f64, v: &[f64], us: &mut [f64]) {
+    for ((s, ul), vl) in us
+        .chunks_exact_mut(d.nw)
+        .zip(u.chunks_exact(d.nw))
+        .zip(v.chunks_exact(d.nr))
+    {
+        for ((s, ui), vi) in s.iter_mut().zip(ul).zip(vl) {
+            *s = ui + h * vi;
+        }
+        s[d.nr..].copy_from_slice(&ul[d.nr..]);
+    }
+}
+
 /// The continuation NMPC solver (algorithm.md §3): CMSC/GMRES or C/GMRES on an [`Ocp`].
 ///
 /// Unknowns: `U = (w_0, .., w_{N-1})`, for multiple shooting also `X = (x_1, lambda_1, ..,
@@ -330,6 +385,12 @@ pub(super) fn norm(a: &[f64]) -> f64 {
 /// X    <- X + (dt/h) (S(U + h Udot, Z', x_0', t') - X)
 /// U    <- U + dt Udot,   then Ocp::project on every stage
 /// ```
+///
+/// The auxiliary variables of inequality methods are condensed like `X`: their rows' residual
+/// `E_a` on entry gets the target `Z'_a = (1 - h zeta) E_a`, every `S` above evaluates each
+/// stage at the aux values meeting it in closed form ([`Ocp::stage`]), GMRES solves for the
+/// controls and equality multipliers of `Udot` only ([`Solver::gmres_dimension`]), and the aux
+/// part of `Udot` is the difference quotient of the condensed aux values along it.
 ///
 /// Single shooting drops `X` from the iteration (`X = S(U, 0, x_0, t)`, `Z' = 0`). Horizon
 /// `T(t) = T_f (1 - exp(-alpha (t - t_0)))`, stages `dtau = T / N`, nodes `tau_l = t + l dtau`
@@ -359,12 +420,8 @@ impl Solver {
     /// warnings of [`Settings::validate`] are kept in [`Solver::warnings`].
     pub fn new(dims: OcpDims, settings: Settings) -> Result<Self, SettingsError> {
         let warnings = settings.validate()?;
-        let layout = Layout {
-            nx: dims.nx,
-            nw: dims.nw(),
-            n: settings.stages,
-        };
-        let n = layout.nu_total();
+        let layout = Layout::new(dims, settings.stages);
+        let n = layout.nr_total();
         // Exact arithmetic exhausts the Krylov space after n iterations.
         let kmax = settings.kmax.min(n);
         Ok(Self {
@@ -416,6 +473,7 @@ impl Solver {
     /// rows of `F_0(x_0, w, dV/dx(x_0)) = 0` from [`Ocp::initial_guess`], the aux part of `w`
     /// set in closed form by [`Ocp::init_aux`] in every evaluation; then `w_l = w` for all
     /// stages, `X = S(U, 0, x_0, t_0)`, `Udot = 0`, and the horizon clock starts at `t0`.
+    /// [`Solver::initialize_with`] starts from other guesses.
     ///
     /// Does not allocate. A Newton solve that does not reach [`Settings::init_tol`] still
     /// initialises the solver (`converged == false` in the info); errors leave the solver as it
@@ -426,9 +484,41 @@ impl Solver {
         t0: f64,
         x0: &[f64],
     ) -> Result<InitInfo, InitError> {
+        self.initialize_with(ocp, t0, x0, InitialGuess::Ocp)
+    }
+
+    /// [`Solver::initialize`] from `guess`: the OCP's guess, given controls for every stage
+    /// (refined by the zero-horizon solve unless [`Settings::init_max_iterations`] is 0), or a
+    /// whole control trajectory used as it is. Recoveries inside later updates re-initialise
+    /// from the OCP's guess. A guess of the wrong length or with non-finite entries is refused
+    /// ([`InitError::DimensionMismatch`] with `what: "guess"`, [`InitError::NonFiniteGuess`]).
+    pub fn initialize_with<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t0: f64,
+        x0: &[f64],
+        guess: InitialGuess<'_>,
+    ) -> Result<InitInfo, InitError> {
         self.check_input(ocp.dims(), t0, x0)?;
+        let expected = match guess {
+            InitialGuess::Ocp => None,
+            InitialGuess::Controls(c) => Some((c, self.dims.nu)),
+            InitialGuess::Trajectory(c) => Some((c, self.dims.nu * self.layout.n)),
+        };
+        if let Some((c, expected)) = expected {
+            if c.len() != expected {
+                return Err(InitError::DimensionMismatch {
+                    what: "guess",
+                    expected,
+                    found: c.len(),
+                });
+            }
+            if !c.iter().all(|v| v.is_finite()) {
+                return Err(InitError::NonFiniteGuess);
+            }
+        }
         self.work.backup();
-        match self.reinitialize(ocp, t0, x0) {
+        match self.reinitialize_with(ocp, t0, x0, guess) {
             Some((info, f_norm)) => {
                 self.f_norm = f_norm;
                 self.clock = Clock {
@@ -446,35 +536,83 @@ impl Solver {
     }
 
     /// The zero-horizon solve and the derived `U`, `X`, `Udot`, control for a horizon clock
-    /// started at `t`. Returns the Newton info and `||F||`, or `None` on a non-finite value
-    /// (then `U`, `X`, `Udot` may be clobbered; the caller restores them).
+    /// started at `t`, from the OCP's guess. Returns the Newton info and `||F||`, or `None` on a
+    /// non-finite value (then `U`, `X`, `Udot` may be clobbered; the caller restores them).
     pub(super) fn reinitialize<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,
         x0: &[f64],
     ) -> Option<(InitInfo, f64)> {
+        self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp)
+    }
+
+    fn reinitialize_with<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        guess: InitialGuess<'_>,
+    ) -> Option<(InitInfo, f64)> {
         let s = &self.settings;
-        let info = self
-            .newton
-            .solve(ocp, t, x0, s.init_max_iterations, s.init_tol)
-            .ok()?;
-        let w = &mut self.newton.w;
-        ocp.project(w);
-        let work = &mut self.work;
-        for wl in work.u.chunks_exact_mut(self.layout.nw) {
-            wl.copy_from_slice(w);
-        }
-        work.udot.fill(0.0);
+        let d = self.layout;
         let grid = Grid {
             t,
             dtau: s.horizon_at(0.0) / s.stages as f64,
         };
+        let work = &mut self.work;
+        let info = match guess {
+            InitialGuess::Ocp | InitialGuess::Controls(_) => {
+                let controls = match guess {
+                    InitialGuess::Controls(c) => Some(c),
+                    _ => None,
+                };
+                let info = self
+                    .newton
+                    .solve(ocp, t, x0, controls, s.init_max_iterations, s.init_tol)
+                    .ok()?;
+                let w = &mut self.newton.w;
+                ocp.project(w);
+                for wl in work.u.chunks_exact_mut(d.nw) {
+                    wl.copy_from_slice(w);
+                }
+                info
+            }
+            InitialGuess::Trajectory(controls) => {
+                // Controls as given, multipliers zero, aux variables in closed form at the
+                // states the trajectory predicts on the initial grid.
+                let nu = self.dims.nu;
+                let (x, dx) = (&mut work.x0p, &mut work.xdot);
+                x.copy_from_slice(x0);
+                for (l, (wl, ul)) in work
+                    .u
+                    .chunks_exact_mut(d.nw)
+                    .zip(controls.chunks_exact(nu))
+                    .enumerate()
+                {
+                    wl.fill(0.0);
+                    wl[..nu].copy_from_slice(ul);
+                    ocp.init_aux(grid.tau(l), x, wl);
+                    ocp.project(wl);
+                    ocp.dynamics(grid.tau(l), x, wl, dx);
+                    for (xi, v) in x.iter_mut().zip(dx.iter()) {
+                        *xi += grid.dtau * v;
+                    }
+                }
+                InitInfo {
+                    iterations: 0,
+                    residual: f64::NAN,
+                    converged: false,
+                }
+            }
+        };
+        work.udot.fill(0.0);
         condense(
             ocp,
-            self.layout,
+            d,
             grid,
             &work.u,
+            None,
             None,
             x0,
             &mut work.x,
@@ -524,10 +662,8 @@ impl Solver {
         let nu = self.dims.nu;
         // The input for [t, t + dt] is u_0 of U(t), the value on entry.
         self.work.control.copy_from_slice(&self.work.u[..nu]);
-        let result = match self.settings.shooting {
-            Shooting::Multiple => self.step_multiple(ocp, t, dt, x0),
-            Shooting::Single => self.step_single(ocp, t, dt, x0),
-        };
+        let multiple = self.settings.shooting == Shooting::Multiple;
+        let result = self.step(ocp, t, dt, x0, multiple);
         let result = match result {
             Ok(step) if self.work.solution_is_finite() => Ok(step),
             Ok(step) => Err((Failure::NonFiniteStep, step)),
@@ -619,33 +755,54 @@ impl Solver {
         }
     }
 
-    /// CMSC/GMRES step (multiple shooting).
-    fn step_multiple<O: Ocp + ?Sized>(
+    /// One continuation step, CMSC/GMRES (`multiple`) or C/GMRES. The aux variables are
+    /// condensed like the states and costates: their rows' residual `E_a` on entry is asked to
+    /// decay like `G` (`Z'_a = (1 - h zeta) E_a`), every sweep below evaluates at the aux values
+    /// that meet that target in closed form ([`Ocp::stage`]), and GMRES solves for the reduced
+    /// `Udot` (controls and equality multipliers). The aux rate is the forward difference of
+    /// the condensed aux values along `Udot`, so `U <- U + dt Udot` moves them as `X` moves.
+    fn step<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,
         dt: f64,
         x0: &[f64],
+        multiple: bool,
     ) -> Result<Step, (Failure, Step)> {
         let (grid, grid_p) = self.prepare(ocp, t, x0);
         let d = self.layout;
         let h = self.settings.fd_step;
         let c = 1.0 - h * self.settings.zeta;
         let w = &mut self.work;
-        residuals(
-            ocp,
-            d,
-            grid,
-            &w.u,
-            &w.x,
-            x0,
-            &mut w.f0,
-            &mut w.z,
-            &mut w.scratch,
-        );
+        if multiple {
+            residuals(
+                ocp,
+                d,
+                grid,
+                &w.u,
+                &w.x,
+                x0,
+                &mut w.f0,
+                &mut w.z,
+                &mut w.scratch,
+            );
+        } else {
+            condense(
+                ocp,
+                d,
+                grid,
+                &w.u,
+                None,
+                None,
+                x0,
+                &mut w.x,
+                &mut w.f0,
+                &mut w.scratch,
+            );
+        }
         let mut step = self.check_entry(Step {
             f_norm: norm(&self.work.f0),
-            g_norm: norm(&self.work.z),
+            g_norm: if multiple { norm(&self.work.z) } else { 0.0 },
             gmres: None,
         })?;
         let Work {
@@ -658,26 +815,44 @@ impl Solver {
             fs,
             us,
             z,
+            za,
+            ur,
             xs,
             x0p,
             scratch,
             ..
         } = &mut self.work;
+        let condensed = d.nr < d.nw;
         z.iter_mut().for_each(|e| *e *= c);
-        condense(ocp, d, grid_p, u, Some(z), x0p, xs, fp, scratch);
-        for ((bi, f), p) in b.iter_mut().zip(f0.iter()).zip(fp.iter()) {
-            *bi = c * f - p;
+        for (a, f) in za.iter_mut().zip(f0.iter()) {
+            *a = c * f;
         }
-        let mut op = |v: &[f64], out: &mut [f64]| {
-            for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(v) {
-                *s = ui + h * vi;
+        let zx = multiple.then_some(&z[..]);
+        let za = condensed.then_some(&za[..]);
+        condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch);
+        for ((bl, f), p) in b
+            .chunks_exact_mut(d.nr)
+            .zip(f0.chunks_exact(d.nw))
+            .zip(fp.chunks_exact(d.nw))
+        {
+            for ((bi, f), p) in bl.iter_mut().zip(f).zip(p) {
+                *bi = c * f - p;
             }
-            condense(ocp, d, grid_p, us, Some(z), x0p, xs, out, scratch);
-            for (o, p) in out.iter_mut().zip(fp.iter()) {
-                *o -= p;
+        }
+        gather(d, udot, ur);
+        let mut op = |v: &[f64], out: &mut [f64]| {
+            displace(d, u, h, v, us);
+            if condensed {
+                condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch);
+                gather_difference(d, fs, fp, out);
+            } else {
+                condense(ocp, d, grid_p, us, zx, za, x0p, xs, out, scratch);
+                for (o, p) in out.iter_mut().zip(fp.iter()) {
+                    *o -= p;
+                }
             }
         };
-        let info = match self.gmres.solve(&mut op, b, udot, &self.gmres_params) {
+        let info = match self.gmres.solve(&mut op, b, ur, &self.gmres_params) {
             Ok(info) => info,
             // Unreachable: the workspace was built for these sizes; treat as a failed step.
             Err(_) => return Err((Failure::NonFiniteStep, step)),
@@ -686,80 +861,28 @@ impl Solver {
         if info.status == GmresStatus::NonFinite {
             return Err((Failure::NonFiniteStep, step));
         }
-        // X <- X + (dt/h) (S(U + h Udot, Z', x_0', t') - X).
-        for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(udot.iter()) {
-            *s = ui + h * vi;
-        }
-        condense(ocp, d, grid_p, us, Some(z), x0p, xs, fs, scratch);
-        let r = dt / h;
-        for (xi, si) in x.iter_mut().zip(xs.iter()) {
-            *xi += r * (si - *xi);
-        }
-        self.advance(ocp, dt);
-        Ok(step)
-    }
-
-    /// C/GMRES step (single shooting).
-    fn step_single<O: Ocp + ?Sized>(
-        &mut self,
-        ocp: &mut O,
-        t: f64,
-        dt: f64,
-        x0: &[f64],
-    ) -> Result<Step, (Failure, Step)> {
-        let (grid, grid_p) = self.prepare(ocp, t, x0);
-        let d = self.layout;
-        let h = self.settings.fd_step;
-        let c = 1.0 - h * self.settings.zeta;
-        let w = &mut self.work;
-        condense(
-            ocp,
-            d,
-            grid,
-            &w.u,
-            None,
-            x0,
-            &mut w.x,
-            &mut w.f0,
-            &mut w.scratch,
-        );
-        let mut step = self.check_entry(Step {
-            f_norm: norm(&self.work.f0),
-            g_norm: 0.0,
-            gmres: None,
-        })?;
-        let Work {
-            u,
-            udot,
-            f0,
-            fp,
-            b,
-            us,
-            xs,
-            x0p,
-            scratch,
-            ..
-        } = &mut self.work;
-        condense(ocp, d, grid_p, u, None, x0p, xs, fp, scratch);
-        for ((bi, f), p) in b.iter_mut().zip(f0.iter()).zip(fp.iter()) {
-            *bi = c * f - p;
-        }
-        let mut op = |v: &[f64], out: &mut [f64]| {
-            for ((s, ui), vi) in us.iter_mut().zip(u.iter()).zip(v) {
-                *s = ui + h * vi;
+        scatter(d, ur, udot);
+        if multiple || condensed {
+            // S(U + h Udot, Z', x_0', t'): X <- X + (dt/h) (S - X) and the aux rate.
+            displace(d, u, h, ur, us);
+            condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch);
+            if multiple {
+                let r = dt / h;
+                for (xi, si) in x.iter_mut().zip(xs.iter()) {
+                    *xi += r * (si - *xi);
+                }
             }
-            condense(ocp, d, grid_p, us, None, x0p, xs, out, scratch);
-            for (o, p) in out.iter_mut().zip(fp.iter()) {
-                *o -= p;
+            if condensed {
+                for ((rate, a), ui) in udot
+                    .chunks_exact_mut(d.nw)
+                    .zip(fs.chunks_exact(d.nw))
+                    .zip(u.chunks_exact(d.nw))
+                {
+                    for ((r, a), ui) in rate[d.nr..].iter_mut().zip(&a[d.nr..]).zip(&ui[d.nr..]) {
+                        *r = (a - ui) / h;
+                    }
+                }
             }
-        };
-        let info = match self.gmres.solve(&mut op, b, udot, &self.gmres_params) {
-            Ok(info) => info,
-            Err(_) => return Err((Failure::NonFiniteStep, step)),
-        };
-        step.gmres = Some(info);
-        if info.status == GmresStatus::NonFinite {
-            return Err((Failure::NonFiniteStep, step));
         }
         self.advance(ocp, dt);
         Ok(step)
@@ -789,6 +912,12 @@ impl Solver {
     /// The OCP dimensions the solver was built for.
     pub fn dims(&self) -> OcpDims {
         self.dims
+    }
+
+    /// Length of the vectors GMRES iterates: `N (nu + neq)`, the controls and equality
+    /// multipliers of every stage (the auxiliary variables are condensed).
+    pub fn gmres_dimension(&self) -> usize {
+        self.layout.nr_total()
     }
 
     /// Whether [`Solver::initialize`] has succeeded.
