@@ -82,6 +82,8 @@ impl CartPole {
                 name: "CartPole",
                 states: &["p", "theta", "v", "omega"],
                 controls: &["force"],
+                state_units: &["m", "rad", "m/s", "rad/s"],
+                control_units: &["N"],
             },
         ],
         params: &[
@@ -612,6 +614,8 @@ impl ForceLimitAuxiliary {
                 name: "ForceLimitAuxiliary",
                 states: &[],
                 controls: &["force"],
+                state_units: &[],
+                control_units: &[""],
             },
         ],
         params: &[
@@ -988,6 +992,8 @@ impl ForceLimitBarrier {
                 name: "ForceLimitBarrier",
                 states: &[],
                 controls: &["force"],
+                state_units: &[],
+                control_units: &[""],
             },
         ],
         params: &[

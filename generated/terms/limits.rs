@@ -44,6 +44,8 @@ impl InputLimitsBarrier {
                 name: "InputLimitsBarrier",
                 states: &[],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &[],
+                control_units: &["", "", "", ""],
             },
         ],
         params: &[
@@ -445,6 +447,8 @@ impl InputLimitsAuxiliary {
                 name: "InputLimitsAuxiliary",
                 states: &[],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &[],
+                control_units: &["", "", "", ""],
             },
         ],
         params: &[
@@ -846,6 +850,8 @@ impl InputLimitsSigmoid {
                 name: "InputLimitsSigmoid",
                 states: &[],
                 controls: &["ux", "uy", "uz", "uw"],
+                state_units: &[],
+                control_units: &["", "", "", ""],
             },
         ],
         params: &[

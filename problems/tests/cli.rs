@@ -82,7 +82,7 @@ fn run_writes_csv_files_and_svg_plots() {
         "p99",
         "max",
         "allocations per update: 0",
-        "recoveries 0",
+        "0 recovered, 0 refused",
         "files in ",
     ] {
         assert!(out.contains(want), "summary lacks `{want}`:\n{out}");
@@ -111,25 +111,47 @@ fn run_writes_csv_files_and_svg_plots() {
         assert_eq!(lines.count(), rows, "{run}.csv rows");
     }
 
-    // Every plot of the scenario as a non-empty SVG.
+    // Each run's report: states and controls (one panel per unit), residual, update times,
+    // summary; every file listed.
     let svgs: Vec<PathBuf> = std::fs::read_dir(&out_dir)
         .expect("output directory")
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|e| e == "svg"))
         .collect();
-    let scenario = scenarios::find("benchmark-physical").expect("registered");
-    let prepared = (scenario.build)(&scenarios::Options::default()).expect("builds");
-    assert_eq!(svgs.len(), prepared.plots.len(), "{svgs:?}");
+    for run in ["dt-0.1", "dt-0.01"] {
+        for plot in [
+            "quadrotor-states",
+            "quadrotor-controls",
+            "xy-path",
+            "optimality-residual",
+            "computation-time",
+        ] {
+            let p = out_dir.join(format!("{run}-{plot}.svg"));
+            assert!(svgs.contains(&p), "{} missing: {svgs:?}", p.display());
+        }
+        assert!(out_dir.join(format!("{run}-summary.txt")).exists());
+    }
     for p in &svgs {
         let svg = std::fs::read_to_string(p).expect("readable");
         assert!(svg.contains("<svg"), "{}", p.display());
         assert!(svg.contains("<polyline"), "{} has no line", p.display());
         assert!(out.contains(p.file_name().unwrap().to_str().unwrap()));
     }
-    assert!(out_dir.join("dt-0.01-computation-time.svg").exists());
+    let states =
+        std::fs::read_to_string(out_dir.join("dt-0.01-quadrotor-states.svg")).expect("readable");
+    for unit in ["[m]", "[m/s]", "[rad]", "[rad/s]"] {
+        assert!(states.contains(unit), "states plot has an axis {unit}");
+    }
     let time_plot =
         std::fs::read_to_string(out_dir.join("dt-0.01-computation-time.svg")).expect("readable");
-    assert!(time_plot.contains("update time [ms]"), "time plot in ms");
+    assert!(
+        time_plot.contains("update time [ms] (log)"),
+        "time plot in ms, log axis"
+    );
+    assert!(
+        time_plot.contains("t_c = dt = 10 ms"),
+        "sampling time reference"
+    );
 }
 
 #[test]
@@ -248,4 +270,98 @@ fn check_ends_with_the_counts() {
     assert_eq!(lines[0], "PASS benchmark-physical");
     assert_eq!(lines[1], "1 passed, 0 failed");
     assert!(o.status.success());
+}
+
+/// The first line of stderr, for one-line usage errors.
+fn first_err_line(o: &Output) -> String {
+    stderr(o).lines().next().unwrap_or("").to_owned()
+}
+
+#[test]
+fn usage_errors_say_what_is_wrong() {
+    // A negative duration is a value, not an option: no "use '-- -1'" tip.
+    let o = denmpc(&["run", "benchmark-physical", "--duration", "-1"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("the duration must be positive and finite, got -1"),
+        "{err}"
+    );
+    assert!(!err.contains("-- -1"), "{err}");
+
+    let o = denmpc(&["bench", "benchmark-physical", "--repeat", "0"]);
+    assert!(!o.status.success());
+    let err = first_err_line(&o);
+    assert!(
+        err.contains("the number of repetitions must be at least 1, got 0"),
+        "{err}"
+    );
+    assert!(!err.contains("18446744073709551615"), "{err}");
+
+    // `--out` naming a file.
+    let dir = TempDir::new("out-file");
+    let file = dir.path().join("results.txt");
+    std::fs::write(&file, "x").expect("file");
+    let o = denmpc(&["run", "benchmark-physical", "--out", file.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("names a file; give a directory"), "{err}");
+    assert!(!err.contains("os error"), "{err}");
+    assert!(stdout(&o).is_empty(), "nothing ran");
+}
+
+#[test]
+fn unknown_names_get_a_suggestion() {
+    for (args, want) in [
+        (&["run", "colision-avoidance"][..], "collision-avoidance"),
+        (&["run", "collision"], "collision-avoidance"),
+        (&["check", "pose-tracking-ardron"], "pose-tracking-ardrone"),
+        (&["bench", "scalng"], "scaling"),
+    ] {
+        let o = denmpc(args);
+        assert!(!o.status.success(), "{args:?}");
+        let err = stderr(&o);
+        assert!(
+            err.contains(&format!("did you mean `{want}`?")),
+            "{args:?}: {err}"
+        );
+    }
+    let o = denmpc(&["run", "zzzz"]);
+    assert!(!stderr(&o).contains("did you mean"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_check_under_other_options_says_it_assumes_the_defaults() {
+    let dir = TempDir::new("cgmres");
+    let o = denmpc(&[
+        "run",
+        "benchmark-physical",
+        "--duration",
+        "1",
+        "--solver",
+        "cgmres",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    // 1 s is shorter than the check needs: it fails, and says it is made for the defaults.
+    assert!(out.contains("check: FAILED"), "{out}");
+    assert!(
+        out.contains("note: the checks hold for the default options")
+            && out.contains("this run used --solver cgmres --duration 1"),
+        "{out}"
+    );
+    // The defaults pass without the note.
+    let dir = TempDir::new("defaults");
+    let o = denmpc(&[
+        "run",
+        "benchmark-physical",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    let out = stdout(&o);
+    assert!(out.contains("check: PASSED"), "{out}");
+    assert!(!out.contains("note: the checks hold"), "{out}");
 }

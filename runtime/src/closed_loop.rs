@@ -44,7 +44,7 @@ use std::time::{Duration, Instant};
 
 use crate::alloc_counter::allocations;
 use crate::component::Component;
-use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex};
+use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex, Who};
 use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
 use crate::num::Num;
 use crate::ocp::Ocp;
@@ -138,17 +138,17 @@ pub enum LoopError {
     /// A plant operation was refused.
     Sim(SimError),
     /// The agent has no plant.
-    MissingPlant(Handle),
+    MissingPlant(Who),
     /// An agent added by [`LoopEvent::Ocp`] without a staged plant of its name.
     NoPlantFor(Option<String>),
     /// The component is not an agent.
-    NotAnAgent(Handle),
+    NotAnAgent(Who),
     /// The agent already has a plant.
-    DuplicatePlant(Handle),
+    DuplicatePlant(Who),
     /// The plant does not fit its agent.
     PlantMismatch {
-        /// Type name of the agent component.
-        agent: &'static str,
+        /// The agent.
+        agent: Who,
         /// What differs.
         reason: &'static str,
     },
@@ -168,12 +168,21 @@ impl fmt::Display for LoopError {
             Self::Settings(e) => write!(f, "solver settings: {e}"),
             Self::Compose(e) => write!(f, "composition: {e}"),
             Self::Sim(e) => write!(f, "plant: {e}"),
-            Self::MissingPlant(h) => write!(f, "agent {h} has no plant"),
-            Self::NoPlantFor(n) => write!(f, "no plant staged for the added agent {n:?}"),
-            Self::NotAnAgent(h) => write!(f, "component {h} is not an agent"),
-            Self::DuplicatePlant(h) => write!(f, "agent {h} already has a plant"),
+            Self::MissingPlant(a) => write!(
+                f,
+                "agent {a} has no plant (attach one with `ClosedLoop::add_plant`)"
+            ),
+            Self::NoPlantFor(Some(n)) => write!(
+                f,
+                "no plant staged for the added agent `{n}` (`ClosedLoop::stage_plant`)"
+            ),
+            Self::NoPlantFor(None) => {
+                f.write_str("an agent added by an event needs a name under which a plant is staged")
+            }
+            Self::NotAnAgent(c) => write!(f, "component {c} is not an agent"),
+            Self::DuplicatePlant(a) => write!(f, "agent {a} already has a plant"),
             Self::PlantMismatch { agent, reason } => {
-                write!(f, "plant does not fit agent `{agent}`: {reason}")
+                write!(f, "plant does not fit agent {agent}: {reason}")
             }
             Self::Init(e) => write!(f, "solver initialisation: {e}"),
             Self::AlreadyStarted => f.write_str("the loop has already started"),
@@ -307,6 +316,10 @@ pub struct AgentLayout {
     pub states: &'static [&'static str],
     /// Control names.
     pub controls: &'static [&'static str],
+    /// State units ([`crate::component::Side::state_units`]: one per state, or empty).
+    pub state_units: &'static [&'static str],
+    /// Control units (one per control, or empty).
+    pub control_units: &'static [&'static str],
 }
 
 /// A run of steps with one layout (a new one starts at every structural event).
@@ -425,6 +438,12 @@ impl Record {
     /// The layouts, in time order.
     pub fn segments(&self) -> &[Segment] {
         &self.segments
+    }
+    /// Labels (`"agent.param"`) and lengths of the tracked parameters, in order.
+    pub fn tracked(&self) -> impl Iterator<Item = (&str, usize)> + '_ {
+        self.tracked
+            .iter()
+            .map(|t| (t.label.as_str(), t.index.len()))
     }
 
     fn segment(&self, step: usize) -> Option<&Segment> {
@@ -595,6 +614,11 @@ pub struct Summary {
     pub refused: usize,
     /// Updates in which the solver rolled back ([`Status::Recovered`]).
     pub recoveries: usize,
+    /// Updates whose GMRES met its tolerance ([`Status::Converged`] or a happy
+    /// [`Status::Breakdown`]).
+    pub converged: usize,
+    /// Updates whose GMRES stopped at `kmax` without meeting `rtol` ([`Status::MaxIterations`]).
+    pub max_iterations: usize,
     /// Events applied.
     pub events_applied: usize,
     /// Events refused.
@@ -615,6 +639,44 @@ pub struct Summary {
     pub max_f_norm: f64,
     /// `||F||` of the last update the solver ran.
     pub final_f_norm: f64,
+}
+
+impl fmt::Display for Summary {
+    /// A few lines for people: updates by outcome, update times, allocations, `||F||`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let us = |d: Duration| d.as_secs_f64() * 1e6;
+        writeln!(
+            f,
+            "{} steps, {} updates: {} converged, {} at kmax (MaxIterations), {} recovered, {} refused",
+            self.steps,
+            self.updates,
+            self.converged,
+            self.max_iterations,
+            self.recoveries,
+            self.refused
+        )?;
+        writeln!(
+            f,
+            "update time [µs]: mean {:.1}, p50 {:.1}, p99 {:.1}, max {:.1}",
+            us(self.update_mean),
+            us(self.update_p50),
+            us(self.update_p99),
+            us(self.update_max)
+        )?;
+        writeln!(
+            f,
+            "events: {} applied, {} refused; allocations: largest in one update {}, steps that allocated {}",
+            self.events_applied,
+            self.events_failed,
+            self.max_update_allocations,
+            self.steps_with_allocations
+        )?;
+        write!(
+            f,
+            "||F||: final {:.3e}, max {:.3e}",
+            self.final_f_norm, self.max_f_norm
+        )
+    }
 }
 
 /// A plant bound to an agent.
@@ -722,12 +784,12 @@ impl ClosedLoop {
     pub fn add_plant(&mut self, agent: Handle, plant: Plant) -> Result<(), LoopError> {
         let info = self.composition.info(agent)?;
         if info.kind != crate::Kind::Agent {
-            return Err(LoopError::NotAnAgent(agent));
+            return Err(LoopError::NotAnAgent(self.composition.who(agent)));
         }
         if self.plants.iter().any(|s| s.agent == agent) {
-            return Err(LoopError::DuplicatePlant(agent));
+            return Err(LoopError::DuplicatePlant(self.composition.who(agent)));
         }
-        check_plant(info, &plant)?;
+        check_plant(info, &plant, || self.composition.who(agent))?;
         self.plants.push(Slot {
             agent,
             plant,
@@ -763,7 +825,8 @@ impl ClosedLoop {
     }
 
     /// Records a parameter of a component (e.g. an agent's target `x_des`) at every step,
-    /// labelled `"agent.param"` in the [`Record`] (before starting).
+    /// labelled `"agent.param"` in the [`Record`] (before starting). Tracking the same
+    /// parameter again does nothing.
     pub fn track_param(
         &mut self,
         component: impl Into<ComponentRef>,
@@ -775,6 +838,9 @@ impl ClosedLoop {
         let h = self.composition.resolve(&component.into())?;
         let index = self.composition.param_index(h, name)?;
         let label = format!("{}.{name}", self.label(h));
+        if self.record.tracked.iter().any(|t| t.index == index) {
+            return Ok(());
+        }
         self.record.param_width += index.len();
         self.record.tracked.push(Tracked { index, label });
         Ok(())
@@ -820,7 +886,7 @@ impl ClosedLoop {
             .agents()
             .find(|h| !self.plants.iter().any(|s| s.agent == *h))
         {
-            return Err(LoopError::MissingPlant(h));
+            return Err(LoopError::MissingPlant(self.composition.who(h)));
         }
         self.relayout(self.record.len());
         // A reservation made before the dimensions were known.
@@ -1098,11 +1164,9 @@ impl ClosedLoop {
                 values,
             } => {
                 let h = self.composition.resolve(&agent)?;
-                let slot = self
-                    .plants
-                    .iter_mut()
-                    .find(|s| s.agent == h)
-                    .ok_or(LoopError::MissingPlant(h))?;
+                let Some(slot) = self.plants.iter_mut().find(|s| s.agent == h) else {
+                    return Err(LoopError::MissingPlant(self.composition.who(h)));
+                };
                 Ok(slot.plant.set_param(&name, &values)?)
             }
         }
@@ -1118,7 +1182,7 @@ impl ClosedLoop {
         plant: Plant,
         map: &mut Option<LayoutMap>,
     ) -> Result<(), (LoopError, Plant)> {
-        if let Err(e) = check_component_plant(component.as_ref(), &plant) {
+        if let Err(e) = check_component_plant(component.as_ref(), options.name.as_deref(), &plant) {
             return Err((e, plant));
         }
         let applied = match self
@@ -1171,6 +1235,8 @@ impl ClosedLoop {
                 u: l.u,
                 states: info.sides[0].states,
                 controls: info.sides[0].controls,
+                state_units: info.sides[0].state_units,
+                control_units: info.sides[0].control_units,
             });
         }
         self.x_plant.resize(d.nx, 0.0);
@@ -1264,14 +1330,16 @@ impl ClosedLoop {
     pub fn summary(&self) -> Summary {
         let r = &self.record;
         let mut times = Vec::new();
-        let (mut refused, mut recoveries) = (0, 0);
+        let (mut refused, mut recoveries, mut converged, mut max_iterations) = (0, 0, 0, 0);
         let (mut max_f, mut final_f) = (0.0f64, f64::NAN);
         for (k, st) in r.status.iter().enumerate() {
             match st {
                 StepStatus::Solved(s) => {
                     times.push(r.update_time[k]);
-                    if matches!(s, Status::Recovered { .. }) {
-                        recoveries += 1;
+                    match s {
+                        Status::Recovered { .. } => recoveries += 1,
+                        Status::Converged | Status::Breakdown => converged += 1,
+                        Status::MaxIterations => max_iterations += 1,
                     }
                     max_f = max_f.max(r.f_norm[k]);
                     final_f = r.f_norm[k];
@@ -1294,6 +1362,8 @@ impl ClosedLoop {
             updates: times.len(),
             refused,
             recoveries,
+            converged,
+            max_iterations,
             events_applied: self.event_log.len() - failed,
             events_failed: failed,
             update_mean: if times.is_empty() {
@@ -1313,7 +1383,11 @@ impl ClosedLoop {
 }
 
 /// A plant fits an agent when both name the same states and controls in the same order.
-fn check_plant(info: &crate::ComponentInfo, plant: &Plant) -> Result<(), LoopError> {
+fn check_plant(
+    info: &crate::ComponentInfo,
+    plant: &Plant,
+    who: impl FnOnce() -> Who,
+) -> Result<(), LoopError> {
     let (a, p) = (&info.sides[0], &plant.info().sides[0]);
     let reason = if a.states != p.states {
         "state names differ"
@@ -1325,18 +1399,23 @@ fn check_plant(info: &crate::ComponentInfo, plant: &Plant) -> Result<(), LoopErr
         return Ok(());
     };
     Err(LoopError::PlantMismatch {
-        agent: info.name,
+        agent: who(),
         reason,
     })
 }
 
-fn check_component_plant(component: &dyn Component, plant: &Plant) -> Result<(), LoopError> {
+fn check_component_plant(
+    component: &dyn Component,
+    name: Option<&str>,
+    plant: &Plant,
+) -> Result<(), LoopError> {
     let info = component.info();
+    let who = || Who::of_type(info.name, name);
     if info.kind != crate::Kind::Agent || info.sides.is_empty() {
         return Err(LoopError::PlantMismatch {
-            agent: info.name,
+            agent: who(),
             reason: "the component is not an agent",
         });
     }
-    check_plant(info, plant)
+    check_plant(info, plant, who)
 }

@@ -7,8 +7,8 @@ denmpc_macros::agent! {
     /// force on the cart. Lagrange's equations with tip position (p + l sin theta, l cos theta).
     /// Quadratic tracking cost towards the upright pose.
     pub struct CartPole {
-        state p, theta, v, omega;
-        control force;
+        state p [m], theta [rad], v [m/s], omega [rad/s];
+        control force [N];
         /// Cart mass [kg], pole tip mass [kg], pole length [m], gravity [m/s^2].
         param m_cart = 1, m_pole = 0.1, l = 0.8, g = 9.81;
         param weight_x = [1000, 1000, 0.01, 0.01], weight_u = [0.01];
