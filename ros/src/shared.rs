@@ -12,13 +12,14 @@ use std::sync::atomic::AtomicU64;
 use std::thread::Thread;
 use std::time::Instant;
 
-use crate::estimator::VehicleState;
+use crate::measure::MAX_VALUES;
 use crate::seqlock::SeqLock;
+use crate::stamp::Stamp;
 
 /// Attempts of a seqlock read before the loop treats the slot as busy this update.
 pub const READ_ATTEMPTS: usize = 16;
 
-/// What a command slot holds besides the four velocity references.
+/// What a command slot holds besides the twist.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CommandMode {
     /// The agent is not in the problem: publish one zero command when it leaves, then none.
@@ -27,7 +28,8 @@ pub enum CommandMode {
     Waiting = 1,
     /// The controller's control.
     Control = 2,
-    /// The safe command (zero velocity, hover) after a measurement timeout or a refused update.
+    /// The safe command (zero twist: stop, or hover for the hover models' velocity references)
+    /// after a measurement timeout or a refused update.
     Safe = 3,
 }
 
@@ -45,8 +47,8 @@ impl CommandMode {
 /// A measurement as the loop reads it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Measurement {
-    /// `[x, y, z, yaw, ox, oy, vx, vy, vz, wyaw]` ([`crate::estimator::STATE_NAMES`]).
-    pub state: [f64; 10],
+    /// The mapping's values (its first `names().len()` entries; the rest zero).
+    pub values: [f64; MAX_VALUES],
     /// Header stamp in nanoseconds.
     pub stamp_ns: i64,
     /// Arrival on the [`Shared::now_ns`] clock.
@@ -58,24 +60,24 @@ pub struct Measurement {
 /// The slots of one agent.
 #[derive(Debug, Default)]
 pub struct AgentSlots {
-    /// `[stamp_ns, received_ns, state (10)]`.
-    measurement: SeqLock<12>,
+    /// `[stamp_ns, received_ns, values (MAX_VALUES)]`.
+    measurement: SeqLock<{ 2 + MAX_VALUES }>,
     /// `[x, y, z, yaw]`.
     target: SeqLock<4>,
-    /// `[ux, uy, uz, uw, mode]`.
-    command: SeqLock<5>,
+    /// `[linear x, y, z, angular x, y, z, mode]`.
+    command: SeqLock<7>,
     /// Measurements rejected so far (bad values, out-of-order stamps).
     pub rejected: AtomicU64,
 }
 
 impl AgentSlots {
-    /// Hands over an estimated state that arrived at `received_ns` (I/O side).
-    pub fn post_measurement(&self, state: &VehicleState, received_ns: u64) {
-        let s = state.to_array();
-        let mut w = [0u64; 12];
-        w[0] = state.stamp.as_nanos() as u64;
+    /// Hands over the values of a message stamped `stamp` that arrived at `received_ns`
+    /// (I/O side; at most [`MAX_VALUES`] values, the rest are dropped).
+    pub fn post_measurement(&self, stamp: Stamp, values: &[f64], received_ns: u64) {
+        let mut w = [0u64; 2 + MAX_VALUES];
+        w[0] = stamp.as_nanos() as u64;
         w[1] = received_ns;
-        for (d, v) in w[2..].iter_mut().zip(s) {
+        for (d, v) in w[2..].iter_mut().zip(values) {
             *d = v.to_bits();
         }
         self.measurement.write(&w);
@@ -85,7 +87,7 @@ impl AgentSlots {
     pub fn measurement(&self) -> Option<Measurement> {
         let (w, version) = self.measurement.read(READ_ATTEMPTS)?;
         (version > 0).then(|| Measurement {
-            state: core::array::from_fn(|k| f64::from_bits(w[2 + k])),
+            values: core::array::from_fn(|k| f64::from_bits(w[2 + k])),
             stamp_ns: w[0] as i64,
             received_ns: w[1],
             version,
@@ -108,16 +110,21 @@ impl AgentSlots {
         self.target.read_f64(READ_ATTEMPTS)
     }
 
-    /// Sets the command (loop side).
-    pub fn post_command(&self, u: [f64; 4], mode: CommandMode) {
-        self.command
-            .write_f64(&[u[0], u[1], u[2], u[3], mode as u8 as f64]);
+    /// Sets the command: the twist fields in [`crate::robot::TWIST_FIELDS`] order (loop
+    /// side).
+    pub fn post_command(&self, twist: [f64; 6], mode: CommandMode) {
+        let mut w = [0.0; 7];
+        w[..6].copy_from_slice(&twist);
+        w[6] = mode as u8 as f64;
+        self.command.write_f64(&w);
     }
 
     /// The latest command and its mode (publisher side).
-    pub fn command(&self) -> Option<([f64; 4], CommandMode)> {
+    pub fn command(&self) -> Option<([f64; 6], CommandMode)> {
         let (w, _) = self.command.read_f64(READ_ATTEMPTS)?;
-        Some(([w[0], w[1], w[2], w[3]], CommandMode::from_word(w[4])))
+        let mut twist = [0.0; 6];
+        twist.copy_from_slice(&w[..6]);
+        Some((twist, CommandMode::from_word(w[6])))
     }
 }
 
@@ -167,7 +174,7 @@ impl Outcome {
     }
 }
 
-/// The status of one control update. Agent sets are bit masks over the scenario's agents.
+/// The status of one control update. Robot sets are bit masks over the problem's robots.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Status {
     /// Updates so far (this one included).
@@ -184,13 +191,13 @@ pub struct Status {
     pub gmres_iterations: u64,
     /// Wall time of the solver update [s] (0 if none).
     pub update_time: f64,
-    /// Agents in the problem.
+    /// Robots in the problem.
     pub active: u64,
-    /// Active agents whose last measurement is older than the stale limit.
+    /// Active robots whose last measurement is older than the stale limit.
     pub stale: u64,
-    /// Active agents past the timeout (safe command).
+    /// Active robots past the timeout (safe command).
     pub timed_out: u64,
-    /// Active agents never measured.
+    /// Active robots never measured.
     pub missing: u64,
     /// Events applied so far.
     pub events_applied: u64,
@@ -250,7 +257,7 @@ impl Status {
     }
 }
 
-/// Everything shared, for the scenario's agents in their order.
+/// Everything shared, for the problem's robots in their order.
 #[derive(Debug)]
 pub struct Shared {
     epoch: Instant,
@@ -260,7 +267,7 @@ pub struct Shared {
 }
 
 impl Shared {
-    /// Slots for `n` agents; the clock starts now.
+    /// Slots for `n` robots; the clock starts now.
     pub fn new(n: usize) -> Self {
         Self {
             epoch: Instant::now(),
@@ -280,17 +287,17 @@ impl Shared {
         u64::try_from(instant.saturating_duration_since(self.epoch).as_nanos()).unwrap_or(u64::MAX)
     }
 
-    /// The slots of agent `k`.
+    /// The slots of robot `k`.
     pub fn agent(&self, k: usize) -> &AgentSlots {
         &self.agents[k]
     }
 
-    /// Number of agents.
+    /// Number of robots.
     pub fn len(&self) -> usize {
         self.agents.len()
     }
 
-    /// No agents.
+    /// No robots.
     pub fn is_empty(&self) -> bool {
         self.agents.is_empty()
     }
@@ -319,30 +326,23 @@ impl Shared {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stamp::Stamp;
 
     #[test]
     fn measurement_command_and_status_round_trip() {
         let s = Shared::new(2);
         let a = s.agent(1);
         assert_eq!(a.measurement(), None);
-        let st = VehicleState {
-            stamp: Stamp::new(1_700_000_000, 5).unwrap(),
-            position: [1.0, 2.0, 3.0],
-            yaw: 0.5,
-            velocity: [0.1, 0.2, 0.3],
-            yaw_rate: -0.4,
-        };
-        a.post_measurement(&st, 42);
+        let stamp = Stamp::new(1_700_000_000, 5).unwrap();
+        let values = [1.0, 2.0, 3.0, 0.5, -0.1];
+        a.post_measurement(stamp, &values, 42);
         let m = a.measurement().unwrap();
-        assert_eq!(m.state, st.to_array());
-        assert_eq!(m.stamp_ns, st.stamp.as_nanos());
+        assert_eq!(m.values[..5], values);
+        assert_eq!(m.values[5..], [0.0; MAX_VALUES - 5]);
+        assert_eq!(m.stamp_ns, stamp.as_nanos());
         assert_eq!((m.received_ns, m.version), (42, 1));
-        a.post_command([0.1, -0.2, 0.3, -0.4], CommandMode::Safe);
-        assert_eq!(
-            a.command(),
-            Some(([0.1, -0.2, 0.3, -0.4], CommandMode::Safe))
-        );
+        let twist = [0.1, -0.2, 0.3, 0.0, 0.0, -0.4];
+        a.post_command(twist, CommandMode::Safe);
+        assert_eq!(a.command(), Some((twist, CommandMode::Safe)));
         assert_eq!(a.target(), Some(([0.0; 4], 0)));
         a.post_target([1.0, 2.0, 3.0], 0.25);
         assert_eq!(a.target(), Some(([1.0, 2.0, 3.0, 0.25], 1)));

@@ -13,26 +13,26 @@
 //!
 //! | topic | type | direction |
 //! | --- | --- | --- |
-//! | `/{agent}/pose` | `geometry_msgs/PoseStamped` | in: measured pose (velocities estimated) |
-//! | `/{agent}/odom` (with `--odometry`) | `nav_msgs/Odometry` | in: pose and body twist |
+//! | `/{agent}/pose` | `geometry_msgs/PoseStamped` | in: measured pose (through the robot's mapping) |
+//! | `/{agent}/odom` (with [`Topics::odometry`]) | `nav_msgs/Odometry` | in: pose and body twist |
 //! | `/{agent}/desiredpose` | `geometry_msgs/PoseStamped` | in: target pose |
-//! | `/{agent}/cmd_vel` | `geometry_msgs/Twist` | out: `linear.x/y/z = ux, uy, uz`, `angular.z = uw` |
+//! | `/{agent}/cmd_vel` | `geometry_msgs/Twist` | out: the robot's [`TwistMap`](crate::robot::TwistMap) |
 //! | `/denmpc/computation_time` | `std_msgs/Float32` | out: solver update time [s], per update |
 //! | `/denmpc/status` | `std_msgs/String` | out: `key=value` status, per update |
 //! | `/denmpc/log` | `std_msgs/String` | out: events applied/refused, rejected input, timeouts |
 //! | `/denmpc/event` | `std_msgs/String` | in: `add`/`remove`/`set` commands ([`crate::command`]) |
-//! | `/denmpc/active/<path>` | `std_msgs/Bool` | in: `true` adds, `false` removes the component |
+//! | `/denmpc/active/<path>` | `std_msgs/Bool` | in: `true` adds, `false` removes a joinable component |
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
 use std::time::Duration;
 
-use denmpc::event::EventSender;
 use roslibrust::{Publish, RosMessageType, Subscribe, TopicProvider};
 
-use crate::command::{Path, bool_event, parse_command};
-use crate::estimator::{EstimatorConfig, PoseSample, Rejected, VelocityEstimator, yaw_of};
-use crate::scenario::RobotScenario;
+use crate::command::{RequestSender, bool_request, parse_command};
+use crate::estimator::{Rejected, yaw_of};
+use crate::measure::{MAX_VALUES, Measure, PoseInput};
+use crate::robot::{RobotProblem, Roster};
 use crate::shared::{CommandMode, Shared, Status};
 use crate::stamp::Stamp;
 
@@ -57,27 +57,27 @@ pub trait Backend: Send + Sync + 'static {
 
     /// A pose message.
     fn pose_in(m: &Self::PoseStamped) -> RawPose;
-    /// An odometry message: the pose and the body twist `(vx, vy, vz, wz)`.
-    fn odometry_in(m: &Self::Odometry) -> (RawPose, [f64; 4]);
-    /// `(linear.x, linear.y, linear.z, angular.z)`.
-    fn twist_in(m: &Self::Twist) -> [f64; 4];
+    /// An odometry message: the pose and the body twist (linear x, y, z, angular x, y, z).
+    fn odometry_in(m: &Self::Odometry) -> (RawPose, [f64; 6]);
+    /// `(linear.x, linear.y, linear.z, angular.x, angular.y, angular.z)`.
+    fn twist_in(m: &Self::Twist) -> [f64; 6];
     /// The value.
     fn bool_in(m: &Self::Bool) -> bool;
     /// The text.
     fn text_in(m: &Self::Text) -> String;
     /// A pose message of a yaw-only attitude.
     fn pose_out(stamp: Stamp, frame: &str, position: [f64; 3], yaw: f64) -> Self::PoseStamped;
-    /// An odometry message of a yaw-only attitude and a body twist `(vx, vy, vz, wz)`.
+    /// An odometry message of a yaw-only attitude and a body twist.
     fn odometry_out(
         stamp: Stamp,
         frame: &str,
         child: &str,
         position: [f64; 3],
         yaw: f64,
-        twist: [f64; 4],
+        twist: [f64; 6],
     ) -> Self::Odometry;
-    /// `linear.x/y/z = u[0..3]`, `angular.z = u[3]`.
-    fn twist_out(u: [f64; 4]) -> Self::Twist;
+    /// `linear.x/y/z = u[0..3]`, `angular.x/y/z = u[3..6]`.
+    fn twist_out(u: [f64; 6]) -> Self::Twist;
     /// The value.
     fn float32_out(v: f32) -> Self::Float32;
     /// The text.
@@ -96,12 +96,13 @@ pub struct RawPose {
 }
 
 impl RawPose {
-    /// As a measurement sample (the stamp must be valid).
-    pub fn sample(&self) -> Result<PoseSample, Rejected> {
-        Ok(PoseSample {
+    /// As a mapping's input, with odometry's `twist` (the stamp must be valid).
+    pub fn input(&self, twist: Option<[f64; 6]>) -> Result<PoseInput, Rejected> {
+        Ok(PoseInput {
             stamp: self.stamp.ok_or(Rejected::InvalidStamp)?,
             position: self.position,
             orientation: self.orientation,
+            twist,
         })
     }
 
@@ -228,39 +229,70 @@ fn pause_after_errors(in_a_row: u32) -> Option<Duration> {
     (in_a_row >= 2).then_some(Duration::from_millis(50))
 }
 
-/// Subscribes the controller's inputs: per agent its pose (or odometry) and target, and the
-/// event topics. Call from within the tokio runtime that is to run them.
+/// What the I/O side needs of one robot: its own copy of the mapping, and whether it takes
+/// targets.
+pub struct RobotInput {
+    /// The mapping (a copy in its initial state).
+    pub mapping: Box<dyn Measure>,
+    /// Subscribe its target topic.
+    pub target: bool,
+}
+
+impl RobotProblem {
+    /// Per robot, what the subscriptions need.
+    pub fn inputs(&self) -> Vec<RobotInput> {
+        self.robots
+            .iter()
+            .map(|r| RobotInput {
+                mapping: r.measure.boxed_clone(),
+                target: r.target.is_some(),
+            })
+            .collect()
+    }
+}
+
+/// Subscribes the controller's inputs: per robot (`inputs`, in `roster` order) its pose (or
+/// odometry) and target, and the event topics. Call from within the tokio runtime that is to
+/// run them.
 pub async fn subscribe_controller<B: Backend, P: TopicProvider>(
     node: &P,
-    scenario: &Arc<RobotScenario>,
+    roster: &Arc<Roster>,
+    inputs: Vec<RobotInput>,
     topics: &Topics,
     shared: &Arc<Shared>,
-    events: &EventSender,
-    estimator: EstimatorConfig,
+    requests: &RequestSender,
     log: &Log,
 ) -> Result<(), String> {
-    let est = VelocityEstimator::new(estimator).ok_or("invalid estimator settings")?;
-    for (k, agent) in scenario.agents.iter().enumerate() {
-        let name = agent.name().to_owned();
-        let (shared_m, log_m, mut est) = (Arc::clone(shared), log.clone(), est.clone());
+    if inputs.len() != roster.robots.len() || shared.len() != inputs.len() {
+        return Err("one input and one slot per robot".into());
+    }
+    for (k, input) in inputs.into_iter().enumerate() {
+        let name = roster.robots[k].clone();
+        let (shared_m, log_m) = (Arc::clone(shared), log.clone());
+        let mut mapping = input.mapping;
+        let n = mapping.names().len().min(MAX_VALUES);
         let mut rejected = Reporter::default();
-        let mut measured =
-            move |input: Result<PoseSample, Rejected>, twist: Option<[f64; 4]>, t: &str| {
-                let slots = shared_m.agent(k);
-                match input.and_then(|p| est.update(&p, twist)) {
-                    Ok(e) => {
-                        slots.post_measurement(&e.state, shared_m.now_ns());
-                        if e.resynced {
-                            let _ = log_m
-                                .send(format!("{t}: stamps restarted, estimator resynchronised"));
-                        }
-                    }
-                    Err(r) => {
-                        slots.rejected.fetch_add(1, Ordering::Relaxed);
-                        rejected.report(&log_m, || format!("{t}: pose rejected: {r}"));
+        let mut measured = move |input: Result<PoseInput, Rejected>, t: &str| {
+            let slots = shared_m.agent(k);
+            let mut values = [0.0; MAX_VALUES];
+            let result = input.and_then(|i| {
+                let resynced = mapping.measure(&i, &mut values[..n])?;
+                Ok((i.stamp, resynced))
+            });
+            match result {
+                Ok((stamp, resynced)) => {
+                    slots.post_measurement(stamp, &values[..n], shared_m.now_ns());
+                    if resynced {
+                        let _ =
+                            log_m.send(format!("{t}: stamps restarted, estimator resynchronised"));
                     }
                 }
-            };
+                Err(r) => {
+                    slots.rejected.fetch_add(1, Ordering::Relaxed);
+                    rejected.report(&log_m, || format!("{t}: pose rejected: {r}"));
+                }
+            }
+        };
         if let Some(pattern) = &topics.odometry {
             let t = topic(pattern, &name);
             let sub = node
@@ -270,7 +302,7 @@ pub async fn subscribe_controller<B: Backend, P: TopicProvider>(
             let tt = t.clone();
             forward(sub, t, log.clone(), move |m| {
                 let (p, tw) = B::odometry_in(&m);
-                measured(p.sample(), Some(tw), &tt);
+                measured(p.input(Some(tw)), &tt);
             });
         } else {
             let t = topic(&topics.pose, &name);
@@ -280,10 +312,13 @@ pub async fn subscribe_controller<B: Backend, P: TopicProvider>(
                 .map_err(|e| err(&t, e))?;
             let tt = t.clone();
             forward(sub, t, log.clone(), move |m| {
-                measured(B::pose_in(&m).sample(), None, &tt)
+                measured(B::pose_in(&m).input(None), &tt)
             });
         }
 
+        if !input.target {
+            continue;
+        }
         let t = topic(&topics.target, &name);
         let sub = node
             .subscribe::<B::PoseStamped>(t.as_str())
@@ -324,10 +359,10 @@ pub async fn subscribe_controller<B: Backend, P: TopicProvider>(
         .subscribe::<B::Text>(t.as_str())
         .await
         .map_err(|e| err(&t, e))?;
-    let (s, tx, log_e) = (Arc::clone(scenario), events.clone(), log.clone());
+    let (r, tx, log_e) = (Arc::clone(roster), requests.clone(), log.clone());
     forward(sub, t, log.clone(), move |m: B::Text| {
         let text = B::text_in(&m);
-        match parse_command(&s, &text) {
+        match parse_command(&r, &text) {
             Ok(e) => {
                 let _ = tx.send(e);
             }
@@ -336,15 +371,15 @@ pub async fn subscribe_controller<B: Backend, P: TopicProvider>(
             }
         }
     });
-    for path in Path::all(scenario) {
-        let t = topics.own(&format!("active/{}", path.name(scenario)));
+    for (k, path) in roster.joinable.iter().enumerate() {
+        let t = topics.own(&format!("active/{path}"));
         let sub = node
             .subscribe::<B::Bool>(t.as_str())
             .await
             .map_err(|e| err(&t, e))?;
-        let (s, tx) = (Arc::clone(scenario), events.clone());
+        let (r, tx) = (Arc::clone(roster), requests.clone());
         forward(sub, t, log.clone(), move |m: B::Bool| {
-            let _ = tx.send(bool_event(&s, path, B::bool_in(&m)));
+            let _ = tx.send(bool_request(&r, k, B::bool_in(&m)));
         });
     }
     Ok(())
@@ -361,12 +396,12 @@ pub struct ControllerPublishers<B: Backend, P: TopicProvider> {
 /// Advertises the controller's outputs.
 pub async fn advertise_controller<B: Backend, P: TopicProvider>(
     node: &P,
-    scenario: &RobotScenario,
+    roster: &Roster,
     topics: &Topics,
 ) -> Result<ControllerPublishers<B, P>, String> {
     let mut cmd_vel = Vec::new();
-    for a in &scenario.agents {
-        let t = topic(&topics.cmd_vel, a.name());
+    for a in &roster.robots {
+        let t = topic(&topics.cmd_vel, a);
         cmd_vel.push(node.advertise(t.as_str()).await.map_err(|e| err(&t, e))?);
     }
     let own = |n: &str| topics.own(n);
@@ -379,27 +414,12 @@ pub async fn advertise_controller<B: Backend, P: TopicProvider>(
     })
 }
 
-fn names(s: &RobotScenario, mask: u64) -> String {
-    let v: Vec<&str> = s
-        .agents
-        .iter()
-        .enumerate()
-        .filter(|(k, _)| mask & (1 << k) != 0)
-        .map(|(_, a)| a.name())
-        .collect();
-    if v.is_empty() {
-        "-".into()
-    } else {
-        v.join(",")
-    }
-}
-
 /// The status text of `/denmpc/status`: `key=value` pairs separated by spaces.
-pub fn status_text(s: &RobotScenario, st: &Status, shared: &Shared) -> String {
+pub fn status_text(roster: &Roster, st: &Status, shared: &Shared) -> String {
     let rejected: Vec<String> = (0..shared.len())
         .filter_map(|k| {
             let n = shared.agent(k).rejected.load(Ordering::Relaxed);
-            (n > 0).then(|| format!("{}:{n}", s.agents[k].name()))
+            (n > 0).then(|| format!("{}:{n}", roster.robots[k]))
         })
         .collect();
     format!(
@@ -412,10 +432,10 @@ pub fn status_text(s: &RobotScenario, st: &Status, shared: &Shared) -> String {
         st.g_norm,
         st.gmres_iterations,
         st.update_time * 1e3,
-        names(s, st.active),
-        names(s, st.stale),
-        names(s, st.timed_out),
-        names(s, st.missing),
+        roster.names(st.active),
+        roster.names(st.stale),
+        roster.names(st.timed_out),
+        roster.names(st.missing),
         if rejected.is_empty() {
             "-".into()
         } else {
@@ -428,19 +448,19 @@ pub fn status_text(s: &RobotScenario, st: &Status, shared: &Shared) -> String {
     )
 }
 
-/// The publisher thread: woken by the control loop, publishes every agent's command (one zero
-/// command when an agent leaves the problem, none while it is out), the computation time, the
+/// The publisher thread: woken by the control loop, publishes every robot's command (one zero
+/// command when a robot leaves the problem, none while it is out), the computation time, the
 /// status and the log lines (also printed on stderr); reports timeouts as they begin and end.
 /// Returns when `stop` is set.
 pub fn publish_controller<B: Backend, P: TopicProvider>(
     rt: tokio::runtime::Handle,
     pubs: ControllerPublishers<B, P>,
-    scenario: Arc<RobotScenario>,
+    roster: Arc<Roster>,
     shared: Arc<Shared>,
     log: mpsc::Receiver<String>,
     stop: Arc<AtomicBool>,
 ) {
-    let n = scenario.agents.len();
+    let n = roster.robots.len();
     let mut last_version = 0;
     let mut last_mode = vec![CommandMode::Inactive; n];
     let mut last_timed_out = 0u64;
@@ -467,20 +487,20 @@ pub fn publish_controller<B: Backend, P: TopicProvider>(
                     .computation_time
                     .publish(&B::float32_out(st.update_time as f32))
                     .await;
-                let text = status_text(&scenario, &st, &shared);
+                let text = status_text(&roster, &st, &shared);
                 let _ = pubs.status.publish(&B::text_out(text)).await;
                 let started = st.timed_out & !last_timed_out;
                 let ended = last_timed_out & !st.timed_out & st.active;
                 if started != 0 {
                     lines.push(format!(
-                        "measurement timeout of {}: safe command (zero velocity)",
-                        names(&scenario, started)
+                        "measurement timeout of {}: safe command (zero twist)",
+                        roster.names(started)
                     ));
                 }
                 if ended != 0 {
                     lines.push(format!(
                         "measurements of {} back: control resumed",
-                        names(&scenario, ended)
+                        roster.names(ended)
                     ));
                 }
                 last_timed_out = st.timed_out;
@@ -504,7 +524,7 @@ mod tests {
     /// wrong place (the ROS 1 odometry path is not exercised end to end in CI).
     fn round_trip<B: Backend>() {
         let stamp = Stamp::new(1_700_000_123, 456_789).unwrap();
-        let (position, yaw, twist) = ([1.5, -2.25, 3.0], 2.5, [0.1, -0.2, 0.3, -0.4]);
+        let (position, yaw, twist) = ([1.5, -2.25, 3.0], 2.5, [0.1, -0.2, 0.3, 0.0, 0.0, -0.4]);
         let pose = B::pose_in(&B::pose_out(stamp, "world", position, yaw));
         assert_eq!(pose.stamp, Some(stamp));
         assert_eq!(pose.position, position);

@@ -178,6 +178,13 @@ pub struct VelocityEstimator {
     out_of_order: u32,
 }
 
+impl Default for VelocityEstimator {
+    /// The thesis's estimator: `N = 10` ([`EstimatorConfig::default`]).
+    fn default() -> Self {
+        Self::new(EstimatorConfig::default()).expect("the default configuration is valid")
+    }
+}
+
 impl VelocityEstimator {
     /// An estimator; `None` if the window is not in `1..=MAX_WINDOW`, `max_gap` not positive
     /// or `resync_after` zero.

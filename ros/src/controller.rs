@@ -1,45 +1,49 @@
-//! The control loop: a composed OCP of a [`RobotScenario`] solved against the measurements
-//! that the I/O threads hand over in [`Shared`], commands and status handed back the same
-//! way. It never touches the network.
+//! The control loop: a [`RobotProblem`] solved against the measurements that the I/O threads
+//! hand over in [`Shared`], commands and status handed back the same way. It never touches
+//! the network.
 //!
 //! Per control update [`Controller::tick`]:
 //!
-//! 1. **events**: if the event queue ([`denmpc::event::channel`]) holds any, the event phase
-//!    (the only part that may allocate): [`Solver::prepare_events`] in the old layout, every
-//!    queued event applied in order (an added agent brings its scenario constraints and its
-//!    couplings to every active agent; each event may be refused alone, and is reported), the
-//!    agents re-bound to their slots, the layout map kept for the solver;
-//! 2. **measure**: every active agent's latest measurement from its seqlock into the global
+//! 1. **events**: if the request queue ([`crate::command::requests`]) holds any, the event
+//!    phase (the only part that may allocate): [`Solver::prepare_events`] in the old layout,
+//!    every queued request applied in order (a join applies its [`Joinable`]'s events; each
+//!    event may be refused alone, and is reported), the robots re-bound to the new layout,
+//!    the layout map kept for the solver;
+//! 2. **measure**: every active robot's latest measurement from its seqlock into the global
 //!    `x`; its age (since arrival) flags it *stale* past [`ControllerConfig::stale_after`],
 //!    *timed out* past [`ControllerConfig::timeout`], *missing* if none ever came;
-//! 3. **targets**: a new target pose of an agent becomes its `x_des` (position and attitude,
-//!    zero velocities; for yaw models the target yaw nearest the measured one) by
-//!    [`Composition::set_param_at`], allocation-free; an agent without any target holds its
-//!    first measured pose;
-//! 4. **update**: if an active agent is missing, nothing is solved and every active agent gets
+//! 3. **targets**: a new target pose of a robot becomes its target parameter (by the mapping's
+//!    [`Measure::target`]) through [`Composition::set_param_at`], allocation-free; a robot
+//!    without any target holds its first measured pose ([`Measure::hold`]);
+//! 4. **update**: if an active robot is missing, nothing is solved and every active robot gets
 //!    the zero command (waiting). Otherwise a pending layout is adopted
 //!    ([`Solver::adopt_layout`], warm start), the solver is initialised if it is not (or
-//!    re-initialised when a timed-out agent's data returns: its state jumped), and
+//!    re-initialised when a timed-out robot's data returns: its state jumped), and
 //!    [`Solver::update`] runs at the controller time `t` (monotonic seconds since start);
-//! 5. **commands**: `u_0` per agent; the **safe command** — zero velocity, which the hover
-//!    models' velocity-reference inputs read as "hover in place" — for a timed-out agent and
-//!    for everyone after a refused update; then the status, and the publisher thread is woken.
+//! 5. **commands**: `u_0` per robot into its twist fields; the **safe command**, a zero
+//!    twist (stop; "hover in place" for the hover models' velocity references), for a
+//!    timed-out robot and for everyone after a refused update; then the status, and the
+//!    publisher thread is woken.
 //!
-//! A stale agent is still controlled from its last measurement (and flagged in the status);
+//! A stale robot is still controlled from its last measurement (and flagged in the status);
 //! the others are controlled normally while one is timed out, its last state held in `x`.
+//!
+//! Every agent of the composition must be a robot (its state comes from measurements): an
+//! event that adds an agent no robot is named after is refused.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
 use std::time::{Duration, Instant};
 
 use denmpc::Ocp;
+use denmpc::component::Kind;
 use denmpc::compose::{Composition, Handle, LayoutMap, ParamIndex};
-use denmpc::event::{Event, EventReceiver};
+use denmpc::event::Event;
 use denmpc::solver::{Settings, Solver, Status as SolverStatus};
 
-use crate::command::Path;
-use crate::estimator::{STATE_NAMES, wrap_angle};
-use crate::scenario::{CONTROL_NAMES, RobotScenario};
+use crate::command::{Request, RequestReceiver};
+use crate::measure::{MAX_VALUES, Measure, TargetPose};
+use crate::robot::{Joinable, ProblemError, RobotProblem, Roster, TWIST_FIELDS, Target, TwistMap};
 use crate::shared::{CommandMode, Outcome, Shared, Status};
 
 /// Timeouts of the measurements.
@@ -47,7 +51,7 @@ use crate::shared::{CommandMode, Outcome, Shared, Status};
 pub struct ControllerConfig {
     /// Age [s] past which a measurement is flagged stale (still used).
     pub stale_after: f64,
-    /// Age [s] past which the agent gets the safe command (zero velocity).
+    /// Age [s] past which the robot gets the safe command (zero twist).
     pub timeout: f64,
 }
 
@@ -63,7 +67,7 @@ impl Default for ControllerConfig {
 /// What one [`Controller::tick`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tick {
-    /// Events handled (applied or refused) in its event phase.
+    /// Requests handled (applied or refused) in its event phase.
     pub events: usize,
     /// A pending layout was adopted (may allocate, like the event phase).
     pub adopted: bool,
@@ -71,33 +75,52 @@ pub struct Tick {
     pub outcome: Outcome,
 }
 
-/// An active agent's place in the composition.
+/// A robot as the loop keeps it: its mapping's copy for targets, value names, command and
+/// target specification.
+struct RobotSpec {
+    name: String,
+    measure: Box<dyn Measure>,
+    names: Vec<String>,
+    command: TwistMap,
+    target: Option<Target>,
+}
+
+/// Where a robot's target goes.
+#[derive(Clone, Debug)]
+struct TargetBinding {
+    index: ParamIndex,
+    /// Per parameter entry the mapping's value index.
+    entries: Vec<usize>,
+    /// The entries to write (preallocated).
+    values: Vec<f64>,
+}
+
+/// An active robot's place in the composition.
 #[derive(Clone, Debug)]
 struct Bound {
     handle: Handle,
-    /// `(index in the global x, index in the measured state)` per model state.
+    /// `(index in the global x, index in the measured values)` per agent state.
     x: Vec<(usize, usize)>,
-    /// Indices in the global `u` of `ux, uy, uz, uw`.
-    u: [usize; 4],
-    /// The agent's `x_des`, if it has one of its state dimension.
-    x_des: Option<ParamIndex>,
-    /// The model has a `yaw` state (measured unwrapped; targets chosen near it).
-    yaw: Option<usize>,
+    /// Per twist field the index in the global `u`.
+    u: [Option<usize>; 6],
+    target: Option<TargetBinding>,
 }
 
-const YAW: usize = 3;
-
-/// The control loop of one scenario.
+/// The control loop of one [`RobotProblem`].
 pub struct Controller {
-    scenario: Arc<RobotScenario>,
+    roster: Arc<Roster>,
+    robots: Vec<RobotSpec>,
+    joinable: Vec<Joinable>,
     shared: Arc<Shared>,
     config: ControllerConfig,
     settings: Settings,
     composition: Composition,
     solver: Solver,
-    events: EventReceiver,
+    requests: RequestReceiver,
     log: Option<mpsc::Sender<String>>,
     bound: Vec<Option<Bound>>,
+    /// Per robot its latest measured values.
+    last: Vec<[f64; MAX_VALUES]>,
     x: Vec<f64>,
     pending: Option<LayoutMap>,
     timed_out: u64,
@@ -109,7 +132,7 @@ pub struct Controller {
 impl core::fmt::Debug for Controller {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Controller")
-            .field("scenario", &self.scenario.id)
+            .field("robots", &self.roster.robots)
             .field("status", &self.status)
             .finish_non_exhaustive()
     }
@@ -137,39 +160,61 @@ fn describe(e: &Event) -> String {
 }
 
 impl Controller {
-    /// A controller of `scenario`'s initially active agents, reading and writing `shared`
-    /// (slots in the scenario's agent order), taking events from `events`, reporting applied
-    /// and refused events to `log` (and nothing else: the loop itself never formats text).
+    /// A controller of `problem`, reading and writing `shared` (one slot per robot, in the
+    /// problem's order), taking requests from `requests`, reporting applied and refused
+    /// events to `log` (and nothing else: the loop itself never formats text). Fails if the
+    /// problem is invalid or a robot present at the start cannot be bound to its agent.
     pub fn new(
-        scenario: Arc<RobotScenario>,
+        problem: RobotProblem,
         shared: Arc<Shared>,
         config: ControllerConfig,
-        events: EventReceiver,
+        requests: RequestReceiver,
         log: Option<mpsc::Sender<String>>,
-    ) -> Result<Self, String> {
-        if shared.len() != scenario.agents.len() {
-            return Err("one slot per scenario agent".into());
+    ) -> Result<Self, ProblemError> {
+        let err = |m: String| Err(ProblemError(m));
+        problem.validate()?;
+        if shared.len() != problem.robots.len() {
+            return err("one slot per robot".into());
         }
         if !(config.stale_after > 0.0 && config.timeout >= config.stale_after) {
-            return Err(format!(
+            return err(format!(
                 "need 0 < stale_after <= timeout, got {} and {}",
                 config.stale_after, config.timeout
             ));
         }
-        let settings = scenario.settings;
-        let composition = Composition::new();
-        let solver = Solver::new(composition.dims(), settings).map_err(|e| e.to_string())?;
-        let n = scenario.agents.len();
+        let roster = problem.roster();
+        let RobotProblem {
+            composition,
+            settings,
+            robots,
+            joinable,
+        } = problem;
+        let solver =
+            Solver::new(composition.dims(), settings).map_err(|e| ProblemError(e.to_string()))?;
+        let n = robots.len();
+        let robots: Vec<RobotSpec> = robots
+            .into_iter()
+            .map(|r| RobotSpec {
+                names: r.measure.names(),
+                name: r.name,
+                measure: r.measure,
+                command: r.command,
+                target: r.target,
+            })
+            .collect();
         let mut c = Self {
-            scenario: Arc::clone(&scenario),
+            roster,
+            robots,
+            joinable,
             shared,
             config,
             settings,
             composition,
             solver,
-            events,
+            requests,
             log,
             bound: vec![None; n],
+            last: vec![[0.0; MAX_VALUES]; n],
             x: Vec::new(),
             pending: None,
             timed_out: 0,
@@ -177,16 +222,21 @@ impl Controller {
             target_set: 0,
             status: Status::default(),
         };
-        let mut map = None;
-        for (k, a) in scenario.agents.iter().enumerate() {
-            if a.active {
-                c.apply(Path::Agent(k).add_event(&scenario), &mut map);
+        for h in c.composition.agents().collect::<Vec<_>>() {
+            let name = c.composition.name(h).ok().flatten().unwrap_or("");
+            if c.roster.robot(name).is_none() {
+                return err(format!(
+                    "agent `{name}` has no robot (every agent's state comes from a robot's \
+                     measurements; robots: {})",
+                    c.roster.robots.join(", ")
+                ));
             }
         }
-        if c.status.events_refused > 0 {
-            return Err("the scenario's initial problem was refused (see the log)".into());
+        for k in 0..n {
+            if let Ok(h) = c.composition.handle(&c.robots[k].name) {
+                c.bind(k, h).map_err(ProblemError)?;
+            }
         }
-        c.status.events_applied = 0;
         c.relayout();
         c.rebuild_solver();
         Ok(c)
@@ -202,9 +252,9 @@ impl Controller {
         &self.status
     }
 
-    /// The scenario.
-    pub fn scenario(&self) -> &RobotScenario {
-        &self.scenario
+    /// The robots' names and the joinable paths.
+    pub fn roster(&self) -> &Arc<Roster> {
+        &self.roster
     }
 
     /// One control update at `now_ns` on the [`Shared::now_ns`] clock (see the
@@ -217,7 +267,7 @@ impl Controller {
             adopted: false,
             outcome: Outcome::Idle,
         };
-        if let Some(first) = self.events.try_next() {
+        if let Some(first) = self.requests.try_next() {
             tick.events = self.event_phase(first, now_ns, t);
         }
         let (stale, timed_out, missing) = self.measure(now_ns);
@@ -240,7 +290,7 @@ impl Controller {
         tick.outcome = if active == 0 {
             Outcome::Idle
         } else if missing != 0 {
-            self.post_all([0.0; 4], CommandMode::Waiting);
+            self.post_all(CommandMode::Waiting);
             Outcome::Waiting
         } else {
             if let Some(map) = self.pending.take() {
@@ -291,10 +341,10 @@ impl Controller {
             .fold(0, |m, (k, _)| m | bit(k))
     }
 
-    fn post_all(&self, u: [f64; 4], mode: CommandMode) {
+    fn post_all(&self, mode: CommandMode) {
         for (k, b) in self.bound.iter().enumerate() {
             if b.is_some() {
-                self.shared.agent(k).post_command(u, mode);
+                self.shared.agent(k).post_command([0.0; 6], mode);
             }
         }
     }
@@ -318,8 +368,9 @@ impl Controller {
                 continue;
             };
             for &(gi, ci) in &b.x {
-                self.x[gi] = m.state[ci];
+                self.x[gi] = m.values[ci];
             }
+            self.last[k] = m.values;
             let age = now_ns.saturating_sub(m.received_ns);
             if age > timeout_ns {
                 timed_out |= bit(k);
@@ -330,55 +381,38 @@ impl Controller {
         (stale, timed_out, missing)
     }
 
-    /// New targets into `x_des`; an agent without one holds its first measured pose.
+    /// New targets into the target parameters; a robot without one holds its first measured
+    /// pose.
     fn targets(&mut self, missing: u64) {
-        for (k, b) in self.bound.iter().enumerate() {
-            let Some(b) = b else { continue };
-            let Some(index) = b.x_des else { continue };
-            let (target, version) = self.shared.agent(k).target().unwrap_or(([0.0; 4], 0));
+        for k in 0..self.bound.len() {
+            let Some(Some(tb)) = self.bound[k].as_mut().map(|b| b.target.as_mut()) else {
+                continue;
+            };
+            let spec = &self.robots[k];
+            let n = spec.names.len();
             let measured = missing & bit(k) == 0;
+            let (target, version) = self.shared.agent(k).target().unwrap_or(([0.0; 4], 0));
             let pose = if version != 0 && version != self.target_version[k] {
                 self.target_version[k] = version;
-                target
+                TargetPose {
+                    position: [target[0], target[1], target[2]],
+                    yaw: target[3],
+                }
             } else if self.target_set & bit(k) == 0 && measured {
-                let at = |c: usize| b.x.iter().find(|(_, ci)| *ci == c).map(|(g, _)| self.x[*g]);
-                let yaw = at(YAW).unwrap_or_else(|| {
-                    let (ox, oy) = (at(4).unwrap_or(1.0), at(5).unwrap_or(0.0));
-                    oy.atan2(ox)
-                });
-                [
-                    at(0).unwrap_or(0.0),
-                    at(1).unwrap_or(0.0),
-                    at(2).unwrap_or(0.0),
-                    yaw,
-                ]
+                match spec.measure.hold(&self.last[k][..n]) {
+                    Some(p) => p,
+                    None => continue,
+                }
             } else {
                 continue;
             };
-            // The target yaw nearest the measured (unwrapped) yaw: no full turn for a yaw
-            // model whose measurement has wound up past +-pi.
-            let mut yaw = pose[3];
-            if let Some(g) = b.yaw
-                && measured
-            {
-                yaw = self.x[g] + wrap_angle(pose[3] - self.x[g]);
+            let mut values = [0.0; MAX_VALUES];
+            let now = measured.then_some(&self.last[k][..n]);
+            spec.measure.target(&pose, now, &mut values[..n]);
+            for (v, e) in tb.values.iter_mut().zip(&tb.entries) {
+                *v = values[*e];
             }
-            let (s, c) = yaw.sin_cos();
-            let mut values = [0.0; STATE_NAMES.len()];
-            for (v, &(_, ci)) in values.iter_mut().zip(&b.x) {
-                *v = match ci {
-                    0..=2 => pose[ci],
-                    YAW => yaw,
-                    4 => c,
-                    5 => s,
-                    _ => 0.0,
-                };
-            }
-            if self
-                .composition
-                .set_param_at(index, &values[..b.x.len()])
-                .is_ok()
-            {
+            if self.composition.set_param_at(tb.index, &tb.values).is_ok() {
                 self.target_set |= bit(k);
             }
         }
@@ -397,9 +431,10 @@ impl Controller {
                     let Some(b) = b else { continue };
                     let slots = self.shared.agent(k);
                     if self.timed_out & bit(k) != 0 {
-                        slots.post_command([0.0; 4], CommandMode::Safe);
+                        slots.post_command([0.0; 6], CommandMode::Safe);
                     } else {
-                        slots.post_command(b.u.map(|i| u[i]), CommandMode::Control);
+                        let twist = b.u.map(|i| i.map_or(0.0, |i| u[i]));
+                        slots.post_command(twist, CommandMode::Control);
                     }
                 }
                 let s = &mut self.status;
@@ -415,7 +450,7 @@ impl Controller {
                 }
             }
             Err(_) => {
-                self.post_all([0.0; 4], CommandMode::Safe);
+                self.post_all(CommandMode::Safe);
                 Outcome::Refused
             }
         }
@@ -427,8 +462,8 @@ impl Controller {
         }
     }
 
-    /// Applies every queued event (see the module documentation); returns how many.
-    fn event_phase(&mut self, first: Event, now_ns: u64, t: f64) -> usize {
+    /// Applies every queued request (see the module documentation); returns how many.
+    fn event_phase(&mut self, first: Request, now_ns: u64, t: f64) -> usize {
         // The pre-event residual needs the measurement in the old layout.
         let (_, _, missing) = self.measure(now_ns);
         if missing == 0
@@ -443,9 +478,14 @@ impl Controller {
         let mut map = None;
         let mut n = 0;
         let mut next = Some(first);
-        while let Some(e) = next.take().or_else(|| self.events.try_next()) {
+        while let Some(r) = next.take().or_else(|| self.requests.try_next()) {
             n += 1;
-            self.apply(e, &mut map);
+            match r {
+                Request::Event(e) => {
+                    self.apply(e, &mut map);
+                }
+                Request::Join(j) => self.join(j, &mut map),
+            }
         }
         if let Some(m) = map {
             self.relayout();
@@ -462,13 +502,42 @@ impl Controller {
         n
     }
 
-    /// Applies one event; an added agent brings its constraints and couplings.
-    fn apply(&mut self, e: Event, map: &mut Option<LayoutMap>) {
-        let what = describe(&e);
-        let added = match &e {
-            Event::AddAgent { options, .. } => options.name.clone(),
-            _ => None,
+    /// The events of joinable `j`, in order; the rest are skipped if the first is refused.
+    fn join(&mut self, j: usize, map: &mut Option<LayoutMap>) {
+        let Some(entry) = self.joinable.get(j) else {
+            self.log(format!("event refused: no joinable #{j}"));
+            return;
         };
+        let path = entry.path.clone();
+        let events = (entry.events)(&self.composition);
+        let total = events.len();
+        for (i, e) in events.into_iter().enumerate() {
+            if !self.apply(e, map) && i == 0 {
+                if total > 1 {
+                    self.log(format!(
+                        "add {path}: its other {} events skipped",
+                        total - 1
+                    ));
+                }
+                return;
+            }
+        }
+    }
+
+    /// Applies one event; returns whether it was applied.
+    fn apply(&mut self, e: Event, map: &mut Option<LayoutMap>) -> bool {
+        let what = describe(&e);
+        if let Event::AddAgent { options, .. } = &e {
+            let name = options.name.as_deref().unwrap_or("");
+            if self.roster.robot(name).is_none() {
+                self.status.events_refused += 1;
+                self.log(format!(
+                    "event refused: {what}: no robot is named `{name}` (robots: {})",
+                    self.roster.robots.join(", ")
+                ));
+                return false;
+            }
+        }
         match self.composition.apply(e) {
             Ok(applied) => {
                 self.status.events_applied += 1;
@@ -479,41 +548,33 @@ impl Controller {
                         Some(p) => p.then(&m),
                     });
                 }
-                let scenario = Arc::clone(&self.scenario);
-                let Some(k) = added.and_then(|n| scenario.agent_index(&n)) else {
-                    return;
-                };
-                for c in 0..scenario.agents[k].constraints.len() {
-                    self.apply(Path::Constraint(k, c).add_event(&scenario), map);
-                }
-                for c in 0..scenario.couplings.len() {
-                    for (j, other) in scenario.agents.iter().enumerate() {
-                        if j != k && self.composition.handle(other.name()).is_ok() {
-                            let path = Path::Coupling(c, k.min(j), k.max(j));
-                            self.apply(path.add_event(&scenario), map);
-                        }
-                    }
-                }
+                true
             }
             Err(err) => {
                 self.status.events_refused += 1;
                 self.log(format!("event refused: {what}: {err}"));
+                false
             }
         }
     }
 
-    /// Binds the scenario's agents to the current layout.
+    /// Binds the robots to the current layout; a robot whose agent joined but cannot be
+    /// bound is reported and stays unbound (its agent gets no measurement: the loop waits).
     fn relayout(&mut self) {
         let d = self.composition.dims();
         self.x.clear();
         self.x.resize(d.nx, f64::NAN);
         for k in 0..self.bound.len() {
-            let name = self.scenario.agents[k].name();
-            let now = self
-                .composition
-                .handle(name)
-                .ok()
-                .and_then(|h| self.bind(h));
+            let now = match self.composition.handle(&self.robots[k].name) {
+                Err(_) => None,
+                Ok(h) => match self.bind(k, h) {
+                    Ok(b) => Some(b),
+                    Err(e) => {
+                        self.log(e);
+                        None
+                    }
+                },
+            };
             let was = self.bound[k].as_ref().map(|b| b.handle);
             if now.as_ref().map(|b| b.handle) != was {
                 // Joined or left: hold (or the latest target) again on joining.
@@ -523,35 +584,93 @@ impl Controller {
                 if now.is_none() {
                     self.shared
                         .agent(k)
-                        .post_command([0.0; 4], CommandMode::Inactive);
+                        .post_command([0.0; 6], CommandMode::Inactive);
                 }
             }
             self.bound[k] = now;
         }
     }
 
-    fn bind(&self, h: Handle) -> Option<Bound> {
+    /// Robot `k`'s binding to agent `h`, or why there is none.
+    fn bind(&self, k: usize, h: Handle) -> Result<Bound, String> {
         let c = &self.composition;
-        let layout = c.layout(h).ok()?;
-        let states = c.info(h).ok()?.sides[0].states;
+        let r = &self.robots[k];
+        let fail = |why: String| format!("robot `{}`: {why}", r.name);
+        let info = c.info(h).map_err(|e| fail(e.to_string()))?;
+        if info.kind != Kind::Agent {
+            return Err(fail(format!("`{}` is not an agent", r.name)));
+        }
+        let layout = c.layout(h).map_err(|e| fail(e.to_string()))?;
+        let states = info.sides[0].states;
+        let value = |n: &str| r.names.iter().position(|m| m == n);
         let x = states
             .iter()
             .enumerate()
-            .map(|(i, s)| Some((layout.x.start + i, STATE_NAMES.iter().position(|n| n == s)?)))
-            .collect::<Option<Vec<_>>>()?;
-        let mut u = [0; 4];
-        for (dst, name) in u.iter_mut().zip(CONTROL_NAMES) {
-            *dst = c.control_index(h, name).ok()?;
+            .map(|(i, s)| {
+                value(s).map(|v| (layout.x.start + i, v)).ok_or_else(|| {
+                    fail(format!(
+                        "state `{s}` of {} is not among the values of its measurement \
+                         mapping ({}); rename one to it",
+                        info.name,
+                        r.names.join(", ")
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut u = [None; 6];
+        for (dst, (field, control)) in u.iter_mut().zip(TWIST_FIELDS.iter().zip(&r.command.fields))
+        {
+            if let Some(control) = control {
+                *dst = Some(c.control_index(h, control).map_err(|_| {
+                    fail(format!(
+                        "{field}: {} has no control `{control}` (controls: {})",
+                        info.name,
+                        info.sides[0].controls.join(", ")
+                    ))
+                })?);
+            }
         }
-        Some(Bound {
+        let target = match &r.target {
+            None => None,
+            Some(t) => {
+                let index = c.param_index(h, &t.param).map_err(|_| {
+                    fail(format!(
+                        "{} has no parameter `{}` for the target (use Robot::with_target)",
+                        info.name, t.param
+                    ))
+                })?;
+                let names: Vec<&str> = match &t.entries {
+                    None => states.to_vec(),
+                    Some(e) => e.iter().map(String::as_str).collect(),
+                };
+                if names.len() != index.len() {
+                    return Err(fail(format!(
+                        "target parameter `{}` has {} entries, the target gives {}",
+                        t.param,
+                        index.len(),
+                        names.len()
+                    )));
+                }
+                let entries = names
+                    .iter()
+                    .map(|n| {
+                        value(n).ok_or_else(|| {
+                            fail(format!("target entry `{n}` is not a value of its mapping"))
+                        })
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                Some(TargetBinding {
+                    index,
+                    values: vec![0.0; entries.len()],
+                    entries,
+                })
+            }
+        };
+        Ok(Bound {
             handle: h,
-            yaw: x.iter().find(|(_, ci)| *ci == YAW).map(|(g, _)| *g),
-            x_des: c
-                .param_index(h, "x_des")
-                .ok()
-                .filter(|p| p.len() == states.len()),
             x,
             u,
+            target,
         })
     }
 
@@ -572,132 +691,5 @@ impl Controller {
             ));
             self.rebuild_solver();
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::estimator::VehicleState;
-    use crate::scenario::build;
-    use crate::stamp::Stamp;
-
-    fn setup(id: &str) -> (Controller, Arc<Shared>, denmpc::event::EventSender) {
-        let s = Arc::new(build(id, None, None).unwrap());
-        let shared = Arc::new(Shared::new(s.agents.len()));
-        let (tx, rx) = denmpc::event::channel();
-        let c = Controller::new(
-            s,
-            Arc::clone(&shared),
-            ControllerConfig::default(),
-            rx,
-            None,
-        )
-        .unwrap();
-        (c, shared, tx)
-    }
-
-    fn post(shared: &Shared, k: usize, p: [f64; 3], yaw: f64, now_ns: u64) {
-        let st = VehicleState {
-            stamp: Stamp::from_nanos(1_000_000_000 + now_ns as i64),
-            position: p,
-            yaw,
-            ..VehicleState::default()
-        };
-        shared.agent(k).post_measurement(&st, now_ns);
-    }
-
-    const MS: u64 = 1_000_000;
-
-    #[test]
-    fn waits_for_measurements_then_controls_towards_the_target() {
-        let (mut c, shared, _tx) = setup("pose-ardrone");
-        let t = c.tick(10 * MS);
-        assert_eq!(t.outcome, Outcome::Waiting);
-        assert_eq!(
-            shared.agent(0).command(),
-            Some(([0.0; 4], CommandMode::Waiting))
-        );
-        assert_eq!(c.status().missing, 1);
-        post(&shared, 0, [0.0, 0.0, 1.5], 0.0, 15 * MS);
-        shared.agent(0).post_target([1.0, 0.0, 1.5], 0.0);
-        let t = c.tick(20 * MS);
-        assert!(matches!(
-            t.outcome,
-            Outcome::Converged | Outcome::MaxIterations
-        ));
-        // The horizon grows from zero (alpha = 1): after 1.5 s it is 0.78 s long.
-        for k in 3..150 {
-            post(&shared, 0, [0.0, 0.0, 1.5], 0.0, k * 10 * MS);
-            c.tick(k * 10 * MS + MS);
-        }
-        let (u, mode) = shared.agent(0).command().unwrap();
-        assert_eq!(mode, CommandMode::Control);
-        assert!(u[0] > 0.1, "forward towards x = 1: {u:?}");
-        assert_eq!(c.status().initializations, 1);
-    }
-
-    #[test]
-    fn stale_then_timed_out_gives_the_safe_command_and_control_resumes() {
-        let (mut c, shared, _tx) = setup("pose-ardrone");
-        shared.agent(0).post_target([1.0, 0.0, 1.5], 0.0);
-        post(&shared, 0, [0.0, 0.0, 1.5], 0.0, 0);
-        c.tick(10 * MS);
-        assert_eq!(c.status().stale, 0);
-        c.tick(150 * MS);
-        assert_eq!((c.status().stale, c.status().timed_out), (1, 0));
-        assert_eq!(shared.agent(0).command().unwrap().1, CommandMode::Control);
-        c.tick(600 * MS);
-        assert_eq!(c.status().timed_out, 1);
-        assert_eq!(
-            shared.agent(0).command(),
-            Some(([0.0; 4], CommandMode::Safe))
-        );
-        post(&shared, 0, [0.0, 0.0, 1.5], 0.0, 700 * MS);
-        c.tick(710 * MS);
-        assert_eq!(c.status().timed_out, 0);
-        assert_eq!(
-            c.status().initializations,
-            2,
-            "re-initialised on resumption"
-        );
-        assert_eq!(shared.agent(0).command().unwrap().1, CommandMode::Control);
-        assert!(c.status().f_norm.is_finite());
-    }
-
-    #[test]
-    fn agents_join_and_leave_by_events_with_their_couplings() {
-        let (mut c, shared, tx) = setup("formation");
-        let s = c.scenario().clone();
-        for k in 0..3 {
-            let p = s.agents[k].start;
-            post(&shared, k, [p[0], p[1], p[2]], p[3], 0);
-        }
-        c.tick(10 * MS);
-        assert_eq!(c.composition().len(), 2 + 2 + 1);
-        tx.send(Path::Agent(2).add_event(&s)).unwrap();
-        let t = c.tick(20 * MS);
-        assert_eq!((t.events, t.adopted), (1, true));
-        // uav3, its input limits, its CA couplings to uav1 and uav2.
-        assert_eq!(c.composition().len(), 5 + 4);
-        assert_eq!(c.status().active, 0b111);
-        assert_eq!(shared.agent(2).command().unwrap().1, CommandMode::Control);
-        tx.send(Path::Agent(2).remove_event(&s)).unwrap();
-        tx.send(Path::Agent(2).remove_event(&s)).unwrap();
-        let t = c.tick(30 * MS);
-        assert_eq!(t.events, 2);
-        assert_eq!(c.composition().len(), 5);
-        assert_eq!(
-            (c.status().events_applied, c.status().events_refused),
-            (5, 1)
-        );
-        assert_eq!(
-            shared.agent(2).command(),
-            Some(([0.0; 4], CommandMode::Inactive))
-        );
-        assert!(matches!(
-            c.tick(40 * MS).outcome,
-            Outcome::Converged | Outcome::MaxIterations
-        ));
     }
 }

@@ -1,5 +1,6 @@
 //! `denmpc-ros-sim`: the simulated robots of a robot scenario on ROS topics: each agent's
-//! model (from denmpc-problems) driven by its `cmd_vel`, publishing its pose.
+//! model (from denmpc-problems) driven by its `cmd_vel`, publishing its pose
+//! (`denmpc_ros::robot_sim`).
 
 use std::process::ExitCode;
 use std::sync::mpsc;
@@ -7,9 +8,11 @@ use std::sync::mpsc;
 use clap::Parser;
 use roslibrust::TopicProvider;
 
-use denmpc_ros::cli::{Common, Transport, io_runtime, stop_on_signals};
+use denmpc_ros::node::{io_runtime, stop_on_signals};
 use denmpc_ros::robot_sim::{self, SimConfig};
 use denmpc_ros::transport::{self, Backend};
+use denmpc_ros_scenarios::cli::{Common, Transport};
+use denmpc_ros_scenarios::scenario::RobotScenario;
 
 /// Simulated robots speaking the controller's topics.
 #[derive(Parser, Debug)]
@@ -35,7 +38,7 @@ fn run<B: Backend, P: TopicProvider>(
     rt: &tokio::runtime::Runtime,
     node: &P,
     cli: &Cli,
-    scenario: &denmpc_ros::scenario::RobotScenario,
+    scenario: &RobotScenario,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<(), String> {
     let (log_tx, log_rx) = mpsc::channel::<String>();
@@ -60,7 +63,7 @@ fn run<B: Backend, P: TopicProvider>(
     robot_sim::run::<B, P>(
         rt,
         node,
-        scenario,
+        scenario.sim_robots()?,
         &cli.common.topics(),
         &config,
         &log_tx,

@@ -1,24 +1,27 @@
 //! Robot scenarios: which agents (model, parameters, standard constraints) a controller may
 //! run, which couplings join every pair of active agents, and the solver settings. Built from
-//! the models and terms of `denmpc-problems` with the thesis's parametrisations.
+//! the models and terms of `denmpc-problems` with the thesis's parametrisations, and turned
+//! into a [`RobotProblem`] of `denmpc-ros` ([`RobotScenario::problem`]) and its simulated
+//! robots ([`RobotScenario::sim_robots`]): the scenarios are one user of the library.
 //!
-//! Components are named so that events can address them (see [`crate::command`]): an agent by
-//! its name (`uav1`), its constraint by `agent/constraint` (`uav1/input_limits`), a coupling
-//! by `coupling/i/j` with `i` before `j` in the configured agent order
-//! (`collision_avoidance/uav1/uav2`).
+//! Components are named so that events can address them: an agent by its name (`uav1`), its
+//! constraint by `agent/constraint` (`uav1/input_limits`), a coupling by `coupling/i/j` with
+//! `i` before `j` in the configured agent order (`collision_avoidance/uav1/uav2`). Every one
+//! of them is joinable: adding an agent brings its constraints and its couplings to every
+//! agent present.
 
 use core::fmt;
+use std::sync::Arc;
 
 use denmpc::Component;
+use denmpc::compose::{AddOptions, Composition};
+use denmpc::event::Event;
+use denmpc::sim::{Integrator, Plant};
 use denmpc::solver::Settings;
 use denmpc_problems::models::{Hmdv, Rhmy};
 use denmpc_problems::terms::{CollisionAvoidancePair, FormationDistance, InputLimitsBarrier};
-
-use crate::estimator::STATE_NAMES;
-
-/// Control names the ROS interface maps onto `geometry_msgs/Twist`, in the order
-/// `linear.x, linear.y, linear.z, angular.z` (the AR.Drone and DJI velocity references).
-pub const CONTROL_NAMES: [&str; 4] = ["ux", "uy", "uz", "uw"];
+use denmpc_ros::robot_sim::{SimRobot, start_state};
+use denmpc_ros::{EstimatorConfig, Joinable, Robot, RobotProblem, TwistMap, VelocityEstimator};
 
 /// A component of a scenario: name, constructor, parameter vector.
 #[derive(Clone)]
@@ -269,7 +272,7 @@ pub fn build(
             g.active = active.iter().any(|a| a == g.name());
         }
     }
-    s.validate()?;
+    s.problem(EstimatorConfig::default())?;
     Ok(s)
 }
 
@@ -360,47 +363,159 @@ fn formation_hmdv(title: &'static str, names: &[String]) -> Result<RobotScenario
     })
 }
 
+/// A resolved component path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Path {
+    /// Agent `k`.
+    Agent(usize),
+    /// Constraint `c` of agent `k`.
+    Constraint(usize, usize),
+    /// Coupling template `c` between agents `i < j`.
+    Coupling(usize, usize, usize),
+}
+
+impl Path {
+    /// The component's name in the composition.
+    fn name(self, s: &RobotScenario) -> String {
+        match self {
+            Self::Agent(k) => s.agents[k].name().to_owned(),
+            Self::Constraint(k, c) => {
+                format!("{}/{}", s.agents[k].name(), s.agents[k].constraints[c].name)
+            }
+            Self::Coupling(c, i, j) => format!(
+                "{}/{}/{}",
+                s.couplings[c].name,
+                s.agents[i].name(),
+                s.agents[j].name()
+            ),
+        }
+    }
+
+    /// The event that adds the component alone.
+    fn add_event(self, s: &RobotScenario) -> Event {
+        let name = self.name(s);
+        match self {
+            Self::Agent(k) => {
+                let m = &s.agents[k].model;
+                Event::AddAgent {
+                    component: (m.make)(),
+                    options: AddOptions::named(name).with_params(m.params.clone()),
+                }
+            }
+            Self::Constraint(k, c) => {
+                let t = &s.agents[k].constraints[c];
+                Event::AddConstraint {
+                    component: (t.make)(),
+                    agent: s.agents[k].name().into(),
+                    options: AddOptions::named(name).with_params(t.params.clone()),
+                }
+            }
+            Self::Coupling(c, i, j) => {
+                let t = &s.couplings[c];
+                Event::AddCoupling {
+                    component: (t.make)(),
+                    i: s.agents[i].name().into(),
+                    j: s.agents[j].name().into(),
+                    options: AddOptions::named(name).with_params(t.params.clone()),
+                }
+            }
+        }
+    }
+
+    /// The events of joining: an agent with its constraints and its couplings to every agent
+    /// present in `c`; a constraint or coupling alone.
+    fn join_events(self, s: &RobotScenario, c: &Composition) -> Vec<Event> {
+        let mut out = vec![self.add_event(s)];
+        if let Self::Agent(k) = self {
+            out.extend(
+                (0..s.agents[k].constraints.len()).map(|i| Self::Constraint(k, i).add_event(s)),
+            );
+            for t in 0..s.couplings.len() {
+                for (j, other) in s.agents.iter().enumerate() {
+                    if j != k && c.handle(other.name()).is_ok() {
+                        out.push(Self::Coupling(t, k.min(j), k.max(j)).add_event(s));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Every path: agents, their constraints, every coupling of every pair.
+    fn all(s: &RobotScenario) -> Vec<Self> {
+        let n = s.agents.len();
+        let mut out: Vec<Self> = (0..n).map(Self::Agent).collect();
+        for (k, a) in s.agents.iter().enumerate() {
+            out.extend((0..a.constraints.len()).map(|c| Self::Constraint(k, c)));
+        }
+        for c in 0..s.couplings.len() {
+            for i in 0..n {
+                out.extend((i + 1..n).map(|j| Self::Coupling(c, i, j)));
+            }
+        }
+        out
+    }
+}
+
 impl RobotScenario {
     /// The index of the agent named `name`.
     pub fn agent_index(&self, name: &str) -> Option<usize> {
         self.agents.iter().position(|a| a.name() == name)
     }
 
-    /// Checks what the ROS interface relies on: at most 64 agents with distinct names that are
-    /// valid ROS name tokens, every model state one of [`STATE_NAMES`], the controls
-    /// [`CONTROL_NAMES`].
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        if self.agents.is_empty() || self.agents.len() > 64 {
-            return Err(ScenarioError("between 1 and 64 agents".into()));
-        }
+    /// The scenario as a problem of the robot interface: the active agents composed as if
+    /// each had joined in turn (with its constraints and its couplings to those before it),
+    /// one robot per agent (the velocity estimator of `estimator`, the hover models'
+    /// velocity references, targets into `x_des`), every component joinable.
+    pub fn problem(&self, estimator: EstimatorConfig) -> Result<RobotProblem, ScenarioError> {
+        let estimator = VelocityEstimator::new(estimator)
+            .ok_or_else(|| ScenarioError("invalid estimator settings".into()))?;
+        let shared = Arc::new(self.clone());
+        let mut composition = Composition::new();
         for (k, a) in self.agents.iter().enumerate() {
-            let n = a.name();
-            let valid = n.starts_with(|c: char| c.is_ascii_alphabetic())
-                && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-            if !valid {
-                return Err(ScenarioError(format!(
-                    "agent name `{n}`: letters, digits and `_`, starting with a letter"
-                )));
-            }
-            if self.agents[..k].iter().any(|b| b.name() == n) {
-                return Err(ScenarioError(format!("agent `{n}` named twice")));
-            }
-            let info = (a.model.make)().info();
-            let side = &info.sides[0];
-            if let Some(s) = side.states.iter().find(|s| !STATE_NAMES.contains(s)) {
-                return Err(ScenarioError(format!(
-                    "model {} of `{n}`: state `{s}` is not measured by the ROS interface",
-                    info.name
-                )));
-            }
-            if side.controls != CONTROL_NAMES {
-                return Err(ScenarioError(format!(
-                    "model {} of `{n}`: controls must be {CONTROL_NAMES:?}",
-                    info.name
-                )));
+            if a.active {
+                for e in Path::Agent(k).join_events(self, &composition) {
+                    composition.apply(e).map_err(err)?;
+                }
             }
         }
-        Ok(())
+        let robots = self
+            .agents
+            .iter()
+            .map(|a| Robot::new(a.name(), estimator.clone(), TwistMap::velocity_references()))
+            .collect();
+        let joinable = Path::all(self).into_iter().map(|p| {
+            let s = Arc::clone(&shared);
+            Joinable::new(&p.name(self), move |c: &Composition| p.join_events(&s, c))
+        });
+        let problem = RobotProblem::new(composition, self.settings, robots).with_joinable(joinable);
+        problem.validate().map_err(err)?;
+        Ok(problem)
+    }
+
+    /// The simulated robots: every agent's model with its parameters, RK4, at its start
+    /// pose, driven by the velocity references.
+    pub fn sim_robots(&self) -> Result<Vec<SimRobot>, String> {
+        self.agents
+            .iter()
+            .map(|a| {
+                let component = (a.model.make)();
+                let x0 = start_state(component.info(), a.start, &[]);
+                let direction = ["ox", "oy"]
+                    .iter()
+                    .all(|n| component.info().sides[0].states.contains(n));
+                let mut plant = Plant::new(component, &x0)
+                    .and_then(|p| p.with_params(&a.model.params))
+                    .map_err(|e| format!("{}: {e}", a.name()))?
+                    .with_integrator(Integrator::Rk4);
+                if direction {
+                    plant = plant
+                        .normalize(&["ox", "oy"])
+                        .map_err(|e| format!("{}: {e}", a.name()))?;
+                }
+                SimRobot::new(a.name(), plant, &TwistMap::velocity_references(), &[])
+            })
+            .collect()
     }
 }
 
@@ -429,9 +544,70 @@ mod tests {
     }
 
     #[test]
+    fn paths_name_components_and_agents_join_with_their_couplings() {
+        let s = build("formation", None, None).unwrap();
+        let p = s.problem(EstimatorConfig::default()).unwrap();
+        // uav1, uav2 with their input limits, the coupling of the pair.
+        assert_eq!(p.composition.len(), 5);
+        assert!(
+            p.composition
+                .handle("collision_avoidance/uav1/uav2")
+                .is_ok()
+        );
+        let paths: Vec<&str> = p.joinable.iter().map(|j| j.path.as_str()).collect();
+        // 3 agents, 3 constraints, 3 pairs.
+        assert_eq!(paths.len(), 9);
+        assert!(paths.contains(&"uav3/input_limits"));
+        assert!(paths.contains(&"collision_avoidance/uav1/uav3"));
+        let uav3 = &p.joinable[2];
+        assert_eq!(uav3.path, "uav3");
+        let names: Vec<String> = (uav3.events)(&p.composition)
+            .iter()
+            .map(|e| match e {
+                Event::AddAgent { options, .. }
+                | Event::AddConstraint { options, .. }
+                | Event::AddCoupling { options, .. } => options.name.clone().unwrap(),
+                e => panic!("{e:?}"),
+            })
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "uav3",
+                "uav3/input_limits",
+                "collision_avoidance/uav1/uav3",
+                "collision_avoidance/uav2/uav3"
+            ]
+        );
+        assert_eq!(s.sim_robots().unwrap().len(), 3);
+    }
+
+    #[test]
     fn pose_scenarios_carry_the_model_parameters() {
         let s = build("pose-dji", None, None).unwrap();
         assert_eq!(s.agents[0].model.params[..8], Hmdv::PARAMS_DJI_M100[..8]);
         assert_ne!(Hmdv::PARAMS_DJI_M100[..8], Hmdv::DEFAULT_PARAMS[..8]);
+    }
+
+    #[test]
+    fn simulated_robots_start_at_their_pose_and_fly_their_commands() {
+        let s = build("formation", None, None).unwrap();
+        let mut r = s.sim_robots().unwrap().remove(2);
+        assert_eq!(r.pose(), ([2.4, 1.0, 2.0], 0.0));
+        for k in 0..100 {
+            r.step(k as f64 * 0.01, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.01)
+                .unwrap();
+        }
+        let (p, _) = r.pose();
+        assert!(p[0] > 2.4 + 0.3, "{p:?}");
+        assert!(r.twist()[0] > 0.5);
+        let s = build("pose-ardrone", None, None).unwrap();
+        let mut r = s.sim_robots().unwrap().remove(0);
+        for k in 0..100 {
+            r.step(k as f64 * 0.01, [0.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.01)
+                .unwrap();
+        }
+        assert!(r.pose().1 > 0.5);
+        assert!(r.step(1.0, [f64::NAN; 6], 0.01).is_err());
     }
 }

@@ -1,13 +1,9 @@
-//! Command-line options shared by `denmpc-ros` and `denmpc-ros-sim`, and the transport
-//! set-up both use.
-
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+//! Command-line options shared by `denmpc-ros` and `denmpc-ros-sim`.
 
 use clap::{Args, ValueEnum};
+use denmpc_ros::Topics;
 
 use crate::scenario::{RobotScenario, SCENARIOS, build};
-use crate::transport::Topics;
 
 /// Which ROS.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -103,8 +99,7 @@ impl Common {
     pub fn master(&self) -> String {
         self.master
             .clone()
-            .or_else(|| std::env::var("ROS_MASTER_URI").ok())
-            .unwrap_or_else(|| "http://127.0.0.1:11311".into())
+            .unwrap_or_else(denmpc_ros::node::master_uri)
     }
 
     /// `--duration` as a duration; an error if negative or not finite.
@@ -118,45 +113,11 @@ impl Common {
 
     /// The Zenoh options.
     #[cfg(feature = "ros2")]
-    pub fn zenoh(&self) -> crate::transport::ros2::ZenohOptions {
-        crate::transport::ros2::ZenohOptions {
+    pub fn zenoh(&self) -> denmpc_ros::transport::ros2::ZenohOptions {
+        denmpc_ros::transport::ros2::ZenohOptions {
             connect: self.zenoh_connect.clone(),
             listen: self.zenoh_listen.clone(),
             domain_id: 0,
         }
     }
-}
-
-/// A tokio runtime of two worker threads for the ROS I/O.
-pub fn io_runtime() -> Result<tokio::runtime::Runtime, String> {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .thread_name("denmpc-ros-io")
-        .enable_all()
-        .build()
-        .map_err(|e| format!("starting the I/O runtime: {e}"))
-}
-
-/// Sets `stop` on SIGINT or SIGTERM (so that nodes unregister from the master on exit).
-pub fn stop_on_signals(rt: &tokio::runtime::Runtime) -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = Arc::clone(&stop);
-    rt.spawn(async move {
-        let term = async {
-            #[cfg(unix)]
-            if let Ok(mut t) =
-                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            {
-                t.recv().await;
-                return;
-            }
-            std::future::pending::<()>().await;
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            () = term => {}
-        }
-        s.store(true, Ordering::Relaxed);
-    });
-    stop
 }

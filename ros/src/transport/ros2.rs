@@ -117,16 +117,13 @@ impl Backend for Ros2 {
         raw(&m.header, &m.pose)
     }
 
-    fn odometry_in(m: &Self::Odometry) -> (RawPose, [f64; 4]) {
-        let t = &m.twist.twist;
-        (
-            raw(&m.header, &m.pose.pose),
-            [t.linear.x, t.linear.y, t.linear.z, t.angular.z],
-        )
+    fn odometry_in(m: &Self::Odometry) -> (RawPose, [f64; 6]) {
+        (raw(&m.header, &m.pose.pose), Self::twist_in(&m.twist.twist))
     }
 
-    fn twist_in(m: &Self::Twist) -> [f64; 4] {
-        [m.linear.x, m.linear.y, m.linear.z, m.angular.z]
+    fn twist_in(m: &Self::Twist) -> [f64; 6] {
+        let (l, a) = (&m.linear, &m.angular);
+        [l.x, l.y, l.z, a.x, a.y, a.z]
     }
 
     fn bool_in(m: &Self::Bool) -> bool {
@@ -150,7 +147,7 @@ impl Backend for Ros2 {
         child: &str,
         position: [f64; 3],
         yaw: f64,
-        twist: [f64; 4],
+        twist: [f64; 6],
     ) -> Self::Odometry {
         nav_msgs::Odometry {
             header: header(stamp, frame),
@@ -166,10 +163,10 @@ impl Backend for Ros2 {
         }
     }
 
-    fn twist_out(u: [f64; 4]) -> Self::Twist {
+    fn twist_out(u: [f64; 6]) -> Self::Twist {
         geometry_msgs::Twist {
             linear: vector(u[0], u[1], u[2]),
-            angular: vector(0.0, 0.0, u[3]),
+            angular: vector(u[3], u[4], u[5]),
         }
     }
 
