@@ -1,27 +1,18 @@
-//! denmpc on robots: your composed problem controlling robots over ROS topics (poses in,
-//! velocity commands out, events on topics, as DENMPC did, thesis §7.4), and simulated robots
-//! that speak the same topics.
+#![doc = include_str!("../docs/ros.md")]
 //!
-//! You give a [`RobotProblem`]: the [`Composition`](denmpc::Composition) and
-//! [`Settings`](denmpc::Settings) you built, one [`Robot`] per agent (a measurement mapping
-//! from pose or odometry messages to the agent's states, the controls that go into its
-//! `geometry_msgs/Twist`, the parameter its target poses set) and optionally the components
-//! events may add ([`Joinable`]); [`node::run_ros1`] runs it until SIGINT. Topic names are
-//! patterns (`/{agent}/pose`, see [`Topics`]).
+//! ## Modules
 //!
+//! - [`robot`]: the problem, robots, command and target maps, joinable components;
 //! - [`measure`]: measurement mappings; the velocity estimator of thesis (3.46)-(3.48)
 //!   ([`estimator`]) is the ready one;
-//! - [`robot`]: the problem, robots, command and target maps, joinable components;
 //! - [`controller`]: the control loop (allocation-free, never blocking on the network, safe
 //!   command on measurement timeout);
-//! - [`command`]: events from Bool and text topics;
+//! - [`command`]: requests from the Bool and text event topics;
 //! - [`seqlock`], [`shared`]: the lock-free handover between the I/O threads and the loop;
 //! - [`transport`]: the ROS I/O over roslibrust (ROS 1; ROS 2 with the `ros2` feature);
 //! - [`node`]: a whole controller node in one call;
-//! - [`robot_sim`]: simulated robots.
-//!
-//! The user guide of the robot interface, with a worked example, is `docs/ros.md` in the
-//! source package.
+//! - [`robot_sim`]: simulated robots;
+//! - [`stamp`]: message stamps in exact nanoseconds.
 #![warn(missing_docs)]
 
 pub mod command;
