@@ -1,4 +1,4 @@
-//! Every scenario of `shared/spec/scenarios.md` runs as a closed loop and passes its check.
+//! Every scenario of the thesis runs as a closed loop and passes its check.
 
 use denmpc_problems::scenarios::{self, Options};
 

@@ -16,7 +16,7 @@
 //!    parameters allocation-free ([`StepContext::set_param`], e.g. the target position control
 //!    PI loop (5.43)) or the measurement (fault injection, measurement noise);
 //! 4. **update**: [`Solver::update`] at `(t, x_0)`;
-//! 5. **apply**: the solver's control, `u_0` of `U` on entry (algorithm.md §3), to every plant
+//! 5. **apply**: the solver's control, `u_0` of `U` on entry (the continuation's explicit step, thesis §4.3), to every plant
 //!    (its slice of the global `u`); if the update was refused (e.g. a NaN measurement), the
 //!    [`Fallback`] control instead;
 //! 6. **integrate** every plant over `[t, t + dt]`.

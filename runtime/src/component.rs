@@ -70,7 +70,7 @@ pub struct ParamInfo {
 /// change them at run time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InequalityMethod {
-    /// Relaxed primal barrier `weight * B(-c)` (algorithm.md §4).
+    /// Relaxed primal barrier `weight * B(-c)` (thesis (4.119), `denmpc::inequality::barrier`).
     Barrier {
         /// Offset of the barrier weight `q`.
         weight: usize,

@@ -1,4 +1,4 @@
-//! Events (thesis §7.4, algorithm.md §6): structural and parameter changes applied to a
+//! Events (thesis §7.4): structural and parameter changes applied to a
 //! [`Composition`] at the start of a control update, and their two sources, a thread-safe
 //! queue ([`channel`]) and a time-triggered list ([`TimedEvents`]).
 //!

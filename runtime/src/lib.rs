@@ -2,7 +2,9 @@
 //! solves it every control interval with CMSC/GMRES (or C/GMRES), applies events while running,
 //! and simulates plants. It never allocates, blocks or panics inside a control update.
 //!
-//! The mathematics is restated in `shared/spec/algorithm.md` (thesis chapters 4 and 7).
+//! The method is that of J. Dentler's thesis (DENMPC, Univ. Luxembourg 2018), chapters 4 and 7;
+//! the user guide (`docs/` in the repository: the solver and its settings, constraints,
+//! composition and events) explains how to use it.
 #![warn(missing_docs)]
 
 pub mod alloc_counter;

@@ -57,7 +57,7 @@ pub trait Ocp {
     );
 
     /// Sets the `aux` part of `w` in closed form from its `u` part at `(t, x)` (start values of
-    /// auxiliary variables, algorithm.md §3 "Initialisation"). No-op without such variables.
+    /// auxiliary variables, the solver's initialisation). No-op without such variables.
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]);
 
     /// Projects `w` back into the region where the inequality methods are valid after an

@@ -3,50 +3,7 @@
 //! `denmpc-macros` is a thin shell over [`expand()`]; the `generated/` refresher and the unit
 //! tests call it directly.
 //!
-//! # The language
-//!
-//! One macro invocation defines one component, a unit struct implementing
-//! `denmpc::component::Component`:
-//!
-//! ```text
-//! denmpc_macros::agent! {
-//!     /// Hover model with direction vector (3.40), AR.Drone 2.0 parameters (3.49).
-//!     pub struct Hmdv {
-//!         state x, y, z, ox, oy, vx, vy, vz, wpsi;
-//!         control ux, uy, uz, uw;
-//!         param ax = -0.6, bx = 1.2, ay = -0.6, by = 1.2, az = -1.9, bz = 2.1,
-//!               apsi = -5, bpsi = 9;
-//!         param q = [1, 1, 1, 1, 1, 0, 0, 0, 0], r = [1, 1, 1, 1];
-//!         param x_des = [0, 0, 0, 1, 0, 0, 0, 0, 0], u_des = [0; 4];
-//!         dynamics {
-//!             x = vx * ox - vy * oy,   y = vx * oy + vy * ox,   z = vz,
-//!             ox = -oy * wpsi,         oy = ox * wpsi,
-//!             vx = ax * vx + bx * ux,  vy = ay * vy + by * uy,
-//!             vz = az * vz + bz * uz,  wpsi = apsi * wpsi + bpsi * uw,
-//!         }
-//!         stage_cost = quad(states - x_des, q) + quad(controls - u_des, r);
-//!         inequality input_limits: controls * controls <= 1, barrier(weight = 1e-3);
-//!     }
-//! }
-//! ```
-//!
-//! - `state`, `control`: named scalars; `states`, `controls` are the whole vectors; `t` is time.
-//! - `param name = default`: a runtime parameter (scalar or vector, by its default), changeable
-//!   by events without recompiling.
-//! - `let name = expr;` binds an intermediate value (scalar, vector `[a, b]`, matrix
-//!   `[[a, b], [c, d]]`) or a function `let rot = |a| [[cos(a), -sin(a)], [sin(a), cos(a)]];`.
-//! - `dynamics { state = expr, .. }` (one equation per state) or `dynamics = [..];`.
-//! - `stage_cost = expr;` (may repeat: terms add up), `final_cost = expr;` (states only).
-//! - `equality name: a == b;`, `inequality name: a <= b, method(options);` where method is
-//!   `barrier(weight, delta)`, `auxiliary(reward, nu_min)` or `sigmoid(kappa_h, kappa_a)`; the
-//!   options become parameters `name.option`.
-//! - Operators `+ - * /` act on scalars, elementwise on vectors (with scalar broadcasting),
-//!   `*` multiplies matrices and matrix-vector; `v[k]`, `v[a..b]`, `m[r][c]` index with literals.
-//! - Functions: sin cos tan tanh exp ln sqrt abs atan2 sig pow sq dot norm norm2 quad sum cross
-//!   transpose, also as methods (`x.sin()`, `x.powi(2)`).
-//! - A coupling declares its two agents by the names it reads, `agent i { state x, y, z; }`,
-//!   and uses them as `i.x`, `i.states`; `#[acts_on(i)]` on a term (or the coupling) makes it
-//!   act on the first agent only (thesis §7.2).
+//! The language reference is the crate documentation of `denmpc-macros` (`docs/language.md`).
 #![warn(missing_docs)]
 
 pub mod ast;

@@ -1,5 +1,5 @@
 //! `denmpc`: list, run, check and benchmark the thesis's scenarios
-//! (`shared/spec/scenarios.md`). Argument parsing and printing only; the work is in
+//! (its chapters 5 and 7). Argument parsing and printing only; the work is in
 //! `denmpc_problems::scenarios` and `denmpc_problems::report`.
 
 use std::io::{IsTerminal, Write};

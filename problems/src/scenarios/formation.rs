@@ -76,7 +76,7 @@ const X0_B: [f64; 6] = [0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
 /// ([`FormationDistance`](crate::terms::FormationDistance)), input limits (7.21) by auxiliary
 /// variables with r_nu = 1e-4 (7.26). The initial multipliers
 /// and slacks (7.25)-(7.26) (1e-4, 0.9) are not used: the solver starts them in closed form
-/// (algorithm.md §3: nu = sqrt(-c) = 1, lambda = r / (2 nu) at u = 0).
+/// (the closed-form start: nu = sqrt(-c) = 1, lambda = r / (2 nu) at u = 0).
 fn formation_fixed() -> FormationFixed {
     let mut f = FormationFixed::default();
     let set = |f: &mut FormationFixed, base: usize, range: std::ops::Range<usize>, v: &[f64]| {
@@ -321,7 +321,7 @@ fn ca_params() -> Result<Vec<f64>, ScenarioError> {
 /// brings UAV 3 with its plant, then its input limits and its couplings to UAV 1 and UAV 2;
 /// at t2 removing UAV 3 removes its constraint and couplings too. Input limits by the relaxed
 /// barrier with weight 1e-3 (the thesis gives none). The solver carries its solution over
-/// every event (warm start, algorithm.md §6).
+/// every event (warm start).
 fn build_runtime(options: &Options) -> Result<Prepared, ScenarioError> {
     let agent = runtime_agent()?;
     let mut c = Composition::new();

@@ -1,4 +1,4 @@
-//! The thesis's scenarios (`shared/spec/scenarios.md`) as closed-loop simulations with checks.
+//! The thesis's scenarios (chapters 5 and 7) as closed-loop simulations with checks.
 //!
 //! A [`Scenario`] builds one or more closed loops ([`Prepared::runs`]); after they ran, its check
 //! evaluates the records against the thesis's claims and reports measured values next to their
@@ -286,7 +286,7 @@ impl From<denmpc::sim::SimError> for ScenarioError {
     }
 }
 
-/// Every scenario of `shared/spec/scenarios.md`, in the table's order.
+/// Every scenario, in the order of the thesis.
 pub fn all() -> Vec<Scenario> {
     let mut v = Vec::new();
     v.extend(physical::scenarios());

@@ -3,8 +3,8 @@
 //!
 //! Two runs: the thesis's settings (dt = 0.1, where zeta dt = 1 sits at the continuation's
 //! stability edge) with an explicit-Euler plant at the controller rate, and dt = 0.01, which
-//! converges robustly (algorithm.md §3). Both are compared with the reference values of an
-//! independent implementation (scenarios.md).
+//! converges robustly. Both are compared with the reference values of an
+//! independent implementation.
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -51,7 +51,7 @@ fn closed_loop(dt: f64, options: &Options) -> Result<ClosedLoop, ScenarioError> 
     Ok(cl)
 }
 
-/// Reference rows of scenarios.md: (t, x, y, z, yaw).
+/// Reference rows of the independent implementation: (t, x, y, z, yaw).
 const REFERENCE_DT_01: [(f64, [f64; 4]); 4] = [
     (0.5, [1.000000, -1.000000, 0.708172, 1.349659]),
     (1.0, [0.798883, -0.705163, 0.059675, 0.382710]),

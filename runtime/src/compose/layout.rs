@@ -1,4 +1,4 @@
-//! Layout remapping across structural changes (algorithm.md §6): which entry of the old global
+//! Layout remapping across structural changes (thesis §7.4): which entry of the old global
 //! `x` and `w` each new entry came from, so that the solver can carry the staying components'
 //! parts of `U`, `Udot` and `X` (states and costates share the `x` layout) over to the new
 //! layout and initialise only the new entries.

@@ -1,5 +1,4 @@
-//! Modular composition of a multi-agent OCP at run time (thesis §7.3-7.4, Listing 7.1;
-//! algorithm.md §1, §5).
+//! Modular composition of a multi-agent OCP at run time (thesis §7.3-7.4, Listing 7.1).
 //!
 //! A [`Composition`] is a registry of components — agents, constraints (attached to one agent)
 //! and couplings (attached to an ordered pair of agents `(i, j)`) — addressed by stable
