@@ -49,9 +49,9 @@ use crate::shared::{CommandMode, Outcome, Shared, Status};
 /// Timeouts of the measurements.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerConfig {
-    /// Age [s] past which a measurement is flagged stale (still used).
+    /// Age (s) past which a measurement is flagged stale (still used).
     pub stale_after: f64,
-    /// Age [s] past which the robot gets the safe command (zero twist).
+    /// Age (s) past which the robot gets the safe command (zero twist).
     pub timeout: f64,
 }
 

@@ -39,7 +39,7 @@ pub const MAX_WINDOW: usize = 64;
 pub struct EstimatorConfig {
     /// Moving-average window `N` of (3.47), `1..=MAX_WINDOW` (thesis: 10).
     pub window: usize,
-    /// Longest stamp interval [s] over which a difference quotient is still taken.
+    /// Longest stamp interval (s) over which a difference quotient is still taken.
     pub max_gap: f64,
     /// Consecutive out-of-order rejections after which the estimator restarts.
     pub resync_after: u32,
@@ -60,7 +60,7 @@ impl Default for EstimatorConfig {
 pub struct PoseSample {
     /// Header stamp.
     pub stamp: Stamp,
-    /// Global position `(x, y, z)` [m].
+    /// Global position `(x, y, z)` (m).
     pub position: [f64; 3],
     /// Orientation quaternion `(x, y, z, w)`, need not be normalised.
     pub orientation: [f64; 4],
@@ -71,13 +71,13 @@ pub struct PoseSample {
 pub struct VehicleState {
     /// Stamp of the pose it was estimated from.
     pub stamp: Stamp,
-    /// Global position [m].
+    /// Global position (m).
     pub position: [f64; 3],
-    /// Yaw [rad], unwrapped (continuous over the stream).
+    /// Yaw (rad), unwrapped (continuous over the stream).
     pub yaw: f64,
-    /// Velocities in the vehicle frame V1 `(vx, vy, vz)` [m/s].
+    /// Velocities in the vehicle frame V1 `(vx, vy, vz)` (m/s).
     pub velocity: [f64; 3],
-    /// Yaw rate [rad/s].
+    /// Yaw rate (rad/s).
     pub yaw_rate: f64,
 }
 

@@ -4,7 +4,7 @@
 //! A mapping ([`Measure`]) names the values it produces ([`Measure::names`]); the controller
 //! binds every state of the robot's agent to the value of the same name (a state no value
 //! feeds is a set-up error that names it). One mapping is ready: the
-//! [`VelocityEstimator`] (thesis (3.46)-(3.48)), which gives position, yaw, direction vector
+//! [`VelocityEstimator`](crate::estimator::VelocityEstimator) (thesis (3.46)-(3.48)), which gives position, yaw, direction vector
 //! and vehicle-frame velocities from poses alone, or takes the velocities from odometry.
 //! [`MeasureExt::renamed`] gives its values the names of your model's states (a unicycle's
 //! `theta` for `yaw`); for anything else implement [`Measure`].
@@ -41,7 +41,7 @@ pub struct PoseInput {
 pub struct TargetPose {
     /// Global position.
     pub position: [f64; 3],
-    /// Yaw [rad].
+    /// Yaw (rad).
     pub yaw: f64,
 }
 

@@ -22,7 +22,7 @@ use crate::transport::{Backend, Log, Topics, topic};
 pub struct SimConfig {
     /// Steps and pose messages per second.
     pub rate: f64,
-    /// Age [s] after which a command counts as absent (zero).
+    /// Age (s) after which a command counts as absent (zero).
     pub cmd_timeout: f64,
     /// Publish `nav_msgs/Odometry` on [`Topics::odometry`] too.
     pub odometry: bool,

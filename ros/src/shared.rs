@@ -179,7 +179,7 @@ impl Outcome {
 pub struct Status {
     /// Updates so far (this one included).
     pub update: u64,
-    /// Controller time [s] (monotonic, since start).
+    /// Controller time (s) (monotonic, since start).
     pub t: f64,
     /// Outcome.
     pub outcome: Option<Outcome>,
@@ -189,7 +189,7 @@ pub struct Status {
     pub g_norm: f64,
     /// GMRES iterations.
     pub gmres_iterations: u64,
-    /// Wall time of the solver update [s] (0 if none).
+    /// Wall time of the solver update (s) (0 if none).
     pub update_time: f64,
     /// Robots in the problem.
     pub active: u64,

@@ -2,9 +2,10 @@
 //! (`ros2`, feature `ros2`) share it.
 //!
 //! Threads: the subscriptions run as tasks on a tokio runtime of their own (worker threads
-//! separate from the control loop); each pose subscription owns its agent's
-//! [`VelocityEstimator`], so that every pose enters the difference quotient, whatever the
-//! control rate, and posts the estimate into the agent's seqlock. Commands, computation time,
+//! separate from the control loop); each pose subscription owns its robot's copy of the
+//! mapping (e.g. the [`VelocityEstimator`](crate::estimator::VelocityEstimator)), so that
+//! every pose enters the difference quotient, whatever the control rate, and posts the values
+//! into the robot's seqlock. Commands, computation time,
 //! status and log lines are published by one publisher thread, which the control loop wakes
 //! after every update ([`Shared::post_status`]) and which publishes the latest values (an
 //! update it missed is superseded, not queued).
@@ -17,7 +18,7 @@
 //! | `/{agent}/odom` (with [`Topics::odometry`]) | `nav_msgs/Odometry` | in: pose and body twist |
 //! | `/{agent}/desiredpose` | `geometry_msgs/PoseStamped` | in: target pose |
 //! | `/{agent}/cmd_vel` | `geometry_msgs/Twist` | out: the robot's [`TwistMap`](crate::robot::TwistMap) |
-//! | `/denmpc/computation_time` | `std_msgs/Float32` | out: solver update time [s], per update |
+//! | `/denmpc/computation_time` | `std_msgs/Float32` | out: solver update time (s), per update |
 //! | `/denmpc/status` | `std_msgs/String` | out: `key=value` status, per update |
 //! | `/denmpc/log` | `std_msgs/String` | out: events applied/refused, rejected input, timeouts |
 //! | `/denmpc/event` | `std_msgs/String` | in: `add`/`remove`/`set` commands ([`crate::command`]) |
