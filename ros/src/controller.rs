@@ -29,14 +29,15 @@
 //! the others are controlled normally while one is timed out, its last state held in `x`.
 //!
 //! Every agent of the composition must be a robot (its state comes from measurements): an
-//! event that adds an agent no robot is named after is refused.
+//! event that adds an agent no robot is named after, or one its robot cannot control (a state
+//! its mapping does not give, a control or target parameter it lacks), is refused.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
 use std::time::{Duration, Instant};
 
 use denmpc::Ocp;
-use denmpc::component::Kind;
+use denmpc::component::{ComponentInfo, Kind};
 use denmpc::compose::{Composition, Handle, LayoutMap, ParamIndex};
 use denmpc::event::Event;
 use denmpc::solver::{Settings, Solver, Status as SolverStatus};
@@ -157,6 +158,94 @@ fn describe(e: &Event) -> String {
             values,
         } => format!("set {target:?} {name} {values:?}"),
     }
+}
+
+/// What of an agent model a robot binds, from the model alone (checked before an agent
+/// joins, so that a join that could not be controlled is refused).
+struct Fit<'a> {
+    /// `(state index in the agent, value index in the mapping)` per state.
+    x: Vec<(usize, usize)>,
+    /// Per twist field the control's name.
+    controls: [Option<&'a str>; 6],
+    /// The target parameter and, per entry, the mapping's value index.
+    target: Option<(&'a str, Vec<usize>)>,
+}
+
+/// Whether robot `r` can control an agent of model `info`; the error names what does not fit.
+fn fit<'a>(r: &'a RobotSpec, info: &ComponentInfo) -> Result<Fit<'a>, String> {
+    let fail = |why: String| format!("robot `{}`: {why}", r.name);
+    if info.kind != Kind::Agent {
+        return Err(fail(format!("{} is not an agent", info.name)));
+    }
+    let states = info.sides[0].states;
+    let value = |n: &str| r.names.iter().position(|m| m == n);
+    let x = states
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            value(s).map(|v| (i, v)).ok_or_else(|| {
+                fail(format!(
+                    "state `{s}` of {} is not among the values of its measurement mapping \
+                     ({}); rename one to it",
+                    info.name,
+                    r.names.join(", ")
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut controls = [None; 6];
+    for (dst, (field, control)) in controls
+        .iter_mut()
+        .zip(TWIST_FIELDS.iter().zip(&r.command.fields))
+    {
+        if let Some(control) = control {
+            if !info.sides[0].controls.contains(&control.as_str()) {
+                return Err(fail(format!(
+                    "{field}: {} has no control `{control}` (controls: {})",
+                    info.name,
+                    info.sides[0].controls.join(", ")
+                )));
+            }
+            *dst = Some(control.as_str());
+        }
+    }
+    let target = match &r.target {
+        None => None,
+        Some(t) => {
+            let p = info.param(&t.param).ok_or_else(|| {
+                fail(format!(
+                    "{} has no parameter `{}` for the target (use Robot::with_target)",
+                    info.name, t.param
+                ))
+            })?;
+            let names: Vec<&str> = match &t.entries {
+                None => states.to_vec(),
+                Some(e) => e.iter().map(String::as_str).collect(),
+            };
+            if names.len() != p.len {
+                return Err(fail(format!(
+                    "target parameter `{}` has {} entries, the target gives {}",
+                    t.param,
+                    p.len,
+                    names.len()
+                )));
+            }
+            let entries = names
+                .iter()
+                .map(|n| {
+                    value(n).ok_or_else(|| {
+                        fail(format!("target entry `{n}` is not a value of its mapping"))
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Some((t.param.as_str(), entries))
+        }
+    };
+    Ok(Fit {
+        x,
+        controls,
+        target,
+    })
 }
 
 impl Controller {
@@ -527,14 +616,18 @@ impl Controller {
     /// Applies one event; returns whether it was applied.
     fn apply(&mut self, e: Event, map: &mut Option<LayoutMap>) -> bool {
         let what = describe(&e);
-        if let Event::AddAgent { options, .. } = &e {
+        if let Event::AddAgent { component, options } = &e {
             let name = options.name.as_deref().unwrap_or("");
-            if self.roster.robot(name).is_none() {
-                self.status.events_refused += 1;
-                self.log(format!(
-                    "event refused: {what}: no robot is named `{name}` (robots: {})",
+            let why = match self.roster.robot(name) {
+                None => Some(format!(
+                    "no robot is named `{name}` (robots: {})",
                     self.roster.robots.join(", ")
-                ));
+                )),
+                Some(k) => fit(&self.robots[k], component.info()).err(),
+            };
+            if let Some(why) = why {
+                self.status.events_refused += 1;
+                self.log(format!("event refused: {what}: {why}"));
                 return false;
             }
         }
@@ -558,8 +651,10 @@ impl Controller {
         }
     }
 
-    /// Binds the robots to the current layout; a robot whose agent joined but cannot be
-    /// bound is reported and stays unbound (its agent gets no measurement: the loop waits).
+    /// Binds the robots to the current layout (a joining agent was checked to fit its robot
+    /// before it was added; should a binding still fail, it is reported and the robot stays
+    /// unbound, its agent unmeasured, so that updates are refused and all get the safe
+    /// command).
     fn relayout(&mut self) {
         let d = self.composition.dims();
         self.x.clear();
@@ -595,80 +690,33 @@ impl Controller {
     fn bind(&self, k: usize, h: Handle) -> Result<Bound, String> {
         let c = &self.composition;
         let r = &self.robots[k];
-        let fail = |why: String| format!("robot `{}`: {why}", r.name);
-        let info = c.info(h).map_err(|e| fail(e.to_string()))?;
-        if info.kind != Kind::Agent {
-            return Err(fail(format!("`{}` is not an agent", r.name)));
-        }
-        let layout = c.layout(h).map_err(|e| fail(e.to_string()))?;
-        let states = info.sides[0].states;
-        let value = |n: &str| r.names.iter().position(|m| m == n);
-        let x = states
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                value(s).map(|v| (layout.x.start + i, v)).ok_or_else(|| {
-                    fail(format!(
-                        "state `{s}` of {} is not among the values of its measurement \
-                         mapping ({}); rename one to it",
-                        info.name,
-                        r.names.join(", ")
-                    ))
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let info = c.info(h).map_err(|e| format!("robot `{}`: {e}", r.name))?;
+        let f = fit(r, info)?;
+        let layout = c
+            .layout(h)
+            .map_err(|e| format!("robot `{}`: {e}", r.name))?;
         let mut u = [None; 6];
-        for (dst, (field, control)) in u.iter_mut().zip(TWIST_FIELDS.iter().zip(&r.command.fields))
-        {
+        for (dst, control) in u.iter_mut().zip(&f.controls) {
             if let Some(control) = control {
-                *dst = Some(c.control_index(h, control).map_err(|_| {
-                    fail(format!(
-                        "{field}: {} has no control `{control}` (controls: {})",
-                        info.name,
-                        info.sides[0].controls.join(", ")
-                    ))
-                })?);
+                *dst = Some(
+                    c.control_index(h, control)
+                        .map_err(|e| format!("robot `{}`: {e}", r.name))?,
+                );
             }
         }
-        let target = match &r.target {
+        let target = match f.target {
             None => None,
-            Some(t) => {
-                let index = c.param_index(h, &t.param).map_err(|_| {
-                    fail(format!(
-                        "{} has no parameter `{}` for the target (use Robot::with_target)",
-                        info.name, t.param
-                    ))
-                })?;
-                let names: Vec<&str> = match &t.entries {
-                    None => states.to_vec(),
-                    Some(e) => e.iter().map(String::as_str).collect(),
-                };
-                if names.len() != index.len() {
-                    return Err(fail(format!(
-                        "target parameter `{}` has {} entries, the target gives {}",
-                        t.param,
-                        index.len(),
-                        names.len()
-                    )));
-                }
-                let entries = names
-                    .iter()
-                    .map(|n| {
-                        value(n).ok_or_else(|| {
-                            fail(format!("target entry `{n}` is not a value of its mapping"))
-                        })
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                Some(TargetBinding {
-                    index,
-                    values: vec![0.0; entries.len()],
-                    entries,
-                })
-            }
+            Some((param, entries)) => Some(TargetBinding {
+                index: c
+                    .param_index(h, param)
+                    .map_err(|e| format!("robot `{}`: {e}", r.name))?,
+                values: vec![0.0; entries.len()],
+                entries,
+            }),
         };
         Ok(Bound {
             handle: h,
-            x,
+            x: f.x.iter().map(|&(i, v)| (layout.x.start + i, v)).collect(),
             u,
             target,
         })

@@ -195,8 +195,8 @@ impl Joinable {
 /// Everything a controller runs.
 #[derive(Debug)]
 pub struct RobotProblem {
-    /// The composed problem at the start (it may hold agents without robots, e.g. a virtual
-    /// leader, and robots may be absent until they join).
+    /// The composed problem at the start. Every agent in it is a robot's (robots may be
+    /// absent until they join).
     pub composition: Composition,
     /// Solver settings; [`Settings::dt`] is the control interval.
     pub settings: Settings,

@@ -291,3 +291,51 @@ fn set_up_errors_name_what_does_not_fit() {
     p.robots[1].name = "r1".into();
     assert!(err(p).contains("named twice"));
 }
+
+denmpc_macros::agent! {
+    /// A point robot, which the unicycle's robot spec does not fit (no `v`, `w`, `theta`).
+    pub struct Point {
+        state x, y;
+        control vx, vy;
+        param x_des = [0, 0];
+        dynamics { x = vx, y = vy }
+        stage_cost = norm2(states - x_des) + 0.1 * norm2(controls);
+    }
+}
+
+#[test]
+fn a_join_its_robot_cannot_control_is_refused_with_the_reason() {
+    let mut p = problem();
+    p.joinable
+        .push(Joinable::new("r2_point", |_: &Composition| {
+            vec![Event::AddAgent {
+                component: Box::new(Point),
+                options: AddOptions::named("r2"),
+            }]
+        }));
+    let shared = Arc::new(Shared::new(p.robots.len()));
+    let (tx, rx) = requests();
+    let (log_tx, log) = std::sync::mpsc::channel();
+    let mut c = Controller::new(
+        p,
+        Arc::clone(&shared),
+        ControllerConfig::default(),
+        rx,
+        Some(log_tx),
+    )
+    .unwrap();
+    tx.send(parse_command(c.roster(), "add r2_point").unwrap())
+        .unwrap();
+    let t = c.tick(1);
+    assert_eq!(t.events, 1);
+    assert_eq!(c.composition().len(), 1, "nothing added");
+    assert_eq!(c.status().events_refused, 1);
+    let lines: Vec<String> = log.try_iter().collect();
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("event refused: add agent r2 (Point)")
+                && l.contains("robot `r2`: linear.x: Point has no control `v`")),
+        "{lines:?}"
+    );
+}
