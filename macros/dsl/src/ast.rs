@@ -18,6 +18,7 @@
 //! ```
 
 use proc_macro2::Span;
+use syn::parse::discouraged::Speculative;
 use syn::parse::{Parse, ParseStream};
 use syn::punctuated::Punctuated;
 use syn::{Attribute, Expr, Ident, Token, Visibility, braced, parenthesized};
@@ -176,25 +177,92 @@ impl Parse for Assignment {
 
 impl Parse for ComponentDef {
     fn parse(input: ParseStream) -> syn::Result<Self> {
-        let attrs = input.call(Attribute::parse_outer)?;
-        let vis = input.parse()?;
-        input.parse::<Token![struct]>()?;
-        let name = input.parse()?;
-        let body;
-        braced!(body in input);
-        let mut items = Vec::new();
-        while !body.is_empty() {
-            items.push(body.parse()?);
+        let (def, error) = parse_recovering(input)?;
+        match error {
+            Some(e) => Err(e),
+            None => Ok(def),
         }
-        if !input.is_empty() {
-            return Err(input.error("expected one component definition per macro invocation"));
+    }
+}
+
+/// Parses a component definition, recovering after a malformed item: the item is skipped (to
+/// its `;`, or past a `{ .. }` that ends it) and parsing goes on, so that every malformed item
+/// gives one error and the items that parse still describe the component (for a stub type with
+/// its interface). Fails only if the header (`struct Name { .. }`) does not parse.
+pub fn parse_recovering(input: ParseStream) -> syn::Result<(ComponentDef, Option<syn::Error>)> {
+    let attrs = input.call(Attribute::parse_outer)?;
+    let vis = input.parse()?;
+    input.parse::<Token![struct]>()?;
+    let name = input.parse()?;
+    let body;
+    braced!(body in input);
+    let mut items = Vec::new();
+    let mut error: Option<syn::Error> = None;
+    let mut record = |e: syn::Error| match &mut error {
+        Some(first) => first.combine(e),
+        None => error = Some(e),
+    };
+    while !body.is_empty() {
+        let fork = body.fork();
+        match fork.parse::<Item>() {
+            Ok(item) => {
+                body.advance_to(&fork);
+                items.push(item);
+            }
+            Err(e) => {
+                record(e);
+                skip_item(&body);
+            }
         }
-        Ok(ComponentDef {
+    }
+    if !input.is_empty() {
+        record(input.error("expected one component definition per macro invocation"));
+    }
+    Ok((
+        ComponentDef {
             attrs,
             vis,
             name,
             items,
-        })
+        },
+        error,
+    ))
+}
+
+/// True at the start of an item (or at the end of the body).
+fn at_item_start(input: ParseStream) -> bool {
+    input.is_empty()
+        || input.peek(Token![#])
+        || input.peek(Token![let])
+        || input.peek(kw::state)
+        || input.peek(kw::control)
+        || input.peek(kw::param)
+        || input.peek(kw::param_set)
+        || input.peek(kw::agent)
+        || input.peek(kw::dynamics)
+        || input.peek(kw::stage_cost)
+        || input.peek(kw::final_cost)
+        || input.peek(kw::equality)
+        || input.peek(kw::inequality)
+}
+
+/// Skips a malformed item: past the next `;`, or past a `{ .. }` followed by the start of an
+/// item. Always consumes at least one token.
+fn skip_item(input: ParseStream) {
+    while !input.is_empty() {
+        if input.peek(Token![;]) {
+            let _ = input.parse::<Token![;]>();
+            return;
+        }
+        let Ok(tt) = input.parse::<proc_macro2::TokenTree>() else {
+            return;
+        };
+        if let proc_macro2::TokenTree::Group(g) = &tt
+            && g.delimiter() == proc_macro2::Delimiter::Brace
+            && at_item_start(input)
+        {
+            return;
+        }
     }
 }
 

@@ -355,8 +355,15 @@ fn str_array(names: &[String]) -> TokenStream {
     quote!(&[#(#names),*])
 }
 
-fn const_name(param: &str) -> proc_macro2::Ident {
-    format_ident!("P_{}", param.replace('.', "_").to_uppercase())
+/// The constant `PREFIX_NAME` of a declared name (`.` of method options as `_`). The checks
+/// refused every name whose constant is not an identifier; one that slipped through gives no
+/// constant rather than a panic.
+fn const_ident(prefix: &str, name: &str) -> Option<proc_macro2::Ident> {
+    syn::parse_str(&format!(
+        "{prefix}_{}",
+        name.replace('.', "_").to_uppercase()
+    ))
+    .ok()
 }
 
 /// Expands a checked model into items.
@@ -382,7 +389,7 @@ pub fn expand(mut model: Model) -> TokenStream {
         Kind::Constraint => quote!(::denmpc::component::Kind::Constraint),
         Kind::Coupling => quote!(::denmpc::component::Kind::Coupling),
     };
-    let name_str = name.to_string();
+    let name_str = crate::lower::ident_name(name);
     let np = model.defaults.len();
     let n_eq = model.n_eq();
     let n_in = model.n_in();
@@ -473,7 +480,9 @@ pub fn expand(mut model: Model) -> TokenStream {
         let side = &model.sides[0];
         for (prefix, names) in [("STATE", &side.states), ("CONTROL", &side.controls)] {
             for (k, n) in names.iter().enumerate() {
-                let id = format_ident!("{}_{}", prefix, n.name.to_uppercase());
+                let Some(id) = const_ident(prefix, &n.name) else {
+                    continue;
+                };
                 let what = prefix.to_lowercase();
                 let d = if n.doc.is_empty() {
                     format!("Index of {what} `{}`.", n.name)
@@ -486,7 +495,9 @@ pub fn expand(mut model: Model) -> TokenStream {
         }
     }
     for p in &model.params {
-        let id = const_name(&p.name);
+        let Some(id) = const_ident("P", &p.name) else {
+            continue;
+        };
         let (a, b) = (lit(p.offset), lit(p.offset + p.len));
         let d = if p.doc.is_empty() {
             format!("Entries of parameter `{}` in the parameter vector.", p.name)
@@ -498,7 +509,9 @@ pub fn expand(mut model: Model) -> TokenStream {
     }
 
     for (set, doc, values) in &model.param_sets {
-        let id = format_ident!("PARAMS_{}", set.to_uppercase());
+        let Some(id) = const_ident("PARAMS", set) else {
+            continue;
+        };
         let d = if doc.is_empty() {
             format!("Parameter set `{set}`.")
         } else {

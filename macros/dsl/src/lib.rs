@@ -60,27 +60,28 @@ use proc_macro2::TokenStream;
 use quote::quote;
 
 /// Parses, checks and expands one component definition. Errors become `compile_error!`s at the
-/// offending tokens, followed by a stub of the type so that a mistake gives one error.
+/// offending tokens, followed by the type expanded from what did not fail (see
+/// [`model::check`]), so that a mistake gives one error and the rest of the program, which uses
+/// the type, none. After a syntax error only the syntax errors are reported: the items that
+/// did not parse are missing, and what the checks would say about that is no mistake of its
+/// own.
 pub fn expand(kind: Kind, input: TokenStream) -> TokenStream {
-    let def: ast::ComponentDef = match syn::parse2(input.clone()) {
+    let parsed = syn::parse::Parser::parse2(ast::parse_recovering, input.clone());
+    let (def, syntax) = match parsed {
         Ok(d) => d,
         Err(e) => return name_construct(kind, input, e).to_compile_error(),
     };
     let mut errors = lower::Errors::default();
-    match model::check(kind, &def, &mut errors) {
-        Some(m) if errors.is_empty() => expand::expand(m),
-        _ => {
-            let err = errors
-                .into_error()
-                .map(|e| e.to_compile_error())
-                .unwrap_or_default();
-            let (vis, name) = (&def.vis, &def.name);
-            quote! {
-                #err
-                #vis struct #name;
-            }
-        }
-    }
+    let model = model::check(kind, &def, &mut errors);
+    let err = match syntax {
+        Some(e) => name_construct(kind, input, e).to_compile_error(),
+        None => errors
+            .into_error()
+            .map(|e| e.to_compile_error())
+            .unwrap_or_default(),
+    };
+    let items = expand::expand(model);
+    quote!(#err #items)
 }
 
 /// Prefixes syntax errors with the construct (`agent `Robot`: ..`) when the header parses.
@@ -112,9 +113,11 @@ fn name_construct(kind: Kind, input: TokenStream, e: syn::Error) -> syn::Error {
 pub fn check_source(kind: Kind, source: &str) -> Result<model::Model, Vec<String>> {
     let def: ast::ComponentDef = syn::parse_str(source).map_err(|e| vec![e.to_string()])?;
     let mut errors = lower::Errors::default();
-    match model::check(kind, &def, &mut errors) {
-        Some(m) if errors.is_empty() => Ok(m),
-        _ => Err(errors.messages()),
+    let model = model::check(kind, &def, &mut errors);
+    if errors.is_empty() {
+        Ok(model)
+    } else {
+        Err(errors.messages())
     }
 }
 

@@ -5,13 +5,41 @@
 //! then yields [`Reported`] and everything built on it is silently skipped, so one mistake gives
 //! one error, not a cascade.
 
+use std::cell::Cell;
 use std::collections::HashMap;
 use std::rc::Rc;
 
 use denmpc_codegen::{Graph, Id};
 use proc_macro2::Span;
+use syn::ext::IdentExt;
 use syn::spanned::Spanned;
 use syn::{BinOp, Expr, Ident, Lit, UnOp};
+
+/// The name an identifier declares or refers to: raw identifiers (`r#type`) name `type`, as in
+/// Rust. Names are data of the component (strings in its `ComponentInfo`, upper-case constants
+/// like `STATE_TYPE`), so the `r#` is spelling, not part of the name.
+pub fn ident_name(ident: &Ident) -> String {
+    ident.unraw().to_string()
+}
+
+/// Names with a meaning of their own: what each is.
+pub const RESERVED: &[(&str, &str)] = &[
+    ("t", "time"),
+    ("pi", "the constant pi"),
+    ("states", "the state vector"),
+    ("controls", "the control vector"),
+];
+
+/// The largest repeat count `[a; n]` and the largest `pow` exponent magnitude: beyond them an
+/// expression is a mistake (a vector longer than any robot's state, a power that overflows
+/// `f64` already at |a| = 2).
+pub const MAX_REPEAT: usize = 4096;
+/// See [`MAX_REPEAT`].
+pub const MAX_EXPONENT: f64 = 1024.0;
+
+/// The method options of the inequality handlings, which are runtime parameters named
+/// `inequality.option`, never values in expressions.
+const OPTION_NAMES: &[&str] = &["weight", "delta", "reward", "nu_min", "kappa_h", "kappa_a"];
 
 /// The errors of one macro invocation.
 #[derive(Default)]
@@ -23,6 +51,11 @@ impl Errors {
     /// Records an error at `span`.
     pub fn push(&mut self, span: Span, message: impl std::fmt::Display) {
         self.list.push(syn::Error::new(span, message));
+    }
+    /// Records an error marking all of `tokens` (an expression from its first to its last
+    /// token).
+    pub fn push_spanned(&mut self, tokens: &dyn quote::ToTokens, message: impl std::fmt::Display) {
+        self.list.push(syn::Error::new_spanned(tokens, message));
     }
     /// True if nothing was recorded.
     pub fn is_empty(&self) -> bool {
@@ -85,6 +118,8 @@ pub struct Closure {
     pub body: Expr,
     /// Names visible where it was defined.
     pub env: Env,
+    /// Set when a call failed inside the body: the mistake is reported at the first call only.
+    pub failed: Cell<bool>,
 }
 
 /// What a name refers to.
@@ -113,6 +148,8 @@ pub enum Origin {
     Let,
     /// A built-in (`t`, `pi`, `states`, `controls`).
     Builtin,
+    /// An agent of a coupling (`agent i { .. }`).
+    Side,
 }
 
 impl Origin {
@@ -124,6 +161,7 @@ impl Origin {
             Origin::Param => "a parameter",
             Origin::Let => "a `let` binding",
             Origin::Builtin => "a built-in name",
+            Origin::Side => "an agent of this coupling",
         }
     }
 }
@@ -178,6 +216,10 @@ pub struct Lowerer<'a> {
     pub construct: String,
     /// Collected errors.
     pub errors: &'a mut Errors,
+    /// The agents of a coupling by name (empty in agents and constraints), for messages.
+    pub sides: &'a [String],
+    /// Whether a node depends on no variable, memoised over the component's lowering.
+    pub constant: &'a mut HashMap<Id, bool>,
 }
 
 impl Lowerer<'_> {
@@ -185,6 +227,17 @@ impl Lowerer<'_> {
     pub fn error<T>(&mut self, span: Span, message: impl std::fmt::Display) -> Lowered<T> {
         let msg = format!("{}: {message}", self.construct);
         self.errors.push(span, msg);
+        Err(Reported)
+    }
+
+    /// Like [`Lowerer::error`], marking all of `tokens`.
+    pub fn error_spanned<T>(
+        &mut self,
+        tokens: &dyn quote::ToTokens,
+        message: impl std::fmt::Display,
+    ) -> Lowered<T> {
+        let msg = format!("{}: {message}", self.construct);
+        self.errors.push_spanned(tokens, msg);
         Err(Reported)
     }
 
@@ -214,8 +267,73 @@ impl Lowerer<'_> {
         }
     }
 
-    /// Lowers an expression.
+    /// Lowers an expression. A constant part that evaluates to a non-finite number is an error at
+    /// the smallest expression that makes it (reported once: the enclosing ones see
+    /// [`Reported`]); a finite constant the engine left unfolded becomes its number.
     pub fn expr(&mut self, env: &Env, e: &Expr) -> Lowered<Value> {
+        let v = self.expr_unchecked(env, e)?;
+        let mut fin = |ids: Vec<Id>| -> Lowered<Vec<Id>> {
+            ids.into_iter().map(|id| self.finite(e, id)).collect()
+        };
+        Ok(match v {
+            Value::Scalar(id) => Value::Scalar(fin(vec![id])?[0]),
+            Value::Vector(ids) => Value::Vector(fin(ids)?),
+            Value::Matrix(rows) => {
+                let mut out = Vec::with_capacity(rows.len());
+                for r in rows {
+                    out.push(fin(r)?);
+                }
+                Value::Matrix(out)
+            }
+            c @ Value::Closure(_) => c,
+        })
+    }
+
+    /// `id`, or its number if it is a constant the engine did not fold; an error if that number
+    /// is not finite.
+    fn finite(&mut self, e: &Expr, id: Id) -> Lowered<Id> {
+        if self.graph.as_const(id).is_some() || !self.is_constant(id) {
+            return Ok(id);
+        }
+        let v = self.graph.eval_f64(id, &[]);
+        if v.is_finite() {
+            return Ok(self.graph.constant(v));
+        }
+        self.error_spanned(
+            e,
+            format!("this constant expression evaluates to {v}; constants must be finite numbers"),
+        )
+    }
+
+    /// True if `id` depends on no variable (memoised; operands before nodes).
+    fn is_constant(&mut self, id: Id) -> bool {
+        if let Some(&c) = self.constant.get(&id) {
+            return c;
+        }
+        let mut stack = vec![id];
+        while let Some(&top) = stack.last() {
+            if self.constant.contains_key(&top) {
+                stack.pop();
+                continue;
+            }
+            let node = self.graph.node(top);
+            let pending: Vec<Id> = node
+                .operands()
+                .filter(|a| !self.constant.contains_key(a))
+                .collect();
+            if pending.is_empty() {
+                let c = !matches!(node, denmpc_codegen::Node::Var(_))
+                    && node.operands().all(|a| self.constant[&a]);
+                self.constant.insert(top, c);
+                stack.pop();
+            } else {
+                stack.extend(pending);
+            }
+        }
+        self.constant[&id]
+    }
+
+    fn expr_unchecked(&mut self, env: &Env, e: &Expr) -> Lowered<Value> {
         match e {
             Expr::Lit(l) => self.literal(&l.lit),
             Expr::Paren(p) => self.expr(env, &p.expr),
@@ -260,6 +378,25 @@ impl Lowerer<'_> {
                 let l = self.expr(env, &b.left);
                 let r = self.expr(env, &b.right);
                 let (l, r) = (l?, r?);
+                // A constant quotient is checked as a constant (it evaluates to inf or NaN).
+                let constant_numerator = match &l {
+                    Value::Scalar(a) => self.is_constant(*a),
+                    Value::Vector(a) => a.iter().all(|&a| self.is_constant(a)),
+                    _ => false,
+                };
+                if matches!(b.op, BinOp::Div(_)) && !constant_numerator {
+                    let zero = match &r {
+                        Value::Scalar(d) => self.graph.is_const(*d, 0.0),
+                        Value::Vector(ds) => ds.iter().any(|&d| self.graph.is_const(d, 0.0)),
+                        _ => false,
+                    };
+                    if zero {
+                        return self.error_spanned(
+                            &b.right,
+                            "division by zero: this divisor is the constant 0",
+                        );
+                    }
+                }
                 self.binary(&b.op, l, r, op_span)
             }
             Expr::Array(a) => {
@@ -285,7 +422,11 @@ impl Lowerer<'_> {
                     _ => None,
                 };
                 match n {
-                    Some(n) => Ok(Value::Vector(vec![v; n])),
+                    Some(n) if n <= MAX_REPEAT => Ok(Value::Vector(vec![v; n])),
+                    Some(n) => self.error(
+                        r.len.span(),
+                        format!("the repeat count {n} is larger than {MAX_REPEAT}"),
+                    ),
                     None => self.error(r.len.span(), "the repeat count must be an integer literal"),
                 }
             }
@@ -307,7 +448,7 @@ impl Lowerer<'_> {
             Expr::MethodCall(m) => {
                 let mut args: Vec<&Expr> = vec![&m.receiver];
                 args.extend(m.args.iter());
-                let method = m.method.to_string();
+                let method = ident_name(&m.method);
                 // Rust spellings of the engine's functions.
                 let name = match method.as_str() {
                     "powi" | "powf" => "pow",
@@ -342,18 +483,23 @@ impl Lowerer<'_> {
     }
 
     fn name(&mut self, env: &Env, ident: &Ident) -> Lowered<Value> {
-        let key = ident.to_string();
+        let key = ident_name(ident);
         match env.get(&key) {
             Some(Binding::Value(v, _)) => Ok(v.clone()),
             Some(Binding::Poisoned) => Err(Reported),
-            Some(Binding::NotConstant(origin)) => self.error(
-                ident.span(),
-                format!(
-                    "`{key}` is {} and cannot appear in a constant (parameter defaults and \
-                     method options are numbers)",
-                    origin.describe()
-                ),
-            ),
+            Some(Binding::NotConstant(origin)) => {
+                let what = match RESERVED.iter().find(|(r, _)| *r == key) {
+                    Some((_, what)) if *origin == Origin::Builtin => format!("reserved ({what})"),
+                    _ => origin.describe().to_string(),
+                };
+                self.error(
+                    ident.span(),
+                    format!(
+                        "`{key}` is {what} and cannot appear in a constant (parameter defaults \
+                         and method options are numbers)"
+                    ),
+                )
+            }
             Some(Binding::Side(s)) => self.error(
                 ident.span(),
                 format!(
@@ -395,19 +541,53 @@ impl Lowerer<'_> {
                 return self.error(u.span(), "expected a state or control name");
             }
         };
-        let side = match env.get(&base.to_string()) {
+        let base_name = ident_name(base);
+        let m = ident_name(&member);
+        let side = match env.get(&base_name) {
             Some(Binding::Side(s)) => s.clone(),
             Some(Binding::Poisoned) => return Err(Reported),
+            Some(Binding::NotConstant(Origin::Side)) => {
+                return self.error(
+                    f.span(),
+                    format!(
+                        "`{base_name}.{m}` is a state of an agent and cannot appear in a \
+                         constant (parameter defaults and method options are numbers)"
+                    ),
+                );
+            }
+            _ if self.sides.is_empty() => {
+                let option = if OPTION_NAMES.contains(&m.as_str()) {
+                    format!(
+                        "; inequality options like `{base_name}.{m}` are runtime parameters, \
+                         not values in expressions"
+                    )
+                } else {
+                    String::new()
+                };
+                return self.error(
+                    f.span(),
+                    format!(
+                        "`{base_name}.{m}`: `.` reads a state or control of one agent of a \
+                         coupling (`i.x`); here states, controls and parameters are used by \
+                         their names{option}"
+                    ),
+                );
+            }
             _ => {
+                let agents = self
+                    .sides
+                    .iter()
+                    .map(|s| format!("`{s}`"))
+                    .collect::<Vec<_>>()
+                    .join(" and ");
                 return self.error(
                     base.span(),
                     format!(
-                        "`{base}` is not an agent of this coupling (its agents are `i` and `j`)"
+                        "`{base_name}` is not an agent of this coupling (its agents are {agents})"
                     ),
                 );
             }
         };
-        let m = member.to_string();
         if let Some((_, id)) = side
             .states
             .iter()
@@ -687,7 +867,7 @@ impl Lowerer<'_> {
     }
 
     fn call(&mut self, env: &Env, name: &Ident, args: &[&Expr], span: Span) -> Lowered<Value> {
-        let key = name.to_string();
+        let key = ident_name(name);
         if let Some(Binding::Value(Value::Closure(c), _)) = env.get(&key) {
             let c = c.clone();
             return self.call_closure(env, name, &c, args, span);
@@ -731,6 +911,15 @@ impl Lowerer<'_> {
             let Some(e) = self.graph.as_const(exponent) else {
                 return self.error(args[1].span(), "the exponent of `pow` must be a constant");
             };
+            if e.abs() > MAX_EXPONENT {
+                return self.error(
+                    args[1].span(),
+                    format!(
+                        "the exponent of `pow` is {e:e}; its magnitude must be at most \
+                         {MAX_EXPONENT} (a larger power overflows already at |a| = 2)"
+                    ),
+                );
+            }
             return self.map(base, span, |g, x| g.powf(x, e));
         }
         let mut values = Vec::new();
@@ -859,15 +1048,20 @@ impl Lowerer<'_> {
         for (p, a) in c.params.iter().zip(args) {
             match self.expr(env, a) {
                 Ok(v) => {
-                    inner.insert(p.to_string(), Binding::Value(v, Origin::Let));
+                    inner.insert(ident_name(p), Binding::Value(v, Origin::Let));
                 }
                 Err(_) => failed = true,
             }
         }
-        if failed {
+        if failed || c.failed.get() {
             return Err(Reported);
         }
-        self.expr(&inner, &c.body)
+        let v = self.expr(&inner, &c.body);
+        if v.is_err() {
+            // Reported at the first call; later calls would repeat it at the same tokens.
+            c.failed.set(true);
+        }
+        v
     }
 
     /// Lowers the right-hand side of `let name = ..`: a closure or a value.
@@ -886,6 +1080,7 @@ impl Lowerer<'_> {
                 params,
                 body: (*c.body).clone(),
                 env: env.clone(),
+                failed: Cell::new(false),
             })));
         }
         self.expr(env, e)

@@ -1,7 +1,7 @@
 //! Validation: from the syntax tree of one component to its checked model, with every
 //! expression lowered into one shared graph of the symbolic engine.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::rc::Rc;
 
 use denmpc_codegen::{Graph, Id, VectorId};
@@ -10,7 +10,9 @@ use syn::spanned::Spanned;
 use syn::{Attribute, BinOp, Expr, Ident, Visibility};
 
 use crate::ast::{ComponentDef, DynamicsDef, ItemKind, LetPattern, MethodDef, NameDecl, doc_text};
-use crate::lower::{Binding, Env, Errors, Lowerer, Origin, SideBinding, Value};
+use crate::lower::{
+    Binding, Env, Errors, Lowerer, Origin, RESERVED, SideBinding, Value, ident_name,
+};
 
 /// The kind of component a macro defines.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -165,13 +167,6 @@ impl Model {
     }
 }
 
-const RESERVED: &[(&str, &str)] = &[
-    ("t", "time"),
-    ("pi", "the constant pi"),
-    ("states", "the state vector"),
-    ("controls", "the control vector"),
-];
-
 /// Options of each inequality method: (name, default), in parameter order.
 fn method_options(method: &str) -> Option<&'static [(&'static str, f64)]> {
     match method {
@@ -191,6 +186,14 @@ struct Checker<'a> {
     graph: Graph,
     /// Every declared name with what it is and where.
     declared: HashMap<String, (Origin, Span)>,
+    /// Names whose declaration was refused: their uses are skipped without a further error.
+    refused: HashSet<String>,
+    /// The generated constants (`STATE_X`, `P_K`, `PARAMS_FAST`) with what each names.
+    constants: HashMap<String, String>,
+    /// The agents of a coupling, by name.
+    sides: Vec<String>,
+    /// Constant subexpressions, memoised by the lowerer.
+    constant: HashMap<Id, bool>,
 }
 
 impl Checker<'_> {
@@ -204,29 +207,89 @@ impl Checker<'_> {
             graph: &mut self.graph,
             construct: self.construct.clone(),
             errors: self.errors,
+            sides: &self.sides,
+            constant: &mut self.constant,
         }
     }
 
-    /// Registers a new name; reports duplicates and reserved names.
+    /// Registers a new name; reports duplicates and reserved names. A refused name is
+    /// remembered, so that its uses add no further error.
     fn declare(&mut self, ident: &Ident, origin: Origin) -> bool {
-        let name = ident.to_string();
+        let name = ident_name(ident);
         if let Some((_, what)) = RESERVED.iter().find(|(r, _)| *r == name) {
             self.error(
                 ident.span(),
                 format!("`{name}` is reserved ({what}); choose another name"),
             );
+            self.refused.insert(name);
             return false;
         }
-        if let Some((prev, _)) = self.declared.get(&name) {
-            let prev = prev.describe();
-            self.error(
-                ident.span(),
-                format!("`{name}` is already declared as {prev}"),
-            );
+        if let Some(&(prev, _)) = self.declared.get(&name) {
+            let msg = if prev == Origin::Side && origin == Origin::Side {
+                format!(
+                    "agent `{name}` is declared twice; the two agents of a coupling have \
+                     different names"
+                )
+            } else {
+                format!("`{name}` is already declared as {}", prev.describe())
+            };
+            self.error(ident.span(), msg);
             return false;
         }
         self.declared.insert(name, (origin, ident.span()));
         true
+    }
+
+    /// Claims the generated constant `prefix_NAME` for `what` (e.g. "state `x`"), or reports
+    /// that another name already gives it (names that differ only in case, a parameter
+    /// `lim_weight` beside option `weight` of inequality `lim`). Returns false if refused.
+    fn claim(&mut self, prefix: &str, name: &str, what: &str, span: Span) -> bool {
+        let constant = format!("{prefix}_{}", name.replace('.', "_").to_uppercase());
+        if syn::parse_str::<Ident>(&constant).is_err() {
+            self.error(
+                span,
+                format!(
+                    "{what} would give the constant `{constant}`, which is not a Rust \
+                     identifier; choose another name"
+                ),
+            );
+            return false;
+        }
+        if let Some(prev) = self.constants.get(&constant) {
+            let prev = prev.clone();
+            self.error(
+                span,
+                format!(
+                    "{what} gives the constant `{constant}`, which {prev} already gives; \
+                     rename one of them"
+                ),
+            );
+            return false;
+        }
+        self.constants.insert(constant, what.to_string());
+        true
+    }
+
+    /// Declares a name and claims its constant; a refused name poisons its uses.
+    fn declare_with_constant(
+        &mut self,
+        ident: &Ident,
+        origin: Origin,
+        prefix: Option<&str>,
+    ) -> bool {
+        if !self.declare(ident, origin) {
+            return false;
+        }
+        let name = ident_name(ident);
+        let Some(prefix) = prefix else {
+            return true;
+        };
+        let what = format!("{} `{name}`", origin.describe().trim_start_matches("a "));
+        if self.claim(prefix, &name, &what, ident.span()) {
+            return true;
+        }
+        self.refused.insert(name);
+        false
     }
 
     fn check_attrs(&mut self, attrs: &[Attribute], allow_acts_on: bool) -> Option<Ident> {
@@ -260,23 +323,35 @@ impl Checker<'_> {
     }
 }
 
-/// Checks a component definition and lowers it. Returns `None` if any error was reported.
-pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Model> {
-    let construct = format!("{} `{}`", kind.word(), def.name);
+/// Checks a component definition and lowers it into a model. Every mistake is recorded in
+/// `errors`; the model is returned in any case, with what failed left out or zero (a failed
+/// default is 0, a failed dynamics row 0, a failed term absent), so that the type expanded from
+/// it has the interface the definition declares and the rest of the program compiles against
+/// it without follow-on errors.
+pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Model {
+    let construct = format!("{} `{}`", kind.word(), ident_name(&def.name));
     let mut c = Checker {
         kind,
         construct,
         errors,
         graph: Graph::new(),
         declared: HashMap::new(),
+        refused: HashSet::new(),
+        constants: HashMap::new(),
+        sides: Vec::new(),
+        constant: HashMap::new(),
     };
     let component_acts_on = c.check_attrs(&def.attrs, kind == Kind::Coupling);
 
-    // Pass 1: declarations.
+    // Pass 1: declarations, and the constants they generate, in source order.
     let mut own_states: Vec<&NameDecl> = Vec::new();
     let mut own_controls: Vec<&NameDecl> = Vec::new();
     let mut sides_decl = Vec::new();
     let mut param_decls = Vec::new();
+    // Inequalities whose option constants collide: dropped without a further error.
+    let mut refused_blocks: HashSet<String> = HashSet::new();
+    let mut block_seen: HashSet<String> = HashSet::new();
+    let mut set_seen: HashSet<String> = HashSet::new();
     for item in &def.items {
         match &item.kind {
             ItemKind::States(names) | ItemKind::Controls(names) => {
@@ -287,15 +362,16 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                         "a coupling declares states and controls per agent: \
                          `agent i { state x, y; }`",
                     );
+                    c.refused.extend(names.iter().map(|n| ident_name(&n.name)));
                     continue;
                 }
                 for n in names {
-                    let origin = if is_state {
-                        Origin::State
+                    let (origin, prefix) = if is_state {
+                        (Origin::State, "STATE")
                     } else {
-                        Origin::Control
+                        (Origin::Control, "CONTROL")
                     };
-                    if c.declare(&n.name, origin) {
+                    if c.declare_with_constant(&n.name, origin, Some(prefix)) {
                         if is_state {
                             own_states.push(n);
                         } else {
@@ -311,25 +387,57 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                         format!(
                             "`agent {} {{ .. }}` declares a side of a coupling; {}s declare \
                              `state` and `control` directly",
-                            side.name,
+                            ident_name(&side.name),
                             kind.word()
                         ),
                     );
+                    c.refused.insert(ident_name(&side.name));
                     continue;
                 }
                 if sides_decl.len() == 2 {
                     c.error(side.name.span(), "a coupling has exactly two agents");
+                    c.refused.insert(ident_name(&side.name));
                     continue;
                 }
-                if c.declare(&side.name, Origin::Builtin) {
+                if c.declare(&side.name, Origin::Side) {
                     sides_decl.push(side);
                 }
             }
             ItemKind::Params(ps) => {
                 for p in ps {
-                    if c.declare(&p.name, Origin::Param) {
+                    if c.declare_with_constant(&p.name, Origin::Param, Some("P")) {
                         param_decls.push(p);
                     }
+                }
+            }
+            ItemKind::Inequality(name, _, m) => {
+                let n = ident_name(name);
+                if !block_seen.insert(n.clone()) {
+                    continue; // reported as defined twice in pass 2
+                }
+                let Some(options) = method_options(&ident_name(&m.name)) else {
+                    continue; // reported with the method
+                };
+                for (o, _) in options {
+                    let span = m
+                        .options
+                        .iter()
+                        .find(|(k, _)| ident_name(k) == *o)
+                        .map_or(name.span(), |(k, _)| k.span());
+                    let what = format!("option `{o}` of inequality `{n}`");
+                    if !c.claim("P", &format!("{n}.{o}"), &what, span) {
+                        refused_blocks.insert(n.clone());
+                        break;
+                    }
+                }
+            }
+            ItemKind::Equality(name, _) => {
+                block_seen.insert(ident_name(name));
+            }
+            ItemKind::ParamSet(set, _) => {
+                let n = ident_name(set);
+                if set_seen.insert(n.clone()) {
+                    c.claim("PARAMS", &n, &format!("parameter set `{n}`"), set.span());
                 }
             }
             _ => {}
@@ -354,7 +462,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     };
     let mut sides = Vec::new();
     let to_named = |d: &NameDecl| Named {
-        name: d.name.to_string(),
+        name: ident_name(&d.name),
         doc: doc_text(&d.attrs),
     };
     if kind == Kind::Coupling {
@@ -363,33 +471,56 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             let mut states = Vec::new();
             let mut controls = Vec::new();
             let mut seen: Vec<String> = Vec::new();
-            for n in s.states.iter().chain(&s.controls) {
-                let name = n.name.to_string();
+            for (n, is_state) in s
+                .states
+                .iter()
+                .map(|n| (n, true))
+                .chain(s.controls.iter().map(|n| (n, false)))
+            {
+                let name = ident_name(&n.name);
                 if seen.contains(&name) {
                     c.error(
                         n.name.span(),
-                        format!("agent `{}` declares `{name}` twice", s.name),
+                        format!("agent `{}` declares `{name}` twice", ident_name(&s.name)),
                     );
+                    continue;
                 }
                 seen.push(name);
+                if is_state {
+                    states.push(to_named(n));
+                } else {
+                    controls.push(to_named(n));
+                }
             }
-            states.extend(s.states.iter().map(to_named));
-            controls.extend(s.controls.iter().map(to_named));
             let x = c.graph.vector(&format!("x{suffix}"), states.len());
             let u = c.graph.vector(&format!("u{suffix}"), controls.len());
             sides.push(SideModel {
-                name: s.name.to_string(),
+                name: ident_name(&s.name),
                 states,
                 controls,
                 x,
                 u,
             });
         }
+        // A coupling without two agents still expands with two sides (no follow-on errors).
+        for (k, fallback) in ["i", "j"].into_iter().enumerate().skip(sides.len()) {
+            let suffix = if k == 0 { "i" } else { "j" };
+            let x = c.graph.vector(&format!("x{suffix}"), 0);
+            let u = c.graph.vector(&format!("u{suffix}"), 0);
+            sides.push(SideModel {
+                name: fallback.to_string(),
+                states: Vec::new(),
+                controls: Vec::new(),
+                x,
+                u,
+            });
+        }
+        c.sides = sides_decl.iter().map(|s| ident_name(&s.name)).collect();
     } else {
         let x = c.graph.vector("x", own_states.len());
         let u = c.graph.vector("u", own_controls.len());
         sides.push(SideModel {
-            name: def.name.to_string(),
+            name: ident_name(&def.name),
             states: own_states.iter().map(|d| to_named(d)).collect(),
             controls: own_controls.iter().map(|d| to_named(d)).collect(),
             x,
@@ -403,41 +534,70 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         .iter()
         .map(|(n, (o, _))| (n.clone(), Binding::NotConstant(*o)))
         .collect();
+    for n in ["t", "states", "controls"] {
+        const_env.insert(n.into(), Binding::NotConstant(Origin::Builtin));
+    }
+    for n in &c.refused {
+        const_env.insert(n.clone(), Binding::Poisoned);
+    }
     let pi = c.graph.constant(std::f64::consts::PI);
     const_env.insert(
         "pi".into(),
         Binding::Value(Value::Scalar(pi), Origin::Builtin),
     );
-    let mut params = Vec::new();
+    // (model, is a vector, default evaluated): a failed default is a scalar 0 whose uses are
+    // skipped.
+    let mut params: Vec<(ParamModel, bool, bool)> = Vec::new();
     let mut defaults = Vec::new();
     for p in &param_decls {
-        let what = format!("the default of parameter `{}`", p.name);
-        let Ok(values) = c.lowerer().constant(&const_env, &p.default, &what) else {
-            continue;
+        let name = ident_name(&p.name);
+        let what = format!("the default of parameter `{name}`");
+        let (values, is_vector, ok) = match c.lowerer().constant(&const_env, &p.default, &what) {
+            Ok(v) if v.is_empty() => {
+                c.error(
+                    p.default.span(),
+                    format!(
+                        "parameter `{name}` has no entries; a parameter is a number or a \
+                         vector of at least one"
+                    ),
+                );
+                (vec![0.0], false, false)
+            }
+            Ok(v) => {
+                let is_vector = !matches!(
+                    c.lowerer().expr(&const_env, &p.default),
+                    Ok(Value::Scalar(_))
+                );
+                (v, is_vector, true)
+            }
+            Err(_) => (vec![0.0], false, false),
         };
-        let is_vector = !matches!(
-            c.lowerer().expr(&const_env, &p.default),
-            Ok(Value::Scalar(_))
-        );
         params.push((
             ParamModel {
-                name: p.name.to_string(),
+                name,
                 offset: defaults.len(),
                 len: values.len(),
                 doc: doc_text(&p.attrs),
             },
             is_vector,
+            ok,
         ));
         defaults.extend(values);
     }
     // Method parameters follow the user's parameters.
     let mut methods: HashMap<String, Method> = HashMap::new();
+    let mut method_seen: HashSet<String> = HashSet::new();
     for item in &def.items {
-        if let ItemKind::Inequality(name, _, m) = &item.kind
-            && let Some(method) =
+        if let ItemKind::Inequality(name, _, m) = &item.kind {
+            let n = ident_name(name);
+            if refused_blocks.contains(&n) || !method_seen.insert(n.clone()) {
+                continue;
+            }
+            if let Some(method) =
                 method_params(&mut c, &const_env, name, m, &mut params, &mut defaults)
-        {
-            methods.insert(name.to_string(), method);
+            {
+                methods.insert(n, method);
+            }
         }
     }
     let p = c.graph.vector("p", defaults.len());
@@ -445,12 +605,13 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     // Named parameter sets.
     let mut param_sets: Vec<(String, String, Vec<f64>)> = Vec::new();
     for item in &def.items {
-        let ItemKind::ParamSet(set, values) = &item.kind else {
+        let ItemKind::ParamSet(set_ident, values) = &item.kind else {
             continue;
         };
-        if param_sets.iter().any(|(n, _, _)| set == n) {
+        let set = ident_name(set_ident);
+        if param_sets.iter().any(|(n, _, _)| set == *n) {
             c.error(
-                set.span(),
+                set_ident.span(),
                 format!("parameter set `{set}` is defined twice"),
             );
             continue;
@@ -458,8 +619,11 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         let mut v = defaults.clone();
         let mut assigned: Vec<String> = Vec::new();
         for (name, value) in values {
-            let key = name.to_string();
-            let Some((pm, _)) = params.iter().find(|(p, _)| p.name == key) else {
+            let key = ident_name(name);
+            let Some((pm, _, ok)) = params.iter().find(|(p, _, _)| p.name == key) else {
+                if c.refused.contains(&key) {
+                    continue;
+                }
                 let what = c.declared.get(&key).map(|(o, _)| o.describe());
                 let msg = match what {
                     Some(what) => {
@@ -478,11 +642,14 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                 continue;
             }
             assigned.push(key.clone());
-            let (offset, len) = (pm.offset, pm.len);
+            let (offset, len, ok) = (pm.offset, pm.len, *ok);
             let what = format!("the value of `{key}` in parameter set `{set}`");
             let Ok(values) = c.lowerer().constant(&const_env, value, &what) else {
                 continue;
             };
+            if !ok {
+                continue; // the length of a failed default is unknown
+            }
             if values.len() != len {
                 c.error(
                     value.span(),
@@ -495,8 +662,14 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             }
             v[offset..offset + len].copy_from_slice(&values);
         }
-        param_sets.push((set.to_string(), doc_text(&item.attrs), v));
+        param_sets.push((set, doc_text(&item.attrs), v));
     }
+    // A set whose constant name was refused is not emitted (its name collides).
+    param_sets.retain(|(n, _, _)| {
+        c.constants
+            .get(&format!("PARAMS_{}", n.to_uppercase()))
+            .is_some_and(|w| *w == format!("parameter set `{n}`"))
+    });
 
     // The environment of expressions.
     let mut env = Env::new();
@@ -509,7 +682,14 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         "t".into(),
         Binding::Value(Value::Scalar(t_node), Origin::Builtin),
     );
-    for (pm, is_vector) in &params {
+    for (pm, is_vector, ok) in &params {
+        if pm.name.contains('.') {
+            continue;
+        }
+        if !ok {
+            env.insert(pm.name.clone(), Binding::Poisoned);
+            continue;
+        }
         let entries: Vec<Id> = (pm.offset..pm.offset + pm.len)
             .map(|k| c.graph.var(p, k))
             .collect();
@@ -518,12 +698,10 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         } else {
             Value::Scalar(entries[0])
         };
-        if !pm.name.contains('.') {
-            env.insert(pm.name.clone(), Binding::Value(v, Origin::Param));
-        }
+        env.insert(pm.name.clone(), Binding::Value(v, Origin::Param));
     }
     if kind == Kind::Coupling {
-        for s in &sides {
+        for s in sides.iter().take(sides_decl.len()) {
             let xs = c.graph.vars(s.x);
             let us = c.graph.vars(s.u);
             let binding = SideBinding {
@@ -537,6 +715,14 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         let s = &sides[0];
         let xs = c.graph.vars(s.x);
         let us = c.graph.vars(s.u);
+        env.insert(
+            "states".into(),
+            Binding::Value(Value::Vector(xs.clone()), Origin::Builtin),
+        );
+        env.insert(
+            "controls".into(),
+            Binding::Value(Value::Vector(us.clone()), Origin::Builtin),
+        );
         for (n, &id) in s.states.iter().zip(&xs) {
             env.insert(
                 n.name.clone(),
@@ -549,14 +735,11 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                 Binding::Value(Value::Scalar(id), Origin::Control),
             );
         }
-        env.insert(
-            "states".into(),
-            Binding::Value(Value::Vector(xs), Origin::Builtin),
-        );
-        env.insert(
-            "controls".into(),
-            Binding::Value(Value::Vector(us), Origin::Builtin),
-        );
+    }
+    // A refused declaration (a reserved or colliding name) makes its uses silent, even where
+    // the name is a built-in (`state states;` then `states` means that state, not the vector).
+    for n in &c.refused {
+        env.insert(n.clone(), Binding::Poisoned);
     }
 
     // Pass 2: definitions, in source order.
@@ -591,18 +774,25 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             .or(component_acts_on.clone());
         let i_only = match &acts_on {
             None => false,
-            Some(side) if sides.first().is_some_and(|s| *side == s.name) => true,
+            Some(side)
+                if sides_decl
+                    .first()
+                    .is_some_and(|s| ident_name(side) == ident_name(&s.name)) =>
+            {
+                true
+            }
             Some(side) => {
-                let names: Vec<&str> = sides.iter().map(|s| s.name.as_str()).collect();
-                let msg = if sides.get(1).is_some_and(|s| *side == s.name) {
+                let side_name = ident_name(side);
+                let names: Vec<&str> = c.sides.iter().map(String::as_str).collect();
+                let msg = if names.get(1).is_some_and(|s| side_name == *s) {
                     format!(
-                        "`#[acts_on({side})]`: only the first agent (`{}`) can be the acting \
+                        "`#[acts_on({side_name})]`: only the first agent (`{}`) can be the acting \
                          side; swap the agents' order",
                         names.first().unwrap_or(&"i")
                     )
                 } else {
                     format!(
-                        "`#[acts_on({side})]` names no agent of this coupling ({})",
+                        "`#[acts_on({side_name})]` names no agent of this coupling ({})",
                         names.join(", ")
                     )
                 };
@@ -619,7 +809,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                     Ok(v) => Binding::Value(v, Origin::Let),
                     Err(_) => Binding::Poisoned,
                 };
-                env.insert(name.to_string(), b);
+                env.insert(ident_name(name), b);
             }
             ItemKind::Let(LetPattern::Tuple(names), value) => {
                 let declared: Vec<bool> = names.iter().map(|n| c.declare(n, Origin::Let)).collect();
@@ -632,7 +822,7 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                         Some(v) => Binding::Value(v[k].clone(), Origin::Let),
                         None => Binding::Poisoned,
                     };
-                    env.insert(name.to_string(), b);
+                    env.insert(ident_name(name), b);
                 }
             }
             ItemKind::Dynamics(d) => {
@@ -670,8 +860,9 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
                     continue;
                 };
                 if is_final && let Some(ctrl) = control_dependency(&c.graph, v, &sides) {
+                    let span = control_span(&mut c, &env, e, &sides);
                     c.error(
-                        e.span(),
+                        span,
                         format!("`final_cost` depends on control `{ctrl}`; V may only depend on states, parameters and t"),
                     );
                     continue;
@@ -690,12 +881,15 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
             ItemKind::Equality(name, e) | ItemKind::Inequality(name, e, _) => {
                 let is_eq = matches!(item.kind, ItemKind::Equality(..));
                 let label = if is_eq { "equality" } else { "inequality" };
-                let n = name.to_string();
+                let n = ident_name(name);
                 if block_names.contains(&n) {
                     c.error(name.span(), format!("constraint `{n}` is defined twice"));
                     continue;
                 }
                 block_names.push(n.clone());
+                if refused_blocks.contains(&n) {
+                    continue; // its option constants collide (reported in pass 1)
+                }
                 let Some(rows) = lower_constraint(&mut c, &env, e, is_eq, label, &n) else {
                     continue;
                 };
@@ -746,10 +940,13 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
     {
         c.error(def.name.span(), "defines no cost and no constraint");
     }
-    if !c.errors.is_empty() {
-        return None;
-    }
-    Some(Model {
+    let nx = sides[0].states.len();
+    let dynamics = match dynamics {
+        Some(rows) if rows.len() == nx => rows,
+        _ if kind == Kind::Agent => vec![zero; nx],
+        _ => Vec::new(),
+    };
+    Model {
         kind,
         name: def.name.clone(),
         vis: def.vis.clone(),
@@ -758,27 +955,30 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Option<Mode
         t,
         p,
         sides,
-        params: params.into_iter().map(|(p, _)| p).collect(),
+        params: params.into_iter().map(|(p, _, _)| p).collect(),
         defaults,
         param_sets,
-        dynamics: dynamics.unwrap_or_default(),
+        dynamics,
         stage_cost: stage,
         final_cost,
         equalities,
         inequalities,
-    })
+    }
 }
 
 /// Appends the parameters of an inequality's method and returns the method with their offsets.
+/// A failed option is reported and takes its default (the parameter exists either way); an
+/// unknown method gives `None`.
 fn method_params(
     c: &mut Checker<'_>,
     const_env: &Env,
     ineq: &Ident,
     m: &MethodDef,
-    params: &mut Vec<(ParamModel, bool)>,
+    params: &mut Vec<(ParamModel, bool, bool)>,
     defaults: &mut Vec<f64>,
 ) -> Option<Method> {
-    let method = m.name.to_string();
+    let ineq = ident_name(ineq);
+    let method = ident_name(&m.name);
     let Some(options) = method_options(&method) else {
         c.error(
             m.name.span(),
@@ -791,9 +991,8 @@ fn method_params(
     };
     let mut values: Vec<f64> = options.iter().map(|(_, d)| *d).collect();
     let mut seen: Vec<String> = Vec::new();
-    let mut ok = true;
     for (name, value) in &m.options {
-        let n = name.to_string();
+        let n = ident_name(name);
         let Some(k) = options.iter().position(|(o, _)| *o == n) else {
             let valid: Vec<&str> = options.iter().map(|(o, _)| *o).collect();
             c.error(
@@ -803,7 +1002,6 @@ fn method_params(
                     valid.join(", ")
                 ),
             );
-            ok = false;
             continue;
         };
         if seen.contains(&n) {
@@ -811,7 +1009,6 @@ fn method_params(
                 name.span(),
                 format!("inequality `{ineq}`: option `{n}` given twice"),
             );
-            ok = false;
             continue;
         }
         seen.push(n.clone());
@@ -826,22 +1023,18 @@ fn method_params(
                         value.span(),
                         format!("inequality `{ineq}`: option `{n}` must be positive"),
                     );
-                    ok = false;
+                } else {
+                    values[k] = v[0];
                 }
-                values[k] = v[0];
             }
             Ok(_) => {
                 c.error(
                     value.span(),
                     format!("inequality `{ineq}`: option `{n}` must be a scalar"),
                 );
-                ok = false;
             }
-            Err(_) => ok = false,
+            Err(_) => {}
         }
-    }
-    if !ok {
-        return None;
     }
     let base = defaults.len();
     for ((o, _), v) in options.iter().zip(&values) {
@@ -853,6 +1046,7 @@ fn method_params(
                 doc: format!("`{method}` option `{o}` of inequality `{ineq}`"),
             },
             false,
+            true,
         ));
         defaults.push(*v);
     }
@@ -899,8 +1093,12 @@ fn lower_dynamics(
             let mut rows: Vec<Option<Id>> = vec![None; n];
             let mut failed = false;
             for (name, e) in eqs {
-                let key = name.to_string();
+                let key = ident_name(name);
                 let Some(k) = side.states.iter().position(|s| s.name == key) else {
+                    if c.refused.contains(&key) {
+                        failed = true; // its declaration was refused and reported
+                        continue;
+                    }
                     let msg = match c.declared.get(&key) {
                         Some((origin, _)) => format!(
                             "`{key}` is {}, not a state; `dynamics` defines the derivative of each state",
@@ -1052,6 +1250,51 @@ fn control_dependency(g: &Graph, v: Id, sides: &[SideModel]) -> Option<String> {
         }
     }
     None
+}
+
+/// The smallest part of `e` that depends on a control (the control itself, or the `let` name
+/// or call that brings it in), for an error marked where the control enters.
+fn control_span(c: &mut Checker<'_>, env: &Env, e: &Expr, sides: &[SideModel]) -> Span {
+    let depends = |c: &mut Checker<'_>, sub: &Expr| -> bool {
+        let mut sink = Errors::default();
+        let mut l = Lowerer {
+            graph: &mut c.graph,
+            construct: String::new(),
+            errors: &mut sink,
+            sides: &c.sides,
+            constant: &mut c.constant,
+        };
+        let ids = match l.expr(env, sub) {
+            Ok(Value::Scalar(s)) => vec![s],
+            Ok(Value::Vector(v)) => v,
+            Ok(Value::Matrix(m)) => m.into_iter().flatten().collect(),
+            _ => Vec::new(),
+        };
+        ids.iter()
+            .any(|&id| sides.iter().any(|s| c.graph.depends_on(id, s.u)))
+    };
+    let mut cur = e;
+    'descend: loop {
+        let children: Vec<&Expr> = match cur {
+            Expr::Paren(p) => vec![&p.expr],
+            Expr::Group(g) => vec![&g.expr],
+            Expr::Unary(u) => vec![&u.expr],
+            Expr::Binary(b) => vec![&b.left, &b.right],
+            Expr::Array(a) => a.elems.iter().collect(),
+            Expr::Repeat(r) => vec![&r.expr],
+            Expr::Index(i) => vec![&i.expr],
+            Expr::Call(call) => call.args.iter().collect(),
+            Expr::MethodCall(m) => std::iter::once(&*m.receiver).chain(&m.args).collect(),
+            _ => Vec::new(),
+        };
+        for child in children {
+            if depends(c, child) {
+                cur = child;
+                continue 'descend;
+            }
+        }
+        return cur.span();
+    }
 }
 
 /// The values of `let (a, b, ..) = value;`: a tuple of as many expressions, or a vector of as
