@@ -11,76 +11,111 @@ pub struct FormationFixed {
 impl ::core::default::Default for FormationFixed {
     fn default() -> Self {
         let mut params = [0.0; Self::NP];
-        params[Self::P_A..Self::P_A + <Rhmy>::NP]
-            .copy_from_slice(&<Rhmy>::DEFAULT_PARAMS);
-        params[Self::P_B..Self::P_B + <Rhmy>::NP]
-            .copy_from_slice(&<Rhmy>::DEFAULT_PARAMS);
+        params[Self::P_A..Self::P_A + <Rhmy as ::denmpc::fixed::FixedAgent>::NP]
+            .copy_from_slice(<Rhmy as ::denmpc::fixed::FixedAgent>::DEFAULT_PARAMS);
+        params[Self::P_B..Self::P_B + <Rhmy as ::denmpc::fixed::FixedAgent>::NP]
+            .copy_from_slice(<Rhmy as ::denmpc::fixed::FixedAgent>::DEFAULT_PARAMS);
         params[Self::P_INPUT_LIMITS_AUXILIARY_ON_A..Self::P_INPUT_LIMITS_AUXILIARY_ON_A
-                + <InputLimitsAuxiliary>::NP]
-            .copy_from_slice(&<InputLimitsAuxiliary>::DEFAULT_PARAMS);
+                + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP]
+            .copy_from_slice(
+                <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::DEFAULT_PARAMS,
+            );
         params[Self::P_INPUT_LIMITS_AUXILIARY_ON_B..Self::P_INPUT_LIMITS_AUXILIARY_ON_B
-                + <InputLimitsAuxiliary>::NP]
-            .copy_from_slice(&<InputLimitsAuxiliary>::DEFAULT_PARAMS);
+                + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP]
+            .copy_from_slice(
+                <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::DEFAULT_PARAMS,
+            );
         params[Self::P_FORMATION_DISTANCE_A_B..Self::P_FORMATION_DISTANCE_A_B
-                + <FormationDistance>::NP]
-            .copy_from_slice(&<FormationDistance>::DEFAULT_PARAMS);
+                + <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP]
+            .copy_from_slice(
+                <FormationDistance as ::denmpc::fixed::FixedCoupling>::DEFAULT_PARAMS,
+            );
         Self { params }
     }
 }
-#[allow(clippy::all, non_upper_case_globals)]
+#[allow(clippy::all, dead_code, non_upper_case_globals)]
 impl FormationFixed {
     /// Global state dimension.
-    pub const NX: usize = 0 + <Rhmy>::NX + <Rhmy>::NX;
+    pub const NX: usize = 0 + <Rhmy as ::denmpc::fixed::FixedAgent>::NX
+        + <Rhmy as ::denmpc::fixed::FixedAgent>::NX;
     /// Global control dimension.
-    pub const NU: usize = 0 + <Rhmy>::NU + <Rhmy>::NU;
+    pub const NU: usize = 0 + <Rhmy as ::denmpc::fixed::FixedAgent>::NU
+        + <Rhmy as ::denmpc::fixed::FixedAgent>::NU;
     /// Equality multipliers.
-    pub const NEQ: usize = 0 + <Rhmy>::NEQ + <Rhmy>::NEQ + <InputLimitsAuxiliary>::NEQ
-        + <InputLimitsAuxiliary>::NEQ + <FormationDistance>::NEQ;
+    pub const NEQ: usize = 0 + <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ
+        + <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ
+        + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ
+        + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ
+        + <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ;
     /// Aux stage variables of the inequality methods.
     pub const NAUX: usize = 0 + Self::NAUX_A + Self::NAUX_B
         + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B
         + Self::NAUX_FORMATION_DISTANCE_A_B;
     /// Parameters of all components.
-    pub const NP: usize = 0 + <Rhmy>::NP + <Rhmy>::NP + <InputLimitsAuxiliary>::NP
-        + <InputLimitsAuxiliary>::NP + <FormationDistance>::NP;
+    pub const NP: usize = 0 + <Rhmy as ::denmpc::fixed::FixedAgent>::NP
+        + <Rhmy as ::denmpc::fixed::FixedAgent>::NP
+        + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP
+        + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP
+        + <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP;
     /// Agent names, in declaration (state) order.
     pub const AGENTS: &'static [&'static str] = &["a", "b"];
+    const NP_A: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NP;
+    const NEQ_A: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ;
     /// First parameter of `a` in `params`.
     pub const P_A: usize = 0;
     /// First equality multiplier of `a` in a stage vector.
     pub const EQ_A: usize = Self::NU + 0;
-    const NAUX_A: usize = ::denmpc::fixed::aux_len(&<Rhmy>::INFO);
+    const NAUX_A: usize = ::denmpc::fixed::aux_len(
+        &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
+    );
     /// First aux variable of `a` in a stage vector.
     pub const AUX_A: usize = Self::NU + Self::NEQ + 0;
+    const NX_A: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NX;
+    const NU_A: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NU;
     /// First state of agent `a` in the global state.
     pub const X_A: usize = 0;
     /// First control of agent `a` in a stage vector.
     pub const U_A: usize = 0;
+    const STATES_OF_A: &'static [&'static str] = <Rhmy as ::denmpc::fixed::FixedAgent>::STATES;
+    const CONTROLS_OF_A: &'static [&'static str] = <Rhmy as ::denmpc::fixed::FixedAgent>::CONTROLS;
+    const NP_B: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NP;
+    const NEQ_B: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ;
     /// First parameter of `b` in `params`.
-    pub const P_B: usize = Self::P_A + <Rhmy>::NP;
+    pub const P_B: usize = Self::P_A + Self::NP_A;
     /// First equality multiplier of `b` in a stage vector.
-    pub const EQ_B: usize = Self::NU + 0 + <Rhmy>::NEQ;
-    const NAUX_B: usize = ::denmpc::fixed::aux_len(&<Rhmy>::INFO);
+    pub const EQ_B: usize = Self::NU + 0 + Self::NEQ_A;
+    const NAUX_B: usize = ::denmpc::fixed::aux_len(
+        &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
+    );
     /// First aux variable of `b` in a stage vector.
     pub const AUX_B: usize = Self::NU + Self::NEQ + 0 + Self::NAUX_A;
+    const NX_B: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NX;
+    const NU_B: usize = <Rhmy as ::denmpc::fixed::FixedAgent>::NU;
     /// First state of agent `b` in the global state.
-    pub const X_B: usize = Self::X_A + <Rhmy>::NX;
+    pub const X_B: usize = Self::X_A + Self::NX_A;
     /// First control of agent `b` in a stage vector.
-    pub const U_B: usize = Self::U_A + <Rhmy>::NU;
+    pub const U_B: usize = Self::U_A + Self::NU_A;
+    const STATES_OF_B: &'static [&'static str] = <Rhmy as ::denmpc::fixed::FixedAgent>::STATES;
+    const CONTROLS_OF_B: &'static [&'static str] = <Rhmy as ::denmpc::fixed::FixedAgent>::CONTROLS;
+    const NP_INPUT_LIMITS_AUXILIARY_ON_A: usize = <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP;
+    const NEQ_INPUT_LIMITS_AUXILIARY_ON_A: usize = <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ;
     /// First parameter of `input_limits_auxiliary_on_a` in `params`.
-    pub const P_INPUT_LIMITS_AUXILIARY_ON_A: usize = Self::P_B + <Rhmy>::NP;
+    pub const P_INPUT_LIMITS_AUXILIARY_ON_A: usize = Self::P_B + Self::NP_B;
     /// First equality multiplier of `input_limits_auxiliary_on_a` in a stage vector.
-    pub const EQ_INPUT_LIMITS_AUXILIARY_ON_A: usize = Self::NU + 0 + <Rhmy>::NEQ
-        + <Rhmy>::NEQ;
+    pub const EQ_INPUT_LIMITS_AUXILIARY_ON_A: usize = Self::NU + 0 + Self::NEQ_A
+        + Self::NEQ_B;
     const NAUX_INPUT_LIMITS_AUXILIARY_ON_A: usize = ::denmpc::fixed::aux_len(
-        &<InputLimitsAuxiliary>::INFO,
+        &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
     );
     /// First aux variable of `input_limits_auxiliary_on_a` in a stage vector.
     pub const AUX_INPUT_LIMITS_AUXILIARY_ON_A: usize = Self::NU + Self::NEQ + 0
         + Self::NAUX_A + Self::NAUX_B;
-    const BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0: [usize; <InputLimitsAuxiliary>::NX] = match ::denmpc::fixed::bind::<
-        { <InputLimitsAuxiliary>::NX },
-    >(&<InputLimitsAuxiliary>::STATES, &<Rhmy>::STATES) {
+    const BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0: [usize; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX] = match ::denmpc::fixed::bind::<
+        { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
+    >(
+        <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::STATES,
+        Self::STATES_OF_A,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -88,9 +123,12 @@ impl FormationFixed {
             )
         }
     };
-    const BIND_U_INPUT_LIMITS_AUXILIARY_ON_A_0: [usize; <InputLimitsAuxiliary>::NU] = match ::denmpc::fixed::bind::<
-        { <InputLimitsAuxiliary>::NU },
-    >(&<InputLimitsAuxiliary>::CONTROLS, &<Rhmy>::CONTROLS) {
+    const BIND_U_INPUT_LIMITS_AUXILIARY_ON_A_0: [usize; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU] = match ::denmpc::fixed::bind::<
+        { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
+    >(
+        <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::CONTROLS,
+        Self::CONTROLS_OF_A,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -98,21 +136,26 @@ impl FormationFixed {
             )
         }
     };
+    const NP_INPUT_LIMITS_AUXILIARY_ON_B: usize = <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP;
+    const NEQ_INPUT_LIMITS_AUXILIARY_ON_B: usize = <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ;
     /// First parameter of `input_limits_auxiliary_on_b` in `params`.
     pub const P_INPUT_LIMITS_AUXILIARY_ON_B: usize = Self::P_INPUT_LIMITS_AUXILIARY_ON_A
-        + <InputLimitsAuxiliary>::NP;
+        + Self::NP_INPUT_LIMITS_AUXILIARY_ON_A;
     /// First equality multiplier of `input_limits_auxiliary_on_b` in a stage vector.
-    pub const EQ_INPUT_LIMITS_AUXILIARY_ON_B: usize = Self::NU + 0 + <Rhmy>::NEQ
-        + <Rhmy>::NEQ + <InputLimitsAuxiliary>::NEQ;
+    pub const EQ_INPUT_LIMITS_AUXILIARY_ON_B: usize = Self::NU + 0 + Self::NEQ_A
+        + Self::NEQ_B + Self::NEQ_INPUT_LIMITS_AUXILIARY_ON_A;
     const NAUX_INPUT_LIMITS_AUXILIARY_ON_B: usize = ::denmpc::fixed::aux_len(
-        &<InputLimitsAuxiliary>::INFO,
+        &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
     );
     /// First aux variable of `input_limits_auxiliary_on_b` in a stage vector.
     pub const AUX_INPUT_LIMITS_AUXILIARY_ON_B: usize = Self::NU + Self::NEQ + 0
         + Self::NAUX_A + Self::NAUX_B + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A;
-    const BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0: [usize; <InputLimitsAuxiliary>::NX] = match ::denmpc::fixed::bind::<
-        { <InputLimitsAuxiliary>::NX },
-    >(&<InputLimitsAuxiliary>::STATES, &<Rhmy>::STATES) {
+    const BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0: [usize; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX] = match ::denmpc::fixed::bind::<
+        { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
+    >(
+        <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::STATES,
+        Self::STATES_OF_B,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -120,9 +163,12 @@ impl FormationFixed {
             )
         }
     };
-    const BIND_U_INPUT_LIMITS_AUXILIARY_ON_B_0: [usize; <InputLimitsAuxiliary>::NU] = match ::denmpc::fixed::bind::<
-        { <InputLimitsAuxiliary>::NU },
-    >(&<InputLimitsAuxiliary>::CONTROLS, &<Rhmy>::CONTROLS) {
+    const BIND_U_INPUT_LIMITS_AUXILIARY_ON_B_0: [usize; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU] = match ::denmpc::fixed::bind::<
+        { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
+    >(
+        <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::CONTROLS,
+        Self::CONTROLS_OF_B,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -130,22 +176,27 @@ impl FormationFixed {
             )
         }
     };
+    const NP_FORMATION_DISTANCE_A_B: usize = <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP;
+    const NEQ_FORMATION_DISTANCE_A_B: usize = <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ;
     /// First parameter of `formation_distance_a_b` in `params`.
     pub const P_FORMATION_DISTANCE_A_B: usize = Self::P_INPUT_LIMITS_AUXILIARY_ON_B
-        + <InputLimitsAuxiliary>::NP;
+        + Self::NP_INPUT_LIMITS_AUXILIARY_ON_B;
     /// First equality multiplier of `formation_distance_a_b` in a stage vector.
-    pub const EQ_FORMATION_DISTANCE_A_B: usize = Self::NU + 0 + <Rhmy>::NEQ + <Rhmy>::NEQ
-        + <InputLimitsAuxiliary>::NEQ + <InputLimitsAuxiliary>::NEQ;
+    pub const EQ_FORMATION_DISTANCE_A_B: usize = Self::NU + 0 + Self::NEQ_A + Self::NEQ_B
+        + Self::NEQ_INPUT_LIMITS_AUXILIARY_ON_A + Self::NEQ_INPUT_LIMITS_AUXILIARY_ON_B;
     const NAUX_FORMATION_DISTANCE_A_B: usize = ::denmpc::fixed::aux_len(
-        &<FormationDistance>::INFO,
+        &<FormationDistance as ::denmpc::fixed::FixedCoupling>::INFO,
     );
     /// First aux variable of `formation_distance_a_b` in a stage vector.
     pub const AUX_FORMATION_DISTANCE_A_B: usize = Self::NU + Self::NEQ + 0 + Self::NAUX_A
         + Self::NAUX_B + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A
         + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B;
-    const BIND_X_FORMATION_DISTANCE_A_B_0: [usize; <FormationDistance>::NXI] = match ::denmpc::fixed::bind::<
-        { <FormationDistance>::NXI },
-    >(&<FormationDistance>::STATES_I, &<Rhmy>::STATES) {
+    const BIND_X_FORMATION_DISTANCE_A_B_0: [usize; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I] = match ::denmpc::fixed::bind::<
+        { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
+    >(
+        <FormationDistance as ::denmpc::fixed::FixedCoupling>::STATES_I,
+        Self::STATES_OF_A,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -153,9 +204,12 @@ impl FormationFixed {
             )
         }
     };
-    const BIND_U_FORMATION_DISTANCE_A_B_0: [usize; <FormationDistance>::NUI] = match ::denmpc::fixed::bind::<
-        { <FormationDistance>::NUI },
-    >(&<FormationDistance>::CONTROLS_I, &<Rhmy>::CONTROLS) {
+    const BIND_U_FORMATION_DISTANCE_A_B_0: [usize; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I] = match ::denmpc::fixed::bind::<
+        { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I },
+    >(
+        <FormationDistance as ::denmpc::fixed::FixedCoupling>::CONTROLS_I,
+        Self::CONTROLS_OF_A,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -163,9 +217,12 @@ impl FormationFixed {
             )
         }
     };
-    const BIND_X_FORMATION_DISTANCE_A_B_1: [usize; <FormationDistance>::NXJ] = match ::denmpc::fixed::bind::<
-        { <FormationDistance>::NXJ },
-    >(&<FormationDistance>::STATES_J, &<Rhmy>::STATES) {
+    const BIND_X_FORMATION_DISTANCE_A_B_1: [usize; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J] = match ::denmpc::fixed::bind::<
+        { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
+    >(
+        <FormationDistance as ::denmpc::fixed::FixedCoupling>::STATES_J,
+        Self::STATES_OF_B,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -173,9 +230,12 @@ impl FormationFixed {
             )
         }
     };
-    const BIND_U_FORMATION_DISTANCE_A_B_1: [usize; <FormationDistance>::NUJ] = match ::denmpc::fixed::bind::<
-        { <FormationDistance>::NUJ },
-    >(&<FormationDistance>::CONTROLS_J, &<Rhmy>::CONTROLS) {
+    const BIND_U_FORMATION_DISTANCE_A_B_1: [usize; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J] = match ::denmpc::fixed::bind::<
+        { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J },
+    >(
+        <FormationDistance as ::denmpc::fixed::FixedCoupling>::CONTROLS_J,
+        Self::CONTROLS_OF_B,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -195,53 +255,57 @@ impl FormationFixed {
         let mut c = ::denmpc::compose::Composition::new();
         let h_a = c
             .add_agent(
-                ::std::boxed::Box::new(<Rhmy as ::core::default::Default>::default()),
+                <Rhmy as ::denmpc::fixed::FixedAgent>::boxed(),
                 ::denmpc::compose::AddOptions::named("a")
-                    .with_params(self.params[Self::P_A..Self::P_A + <Rhmy>::NP].to_vec()),
+                    .with_params(
+                        self
+                            .params[Self::P_A..Self::P_A
+                                + <Rhmy as ::denmpc::fixed::FixedAgent>::NP]
+                            .to_vec(),
+                    ),
             )?;
         let h_b = c
             .add_agent(
-                ::std::boxed::Box::new(<Rhmy as ::core::default::Default>::default()),
+                <Rhmy as ::denmpc::fixed::FixedAgent>::boxed(),
                 ::denmpc::compose::AddOptions::named("b")
-                    .with_params(self.params[Self::P_B..Self::P_B + <Rhmy>::NP].to_vec()),
+                    .with_params(
+                        self
+                            .params[Self::P_B..Self::P_B
+                                + <Rhmy as ::denmpc::fixed::FixedAgent>::NP]
+                            .to_vec(),
+                    ),
             )?;
         c.add_constraint(
-            ::std::boxed::Box::new(
-                <InputLimitsAuxiliary as ::core::default::Default>::default(),
-            ),
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::boxed(),
             h_a,
             ::denmpc::compose::AddOptions::named("input_limits_auxiliary_on_a")
                 .with_params(
                     self
                         .params[Self::P_INPUT_LIMITS_AUXILIARY_ON_A..Self::P_INPUT_LIMITS_AUXILIARY_ON_A
-                            + <InputLimitsAuxiliary>::NP]
+                            + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP]
                         .to_vec(),
                 ),
         )?;
         c.add_constraint(
-            ::std::boxed::Box::new(
-                <InputLimitsAuxiliary as ::core::default::Default>::default(),
-            ),
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::boxed(),
             h_b,
             ::denmpc::compose::AddOptions::named("input_limits_auxiliary_on_b")
                 .with_params(
                     self
                         .params[Self::P_INPUT_LIMITS_AUXILIARY_ON_B..Self::P_INPUT_LIMITS_AUXILIARY_ON_B
-                            + <InputLimitsAuxiliary>::NP]
+                            + <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP]
                         .to_vec(),
                 ),
         )?;
         c.add_coupling(
-            ::std::boxed::Box::new(
-                <FormationDistance as ::core::default::Default>::default(),
-            ),
+            <FormationDistance as ::denmpc::fixed::FixedCoupling>::boxed(),
             h_a,
             h_b,
             ::denmpc::compose::AddOptions::named("formation_distance_a_b")
                 .with_params(
                     self
                         .params[Self::P_FORMATION_DISTANCE_A_B..Self::P_FORMATION_DISTANCE_A_B
-                            + <FormationDistance>::NP]
+                            + <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP]
                         .to_vec(),
                 ),
         )?;
@@ -256,19 +320,23 @@ impl FormationFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         dx.fill(0.0);
-        <Rhmy>::dynamics(
+        <Rhmy as ::denmpc::fixed::FixedAgent>::dynamics(
             t,
-            arr::<{ <Rhmy>::NX }>(x, Self::X_A)?,
-            arr::<{ <Rhmy>::NU }>(w, Self::U_A)?,
-            arr::<{ <Rhmy>::NP }>(&self.params, Self::P_A)?,
-            arr_mut::<{ <Rhmy>::NX }>(dx, Self::X_A)?,
+            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
+            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?,
+            arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_A)?,
+            arr_mut::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(dx, Self::X_A)?,
         );
-        <Rhmy>::dynamics(
+        <Rhmy as ::denmpc::fixed::FixedAgent>::dynamics(
             t,
-            arr::<{ <Rhmy>::NX }>(x, Self::X_B)?,
-            arr::<{ <Rhmy>::NU }>(w, Self::U_B)?,
-            arr::<{ <Rhmy>::NP }>(&self.params, Self::P_B)?,
-            arr_mut::<{ <Rhmy>::NX }>(dx, Self::X_B)?,
+            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
+            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?,
+            arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_B)?,
+            arr_mut::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(dx, Self::X_B)?,
         );
         ::core::option::Option::Some(())
     }
@@ -280,28 +348,32 @@ impl FormationFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         lambda.fill(0.0);
-        <Rhmy>::final_gradient(
+        <Rhmy as ::denmpc::fixed::FixedAgent>::final_gradient(
             t,
-            arr::<{ <Rhmy>::NX }>(x, Self::X_A)?,
-            arr::<{ <Rhmy>::NP }>(&self.params, Self::P_A)?,
-            arr_mut::<{ <Rhmy>::NX }>(lambda, Self::X_A)?,
+            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
+            arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_A)?,
+            arr_mut::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(lambda, Self::X_A)?,
         );
-        <Rhmy>::final_gradient(
+        <Rhmy as ::denmpc::fixed::FixedAgent>::final_gradient(
             t,
-            arr::<{ <Rhmy>::NX }>(x, Self::X_B)?,
-            arr::<{ <Rhmy>::NP }>(&self.params, Self::P_B)?,
-            arr_mut::<{ <Rhmy>::NX }>(lambda, Self::X_B)?,
+            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
+            arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_B)?,
+            arr_mut::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(lambda, Self::X_B)?,
         );
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NX },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_A, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0);
-            let mut gx0 = [0.0; <InputLimitsAuxiliary>::NX];
-            <InputLimitsAuxiliary>::final_gradient(
+            let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
                 &x0,
                 arr::<
-                    { <InputLimitsAuxiliary>::NP },
+                    { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
                 >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?,
                 &mut gx0,
             );
@@ -314,14 +386,14 @@ impl FormationFixed {
         }
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NX },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_B, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0);
-            let mut gx0 = [0.0; <InputLimitsAuxiliary>::NX];
-            <InputLimitsAuxiliary>::final_gradient(
+            let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
                 &x0,
                 arr::<
-                    { <InputLimitsAuxiliary>::NP },
+                    { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
                 >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?,
                 &mut gx0,
             );
@@ -334,19 +406,19 @@ impl FormationFixed {
         }
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NXI },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_A, &Self::BIND_X_FORMATION_DISTANCE_A_B_0);
             let x1 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NXJ },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_B, &Self::BIND_X_FORMATION_DISTANCE_A_B_1);
-            let mut gx0 = [0.0; <FormationDistance>::NXI];
-            let mut gx1 = [0.0; <FormationDistance>::NXJ];
-            <FormationDistance>::final_gradient(
+            let mut gx0 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I];
+            let mut gx1 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J];
+            <FormationDistance as ::denmpc::fixed::FixedCoupling>::final_gradient(
                 t,
                 &x0,
                 &x1,
                 arr::<
-                    { <FormationDistance>::NP },
+                    { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
                 >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?,
                 &mut gx0,
                 &mut gx1,
@@ -379,19 +451,31 @@ impl FormationFixed {
         dhdx.fill(0.0);
         residual.fill(0.0);
         {
-            let p = arr::<{ <Rhmy>::NP }>(&self.params, Self::P_A)?;
+            let p = arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_A)?;
             let (xs, us) = (
-                arr::<{ <Rhmy>::NX }>(x, Self::X_A)?,
-                arr::<{ <Rhmy>::NU }>(w, Self::U_A)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?,
             );
-            let mut ceq = [0.0; <Rhmy>::NEQ];
-            let mut cin = [0.0; <Rhmy>::NIN];
-            let mut weight = [0.0; <Rhmy>::NIN];
-            <Rhmy>::residuals(t, xs, us, p, &mut ceq, &mut cin);
-            arr_mut::<{ <Rhmy>::NEQ }>(residual, Self::EQ_A)?.copy_from_slice(&ceq);
-            if <Rhmy>::NIN > 0 {
+            let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
+            let mut weight = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
+            <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
+                t,
+                xs,
+                us,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
+            arr_mut::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ },
+            >(residual, Self::EQ_A)?
+                .copy_from_slice(&ceq);
+            if <Rhmy as ::denmpc::fixed::FixedAgent>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<Rhmy>::INFO,
+                    &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
                     w.get(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
@@ -399,32 +483,50 @@ impl FormationFixed {
                     residual.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
                 );
             }
-            <Rhmy>::stage_gradient(
+            <Rhmy as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
                 xs,
                 us,
                 p,
-                arr::<{ <Rhmy>::NX }>(lambda_next, Self::X_A)?,
-                arr::<{ <Rhmy>::NEQ }>(w, Self::EQ_A)?,
+                arr::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda_next, Self::X_A)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ }>(w, Self::EQ_A)?,
                 &weight,
-                arr_mut::<{ <Rhmy>::NX }>(dhdx, Self::X_A)?,
-                arr_mut::<{ <Rhmy>::NU }>(residual, Self::U_A)?,
+                arr_mut::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
+                >(dhdx, Self::X_A)?,
+                arr_mut::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NU },
+                >(residual, Self::U_A)?,
             );
         }
         {
-            let p = arr::<{ <Rhmy>::NP }>(&self.params, Self::P_B)?;
+            let p = arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_B)?;
             let (xs, us) = (
-                arr::<{ <Rhmy>::NX }>(x, Self::X_B)?,
-                arr::<{ <Rhmy>::NU }>(w, Self::U_B)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?,
             );
-            let mut ceq = [0.0; <Rhmy>::NEQ];
-            let mut cin = [0.0; <Rhmy>::NIN];
-            let mut weight = [0.0; <Rhmy>::NIN];
-            <Rhmy>::residuals(t, xs, us, p, &mut ceq, &mut cin);
-            arr_mut::<{ <Rhmy>::NEQ }>(residual, Self::EQ_B)?.copy_from_slice(&ceq);
-            if <Rhmy>::NIN > 0 {
+            let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
+            let mut weight = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
+            <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
+                t,
+                xs,
+                us,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
+            arr_mut::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ },
+            >(residual, Self::EQ_B)?
+                .copy_from_slice(&ceq);
+            if <Rhmy as ::denmpc::fixed::FixedAgent>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<Rhmy>::INFO,
+                    &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
                     w.get(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
@@ -432,39 +534,52 @@ impl FormationFixed {
                     residual.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
                 );
             }
-            <Rhmy>::stage_gradient(
+            <Rhmy as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
                 xs,
                 us,
                 p,
-                arr::<{ <Rhmy>::NX }>(lambda_next, Self::X_B)?,
-                arr::<{ <Rhmy>::NEQ }>(w, Self::EQ_B)?,
+                arr::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda_next, Self::X_B)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ }>(w, Self::EQ_B)?,
                 &weight,
-                arr_mut::<{ <Rhmy>::NX }>(dhdx, Self::X_B)?,
-                arr_mut::<{ <Rhmy>::NU }>(residual, Self::U_B)?,
+                arr_mut::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
+                >(dhdx, Self::X_B)?,
+                arr_mut::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NU },
+                >(residual, Self::U_B)?,
             );
         }
         {
             let p = arr::<
-                { <InputLimitsAuxiliary>::NP },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NX },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_A, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NU },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_A, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_A_0);
-            let mut ceq = [0.0; <InputLimitsAuxiliary>::NEQ];
-            let mut cin = [0.0; <InputLimitsAuxiliary>::NIN];
-            let mut weight = [0.0; <InputLimitsAuxiliary>::NIN];
-            <InputLimitsAuxiliary>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
+            let mut weight = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <InputLimitsAuxiliary>::NEQ },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_A)?
                 .copy_from_slice(&ceq);
-            if <InputLimitsAuxiliary>::NIN > 0 {
+            if <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<InputLimitsAuxiliary>::INFO,
+                    &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
                     w
@@ -480,15 +595,15 @@ impl FormationFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <InputLimitsAuxiliary>::NX];
-            let mut gu0 = [0.0; <InputLimitsAuxiliary>::NU];
-            <InputLimitsAuxiliary>::stage_gradient(
+            let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
+            let mut gu0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 p,
                 arr::<
-                    { <InputLimitsAuxiliary>::NEQ },
+                    { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ },
                 >(w, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_A)?,
                 &weight,
                 &mut gx0,
@@ -509,25 +624,32 @@ impl FormationFixed {
         }
         {
             let p = arr::<
-                { <InputLimitsAuxiliary>::NP },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NX },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_B, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NU },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_B, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_B_0);
-            let mut ceq = [0.0; <InputLimitsAuxiliary>::NEQ];
-            let mut cin = [0.0; <InputLimitsAuxiliary>::NIN];
-            let mut weight = [0.0; <InputLimitsAuxiliary>::NIN];
-            <InputLimitsAuxiliary>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
+            let mut weight = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <InputLimitsAuxiliary>::NEQ },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_B)?
                 .copy_from_slice(&ceq);
-            if <InputLimitsAuxiliary>::NIN > 0 {
+            if <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<InputLimitsAuxiliary>::INFO,
+                    &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
                     w
@@ -543,15 +665,15 @@ impl FormationFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <InputLimitsAuxiliary>::NX];
-            let mut gu0 = [0.0; <InputLimitsAuxiliary>::NU];
-            <InputLimitsAuxiliary>::stage_gradient(
+            let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
+            let mut gu0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 p,
                 arr::<
-                    { <InputLimitsAuxiliary>::NEQ },
+                    { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ },
                 >(w, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_B)?,
                 &weight,
                 &mut gx0,
@@ -572,31 +694,40 @@ impl FormationFixed {
         }
         {
             let p = arr::<
-                { <FormationDistance>::NP },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NXI },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_A, &Self::BIND_X_FORMATION_DISTANCE_A_B_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NUI },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_A, &Self::BIND_U_FORMATION_DISTANCE_A_B_0);
             let x1 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NXJ },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_B, &Self::BIND_X_FORMATION_DISTANCE_A_B_1);
             let u1 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NUJ },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_B, &Self::BIND_U_FORMATION_DISTANCE_A_B_1);
-            let mut ceq = [0.0; <FormationDistance>::NEQ];
-            let mut cin = [0.0; <FormationDistance>::NIN];
-            let mut weight = [0.0; <FormationDistance>::NIN];
-            <FormationDistance>::residuals(t, &x0, &u0, &x1, &u1, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ];
+            let mut cin = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN];
+            let mut weight = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN];
+            <FormationDistance as ::denmpc::fixed::FixedCoupling>::residuals(
+                t,
+                &x0,
+                &u0,
+                &x1,
+                &u1,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <FormationDistance>::NEQ },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ },
             >(residual, Self::EQ_FORMATION_DISTANCE_A_B)?
                 .copy_from_slice(&ceq);
-            if <FormationDistance>::NIN > 0 {
+            if <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<FormationDistance>::INFO,
+                    &<FormationDistance as ::denmpc::fixed::FixedCoupling>::INFO,
                     p,
                     &cin,
                     w
@@ -612,18 +743,20 @@ impl FormationFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <FormationDistance>::NXI];
-            let mut gu0 = [0.0; <FormationDistance>::NUI];
-            let mut gx1 = [0.0; <FormationDistance>::NXJ];
-            let mut gu1 = [0.0; <FormationDistance>::NUJ];
-            <FormationDistance>::stage_gradient(
+            let mut gx0 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I];
+            let mut gu0 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I];
+            let mut gx1 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J];
+            let mut gu1 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J];
+            <FormationDistance as ::denmpc::fixed::FixedCoupling>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 &x1,
                 &u1,
                 p,
-                arr::<{ <FormationDistance>::NEQ }>(w, Self::EQ_FORMATION_DISTANCE_A_B)?,
+                arr::<
+                    { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ },
+                >(w, Self::EQ_FORMATION_DISTANCE_A_B)?,
                 &weight,
                 &mut gx0,
                 &mut gu0,
@@ -665,38 +798,42 @@ impl FormationFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         if Self::NAUX_A > 0 {
-            let p = arr::<{ <Rhmy>::NP }>(&self.params, Self::P_A)?;
-            let mut ceq = [0.0; <Rhmy>::NEQ];
-            let mut cin = [0.0; <Rhmy>::NIN];
-            <Rhmy>::residuals(
+            let p = arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_A)?;
+            let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
+            <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Rhmy>::NX }>(x, Self::X_A)?,
-                arr::<{ <Rhmy>::NU }>(w, Self::U_A)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?,
                 p,
                 &mut ceq,
                 &mut cin,
             );
             ::denmpc::fixed::init_aux(
-                &<Rhmy>::INFO,
+                &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
                 p,
                 &cin,
                 w.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
             );
         }
         if Self::NAUX_B > 0 {
-            let p = arr::<{ <Rhmy>::NP }>(&self.params, Self::P_B)?;
-            let mut ceq = [0.0; <Rhmy>::NEQ];
-            let mut cin = [0.0; <Rhmy>::NIN];
-            <Rhmy>::residuals(
+            let p = arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_B)?;
+            let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
+            <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Rhmy>::NX }>(x, Self::X_B)?,
-                arr::<{ <Rhmy>::NU }>(w, Self::U_B)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
+                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?,
                 p,
                 &mut ceq,
                 &mut cin,
             );
             ::denmpc::fixed::init_aux(
-                &<Rhmy>::INFO,
+                &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
                 p,
                 &cin,
                 w.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
@@ -704,19 +841,26 @@ impl FormationFixed {
         }
         if Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A > 0 {
             let p = arr::<
-                { <InputLimitsAuxiliary>::NP },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NX },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_A, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NU },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_A, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_A_0);
-            let mut ceq = [0.0; <InputLimitsAuxiliary>::NEQ];
-            let mut cin = [0.0; <InputLimitsAuxiliary>::NIN];
-            <InputLimitsAuxiliary>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<InputLimitsAuxiliary>::INFO,
+                &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
                 p,
                 &cin,
                 w
@@ -728,19 +872,26 @@ impl FormationFixed {
         }
         if Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B > 0 {
             let p = arr::<
-                { <InputLimitsAuxiliary>::NP },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NX },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_B, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsAuxiliary>::NU },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_B, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_B_0);
-            let mut ceq = [0.0; <InputLimitsAuxiliary>::NEQ];
-            let mut cin = [0.0; <InputLimitsAuxiliary>::NIN];
-            <InputLimitsAuxiliary>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<InputLimitsAuxiliary>::INFO,
+                &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
                 p,
                 &cin,
                 w
@@ -752,25 +903,34 @@ impl FormationFixed {
         }
         if Self::NAUX_FORMATION_DISTANCE_A_B > 0 {
             let p = arr::<
-                { <FormationDistance>::NP },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NXI },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_A, &Self::BIND_X_FORMATION_DISTANCE_A_B_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NUI },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_A, &Self::BIND_U_FORMATION_DISTANCE_A_B_0);
             let x1 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NXJ },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_B, &Self::BIND_X_FORMATION_DISTANCE_A_B_1);
             let u1 = ::denmpc::fixed::gather::<
-                { <FormationDistance>::NUJ },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_B, &Self::BIND_U_FORMATION_DISTANCE_A_B_1);
-            let mut ceq = [0.0; <FormationDistance>::NEQ];
-            let mut cin = [0.0; <FormationDistance>::NIN];
-            <FormationDistance>::residuals(t, &x0, &u0, &x1, &u1, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ];
+            let mut cin = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN];
+            <FormationDistance as ::denmpc::fixed::FixedCoupling>::residuals(
+                t,
+                &x0,
+                &u0,
+                &x1,
+                &u1,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<FormationDistance>::INFO,
+                &<FormationDistance as ::denmpc::fixed::FixedCoupling>::INFO,
                 p,
                 &cin,
                 w
@@ -785,19 +945,23 @@ impl FormationFixed {
     fn project_impl(&self, w: &mut [f64]) -> ::core::option::Option<()> {
         use ::denmpc::fixed::arr;
         ::denmpc::fixed::project(
-            &<Rhmy>::INFO,
-            arr::<{ <Rhmy>::NP }>(&self.params, Self::P_A)?,
+            &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
+            arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_A)?,
             w.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
         );
         ::denmpc::fixed::project(
-            &<Rhmy>::INFO,
-            arr::<{ <Rhmy>::NP }>(&self.params, Self::P_B)?,
+            &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
+            arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_B)?,
             w.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
         );
         ::denmpc::fixed::project(
-            &<InputLimitsAuxiliary>::INFO,
+            &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
             arr::<
-                { <InputLimitsAuxiliary>::NP },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?,
             w
                 .get_mut(
@@ -806,9 +970,9 @@ impl FormationFixed {
                 )?,
         );
         ::denmpc::fixed::project(
-            &<InputLimitsAuxiliary>::INFO,
+            &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
             arr::<
-                { <InputLimitsAuxiliary>::NP },
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?,
             w
                 .get_mut(
@@ -817,9 +981,9 @@ impl FormationFixed {
                 )?,
         );
         ::denmpc::fixed::project(
-            &<FormationDistance>::INFO,
+            &<FormationDistance as ::denmpc::fixed::FixedCoupling>::INFO,
             arr::<
-                { <FormationDistance>::NP },
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?,
             w
                 .get_mut(
@@ -832,17 +996,17 @@ impl FormationFixed {
     fn initial_guess_impl(&self, w: &mut [f64]) -> ::core::option::Option<()> {
         w.get_mut(..Self::NU + Self::NEQ)?.fill(0.0);
         if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(
-            &<Rhmy>::INFO,
+            &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
             "u_des",
-        ) && len == <Rhmy>::NU
+        ) && len == <Rhmy as ::denmpc::fixed::FixedAgent>::NU
         {
             let src = self.params.get(Self::P_A + off..Self::P_A + off + len)?;
             w.get_mut(Self::U_A..Self::U_A + len)?.copy_from_slice(src);
         }
         if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(
-            &<Rhmy>::INFO,
+            &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
             "u_des",
-        ) && len == <Rhmy>::NU
+        ) && len == <Rhmy as ::denmpc::fixed::FixedAgent>::NU
         {
             let src = self.params.get(Self::P_B + off..Self::P_B + off + len)?;
             w.get_mut(Self::U_B..Self::U_B + len)?.copy_from_slice(src);
@@ -920,34 +1084,49 @@ pub struct CooperativeFixed {
 impl ::core::default::Default for CooperativeFixed {
     fn default() -> Self {
         let mut params = [0.0; Self::NP];
-        params[Self::P_MUAV..Self::P_MUAV + <Hmdv>::NP]
-            .copy_from_slice(&<Hmdv>::DEFAULT_PARAMS);
-        params[Self::P_ARDRONE..Self::P_ARDRONE + <Hmdv>::NP]
-            .copy_from_slice(&<Hmdv>::DEFAULT_PARAMS);
+        params[Self::P_MUAV..Self::P_MUAV + <Hmdv as ::denmpc::fixed::FixedAgent>::NP]
+            .copy_from_slice(<Hmdv as ::denmpc::fixed::FixedAgent>::DEFAULT_PARAMS);
+        params[Self::P_ARDRONE..Self::P_ARDRONE
+                + <Hmdv as ::denmpc::fixed::FixedAgent>::NP]
+            .copy_from_slice(<Hmdv as ::denmpc::fixed::FixedAgent>::DEFAULT_PARAMS);
         params[Self::P_END_EFFECTOR_TRACKING_ON_MUAV..Self::P_END_EFFECTOR_TRACKING_ON_MUAV
-                + <EndEffectorTracking>::NP]
-            .copy_from_slice(&<EndEffectorTracking>::DEFAULT_PARAMS);
+                + <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP]
+            .copy_from_slice(
+                <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::DEFAULT_PARAMS,
+            );
         params[Self::P_INPUT_LIMITS_BARRIER_ON_MUAV..Self::P_INPUT_LIMITS_BARRIER_ON_MUAV
-                + <InputLimitsBarrier>::NP]
-            .copy_from_slice(&<InputLimitsBarrier>::DEFAULT_PARAMS);
+                + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP]
+            .copy_from_slice(
+                <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::DEFAULT_PARAMS,
+            );
         params[Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                + <InputLimitsBarrier>::NP]
-            .copy_from_slice(&<InputLimitsBarrier>::DEFAULT_PARAMS);
+                + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP]
+            .copy_from_slice(
+                <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::DEFAULT_PARAMS,
+            );
         params[Self::P_CAMERA_FACING_MUAV_ARDRONE..Self::P_CAMERA_FACING_MUAV_ARDRONE
-                + <CameraFacing>::NP]
-            .copy_from_slice(&<CameraFacing>::DEFAULT_PARAMS);
+                + <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP]
+            .copy_from_slice(
+                <CameraFacing as ::denmpc::fixed::FixedCoupling>::DEFAULT_PARAMS,
+            );
         Self { params }
     }
 }
-#[allow(clippy::all, non_upper_case_globals)]
+#[allow(clippy::all, dead_code, non_upper_case_globals)]
 impl CooperativeFixed {
     /// Global state dimension.
-    pub const NX: usize = 0 + <Hmdv>::NX + <Hmdv>::NX;
+    pub const NX: usize = 0 + <Hmdv as ::denmpc::fixed::FixedAgent>::NX
+        + <Hmdv as ::denmpc::fixed::FixedAgent>::NX;
     /// Global control dimension.
-    pub const NU: usize = 0 + <Hmdv>::NU + <Hmdv>::NU;
+    pub const NU: usize = 0 + <Hmdv as ::denmpc::fixed::FixedAgent>::NU
+        + <Hmdv as ::denmpc::fixed::FixedAgent>::NU;
     /// Equality multipliers.
-    pub const NEQ: usize = 0 + <Hmdv>::NEQ + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ
-        + <InputLimitsBarrier>::NEQ + <InputLimitsBarrier>::NEQ + <CameraFacing>::NEQ;
+    pub const NEQ: usize = 0 + <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ
+        + <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ
+        + <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ
+        + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ
+        + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ
+        + <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ;
     /// Aux stage variables of the inequality methods.
     pub const NAUX: usize = 0 + Self::NAUX_MUAV + Self::NAUX_ARDRONE
         + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV
@@ -955,46 +1134,72 @@ impl CooperativeFixed {
         + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
         + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE;
     /// Parameters of all components.
-    pub const NP: usize = 0 + <Hmdv>::NP + <Hmdv>::NP + <EndEffectorTracking>::NP
-        + <InputLimitsBarrier>::NP + <InputLimitsBarrier>::NP + <CameraFacing>::NP;
+    pub const NP: usize = 0 + <Hmdv as ::denmpc::fixed::FixedAgent>::NP
+        + <Hmdv as ::denmpc::fixed::FixedAgent>::NP
+        + <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP
+        + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP
+        + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP
+        + <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP;
     /// Agent names, in declaration (state) order.
     pub const AGENTS: &'static [&'static str] = &["muav", "ardrone"];
+    const NP_MUAV: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NP;
+    const NEQ_MUAV: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ;
     /// First parameter of `muav` in `params`.
     pub const P_MUAV: usize = 0;
     /// First equality multiplier of `muav` in a stage vector.
     pub const EQ_MUAV: usize = Self::NU + 0;
-    const NAUX_MUAV: usize = ::denmpc::fixed::aux_len(&<Hmdv>::INFO);
+    const NAUX_MUAV: usize = ::denmpc::fixed::aux_len(
+        &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
+    );
     /// First aux variable of `muav` in a stage vector.
     pub const AUX_MUAV: usize = Self::NU + Self::NEQ + 0;
+    const NX_MUAV: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NX;
+    const NU_MUAV: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NU;
     /// First state of agent `muav` in the global state.
     pub const X_MUAV: usize = 0;
     /// First control of agent `muav` in a stage vector.
     pub const U_MUAV: usize = 0;
+    const STATES_OF_MUAV: &'static [&'static str] = <Hmdv as ::denmpc::fixed::FixedAgent>::STATES;
+    const CONTROLS_OF_MUAV: &'static [&'static str] = <Hmdv as ::denmpc::fixed::FixedAgent>::CONTROLS;
+    const NP_ARDRONE: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NP;
+    const NEQ_ARDRONE: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ;
     /// First parameter of `ardrone` in `params`.
-    pub const P_ARDRONE: usize = Self::P_MUAV + <Hmdv>::NP;
+    pub const P_ARDRONE: usize = Self::P_MUAV + Self::NP_MUAV;
     /// First equality multiplier of `ardrone` in a stage vector.
-    pub const EQ_ARDRONE: usize = Self::NU + 0 + <Hmdv>::NEQ;
-    const NAUX_ARDRONE: usize = ::denmpc::fixed::aux_len(&<Hmdv>::INFO);
+    pub const EQ_ARDRONE: usize = Self::NU + 0 + Self::NEQ_MUAV;
+    const NAUX_ARDRONE: usize = ::denmpc::fixed::aux_len(
+        &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
+    );
     /// First aux variable of `ardrone` in a stage vector.
     pub const AUX_ARDRONE: usize = Self::NU + Self::NEQ + 0 + Self::NAUX_MUAV;
+    const NX_ARDRONE: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NX;
+    const NU_ARDRONE: usize = <Hmdv as ::denmpc::fixed::FixedAgent>::NU;
     /// First state of agent `ardrone` in the global state.
-    pub const X_ARDRONE: usize = Self::X_MUAV + <Hmdv>::NX;
+    pub const X_ARDRONE: usize = Self::X_MUAV + Self::NX_MUAV;
     /// First control of agent `ardrone` in a stage vector.
-    pub const U_ARDRONE: usize = Self::U_MUAV + <Hmdv>::NU;
+    pub const U_ARDRONE: usize = Self::U_MUAV + Self::NU_MUAV;
+    const STATES_OF_ARDRONE: &'static [&'static str] = <Hmdv as ::denmpc::fixed::FixedAgent>::STATES;
+    const CONTROLS_OF_ARDRONE: &'static [&'static str] = <Hmdv as ::denmpc::fixed::FixedAgent>::CONTROLS;
+    const NP_END_EFFECTOR_TRACKING_ON_MUAV: usize = <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP;
+    const NEQ_END_EFFECTOR_TRACKING_ON_MUAV: usize = <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ;
     /// First parameter of `end_effector_tracking_on_muav` in `params`.
-    pub const P_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::P_ARDRONE + <Hmdv>::NP;
+    pub const P_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::P_ARDRONE
+        + Self::NP_ARDRONE;
     /// First equality multiplier of `end_effector_tracking_on_muav` in a stage vector.
-    pub const EQ_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::NU + 0 + <Hmdv>::NEQ
-        + <Hmdv>::NEQ;
+    pub const EQ_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::NU + 0 + Self::NEQ_MUAV
+        + Self::NEQ_ARDRONE;
     const NAUX_END_EFFECTOR_TRACKING_ON_MUAV: usize = ::denmpc::fixed::aux_len(
-        &<EndEffectorTracking>::INFO,
+        &<EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::INFO,
     );
     /// First aux variable of `end_effector_tracking_on_muav` in a stage vector.
     pub const AUX_END_EFFECTOR_TRACKING_ON_MUAV: usize = Self::NU + Self::NEQ + 0
         + Self::NAUX_MUAV + Self::NAUX_ARDRONE;
-    const BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0: [usize; <EndEffectorTracking>::NX] = match ::denmpc::fixed::bind::<
-        { <EndEffectorTracking>::NX },
-    >(&<EndEffectorTracking>::STATES, &<Hmdv>::STATES) {
+    const BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0: [usize; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX] = match ::denmpc::fixed::bind::<
+        { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
+    >(
+        <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::STATES,
+        Self::STATES_OF_MUAV,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1002,9 +1207,12 @@ impl CooperativeFixed {
             )
         }
     };
-    const BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0: [usize; <EndEffectorTracking>::NU] = match ::denmpc::fixed::bind::<
-        { <EndEffectorTracking>::NU },
-    >(&<EndEffectorTracking>::CONTROLS, &<Hmdv>::CONTROLS) {
+    const BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0: [usize; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU] = match ::denmpc::fixed::bind::<
+        { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU },
+    >(
+        <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::CONTROLS,
+        Self::CONTROLS_OF_MUAV,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1012,22 +1220,27 @@ impl CooperativeFixed {
             )
         }
     };
+    const NP_INPUT_LIMITS_BARRIER_ON_MUAV: usize = <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP;
+    const NEQ_INPUT_LIMITS_BARRIER_ON_MUAV: usize = <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ;
     /// First parameter of `input_limits_barrier_on_muav` in `params`.
     pub const P_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::P_END_EFFECTOR_TRACKING_ON_MUAV
-        + <EndEffectorTracking>::NP;
+        + Self::NP_END_EFFECTOR_TRACKING_ON_MUAV;
     /// First equality multiplier of `input_limits_barrier_on_muav` in a stage vector.
-    pub const EQ_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::NU + 0 + <Hmdv>::NEQ
-        + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ;
+    pub const EQ_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::NU + 0 + Self::NEQ_MUAV
+        + Self::NEQ_ARDRONE + Self::NEQ_END_EFFECTOR_TRACKING_ON_MUAV;
     const NAUX_INPUT_LIMITS_BARRIER_ON_MUAV: usize = ::denmpc::fixed::aux_len(
-        &<InputLimitsBarrier>::INFO,
+        &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
     );
     /// First aux variable of `input_limits_barrier_on_muav` in a stage vector.
     pub const AUX_INPUT_LIMITS_BARRIER_ON_MUAV: usize = Self::NU + Self::NEQ + 0
         + Self::NAUX_MUAV + Self::NAUX_ARDRONE
         + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV;
-    const BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0: [usize; <InputLimitsBarrier>::NX] = match ::denmpc::fixed::bind::<
-        { <InputLimitsBarrier>::NX },
-    >(&<InputLimitsBarrier>::STATES, &<Hmdv>::STATES) {
+    const BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0: [usize; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
+    >(
+        <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::STATES,
+        Self::STATES_OF_MUAV,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1035,9 +1248,12 @@ impl CooperativeFixed {
             )
         }
     };
-    const BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0: [usize; <InputLimitsBarrier>::NU] = match ::denmpc::fixed::bind::<
-        { <InputLimitsBarrier>::NU },
-    >(&<InputLimitsBarrier>::CONTROLS, &<Hmdv>::CONTROLS) {
+    const BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0: [usize; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
+    >(
+        <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::CONTROLS,
+        Self::CONTROLS_OF_MUAV,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1045,22 +1261,28 @@ impl CooperativeFixed {
             )
         }
     };
+    const NP_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP;
+    const NEQ_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ;
     /// First parameter of `input_limits_barrier_on_ardrone` in `params`.
     pub const P_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::P_INPUT_LIMITS_BARRIER_ON_MUAV
-        + <InputLimitsBarrier>::NP;
+        + Self::NP_INPUT_LIMITS_BARRIER_ON_MUAV;
     /// First equality multiplier of `input_limits_barrier_on_ardrone` in a stage vector.
-    pub const EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::NU + 0 + <Hmdv>::NEQ
-        + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ + <InputLimitsBarrier>::NEQ;
+    pub const EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::NU + 0 + Self::NEQ_MUAV
+        + Self::NEQ_ARDRONE + Self::NEQ_END_EFFECTOR_TRACKING_ON_MUAV
+        + Self::NEQ_INPUT_LIMITS_BARRIER_ON_MUAV;
     const NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = ::denmpc::fixed::aux_len(
-        &<InputLimitsBarrier>::INFO,
+        &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
     );
     /// First aux variable of `input_limits_barrier_on_ardrone` in a stage vector.
     pub const AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE: usize = Self::NU + Self::NEQ + 0
         + Self::NAUX_MUAV + Self::NAUX_ARDRONE + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV
         + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV;
-    const BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0: [usize; <InputLimitsBarrier>::NX] = match ::denmpc::fixed::bind::<
-        { <InputLimitsBarrier>::NX },
-    >(&<InputLimitsBarrier>::STATES, &<Hmdv>::STATES) {
+    const BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0: [usize; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
+    >(
+        <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::STATES,
+        Self::STATES_OF_ARDRONE,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1068,9 +1290,12 @@ impl CooperativeFixed {
             )
         }
     };
-    const BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0: [usize; <InputLimitsBarrier>::NU] = match ::denmpc::fixed::bind::<
-        { <InputLimitsBarrier>::NU },
-    >(&<InputLimitsBarrier>::CONTROLS, &<Hmdv>::CONTROLS) {
+    const BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0: [usize; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU] = match ::denmpc::fixed::bind::<
+        { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
+    >(
+        <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::CONTROLS,
+        Self::CONTROLS_OF_ARDRONE,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1078,24 +1303,27 @@ impl CooperativeFixed {
             )
         }
     };
+    const NP_CAMERA_FACING_MUAV_ARDRONE: usize = <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP;
+    const NEQ_CAMERA_FACING_MUAV_ARDRONE: usize = <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ;
     /// First parameter of `camera_facing_muav_ardrone` in `params`.
     pub const P_CAMERA_FACING_MUAV_ARDRONE: usize = Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE
-        + <InputLimitsBarrier>::NP;
+        + Self::NP_INPUT_LIMITS_BARRIER_ON_ARDRONE;
     /// First equality multiplier of `camera_facing_muav_ardrone` in a stage vector.
-    pub const EQ_CAMERA_FACING_MUAV_ARDRONE: usize = Self::NU + 0 + <Hmdv>::NEQ
-        + <Hmdv>::NEQ + <EndEffectorTracking>::NEQ + <InputLimitsBarrier>::NEQ
-        + <InputLimitsBarrier>::NEQ;
+    pub const EQ_CAMERA_FACING_MUAV_ARDRONE: usize = Self::NU + 0 + Self::NEQ_MUAV
+        + Self::NEQ_ARDRONE + Self::NEQ_END_EFFECTOR_TRACKING_ON_MUAV
+        + Self::NEQ_INPUT_LIMITS_BARRIER_ON_MUAV
+        + Self::NEQ_INPUT_LIMITS_BARRIER_ON_ARDRONE;
     const NAUX_CAMERA_FACING_MUAV_ARDRONE: usize = ::denmpc::fixed::aux_len(
-        &<CameraFacing>::INFO,
+        &<CameraFacing as ::denmpc::fixed::FixedCoupling>::INFO,
     );
     /// First aux variable of `camera_facing_muav_ardrone` in a stage vector.
     pub const AUX_CAMERA_FACING_MUAV_ARDRONE: usize = Self::NU + Self::NEQ + 0
         + Self::NAUX_MUAV + Self::NAUX_ARDRONE + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV
         + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV
         + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE;
-    const BIND_X_CAMERA_FACING_MUAV_ARDRONE_0: [usize; <CameraFacing>::NXI] = match ::denmpc::fixed::bind::<
-        { <CameraFacing>::NXI },
-    >(&<CameraFacing>::STATES_I, &<Hmdv>::STATES) {
+    const BIND_X_CAMERA_FACING_MUAV_ARDRONE_0: [usize; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I] = match ::denmpc::fixed::bind::<
+        { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
+    >(<CameraFacing as ::denmpc::fixed::FixedCoupling>::STATES_I, Self::STATES_OF_MUAV) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1103,9 +1331,12 @@ impl CooperativeFixed {
             )
         }
     };
-    const BIND_U_CAMERA_FACING_MUAV_ARDRONE_0: [usize; <CameraFacing>::NUI] = match ::denmpc::fixed::bind::<
-        { <CameraFacing>::NUI },
-    >(&<CameraFacing>::CONTROLS_I, &<Hmdv>::CONTROLS) {
+    const BIND_U_CAMERA_FACING_MUAV_ARDRONE_0: [usize; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I] = match ::denmpc::fixed::bind::<
+        { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I },
+    >(
+        <CameraFacing as ::denmpc::fixed::FixedCoupling>::CONTROLS_I,
+        Self::CONTROLS_OF_MUAV,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1113,9 +1344,12 @@ impl CooperativeFixed {
             )
         }
     };
-    const BIND_X_CAMERA_FACING_MUAV_ARDRONE_1: [usize; <CameraFacing>::NXJ] = match ::denmpc::fixed::bind::<
-        { <CameraFacing>::NXJ },
-    >(&<CameraFacing>::STATES_J, &<Hmdv>::STATES) {
+    const BIND_X_CAMERA_FACING_MUAV_ARDRONE_1: [usize; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J] = match ::denmpc::fixed::bind::<
+        { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
+    >(
+        <CameraFacing as ::denmpc::fixed::FixedCoupling>::STATES_J,
+        Self::STATES_OF_ARDRONE,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1123,9 +1357,12 @@ impl CooperativeFixed {
             )
         }
     };
-    const BIND_U_CAMERA_FACING_MUAV_ARDRONE_1: [usize; <CameraFacing>::NUJ] = match ::denmpc::fixed::bind::<
-        { <CameraFacing>::NUJ },
-    >(&<CameraFacing>::CONTROLS_J, &<Hmdv>::CONTROLS) {
+    const BIND_U_CAMERA_FACING_MUAV_ARDRONE_1: [usize; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J] = match ::denmpc::fixed::bind::<
+        { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J },
+    >(
+        <CameraFacing as ::denmpc::fixed::FixedCoupling>::CONTROLS_J,
+        Self::CONTROLS_OF_ARDRONE,
+    ) {
         ::core::option::Option::Some(m) => m,
         ::core::option::Option::None => {
             panic!(
@@ -1145,72 +1382,68 @@ impl CooperativeFixed {
         let mut c = ::denmpc::compose::Composition::new();
         let h_muav = c
             .add_agent(
-                ::std::boxed::Box::new(<Hmdv as ::core::default::Default>::default()),
+                <Hmdv as ::denmpc::fixed::FixedAgent>::boxed(),
                 ::denmpc::compose::AddOptions::named("muav")
                     .with_params(
-                        self.params[Self::P_MUAV..Self::P_MUAV + <Hmdv>::NP].to_vec(),
+                        self
+                            .params[Self::P_MUAV..Self::P_MUAV
+                                + <Hmdv as ::denmpc::fixed::FixedAgent>::NP]
+                            .to_vec(),
                     ),
             )?;
         let h_ardrone = c
             .add_agent(
-                ::std::boxed::Box::new(<Hmdv as ::core::default::Default>::default()),
+                <Hmdv as ::denmpc::fixed::FixedAgent>::boxed(),
                 ::denmpc::compose::AddOptions::named("ardrone")
                     .with_params(
                         self
-                            .params[Self::P_ARDRONE..Self::P_ARDRONE + <Hmdv>::NP]
+                            .params[Self::P_ARDRONE..Self::P_ARDRONE
+                                + <Hmdv as ::denmpc::fixed::FixedAgent>::NP]
                             .to_vec(),
                     ),
             )?;
         c.add_constraint(
-            ::std::boxed::Box::new(
-                <EndEffectorTracking as ::core::default::Default>::default(),
-            ),
+            <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::boxed(),
             h_muav,
             ::denmpc::compose::AddOptions::named("end_effector_tracking_on_muav")
                 .with_params(
                     self
                         .params[Self::P_END_EFFECTOR_TRACKING_ON_MUAV..Self::P_END_EFFECTOR_TRACKING_ON_MUAV
-                            + <EndEffectorTracking>::NP]
+                            + <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP]
                         .to_vec(),
                 ),
         )?;
         c.add_constraint(
-            ::std::boxed::Box::new(
-                <InputLimitsBarrier as ::core::default::Default>::default(),
-            ),
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::boxed(),
             h_muav,
             ::denmpc::compose::AddOptions::named("input_limits_barrier_on_muav")
                 .with_params(
                     self
                         .params[Self::P_INPUT_LIMITS_BARRIER_ON_MUAV..Self::P_INPUT_LIMITS_BARRIER_ON_MUAV
-                            + <InputLimitsBarrier>::NP]
+                            + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP]
                         .to_vec(),
                 ),
         )?;
         c.add_constraint(
-            ::std::boxed::Box::new(
-                <InputLimitsBarrier as ::core::default::Default>::default(),
-            ),
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::boxed(),
             h_ardrone,
             ::denmpc::compose::AddOptions::named("input_limits_barrier_on_ardrone")
                 .with_params(
                     self
                         .params[Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                            + <InputLimitsBarrier>::NP]
+                            + <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP]
                         .to_vec(),
                 ),
         )?;
         c.add_coupling(
-            ::std::boxed::Box::new(
-                <CameraFacing as ::core::default::Default>::default(),
-            ),
+            <CameraFacing as ::denmpc::fixed::FixedCoupling>::boxed(),
             h_muav,
             h_ardrone,
             ::denmpc::compose::AddOptions::named("camera_facing_muav_ardrone")
                 .with_params(
                     self
                         .params[Self::P_CAMERA_FACING_MUAV_ARDRONE..Self::P_CAMERA_FACING_MUAV_ARDRONE
-                            + <CameraFacing>::NP]
+                            + <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP]
                         .to_vec(),
                 ),
         )?;
@@ -1225,19 +1458,25 @@ impl CooperativeFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         dx.fill(0.0);
-        <Hmdv>::dynamics(
+        <Hmdv as ::denmpc::fixed::FixedAgent>::dynamics(
             t,
-            arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
-            arr::<{ <Hmdv>::NU }>(w, Self::U_MUAV)?,
-            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?,
-            arr_mut::<{ <Hmdv>::NX }>(dx, Self::X_MUAV)?,
+            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
+            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_MUAV)?,
+            arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_MUAV)?,
+            arr_mut::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(dx, Self::X_MUAV)?,
         );
-        <Hmdv>::dynamics(
+        <Hmdv as ::denmpc::fixed::FixedAgent>::dynamics(
             t,
-            arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
-            arr::<{ <Hmdv>::NU }>(w, Self::U_ARDRONE)?,
-            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?,
-            arr_mut::<{ <Hmdv>::NX }>(dx, Self::X_ARDRONE)?,
+            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_ARDRONE)?,
+            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_ARDRONE)?,
+            arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_ARDRONE)?,
+            arr_mut::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(dx, Self::X_ARDRONE)?,
         );
         ::core::option::Option::Some(())
     }
@@ -1249,28 +1488,36 @@ impl CooperativeFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         lambda.fill(0.0);
-        <Hmdv>::final_gradient(
+        <Hmdv as ::denmpc::fixed::FixedAgent>::final_gradient(
             t,
-            arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
-            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?,
-            arr_mut::<{ <Hmdv>::NX }>(lambda, Self::X_MUAV)?,
+            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
+            arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_MUAV)?,
+            arr_mut::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(lambda, Self::X_MUAV)?,
         );
-        <Hmdv>::final_gradient(
+        <Hmdv as ::denmpc::fixed::FixedAgent>::final_gradient(
             t,
-            arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
-            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?,
-            arr_mut::<{ <Hmdv>::NX }>(lambda, Self::X_ARDRONE)?,
+            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_ARDRONE)?,
+            arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_ARDRONE)?,
+            arr_mut::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(lambda, Self::X_ARDRONE)?,
         );
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <EndEffectorTracking>::NX },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
-            let mut gx0 = [0.0; <EndEffectorTracking>::NX];
-            <EndEffectorTracking>::final_gradient(
+            let mut gx0 = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX];
+            <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
                 &x0,
                 arr::<
-                    { <EndEffectorTracking>::NP },
+                    { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
                 >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?,
                 &mut gx0,
             );
@@ -1283,14 +1530,14 @@ impl CooperativeFixed {
         }
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NX },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
-            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
-            <InputLimitsBarrier>::final_gradient(
+            let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
                 &x0,
                 arr::<
-                    { <InputLimitsBarrier>::NP },
+                    { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
                 >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?,
                 &mut gx0,
             );
@@ -1303,14 +1550,14 @@ impl CooperativeFixed {
         }
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NX },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
-            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
-            <InputLimitsBarrier>::final_gradient(
+            let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
                 &x0,
                 arr::<
-                    { <InputLimitsBarrier>::NP },
+                    { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
                 >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
                 &mut gx0,
             );
@@ -1323,19 +1570,19 @@ impl CooperativeFixed {
         }
         {
             let x0 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NXI },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
             let x1 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NXJ },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
-            let mut gx0 = [0.0; <CameraFacing>::NXI];
-            let mut gx1 = [0.0; <CameraFacing>::NXJ];
-            <CameraFacing>::final_gradient(
+            let mut gx0 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I];
+            let mut gx1 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J];
+            <CameraFacing as ::denmpc::fixed::FixedCoupling>::final_gradient(
                 t,
                 &x0,
                 &x1,
                 arr::<
-                    { <CameraFacing>::NP },
+                    { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
                 >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?,
                 &mut gx0,
                 &mut gx1,
@@ -1368,19 +1615,31 @@ impl CooperativeFixed {
         dhdx.fill(0.0);
         residual.fill(0.0);
         {
-            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?;
+            let p = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_MUAV)?;
             let (xs, us) = (
-                arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
-                arr::<{ <Hmdv>::NU }>(w, Self::U_MUAV)?,
+                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
+                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_MUAV)?,
             );
-            let mut ceq = [0.0; <Hmdv>::NEQ];
-            let mut cin = [0.0; <Hmdv>::NIN];
-            let mut weight = [0.0; <Hmdv>::NIN];
-            <Hmdv>::residuals(t, xs, us, p, &mut ceq, &mut cin);
-            arr_mut::<{ <Hmdv>::NEQ }>(residual, Self::EQ_MUAV)?.copy_from_slice(&ceq);
-            if <Hmdv>::NIN > 0 {
+            let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
+            let mut weight = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
+            <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
+                t,
+                xs,
+                us,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
+            arr_mut::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ },
+            >(residual, Self::EQ_MUAV)?
+                .copy_from_slice(&ceq);
+            if <Hmdv as ::denmpc::fixed::FixedAgent>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<Hmdv>::INFO,
+                    &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
                     w.get(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
@@ -1388,33 +1647,52 @@ impl CooperativeFixed {
                     residual.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
                 );
             }
-            <Hmdv>::stage_gradient(
+            <Hmdv as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
                 xs,
                 us,
                 p,
-                arr::<{ <Hmdv>::NX }>(lambda_next, Self::X_MUAV)?,
-                arr::<{ <Hmdv>::NEQ }>(w, Self::EQ_MUAV)?,
+                arr::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda_next, Self::X_MUAV)?,
+                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ }>(w, Self::EQ_MUAV)?,
                 &weight,
-                arr_mut::<{ <Hmdv>::NX }>(dhdx, Self::X_MUAV)?,
-                arr_mut::<{ <Hmdv>::NU }>(residual, Self::U_MUAV)?,
+                arr_mut::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(dhdx, Self::X_MUAV)?,
+                arr_mut::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+                >(residual, Self::U_MUAV)?,
             );
         }
         {
-            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?;
+            let p = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_ARDRONE)?;
             let (xs, us) = (
-                arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
-                arr::<{ <Hmdv>::NU }>(w, Self::U_ARDRONE)?,
+                arr::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(x, Self::X_ARDRONE)?,
+                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_ARDRONE)?,
             );
-            let mut ceq = [0.0; <Hmdv>::NEQ];
-            let mut cin = [0.0; <Hmdv>::NIN];
-            let mut weight = [0.0; <Hmdv>::NIN];
-            <Hmdv>::residuals(t, xs, us, p, &mut ceq, &mut cin);
-            arr_mut::<{ <Hmdv>::NEQ }>(residual, Self::EQ_ARDRONE)?
+            let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
+            let mut weight = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
+            <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
+                t,
+                xs,
+                us,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
+            arr_mut::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ },
+            >(residual, Self::EQ_ARDRONE)?
                 .copy_from_slice(&ceq);
-            if <Hmdv>::NIN > 0 {
+            if <Hmdv as ::denmpc::fixed::FixedAgent>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<Hmdv>::INFO,
+                    &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
                     w.get(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
@@ -1425,39 +1703,54 @@ impl CooperativeFixed {
                         )?,
                 );
             }
-            <Hmdv>::stage_gradient(
+            <Hmdv as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
                 xs,
                 us,
                 p,
-                arr::<{ <Hmdv>::NX }>(lambda_next, Self::X_ARDRONE)?,
-                arr::<{ <Hmdv>::NEQ }>(w, Self::EQ_ARDRONE)?,
+                arr::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda_next, Self::X_ARDRONE)?,
+                arr::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ },
+                >(w, Self::EQ_ARDRONE)?,
                 &weight,
-                arr_mut::<{ <Hmdv>::NX }>(dhdx, Self::X_ARDRONE)?,
-                arr_mut::<{ <Hmdv>::NU }>(residual, Self::U_ARDRONE)?,
+                arr_mut::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(dhdx, Self::X_ARDRONE)?,
+                arr_mut::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+                >(residual, Self::U_ARDRONE)?,
             );
         }
         {
             let p = arr::<
-                { <EndEffectorTracking>::NP },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <EndEffectorTracking>::NX },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <EndEffectorTracking>::NU },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0);
-            let mut ceq = [0.0; <EndEffectorTracking>::NEQ];
-            let mut cin = [0.0; <EndEffectorTracking>::NIN];
-            let mut weight = [0.0; <EndEffectorTracking>::NIN];
-            <EndEffectorTracking>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN];
+            let mut weight = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN];
+            <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <EndEffectorTracking>::NEQ },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ },
             >(residual, Self::EQ_END_EFFECTOR_TRACKING_ON_MUAV)?
                 .copy_from_slice(&ceq);
-            if <EndEffectorTracking>::NIN > 0 {
+            if <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<EndEffectorTracking>::INFO,
+                    &<EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
                     w
@@ -1473,15 +1766,15 @@ impl CooperativeFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <EndEffectorTracking>::NX];
-            let mut gu0 = [0.0; <EndEffectorTracking>::NU];
-            <EndEffectorTracking>::stage_gradient(
+            let mut gx0 = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX];
+            let mut gu0 = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU];
+            <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 p,
                 arr::<
-                    { <EndEffectorTracking>::NEQ },
+                    { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ },
                 >(w, Self::EQ_END_EFFECTOR_TRACKING_ON_MUAV)?,
                 &weight,
                 &mut gx0,
@@ -1502,25 +1795,32 @@ impl CooperativeFixed {
         }
         {
             let p = arr::<
-                { <InputLimitsBarrier>::NP },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NX },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NU },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0);
-            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
-            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
-            let mut weight = [0.0; <InputLimitsBarrier>::NIN];
-            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
+            let mut weight = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <InputLimitsBarrier>::NEQ },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_MUAV)?
                 .copy_from_slice(&ceq);
-            if <InputLimitsBarrier>::NIN > 0 {
+            if <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<InputLimitsBarrier>::INFO,
+                    &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
                     w
@@ -1536,15 +1836,15 @@ impl CooperativeFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
-            let mut gu0 = [0.0; <InputLimitsBarrier>::NU];
-            <InputLimitsBarrier>::stage_gradient(
+            let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
+            let mut gu0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 p,
                 arr::<
-                    { <InputLimitsBarrier>::NEQ },
+                    { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ },
                 >(w, Self::EQ_INPUT_LIMITS_BARRIER_ON_MUAV)?,
                 &weight,
                 &mut gx0,
@@ -1565,25 +1865,32 @@ impl CooperativeFixed {
         }
         {
             let p = arr::<
-                { <InputLimitsBarrier>::NP },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NX },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NU },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_ARDRONE, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
-            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
-            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
-            let mut weight = [0.0; <InputLimitsBarrier>::NIN];
-            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
+            let mut weight = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <InputLimitsBarrier>::NEQ },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ },
             >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE)?
                 .copy_from_slice(&ceq);
-            if <InputLimitsBarrier>::NIN > 0 {
+            if <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<InputLimitsBarrier>::INFO,
+                    &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
                     w
@@ -1599,15 +1906,15 @@ impl CooperativeFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <InputLimitsBarrier>::NX];
-            let mut gu0 = [0.0; <InputLimitsBarrier>::NU];
-            <InputLimitsBarrier>::stage_gradient(
+            let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
+            let mut gu0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 p,
                 arr::<
-                    { <InputLimitsBarrier>::NEQ },
+                    { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ },
                 >(w, Self::EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
                 &weight,
                 &mut gx0,
@@ -1628,31 +1935,40 @@ impl CooperativeFixed {
         }
         {
             let p = arr::<
-                { <CameraFacing>::NP },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NXI },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NUI },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_MUAV, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0);
             let x1 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NXJ },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
             let u1 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NUJ },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_ARDRONE, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1);
-            let mut ceq = [0.0; <CameraFacing>::NEQ];
-            let mut cin = [0.0; <CameraFacing>::NIN];
-            let mut weight = [0.0; <CameraFacing>::NIN];
-            <CameraFacing>::residuals(t, &x0, &u0, &x1, &u1, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ];
+            let mut cin = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN];
+            let mut weight = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN];
+            <CameraFacing as ::denmpc::fixed::FixedCoupling>::residuals(
+                t,
+                &x0,
+                &u0,
+                &x1,
+                &u1,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             arr_mut::<
-                { <CameraFacing>::NEQ },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ },
             >(residual, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?
                 .copy_from_slice(&ceq);
-            if <CameraFacing>::NIN > 0 {
+            if <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN > 0 {
                 ::denmpc::fixed::inequalities(
-                    &<CameraFacing>::INFO,
+                    &<CameraFacing as ::denmpc::fixed::FixedCoupling>::INFO,
                     p,
                     &cin,
                     w
@@ -1668,18 +1984,20 @@ impl CooperativeFixed {
                         )?,
                 );
             }
-            let mut gx0 = [0.0; <CameraFacing>::NXI];
-            let mut gu0 = [0.0; <CameraFacing>::NUI];
-            let mut gx1 = [0.0; <CameraFacing>::NXJ];
-            let mut gu1 = [0.0; <CameraFacing>::NUJ];
-            <CameraFacing>::stage_gradient(
+            let mut gx0 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I];
+            let mut gu0 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I];
+            let mut gx1 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J];
+            let mut gu1 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J];
+            <CameraFacing as ::denmpc::fixed::FixedCoupling>::stage_gradient(
                 t,
                 &x0,
                 &u0,
                 &x1,
                 &u1,
                 p,
-                arr::<{ <CameraFacing>::NEQ }>(w, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?,
+                arr::<
+                    { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ },
+                >(w, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?,
                 &weight,
                 &mut gx0,
                 &mut gu0,
@@ -1721,38 +2039,46 @@ impl CooperativeFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         if Self::NAUX_MUAV > 0 {
-            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?;
-            let mut ceq = [0.0; <Hmdv>::NEQ];
-            let mut cin = [0.0; <Hmdv>::NIN];
-            <Hmdv>::residuals(
+            let p = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_MUAV)?;
+            let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
+            <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Hmdv>::NX }>(x, Self::X_MUAV)?,
-                arr::<{ <Hmdv>::NU }>(w, Self::U_MUAV)?,
+                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
+                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_MUAV)?,
                 p,
                 &mut ceq,
                 &mut cin,
             );
             ::denmpc::fixed::init_aux(
-                &<Hmdv>::INFO,
+                &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
                 p,
                 &cin,
                 w.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
             );
         }
         if Self::NAUX_ARDRONE > 0 {
-            let p = arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?;
-            let mut ceq = [0.0; <Hmdv>::NEQ];
-            let mut cin = [0.0; <Hmdv>::NIN];
-            <Hmdv>::residuals(
+            let p = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_ARDRONE)?;
+            let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
+            let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
+            <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Hmdv>::NX }>(x, Self::X_ARDRONE)?,
-                arr::<{ <Hmdv>::NU }>(w, Self::U_ARDRONE)?,
+                arr::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(x, Self::X_ARDRONE)?,
+                arr::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+                >(w, Self::U_ARDRONE)?,
                 p,
                 &mut ceq,
                 &mut cin,
             );
             ::denmpc::fixed::init_aux(
-                &<Hmdv>::INFO,
+                &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
                 p,
                 &cin,
                 w.get_mut(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
@@ -1760,19 +2086,26 @@ impl CooperativeFixed {
         }
         if Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV > 0 {
             let p = arr::<
-                { <EndEffectorTracking>::NP },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <EndEffectorTracking>::NX },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <EndEffectorTracking>::NU },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0);
-            let mut ceq = [0.0; <EndEffectorTracking>::NEQ];
-            let mut cin = [0.0; <EndEffectorTracking>::NIN];
-            <EndEffectorTracking>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN];
+            <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<EndEffectorTracking>::INFO,
+                &<EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::INFO,
                 p,
                 &cin,
                 w
@@ -1784,19 +2117,26 @@ impl CooperativeFixed {
         }
         if Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV > 0 {
             let p = arr::<
-                { <InputLimitsBarrier>::NP },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NX },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NU },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0);
-            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
-            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
-            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<InputLimitsBarrier>::INFO,
+                &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
                 p,
                 &cin,
                 w
@@ -1808,19 +2148,26 @@ impl CooperativeFixed {
         }
         if Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE > 0 {
             let p = arr::<
-                { <InputLimitsBarrier>::NP },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NX },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <InputLimitsBarrier>::NU },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_ARDRONE, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
-            let mut ceq = [0.0; <InputLimitsBarrier>::NEQ];
-            let mut cin = [0.0; <InputLimitsBarrier>::NIN];
-            <InputLimitsBarrier>::residuals(t, &x0, &u0, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
+            let mut cin = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
+            <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
+                t,
+                &x0,
+                &u0,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<InputLimitsBarrier>::INFO,
+                &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
                 p,
                 &cin,
                 w
@@ -1832,25 +2179,34 @@ impl CooperativeFixed {
         }
         if Self::NAUX_CAMERA_FACING_MUAV_ARDRONE > 0 {
             let p = arr::<
-                { <CameraFacing>::NP },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
             let x0 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NXI },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
             let u0 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NUI },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_MUAV, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0);
             let x1 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NXJ },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
             let u1 = ::denmpc::fixed::gather::<
-                { <CameraFacing>::NUJ },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_ARDRONE, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1);
-            let mut ceq = [0.0; <CameraFacing>::NEQ];
-            let mut cin = [0.0; <CameraFacing>::NIN];
-            <CameraFacing>::residuals(t, &x0, &u0, &x1, &u1, p, &mut ceq, &mut cin);
+            let mut ceq = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ];
+            let mut cin = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN];
+            <CameraFacing as ::denmpc::fixed::FixedCoupling>::residuals(
+                t,
+                &x0,
+                &u0,
+                &x1,
+                &u1,
+                p,
+                &mut ceq,
+                &mut cin,
+            );
             ::denmpc::fixed::init_aux(
-                &<CameraFacing>::INFO,
+                &<CameraFacing as ::denmpc::fixed::FixedCoupling>::INFO,
                 p,
                 &cin,
                 w
@@ -1865,19 +2221,23 @@ impl CooperativeFixed {
     fn project_impl(&self, w: &mut [f64]) -> ::core::option::Option<()> {
         use ::denmpc::fixed::arr;
         ::denmpc::fixed::project(
-            &<Hmdv>::INFO,
-            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_MUAV)?,
+            &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
+            arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_MUAV)?,
             w.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
         );
         ::denmpc::fixed::project(
-            &<Hmdv>::INFO,
-            arr::<{ <Hmdv>::NP }>(&self.params, Self::P_ARDRONE)?,
+            &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
+            arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_ARDRONE)?,
             w.get_mut(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
         );
         ::denmpc::fixed::project(
-            &<EndEffectorTracking>::INFO,
+            &<EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::INFO,
             arr::<
-                { <EndEffectorTracking>::NP },
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?,
             w
                 .get_mut(
@@ -1886,9 +2246,9 @@ impl CooperativeFixed {
                 )?,
         );
         ::denmpc::fixed::project(
-            &<InputLimitsBarrier>::INFO,
+            &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
             arr::<
-                { <InputLimitsBarrier>::NP },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?,
             w
                 .get_mut(
@@ -1897,9 +2257,9 @@ impl CooperativeFixed {
                 )?,
         );
         ::denmpc::fixed::project(
-            &<InputLimitsBarrier>::INFO,
+            &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
             arr::<
-                { <InputLimitsBarrier>::NP },
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
             w
                 .get_mut(
@@ -1908,9 +2268,9 @@ impl CooperativeFixed {
                 )?,
         );
         ::denmpc::fixed::project(
-            &<CameraFacing>::INFO,
+            &<CameraFacing as ::denmpc::fixed::FixedCoupling>::INFO,
             arr::<
-                { <CameraFacing>::NP },
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?,
             w
                 .get_mut(
@@ -1923,17 +2283,17 @@ impl CooperativeFixed {
     fn initial_guess_impl(&self, w: &mut [f64]) -> ::core::option::Option<()> {
         w.get_mut(..Self::NU + Self::NEQ)?.fill(0.0);
         if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(
-            &<Hmdv>::INFO,
+            &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
             "u_des",
-        ) && len == <Hmdv>::NU
+        ) && len == <Hmdv as ::denmpc::fixed::FixedAgent>::NU
         {
             let src = self.params.get(Self::P_MUAV + off..Self::P_MUAV + off + len)?;
             w.get_mut(Self::U_MUAV..Self::U_MUAV + len)?.copy_from_slice(src);
         }
         if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(
-            &<Hmdv>::INFO,
+            &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
             "u_des",
-        ) && len == <Hmdv>::NU
+        ) && len == <Hmdv as ::denmpc::fixed::FixedAgent>::NU
         {
             let src = self
                 .params

@@ -650,6 +650,56 @@ impl ::denmpc::component::Component for Hmy {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for Hmy {
+    const NP: usize = 32;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = Hmy::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &Hmy::DEFAULT_PARAMS;
+    type P = [f64; 32];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 8;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &Hmy::STATES;
+    const CONTROLS: &'static [&'static str] = &Hmy::CONTROLS;
+    type X = [f64; 8];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        Hmy::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        Hmy::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        Hmy::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        Hmy::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
+    }
+}
 /// Reduced hover model with yaw attitude (RHMY, (3.27)): position, yaw, planar velocities;
 /// `z' = bz uz` and `yaw' = ayaw yaw + byaw uw` (ayaw = 0 except in set (7.20)).
 /// Default parameters: set (3.29).
@@ -1349,6 +1399,56 @@ impl ::denmpc::component::Component for Rhmy {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for Rhmy {
+    const NP: usize = 27;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = Rhmy::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &Rhmy::DEFAULT_PARAMS;
+    type P = [f64; 27];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 6;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &Rhmy::STATES;
+    const CONTROLS: &'static [&'static str] = &Rhmy::CONTROLS;
+    type X = [f64; 6];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        Rhmy::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        Rhmy::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        Rhmy::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        Rhmy::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
+    }
+}
 /// Reduced hover model with direction-vector attitude (RHMDV, (3.37)), with `z' = bz uz`
 /// and `vy' = ay vy + by uy` as in (3.27). Default parameters: set (3.29).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1954,6 +2054,56 @@ impl ::denmpc::component::Component for Rhmdv {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for Rhmdv {
+    const NP: usize = 28;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = Rhmdv::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &Rhmdv::DEFAULT_PARAMS;
+    type P = [f64; 28];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 7;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &Rhmdv::STATES;
+    const CONTROLS: &'static [&'static str] = &Rhmdv::CONTROLS;
+    type X = [f64; 7];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        Rhmdv::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        Rhmdv::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        Rhmdv::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        Rhmdv::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
     }
 }
 /// Hover model with direction-vector attitude (HMDV, (3.40)), the main model of chapters
@@ -2649,5 +2799,55 @@ impl ::denmpc::component::Component for Hmdv {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for Hmdv {
+    const NP: usize = 34;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = Hmdv::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &Hmdv::DEFAULT_PARAMS;
+    type P = [f64; 34];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 9;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &Hmdv::STATES;
+    const CONTROLS: &'static [&'static str] = &Hmdv::CONTROLS;
+    type X = [f64; 9];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        Hmdv::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        Hmdv::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        Hmdv::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        Hmdv::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
     }
 }

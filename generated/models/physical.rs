@@ -760,6 +760,56 @@ impl ::denmpc::component::Component for PhysicalEuler {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for PhysicalEuler {
+    const NP: usize = 37;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = PhysicalEuler::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &PhysicalEuler::DEFAULT_PARAMS;
+    type P = [f64; 37];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 12;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &PhysicalEuler::STATES;
+    const CONTROLS: &'static [&'static str] = &PhysicalEuler::CONTROLS;
+    type X = [f64; 12];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        PhysicalEuler::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        PhysicalEuler::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        PhysicalEuler::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        PhysicalEuler::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
+    }
+}
 /// Physical model with a unit quaternion (3.18): global position and velocity, attitude
 /// quaternion (w, x, y, z), body rates. The rotation matrix is the standard one of a unit
 /// quaternion (the thesis's (2.23) prints two entry pairs with swapped signs, which is not
@@ -1610,5 +1660,55 @@ impl ::denmpc::component::Component for PhysicalQuat {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for PhysicalQuat {
+    const NP: usize = 39;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = PhysicalQuat::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &PhysicalQuat::DEFAULT_PARAMS;
+    type P = [f64; 39];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 13;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &PhysicalQuat::STATES;
+    const CONTROLS: &'static [&'static str] = &PhysicalQuat::CONTROLS;
+    type X = [f64; 13];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        PhysicalQuat::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        PhysicalQuat::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        PhysicalQuat::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        PhysicalQuat::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
     }
 }

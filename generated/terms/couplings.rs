@@ -575,6 +575,83 @@ impl ::denmpc::component::Component for FormationDistance {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedCoupling for FormationDistance {
+    const NP: usize = 2;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = FormationDistance::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &FormationDistance::DEFAULT_PARAMS;
+    type P = [f64; 2];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX_I: usize = 3;
+    const NU_I: usize = 0;
+    const NX_J: usize = 3;
+    const NU_J: usize = 0;
+    const STATES_I: &'static [&'static str] = &FormationDistance::STATES_I;
+    const CONTROLS_I: &'static [&'static str] = &FormationDistance::CONTROLS_I;
+    const STATES_J: &'static [&'static str] = &FormationDistance::STATES_J;
+    const CONTROLS_J: &'static [&'static str] = &FormationDistance::CONTROLS_J;
+    type XI = [f64; 3];
+    type UI = [f64; 0];
+    type XJ = [f64; 3];
+    type UJ = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        FormationDistance::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    ) {
+        FormationDistance::stage_gradient(
+            t,
+            xi,
+            ui,
+            xj,
+            uj,
+            p,
+            mu,
+            weight,
+            dhdxi,
+            dhdui,
+            dhdxj,
+            dhduj,
+        )
+    }
+    #[inline]
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    ) {
+        FormationDistance::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
+    }
+}
 /// Pairwise collision avoidance (7.45) by the saturation function:
 /// kappa_h / (1 + exp(-kappa_a (d_min^2 - |p_i - p_j|^2))).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1169,6 +1246,83 @@ impl ::denmpc::component::Component for CollisionAvoidancePair {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedCoupling for CollisionAvoidancePair {
+    const NP: usize = 3;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = CollisionAvoidancePair::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &CollisionAvoidancePair::DEFAULT_PARAMS;
+    type P = [f64; 3];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX_I: usize = 3;
+    const NU_I: usize = 0;
+    const NX_J: usize = 3;
+    const NU_J: usize = 0;
+    const STATES_I: &'static [&'static str] = &CollisionAvoidancePair::STATES_I;
+    const CONTROLS_I: &'static [&'static str] = &CollisionAvoidancePair::CONTROLS_I;
+    const STATES_J: &'static [&'static str] = &CollisionAvoidancePair::STATES_J;
+    const CONTROLS_J: &'static [&'static str] = &CollisionAvoidancePair::CONTROLS_J;
+    type XI = [f64; 3];
+    type UI = [f64; 0];
+    type XJ = [f64; 3];
+    type UJ = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        CollisionAvoidancePair::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    ) {
+        CollisionAvoidancePair::stage_gradient(
+            t,
+            xi,
+            ui,
+            xj,
+            uj,
+            p,
+            mu,
+            weight,
+            dhdxi,
+            dhdui,
+            dhdxj,
+            dhduj,
+        )
+    }
+    #[inline]
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    ) {
+        CollisionAvoidancePair::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
+    }
+}
 /// Camera facing (7.54): agent j hovers `d_des` in front of agent i, facing it:
 /// q_o |o_j + o_i|^2 + q_d |p_j - p_i - d_des [o_ix, o_iy, 0]|^2
 /// (the thesis prints [o_ix, o_ix, 0]; the scheme of Figure 7.15 needs [o_ix, o_iy, 0]).
@@ -1758,6 +1912,83 @@ impl ::denmpc::component::Component for CameraFacing {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedCoupling for CameraFacing {
+    const NP: usize = 3;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = CameraFacing::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &CameraFacing::DEFAULT_PARAMS;
+    type P = [f64; 3];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX_I: usize = 5;
+    const NU_I: usize = 0;
+    const NX_J: usize = 5;
+    const NU_J: usize = 0;
+    const STATES_I: &'static [&'static str] = &CameraFacing::STATES_I;
+    const CONTROLS_I: &'static [&'static str] = &CameraFacing::CONTROLS_I;
+    const STATES_J: &'static [&'static str] = &CameraFacing::STATES_J;
+    const CONTROLS_J: &'static [&'static str] = &CameraFacing::CONTROLS_J;
+    type XI = [f64; 5];
+    type UI = [f64; 0];
+    type XJ = [f64; 5];
+    type UJ = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        CameraFacing::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    ) {
+        CameraFacing::stage_gradient(
+            t,
+            xi,
+            ui,
+            xj,
+            uj,
+            p,
+            mu,
+            weight,
+            dhdxi,
+            dhdui,
+            dhdxj,
+            dhduj,
+        )
+    }
+    #[inline]
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    ) {
+        CameraFacing::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
     }
 }
 /// Agent i keeps agent j in its camera cone (5.71)-(5.74); acts on i only (§7.5.2).
@@ -2427,6 +2658,83 @@ impl ::denmpc::component::Component for SensorConePair {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedCoupling for SensorConePair {
+    const NP: usize = 6;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = SensorConePair::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &SensorConePair::DEFAULT_PARAMS;
+    type P = [f64; 6];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX_I: usize = 5;
+    const NU_I: usize = 0;
+    const NX_J: usize = 3;
+    const NU_J: usize = 0;
+    const STATES_I: &'static [&'static str] = &SensorConePair::STATES_I;
+    const CONTROLS_I: &'static [&'static str] = &SensorConePair::CONTROLS_I;
+    const STATES_J: &'static [&'static str] = &SensorConePair::STATES_J;
+    const CONTROLS_J: &'static [&'static str] = &SensorConePair::CONTROLS_J;
+    type XI = [f64; 5];
+    type UI = [f64; 0];
+    type XJ = [f64; 3];
+    type UJ = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        SensorConePair::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    ) {
+        SensorConePair::stage_gradient(
+            t,
+            xi,
+            ui,
+            xj,
+            uj,
+            p,
+            mu,
+            weight,
+            dhdxi,
+            dhdui,
+            dhdxj,
+            dhduj,
+        )
+    }
+    #[inline]
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    ) {
+        SensorConePair::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
+    }
+}
 /// Minimum distance to agent j (5.80), acting on i only.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MinDistancePair;
@@ -3005,6 +3313,83 @@ impl ::denmpc::component::Component for MinDistancePair {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedCoupling for MinDistancePair {
+    const NP: usize = 4;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = MinDistancePair::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &MinDistancePair::DEFAULT_PARAMS;
+    type P = [f64; 4];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX_I: usize = 3;
+    const NU_I: usize = 0;
+    const NX_J: usize = 3;
+    const NU_J: usize = 0;
+    const STATES_I: &'static [&'static str] = &MinDistancePair::STATES_I;
+    const CONTROLS_I: &'static [&'static str] = &MinDistancePair::CONTROLS_I;
+    const STATES_J: &'static [&'static str] = &MinDistancePair::STATES_J;
+    const CONTROLS_J: &'static [&'static str] = &MinDistancePair::CONTROLS_J;
+    type XI = [f64; 3];
+    type UI = [f64; 0];
+    type XJ = [f64; 3];
+    type UJ = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        MinDistancePair::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    ) {
+        MinDistancePair::stage_gradient(
+            t,
+            xi,
+            ui,
+            xj,
+            uj,
+            p,
+            mu,
+            weight,
+            dhdxi,
+            dhdui,
+            dhdxj,
+            dhduj,
+        )
+    }
+    #[inline]
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    ) {
+        MinDistancePair::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
+    }
+}
 /// Maximum distance to agent j (5.86), acting on i only.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MaxDistancePair;
@@ -3581,5 +3966,82 @@ impl ::denmpc::component::Component for MaxDistancePair {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedCoupling for MaxDistancePair {
+    const NP: usize = 4;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = MaxDistancePair::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &MaxDistancePair::DEFAULT_PARAMS;
+    type P = [f64; 4];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX_I: usize = 3;
+    const NU_I: usize = 0;
+    const NX_J: usize = 3;
+    const NU_J: usize = 0;
+    const STATES_I: &'static [&'static str] = &MaxDistancePair::STATES_I;
+    const CONTROLS_I: &'static [&'static str] = &MaxDistancePair::CONTROLS_I;
+    const STATES_J: &'static [&'static str] = &MaxDistancePair::STATES_J;
+    const CONTROLS_J: &'static [&'static str] = &MaxDistancePair::CONTROLS_J;
+    type XI = [f64; 3];
+    type UI = [f64; 0];
+    type XJ = [f64; 3];
+    type UJ = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        MaxDistancePair::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    ) {
+        MaxDistancePair::stage_gradient(
+            t,
+            xi,
+            ui,
+            xj,
+            uj,
+            p,
+            mu,
+            weight,
+            dhdxi,
+            dhdui,
+            dhdxj,
+            dhduj,
+        )
+    }
+    #[inline]
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    ) {
+        MaxDistancePair::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
     }
 }

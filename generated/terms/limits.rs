@@ -401,6 +401,51 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for InputLimitsBarrier {
+    const NP: usize = 2;
+    const NEQ: usize = 0;
+    const NIN: usize = 4;
+    const INFO: ::denmpc::component::ComponentInfo = InputLimitsBarrier::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &InputLimitsBarrier::DEFAULT_PARAMS;
+    type P = [f64; 2];
+    type Eq = [f64; 0];
+    type In = [f64; 4];
+    const NX: usize = 0;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &InputLimitsBarrier::STATES;
+    const CONTROLS: &'static [&'static str] = &InputLimitsBarrier::CONTROLS;
+    type X = [f64; 0];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        InputLimitsBarrier::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        InputLimitsBarrier::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        InputLimitsBarrier::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
 /// |u_k| <= 1 by auxiliary variables (4.121)-(4.131).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct InputLimitsAuxiliary;
@@ -801,6 +846,51 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for InputLimitsAuxiliary {
+    const NP: usize = 2;
+    const NEQ: usize = 0;
+    const NIN: usize = 4;
+    const INFO: ::denmpc::component::ComponentInfo = InputLimitsAuxiliary::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &InputLimitsAuxiliary::DEFAULT_PARAMS;
+    type P = [f64; 2];
+    type Eq = [f64; 0];
+    type In = [f64; 4];
+    const NX: usize = 0;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &InputLimitsAuxiliary::STATES;
+    const CONTROLS: &'static [&'static str] = &InputLimitsAuxiliary::CONTROLS;
+    type X = [f64; 0];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        InputLimitsAuxiliary::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        InputLimitsAuxiliary::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        InputLimitsAuxiliary::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
 /// |u_k| <= 1 as a soft sigmoid constraint (4.141).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct InputLimitsSigmoid;
@@ -1199,5 +1289,50 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for InputLimitsSigmoid {
+    const NP: usize = 2;
+    const NEQ: usize = 0;
+    const NIN: usize = 4;
+    const INFO: ::denmpc::component::ComponentInfo = InputLimitsSigmoid::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &InputLimitsSigmoid::DEFAULT_PARAMS;
+    type P = [f64; 2];
+    type Eq = [f64; 0];
+    type In = [f64; 4];
+    const NX: usize = 0;
+    const NU: usize = 4;
+    const STATES: &'static [&'static str] = &InputLimitsSigmoid::STATES;
+    const CONTROLS: &'static [&'static str] = &InputLimitsSigmoid::CONTROLS;
+    type X = [f64; 0];
+    type U = [f64; 4];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        InputLimitsSigmoid::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        InputLimitsSigmoid::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        InputLimitsSigmoid::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
     }
 }

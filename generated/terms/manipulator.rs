@@ -644,6 +644,51 @@ impl ::denmpc::component::Component for EndEffectorTracking {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for EndEffectorTracking {
+    const NP: usize = 22;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = EndEffectorTracking::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &EndEffectorTracking::DEFAULT_PARAMS;
+    type P = [f64; 22];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 5;
+    const NU: usize = 0;
+    const STATES: &'static [&'static str] = &EndEffectorTracking::STATES;
+    const CONTROLS: &'static [&'static str] = &EndEffectorTracking::CONTROLS;
+    type X = [f64; 5];
+    type U = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        EndEffectorTracking::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        EndEffectorTracking::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        EndEffectorTracking::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
 /// Heading to the object (6.9): the direction vector tracks the xy-projection of
 /// p_P - p (normalised), 0.5 q_psi |(p_P - p)_xy / d_xy - o|^2.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1028,5 +1073,50 @@ impl ::denmpc::component::Component for HeadingToObject {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for HeadingToObject {
+    const NP: usize = 3;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = HeadingToObject::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &HeadingToObject::DEFAULT_PARAMS;
+    type P = [f64; 3];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 4;
+    const NU: usize = 0;
+    const STATES: &'static [&'static str] = &HeadingToObject::STATES;
+    const CONTROLS: &'static [&'static str] = &HeadingToObject::CONTROLS;
+    type X = [f64; 4];
+    type U = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        HeadingToObject::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        HeadingToObject::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        HeadingToObject::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
     }
 }

@@ -400,6 +400,51 @@ impl ::denmpc::component::Component for ObstacleAvoidance {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for ObstacleAvoidance {
+    const NP: usize = 6;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = ObstacleAvoidance::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &ObstacleAvoidance::DEFAULT_PARAMS;
+    type P = [f64; 6];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 3;
+    const NU: usize = 0;
+    const STATES: &'static [&'static str] = &ObstacleAvoidance::STATES;
+    const CONTROLS: &'static [&'static str] = &ObstacleAvoidance::CONTROLS;
+    type X = [f64; 3];
+    type U = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        ObstacleAvoidance::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        ObstacleAvoidance::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        ObstacleAvoidance::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
 /// Minimum distance with gradient (5.80):
 /// sig(d_min^2 - |p_o - p|^2, kappa_a) (kappa_h - kappa_g |p_o - p|^2).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -797,6 +842,51 @@ impl ::denmpc::component::Component for MinDistance {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for MinDistance {
+    const NP: usize = 7;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = MinDistance::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &MinDistance::DEFAULT_PARAMS;
+    type P = [f64; 7];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 3;
+    const NU: usize = 0;
+    const STATES: &'static [&'static str] = &MinDistance::STATES;
+    const CONTROLS: &'static [&'static str] = &MinDistance::CONTROLS;
+    type X = [f64; 3];
+    type U = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        MinDistance::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        MinDistance::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        MinDistance::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
 /// Maximum distance (cohesion) (5.86):
 /// sig(|p_o - p|^2 - d_max^2, kappa_a) (kappa_h + kappa_g |p_o - p|^2).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1192,6 +1282,51 @@ impl ::denmpc::component::Component for MaxDistance {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for MaxDistance {
+    const NP: usize = 7;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = MaxDistance::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &MaxDistance::DEFAULT_PARAMS;
+    type P = [f64; 7];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 3;
+    const NU: usize = 0;
+    const STATES: &'static [&'static str] = &MaxDistance::STATES;
+    const CONTROLS: &'static [&'static str] = &MaxDistance::CONTROLS;
+    type X = [f64; 3];
+    type U = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        MaxDistance::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        MaxDistance::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        MaxDistance::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
     }
 }
 /// Sensor cone (5.71) in sigmoid form, with the object `p_o` transformed into the sensor
@@ -1683,5 +1818,50 @@ impl ::denmpc::component::Component for SensorCone {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for SensorCone {
+    const NP: usize = 9;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = SensorCone::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &SensorCone::DEFAULT_PARAMS;
+    type P = [f64; 9];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 5;
+    const NU: usize = 0;
+    const STATES: &'static [&'static str] = &SensorCone::STATES;
+    const CONTROLS: &'static [&'static str] = &SensorCone::CONTROLS;
+    type X = [f64; 5];
+    type U = [f64; 0];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        SensorCone::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        SensorCone::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        SensorCone::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
     }
 }

@@ -8,8 +8,229 @@
 //! The `const fn`s here run at compile time inside the generated code; a failed binding (a
 //! coupling naming a state its agent lacks) stops compilation with a message naming both.
 
-use crate::component::{ComponentInfo, InequalityMethod};
+use crate::component::{Component, ComponentInfo, InequalityMethod};
 use crate::inequality::Handler;
+
+// The kernels of DSL components as `ocp!` calls them. `agent!`, `constraint!` and `coupling!`
+// implement the trait of their kind, and `ocp!` reaches every constant and kernel of an entry
+// through it, so that a type of the wrong kind (`agent a: String;`, a coupling declared as an
+// agent) is one error at the type, not one per constant and kernel. The array types are the
+// kernels' fixed-size arguments (`X = [f64; NX]`, ...), so that the calls are the same static,
+// inlined calls as the inherent functions they forward to.
+
+/// An agent defined with `agent!`, as `ocp!` uses it (`agent name: Type;`).
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not an agent: `ocp!` takes `agent name: Type;` with a type defined by `agent!`",
+    label = "not an `agent!` type"
+)]
+pub trait FixedAgent: Component + Default + 'static {
+    /// States.
+    const NX: usize;
+    /// Controls.
+    const NU: usize;
+    /// Parameter entries.
+    const NP: usize;
+    /// Equality rows.
+    const NEQ: usize;
+    /// Inequality rows.
+    const NIN: usize;
+    /// Static description.
+    const INFO: ComponentInfo;
+    /// State names, in order.
+    const STATES: &'static [&'static str];
+    /// Control names, in order.
+    const CONTROLS: &'static [&'static str];
+    /// Default parameter vector.
+    const DEFAULT_PARAMS: &'static [f64];
+    /// `[f64; NX]`.
+    type X;
+    /// `[f64; NU]`.
+    type U;
+    /// `[f64; NP]`.
+    type P;
+    /// `[f64; NEQ]`.
+    type Eq;
+    /// `[f64; NIN]`.
+    type In;
+    /// Dynamics f.
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X);
+    /// Fused ceq and cin.
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    );
+    /// Accumulates dH/dx and dH/du.
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    );
+    /// Accumulates dV/dx.
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X);
+    /// The component for a run-time composition.
+    fn boxed() -> Box<dyn Component> {
+        Box::new(Self::default())
+    }
+}
+
+/// A constraint defined with `constraint!`, as `ocp!` uses it (`constraint Type on agent;`).
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a constraint: `ocp!` takes `constraint Type on agent;` with a type defined by `constraint!`",
+    label = "not a `constraint!` type"
+)]
+pub trait FixedConstraint: Component + Default + 'static {
+    /// States it reads.
+    const NX: usize;
+    /// Controls it reads.
+    const NU: usize;
+    /// Parameter entries.
+    const NP: usize;
+    /// Equality rows.
+    const NEQ: usize;
+    /// Inequality rows.
+    const NIN: usize;
+    /// Static description.
+    const INFO: ComponentInfo;
+    /// Names of the states it reads, in order.
+    const STATES: &'static [&'static str];
+    /// Names of the controls it reads, in order.
+    const CONTROLS: &'static [&'static str];
+    /// Default parameter vector.
+    const DEFAULT_PARAMS: &'static [f64];
+    /// `[f64; NX]`.
+    type X;
+    /// `[f64; NU]`.
+    type U;
+    /// `[f64; NP]`.
+    type P;
+    /// `[f64; NEQ]`.
+    type Eq;
+    /// `[f64; NIN]`.
+    type In;
+    /// Fused ceq and cin.
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    );
+    /// Accumulates dH/dx and dH/du.
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    );
+    /// Accumulates dV/dx.
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X);
+    /// The component for a run-time composition.
+    fn boxed() -> Box<dyn Component> {
+        Box::new(Self::default())
+    }
+}
+
+/// A coupling defined with `coupling!`, as `ocp!` uses it (`coupling Type(a, b);`).
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a coupling: `ocp!` takes `coupling Type(a, b);` with a type defined by `coupling!`",
+    label = "not a `coupling!` type"
+)]
+pub trait FixedCoupling: Component + Default + 'static {
+    /// States it reads of agent i.
+    const NX_I: usize;
+    /// Controls it reads of agent i.
+    const NU_I: usize;
+    /// States it reads of agent j.
+    const NX_J: usize;
+    /// Controls it reads of agent j.
+    const NU_J: usize;
+    /// Parameter entries.
+    const NP: usize;
+    /// Equality rows.
+    const NEQ: usize;
+    /// Inequality rows.
+    const NIN: usize;
+    /// Static description.
+    const INFO: ComponentInfo;
+    /// Names of the states it reads of agent i.
+    const STATES_I: &'static [&'static str];
+    /// Names of the controls it reads of agent i.
+    const CONTROLS_I: &'static [&'static str];
+    /// Names of the states it reads of agent j.
+    const STATES_J: &'static [&'static str];
+    /// Names of the controls it reads of agent j.
+    const CONTROLS_J: &'static [&'static str];
+    /// Default parameter vector.
+    const DEFAULT_PARAMS: &'static [f64];
+    /// `[f64; NX_I]`.
+    type XI;
+    /// `[f64; NU_I]`.
+    type UI;
+    /// `[f64; NX_J]`.
+    type XJ;
+    /// `[f64; NU_J]`.
+    type UJ;
+    /// `[f64; NP]`.
+    type P;
+    /// `[f64; NEQ]`.
+    type Eq;
+    /// `[f64; NIN]`.
+    type In;
+    /// Fused ceq and cin.
+    fn residuals(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    );
+    /// Accumulates dH/dx and dH/du of both agents.
+    fn stage_gradient(
+        t: f64,
+        xi: &Self::XI,
+        ui: &Self::UI,
+        xj: &Self::XJ,
+        uj: &Self::UJ,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdxi: &mut Self::XI,
+        dhdui: &mut Self::UI,
+        dhdxj: &mut Self::XJ,
+        dhduj: &mut Self::UJ,
+    );
+    /// Accumulates dV/dx of both agents.
+    fn final_gradient(
+        t: f64,
+        xi: &Self::XI,
+        xj: &Self::XJ,
+        p: &Self::P,
+        dvdxi: &mut Self::XI,
+        dvdxj: &mut Self::XJ,
+    );
+    /// The component for a run-time composition.
+    fn boxed() -> Box<dyn Component> {
+        Box::new(Self::default())
+    }
+}
 
 /// Stage variables of inequality methods per row (`auxiliary`: nu and lambda_in).
 pub const fn aux_per_row(method: &InequalityMethod) -> usize {

@@ -635,6 +635,7 @@ pub fn expand(mut model: Model) -> TokenStream {
     };
 
     let bound = bound_kernels(name, model.kind, &side_dims, np, n_eq, n_in);
+    let fixed = fixed_kind_impl(name, model.kind, &side_dims, np, n_eq, n_in);
 
     let type_doc = docs(doc);
     quote! {
@@ -701,6 +702,138 @@ pub fn expand(mut model: Model) -> TokenStream {
                 #has_final_gradient
             }
             #bound
+        }
+
+        #fixed
+    }
+}
+
+/// The implementation of the `denmpc::fixed` trait of the component's kind, through which
+/// `ocp!` reaches its constants and kernels (forwarding to the inherent items).
+fn fixed_kind_impl(
+    name: &proc_macro2::Ident,
+    kind: Kind,
+    side_dims: &[(usize, usize)],
+    np: usize,
+    n_eq: usize,
+    n_in: usize,
+) -> TokenStream {
+    let (np, neq, nin) = (lit(np), lit(n_eq), lit(n_in));
+    let common = quote! {
+        const NP: usize = #np;
+        const NEQ: usize = #neq;
+        const NIN: usize = #nin;
+        const INFO: ::denmpc::component::ComponentInfo = #name::INFO;
+        const DEFAULT_PARAMS: &'static [f64] = &#name::DEFAULT_PARAMS;
+        type P = [f64; #np];
+        type Eq = [f64; #neq];
+        type In = [f64; #nin];
+    };
+    let one_side = || {
+        let (nx, nu) = (lit(side_dims[0].0), lit(side_dims[0].1));
+        quote! {
+            const NX: usize = #nx;
+            const NU: usize = #nu;
+            const STATES: &'static [&'static str] = &#name::STATES;
+            const CONTROLS: &'static [&'static str] = &#name::CONTROLS;
+            type X = [f64; #nx];
+            type U = [f64; #nu];
+            #[inline]
+            fn residuals(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, ceq: &mut Self::Eq, cin: &mut Self::In) {
+                #name::residuals(t, x, u, p, ceq, cin)
+            }
+            #[inline]
+            fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+                #name::final_gradient(t, x, p, dvdx)
+            }
+        }
+    };
+    match kind {
+        Kind::Agent => {
+            let side = one_side();
+            quote! {
+                #[allow(clippy::all)]
+                impl ::denmpc::fixed::FixedAgent for #name {
+                    #common
+                    #side
+                    #[inline]
+                    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+                        #name::dynamics(t, x, u, p, out)
+                    }
+                    #[inline]
+                    fn stage_gradient(
+                        t: f64, x: &Self::X, u: &Self::U, p: &Self::P, lambda: &Self::X,
+                        mu: &Self::Eq, weight: &Self::In, dhdx: &mut Self::X, dhdu: &mut Self::U,
+                    ) {
+                        #name::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
+                    }
+                }
+            }
+        }
+        Kind::Constraint => {
+            let side = one_side();
+            quote! {
+                #[allow(clippy::all)]
+                impl ::denmpc::fixed::FixedConstraint for #name {
+                    #common
+                    #side
+                    #[inline]
+                    fn stage_gradient(
+                        t: f64, x: &Self::X, u: &Self::U, p: &Self::P, mu: &Self::Eq,
+                        weight: &Self::In, dhdx: &mut Self::X, dhdu: &mut Self::U,
+                    ) {
+                        #name::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+                    }
+                }
+            }
+        }
+        Kind::Coupling => {
+            let dim = |k: usize| {
+                side_dims
+                    .get(k)
+                    .map_or((lit(0), lit(0)), |&(x, u)| (lit(x), lit(u)))
+            };
+            let ((nxi, nui), (nxj, nuj)) = (dim(0), dim(1));
+            quote! {
+                #[allow(clippy::all)]
+                impl ::denmpc::fixed::FixedCoupling for #name {
+                    #common
+                    const NX_I: usize = #nxi;
+                    const NU_I: usize = #nui;
+                    const NX_J: usize = #nxj;
+                    const NU_J: usize = #nuj;
+                    const STATES_I: &'static [&'static str] = &#name::STATES_I;
+                    const CONTROLS_I: &'static [&'static str] = &#name::CONTROLS_I;
+                    const STATES_J: &'static [&'static str] = &#name::STATES_J;
+                    const CONTROLS_J: &'static [&'static str] = &#name::CONTROLS_J;
+                    type XI = [f64; #nxi];
+                    type UI = [f64; #nui];
+                    type XJ = [f64; #nxj];
+                    type UJ = [f64; #nuj];
+                    #[inline]
+                    fn residuals(
+                        t: f64, xi: &Self::XI, ui: &Self::UI, xj: &Self::XJ, uj: &Self::UJ,
+                        p: &Self::P, ceq: &mut Self::Eq, cin: &mut Self::In,
+                    ) {
+                        #name::residuals(t, xi, ui, xj, uj, p, ceq, cin)
+                    }
+                    #[inline]
+                    fn stage_gradient(
+                        t: f64, xi: &Self::XI, ui: &Self::UI, xj: &Self::XJ, uj: &Self::UJ,
+                        p: &Self::P, mu: &Self::Eq, weight: &Self::In, dhdxi: &mut Self::XI,
+                        dhdui: &mut Self::UI, dhdxj: &mut Self::XJ, dhduj: &mut Self::UJ,
+                    ) {
+                        #name::stage_gradient(t, xi, ui, xj, uj, p, mu, weight, dhdxi, dhdui, dhdxj, dhduj)
+                    }
+                    #[inline]
+                    fn final_gradient(
+                        t: f64, xi: &Self::XI, xj: &Self::XJ, p: &Self::P, dvdxi: &mut Self::XI,
+                        dvdxj: &mut Self::XJ,
+                    ) {
+                        #name::final_gradient(t, xi, xj, p, dvdxi, dvdxj)
+                    }
+                }
+            }
         }
     }
 }

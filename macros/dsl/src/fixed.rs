@@ -17,13 +17,15 @@
 //! }
 //! ```
 
-use proc_macro2::{Span, TokenStream};
+use proc_macro2::{Group, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote, quote_spanned};
+use syn::parse::discouraged::Speculative;
 use syn::parse::{Parse, ParseStream};
 use syn::punctuated::Punctuated;
 use syn::{Attribute, Ident, Path, Token, Visibility, braced, parenthesized};
 
 use crate::ast::doc_text;
+use crate::lower::ident_name;
 
 mod kw {
     syn::custom_keyword!(agent);
@@ -56,6 +58,54 @@ pub struct FixedDef {
     vis: Visibility,
     name: Ident,
     entries: Vec<Entry>,
+    /// Malformed entries, each skipped to its `;`.
+    syntax: Option<syn::Error>,
+}
+
+impl Parse for Entry {
+    fn parse(body: ParseStream) -> syn::Result<Self> {
+        let keyword = body.span();
+        let la = body.lookahead1();
+        let entry = if la.peek(kw::agent) {
+            body.parse::<kw::agent>()?;
+            let agent: Ident = body.parse()?;
+            body.parse::<Token![:]>()?;
+            let ty = body.parse()?;
+            Entry {
+                kind: EntryKind::Agent,
+                ty,
+                agents: vec![agent],
+                keyword,
+            }
+        } else if la.peek(kw::constraint) {
+            body.parse::<kw::constraint>()?;
+            let ty = body.parse()?;
+            body.parse::<kw::on>()?;
+            let agent = body.parse()?;
+            Entry {
+                kind: EntryKind::Constraint,
+                ty,
+                agents: vec![agent],
+                keyword,
+            }
+        } else if la.peek(kw::coupling) {
+            body.parse::<kw::coupling>()?;
+            let ty = body.parse()?;
+            let args;
+            parenthesized!(args in body);
+            let agents = Punctuated::<Ident, Token![,]>::parse_terminated(&args)?;
+            Entry {
+                kind: EntryKind::Coupling,
+                ty,
+                agents: agents.into_iter().collect(),
+                keyword,
+            }
+        } else {
+            return Err(la.error());
+        };
+        body.parse::<Token![;]>()?;
+        Ok(entry)
+    }
 }
 
 impl Parse for FixedDef {
@@ -67,54 +117,40 @@ impl Parse for FixedDef {
         let body;
         braced!(body in input);
         let mut entries = Vec::new();
+        let mut syntax: Option<syn::Error> = None;
+        let mut record = |e: syn::Error| match &mut syntax {
+            Some(first) => first.combine(e),
+            None => syntax = Some(e),
+        };
         while !body.is_empty() {
-            let keyword = body.span();
-            let la = body.lookahead1();
-            let entry = if la.peek(kw::agent) {
-                body.parse::<kw::agent>()?;
-                let agent: Ident = body.parse()?;
-                body.parse::<Token![:]>()?;
-                let ty = body.parse()?;
-                Entry {
-                    kind: EntryKind::Agent,
-                    ty,
-                    agents: vec![agent],
-                    keyword,
+            let fork = body.fork();
+            match fork.parse::<Entry>() {
+                Ok(entry) => {
+                    body.advance_to(&fork);
+                    entries.push(entry);
                 }
-            } else if la.peek(kw::constraint) {
-                body.parse::<kw::constraint>()?;
-                let ty = body.parse()?;
-                body.parse::<kw::on>()?;
-                let agent = body.parse()?;
-                Entry {
-                    kind: EntryKind::Constraint,
-                    ty,
-                    agents: vec![agent],
-                    keyword,
+                Err(e) => {
+                    record(e);
+                    // Skip the malformed entry: past its `;`.
+                    while !body.is_empty() {
+                        if body.peek(Token![;]) {
+                            body.parse::<Token![;]>()?;
+                            break;
+                        }
+                        body.parse::<TokenTree>()?;
+                    }
                 }
-            } else if la.peek(kw::coupling) {
-                body.parse::<kw::coupling>()?;
-                let ty = body.parse()?;
-                let args;
-                parenthesized!(args in body);
-                let agents = Punctuated::<Ident, Token![,]>::parse_terminated(&args)?;
-                Entry {
-                    kind: EntryKind::Coupling,
-                    ty,
-                    agents: agents.into_iter().collect(),
-                    keyword,
-                }
-            } else {
-                return Err(la.error());
-            };
-            body.parse::<Token![;]>()?;
-            entries.push(entry);
+            }
+        }
+        if !input.is_empty() {
+            record(input.error("expected one composition per macro invocation"));
         }
         Ok(FixedDef {
             attrs,
             vis,
             name,
             entries,
+            syntax,
         })
     }
 }
@@ -123,7 +159,7 @@ fn type_label(ty: &Path) -> String {
     let last = ty
         .segments
         .last()
-        .map(|s| s.ident.to_string())
+        .map(|s| ident_name(&s.ident))
         .unwrap_or_default();
     let mut out = String::new();
     for (k, ch) in last.chars().enumerate() {
@@ -135,92 +171,184 @@ fn type_label(ty: &Path) -> String {
     out
 }
 
-/// Expands an `ocp!` invocation.
+/// Expands an `ocp!` invocation. Errors become `compile_error!`s at the offending tokens,
+/// followed by the composition of the entries that passed, so that the rest of the program
+/// compiles against the type without follow-on errors.
 pub fn expand(input: TokenStream) -> TokenStream {
     let def: FixedDef = match syn::parse2(input) {
         Ok(d) => d,
         Err(e) => return e.to_compile_error(),
     };
-    match check_and_expand(&def) {
-        Ok(ts) => ts,
-        Err(e) => {
-            let (vis, name) = (&def.vis, &def.name);
-            let e = e.to_compile_error();
-            quote!(#e #vis struct #name;)
+    let mut errors: Option<syn::Error> = None;
+    let (entries, labels) = check(&def, &mut errors);
+    // After a syntax error, the checks could only report what the skipped entry lacks.
+    let syntax = def.syntax.clone().map(|e| {
+        let construct = format!("ocp `{}`", ident_name(&def.name));
+        let mut out: Option<syn::Error> = None;
+        for err in e {
+            let prefixed = syn::Error::new(err.span(), format!("{construct}: {err}"));
+            match &mut out {
+                Some(o) => o.combine(prefixed),
+                None => out = Some(prefixed),
+            }
         }
-    }
+        out.unwrap_or_else(|| syn::Error::new(Span::call_site(), construct))
+    });
+    let err = match syntax.or(errors) {
+        Some(e) => e.to_compile_error(),
+        None => TokenStream::new(),
+    };
+    let items = emit(&def, &entries, &labels);
+    quote!(#err #items)
 }
 
-fn check_and_expand(def: &FixedDef) -> syn::Result<TokenStream> {
-    let construct = format!("ocp `{}`", def.name);
-    let err = |span: Span, msg: String| syn::Error::new(span, format!("{construct}: {msg}"));
-    // Agents by name, with their types.
-    let mut agents: Vec<(Ident, Path)> = Vec::new();
-    let mut labels: Vec<String> = Vec::new();
+/// The entries that pass the checks, with their labels (the suffix of their constants); every
+/// other entry is reported in `errors` and left out.
+fn check<'d>(def: &'d FixedDef, errors: &mut Option<syn::Error>) -> (Vec<&'d Entry>, Vec<String>) {
+    let construct = format!("ocp `{}`", ident_name(&def.name));
+    let mut err = |span: Span, msg: String| {
+        let e = syn::Error::new(span, format!("{construct}: {msg}"));
+        match errors {
+            Some(first) => first.combine(e),
+            None => *errors = Some(e),
+        }
+    };
+    let mut agents: Vec<String> = Vec::new();
+    // Agents left out for a reported mistake: entries naming them are left out silently.
+    let mut refused: Vec<String> = Vec::new();
+    let mut entries = Vec::new();
+    // Label, what declared it (for messages).
+    let mut labels: Vec<(String, String)> = Vec::new();
     for e in &def.entries {
-        let label = match e.kind {
+        let ty = &e.ty;
+        let ty_name = quote!(#ty).to_string().replace(' ', "");
+        let (label, what) = match e.kind {
             EntryKind::Agent => {
-                let a = &e.agents[0];
-                if agents.iter().any(|(n, _)| n == a) {
-                    return Err(err(a.span(), format!("agent `{a}` is declared twice")));
+                let a = ident_name(&e.agents[0]);
+                if agents.contains(&a) {
+                    err(e.agents[0].span(), format!("agent `{a}` is declared twice"));
+                    continue;
                 }
-                agents.push((a.clone(), e.ty.clone()));
-                a.to_string().to_uppercase()
+                agents.push(a.clone());
+                (a.to_uppercase(), format!("agent `{a}`"))
             }
             EntryKind::Constraint | EntryKind::Coupling => {
                 let want = if e.kind == EntryKind::Coupling { 2 } else { 1 };
                 if e.agents.len() != want {
-                    return Err(err(
+                    err(
                         e.keyword,
                         format!(
                             "a {} names {want} agent(s), found {}",
                             if want == 2 { "coupling" } else { "constraint" },
                             e.agents.len()
                         ),
-                    ));
+                    );
+                    continue;
                 }
-                for a in &e.agents {
-                    if !agents.iter().any(|(n, _)| n == a) {
-                        return Err(err(
-                            a.span(),
-                            format!("`{a}` is not an agent declared before this line"),
-                        ));
-                    }
+                let names: Vec<String> = e.agents.iter().map(ident_name).collect();
+                if names.iter().any(|a| refused.contains(a)) {
+                    continue;
                 }
-                if want == 2 && e.agents[0] == e.agents[1] {
-                    return Err(err(
+                if let Some(k) = names.iter().position(|a| !agents.contains(a)) {
+                    err(
+                        e.agents[k].span(),
+                        format!("`{}` is not an agent declared before this line", names[k]),
+                    );
+                    continue;
+                }
+                if want == 2 && names[0] == names[1] {
+                    err(
                         e.agents[1].span(),
                         "a coupling joins two different agents".into(),
-                    ));
+                    );
+                    continue;
                 }
-                let names: Vec<String> = e
-                    .agents
-                    .iter()
-                    .map(|a| a.to_string().to_uppercase())
-                    .collect();
-                format!(
+                let upper: Vec<String> = names.iter().map(|a| a.to_uppercase()).collect();
+                let label = format!(
                     "{}_{}{}",
                     type_label(&e.ty),
                     if want == 1 { "ON_" } else { "" },
-                    names.join("_")
-                )
+                    upper.join("_")
+                );
+                let what = if want == 1 {
+                    format!("constraint `{ty_name}` on `{}`", names[0])
+                } else {
+                    format!("coupling `{ty_name}({}, {})`", names[0], names[1])
+                };
+                (label, what)
             }
         };
-        if labels.contains(&label) {
-            return Err(err(
+        if syn::parse_str::<Ident>(&format!("P_{label}")).is_err() {
+            err(
                 e.keyword,
-                format!("this component is declared twice ({label})"),
-            ));
+                format!(
+                    "the constants of {what} would be named `P_{label}`, which is not a Rust identifier"
+                ),
+            );
+            if e.kind == EntryKind::Agent
+                && let Some(a) = agents.pop()
+            {
+                refused.push(a);
+            }
+            continue;
         }
-        labels.push(label);
+        if let Some((_, prev)) = labels.iter().find(|(l, _)| *l == label) {
+            let msg = if *prev == what {
+                format!("{what} is declared twice")
+            } else {
+                format!(
+                    "the constants of {what} (`P_{label}`, ..) are those of {prev}, declared \
+                     before; rename an agent"
+                )
+            };
+            let span = match e.kind {
+                EntryKind::Agent => e.agents[0].span(),
+                _ => e.keyword,
+            };
+            err(span, msg);
+            if e.kind == EntryKind::Agent
+                && let Some(a) = agents.pop()
+            {
+                refused.push(a);
+            }
+            continue;
+        }
+        labels.push((label, what));
+        entries.push(e);
     }
-    if agents.is_empty() {
-        return Err(err(def.name.span(), "declares no agent".into()));
+    if agents.is_empty() && def.syntax.is_none() {
+        err(def.name.span(), "declares no agent".into());
     }
-    Ok(emit(def, &agents, &labels))
+    (entries, labels.into_iter().map(|(l, _)| l).collect())
 }
 
-fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStream {
+/// `tokens` with every span replaced by `span`. The code of one entry is spanned at its type,
+/// so that a type of the wrong kind, which fails every use of its trait, gives one error there
+/// (rustc reports identical errors at one place once) rather than one per constant and kernel.
+fn respan(tokens: TokenStream, span: Span) -> TokenStream {
+    tokens
+        .into_iter()
+        .map(|mut tt| {
+            if let TokenTree::Group(g) = &tt {
+                let mut ng = Group::new(g.delimiter(), respan(g.stream(), span));
+                ng.set_span(span);
+                tt = TokenTree::Group(ng);
+            } else {
+                tt.set_span(span);
+            }
+            tt
+        })
+        .collect()
+}
+
+/// The span errors about an entry's type point at: its last path segment (the type's name).
+fn type_span(ty: &Path) -> Span {
+    ty.segments
+        .last()
+        .map_or_else(Span::call_site, |s| s.ident.span())
+}
+
+fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
     let name = &def.name;
     let vis = &def.vis;
     let doc = doc_text(&def.attrs);
@@ -231,16 +359,26 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
             quote!(#[doc = #l])
         })
         .collect();
-    let agent_ty = |a: &Ident| agents.iter().find(|(n, _)| n == a).map(|(_, t)| t.clone());
     let id = |prefix: &str, label: &str| format_ident!("{}_{}", prefix, label);
+    // The trait of an entry's kind, spanned at its type (see `respan`).
+    let kind_trait = |e: &Entry| match e.kind {
+        EntryKind::Agent => quote!(::denmpc::fixed::FixedAgent),
+        EntryKind::Constraint => quote!(::denmpc::fixed::FixedConstraint),
+        EntryKind::Coupling => quote!(::denmpc::fixed::FixedCoupling),
+    };
+    let as_kind = |e: &Entry| {
+        let (ty, tr) = (&e.ty, kind_trait(e));
+        respan(quote!(<#ty as #tr>), type_span(&e.ty))
+    };
 
     let mut consts = TokenStream::new();
     // Free constants are always evaluated: they force the binding checks below.
     let mut checks = TokenStream::new();
     let (mut p_prev, mut x_prev, mut u_prev, mut eq_prev, mut aux_prev) =
         (quote!(0), quote!(0), quote!(0), quote!(0), quote!(0));
-    for (e, label) in def.entries.iter().zip(labels) {
-        let ty = &e.ty;
+    for (e, label) in entries.iter().zip(labels) {
+        let t = as_kind(e);
+        let span = type_span(&e.ty);
         let (p, eq, aux, naux) = (
             id("P", label),
             id("EQ", label),
@@ -253,46 +391,61 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
             format!(" First equality multiplier of `{what}` in a stage vector."),
             format!(" First aux variable of `{what}` in a stage vector."),
         );
-        consts.extend(quote! {
-            #[doc = #dp]
-            pub const #p: usize = #p_prev;
-            #[doc = #deq]
-            pub const #eq: usize = Self::NU + #eq_prev;
-            const #naux: usize = ::denmpc::fixed::aux_len(&<#ty>::INFO);
-            #[doc = #daux]
-            pub const #aux: usize = Self::NU + Self::NEQ + #aux_prev;
-        });
-        p_prev = quote!(Self::#p + <#ty>::NP);
-        eq_prev = quote!(#eq_prev + <#ty>::NEQ);
+        // The entry's sizes as constants of the composition: the next entry's offsets name
+        // only these, never this entry's type (so its errors stay at this type).
+        let (np_l, neq_l) = (id("NP", label), id("NEQ", label));
+        consts.extend(respan(
+            quote! {
+                const #np_l: usize = #t::NP;
+                const #neq_l: usize = #t::NEQ;
+                #[doc = #dp]
+                pub const #p: usize = #p_prev;
+                #[doc = #deq]
+                pub const #eq: usize = Self::NU + #eq_prev;
+                const #naux: usize = ::denmpc::fixed::aux_len(&#t::INFO);
+                #[doc = #daux]
+                pub const #aux: usize = Self::NU + Self::NEQ + #aux_prev;
+            },
+            span,
+        ));
+        p_prev = quote!(Self::#p + Self::#np_l);
+        eq_prev = quote!(#eq_prev + Self::#neq_l);
         aux_prev = quote!(#aux_prev + Self::#naux);
         if e.kind == EntryKind::Agent {
             let (x, u) = (id("X", label), id("U", label));
+            let (sx, su) = (id("STATES_OF", label), id("CONTROLS_OF", label));
             let (dx, du) = (
                 format!(" First state of agent `{what}` in the global state."),
                 format!(" First control of agent `{what}` in a stage vector."),
             );
-            consts.extend(quote! {
-                #[doc = #dx]
-                pub const #x: usize = #x_prev;
-                #[doc = #du]
-                pub const #u: usize = #u_prev;
-            });
-            x_prev = quote!(Self::#x + <#ty>::NX);
-            u_prev = quote!(Self::#u + <#ty>::NU);
+            let (nx_l, nu_l) = (id("NX", label), id("NU", label));
+            consts.extend(respan(
+                quote! {
+                    const #nx_l: usize = #t::NX;
+                    const #nu_l: usize = #t::NU;
+                    #[doc = #dx]
+                    pub const #x: usize = #x_prev;
+                    #[doc = #du]
+                    pub const #u: usize = #u_prev;
+                    const #sx: &'static [&'static str] = #t::STATES;
+                    const #su: &'static [&'static str] = #t::CONTROLS;
+                },
+                span,
+            ));
+            x_prev = quote!(Self::#x + Self::#nx_l);
+            u_prev = quote!(Self::#u + Self::#nu_l);
         } else {
-            // Name bindings of each side, checked at compile time.
+            // Name bindings of each side, checked at compile time (a failed binding panics at
+            // the entry's keyword).
             for (k, a) in e.agents.iter().enumerate() {
-                let aty = agent_ty(a).expect("checked");
-                let sfx = if e.kind == EntryKind::Coupling {
-                    ["_I", "_J"][k]
-                } else {
-                    ""
-                };
-                let n_sfx = if e.kind == EntryKind::Coupling {
-                    ["I", "J"][k]
-                } else {
-                    ""
-                };
+                let agent_label = ident_name(a).to_uppercase();
+                let (sx, su) = (
+                    id("STATES_OF", &agent_label),
+                    id("CONTROLS_OF", &agent_label),
+                );
+                let coupling = e.kind == EntryKind::Coupling;
+                let sfx = if coupling { ["_I", "_J"][k] } else { "" };
+                let n_sfx = if coupling { ["_I", "_J"][k] } else { "" };
                 let (states, controls) = (
                     format_ident!("STATES{}", sfx),
                     format_ident!("CONTROLS{}", sfx),
@@ -302,28 +455,46 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                     id("BIND_X", &format!("{label}_{k}")),
                     id("BIND_U", &format!("{label}_{k}")),
                 );
+                let ty = &e.ty;
                 let ty_name = quote!(#ty).to_string().replace(' ', "");
-                let what = if e.kind == EntryKind::Coupling {
+                let what = if coupling {
                     format!("coupling `{ty_name}` side {}", ["i", "j"][k])
                 } else {
                     format!("constraint `{ty_name}`")
                 };
-                let agent_name = quote!(#aty).to_string().replace(' ', "");
+                let agent_ty = entries
+                    .iter()
+                    .find(|x| {
+                        x.kind == EntryKind::Agent && ident_name(&x.agents[0]) == ident_name(a)
+                    })
+                    .map(|x| {
+                        let ty = &x.ty;
+                        quote!(#ty).to_string().replace(' ', "")
+                    })
+                    .unwrap_or_default();
+                let a = ident_name(a);
+                let name_str = ident_name(name);
                 let mx = format!(
-                    "ocp `{name}`: {what} reads a state that agent `{a}` ({agent_name}) does not have"
+                    "ocp `{name_str}`: {what} reads a state that agent `{a}` ({agent_ty}) does not have"
                 );
                 let mu = format!(
-                    "ocp `{name}`: {what} reads a control that agent `{a}` ({agent_name}) does not have"
+                    "ocp `{name_str}`: {what} reads a control that agent `{a}` ({agent_ty}) does not have"
                 );
                 checks.extend(quote!(let _ = #name::#bx; let _ = #name::#bu;));
+                let (tnx, tnu, tst, tct) = (
+                    respan(quote!(#t::#nx), span),
+                    respan(quote!(#t::#nu), span),
+                    respan(quote!(#t::#states), span),
+                    respan(quote!(#t::#controls), span),
+                );
                 consts.extend(quote_spanned! {e.keyword=>
-                    const #bx: [usize; <#ty>::#nx] =
-                        match ::denmpc::fixed::bind::<{ <#ty>::#nx }>(&<#ty>::#states, &<#aty>::STATES) {
+                    const #bx: [usize; #tnx] =
+                        match ::denmpc::fixed::bind::<{ #tnx }>(#tst, Self::#sx) {
                             ::core::option::Option::Some(m) => m,
                             ::core::option::Option::None => panic!(#mx),
                         };
-                    const #bu: [usize; <#ty>::#nu] =
-                        match ::denmpc::fixed::bind::<{ <#ty>::#nu }>(&<#ty>::#controls, &<#aty>::CONTROLS) {
+                    const #bu: [usize; #tnu] =
+                        match ::denmpc::fixed::bind::<{ #tnu }>(#tct, Self::#su) {
                             ::core::option::Option::Some(m) => m,
                             ::core::option::Option::None => panic!(#mu),
                         };
@@ -331,22 +502,25 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
             }
         }
     }
-    let sum = |f: &dyn Fn(&Path) -> TokenStream, only_agents: bool| -> TokenStream {
-        let terms: Vec<TokenStream> = def
-            .entries
+    let sum = |item: &str, only_agents: bool| -> TokenStream {
+        let item = format_ident!("{}", item);
+        let terms: Vec<TokenStream> = entries
             .iter()
             .filter(|e| !only_agents || e.kind == EntryKind::Agent)
-            .map(|e| f(&e.ty))
+            .map(|e| {
+                let t = as_kind(e);
+                respan(quote!(#t::#item), type_span(&e.ty))
+            })
             .collect();
         quote!(0 #(+ #terms)*)
     };
-    let nx = sum(&|t| quote!(<#t>::NX), true);
-    let nu = sum(&|t| quote!(<#t>::NU), true);
-    let neq = sum(&|t| quote!(<#t>::NEQ), false);
-    let np = sum(&|t| quote!(<#t>::NP), false);
+    let nx = sum("NX", true);
+    let nu = sum("NU", true);
+    let neq = sum("NEQ", false);
+    let np = sum("NP", false);
     let naux_terms: Vec<Ident> = labels.iter().map(|l| id("NAUX", l)).collect();
 
-    // Per-entry code of each Ocp method.
+    // Per-entry code of each Ocp method, spanned at the entry's type.
     let mut dynamics = TokenStream::new();
     let mut final_costate = TokenStream::new();
     let mut stage = TokenStream::new();
@@ -354,87 +528,114 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
     let mut project = TokenStream::new();
     let mut guess = TokenStream::new();
     let mut modular = TokenStream::new();
-    for (e, label) in def.entries.iter().zip(labels) {
-        let ty = &e.ty;
+    let mut defaults = TokenStream::new();
+    for (e, label) in entries.iter().zip(labels) {
+        let t = as_kind(e);
+        let span = type_span(&e.ty);
         let (p, eq, aux, naux) = (
             id("P", label),
             id("EQ", label),
             id("AUX", label),
             id("NAUX", label),
         );
-        let params = quote!(arr::<{ <#ty>::NP }>(&self.params, Self::#p)?);
+        let params = quote!(arr::<{ #t::NP }>(&self.params, Self::#p)?);
         let handle = format_ident!("h_{}", label.to_lowercase());
         let label_str = label.to_lowercase();
         let opts = quote! {
             ::denmpc::compose::AddOptions::named(#label_str)
-                .with_params(self.params[Self::#p..Self::#p + <#ty>::NP].to_vec())
+                .with_params(self.params[Self::#p..Self::#p + #t::NP].to_vec())
         };
-        project.extend(quote! {
-            ::denmpc::fixed::project(&<#ty>::INFO, #params, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
-        });
+        defaults.extend(respan(
+            quote!(params[Self::#p..Self::#p + #t::NP].copy_from_slice(#t::DEFAULT_PARAMS);),
+            span,
+        ));
+        project.extend(respan(
+            quote! {
+                ::denmpc::fixed::project(&#t::INFO, #params, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
+            },
+            span,
+        ));
         match e.kind {
             EntryKind::Agent => {
                 let (x, u) = (id("X", label), id("U", label));
-                let xs = quote!(arr::<{ <#ty>::NX }>(x, Self::#x)?);
-                let us = quote!(arr::<{ <#ty>::NU }>(w, Self::#u)?);
-                let agent_name = e.agents[0].to_string();
-                modular.extend(quote! {
-                    let #handle = c.add_agent(
-                        ::std::boxed::Box::new(<#ty as ::core::default::Default>::default()),
-                        ::denmpc::compose::AddOptions::named(#agent_name)
-                            .with_params(self.params[Self::#p..Self::#p + <#ty>::NP].to_vec()),
-                    )?;
-                });
-                dynamics.extend(quote! {
-                    <#ty>::dynamics(t, #xs, #us, #params, arr_mut::<{ <#ty>::NX }>(dx, Self::#x)?);
-                });
-                final_costate.extend(quote! {
-                    <#ty>::final_gradient(t, #xs, #params, arr_mut::<{ <#ty>::NX }>(lambda, Self::#x)?);
-                });
-                stage.extend(quote! {
-                    {
-                        let p = #params;
-                        let (xs, us) = (#xs, #us);
-                        let mut ceq = [0.0; <#ty>::NEQ];
-                        let mut cin = [0.0; <#ty>::NIN];
-                        let mut weight = [0.0; <#ty>::NIN];
-                        <#ty>::residuals(t, xs, us, p, &mut ceq, &mut cin);
-                        arr_mut::<{ <#ty>::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
-                        // Constant condition: components without inequality rows skip the call.
-                        if <#ty>::NIN > 0 {
-                            ::denmpc::fixed::inequalities(
-                                &<#ty>::INFO, p, &cin,
-                                w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
-                                residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
+                let xs = quote!(arr::<{ #t::NX }>(x, Self::#x)?);
+                let us = quote!(arr::<{ #t::NU }>(w, Self::#u)?);
+                let agent_name = ident_name(&e.agents[0]);
+                modular.extend(respan(
+                    quote! {
+                        let #handle = c.add_agent(
+                            #t::boxed(),
+                            ::denmpc::compose::AddOptions::named(#agent_name)
+                                .with_params(self.params[Self::#p..Self::#p + #t::NP].to_vec()),
+                        )?;
+                    },
+                    span,
+                ));
+                dynamics.extend(respan(
+                    quote! {
+                        #t::dynamics(t, #xs, #us, #params, arr_mut::<{ #t::NX }>(dx, Self::#x)?);
+                    },
+                    span,
+                ));
+                final_costate.extend(respan(
+                    quote! {
+                        #t::final_gradient(t, #xs, #params, arr_mut::<{ #t::NX }>(lambda, Self::#x)?);
+                    },
+                    span,
+                ));
+                stage.extend(respan(
+                    quote! {
+                        {
+                            let p = #params;
+                            let (xs, us) = (#xs, #us);
+                            let mut ceq = [0.0; #t::NEQ];
+                            let mut cin = [0.0; #t::NIN];
+                            let mut weight = [0.0; #t::NIN];
+                            #t::residuals(t, xs, us, p, &mut ceq, &mut cin);
+                            arr_mut::<{ #t::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
+                            // Constant condition: components without inequality rows skip the call.
+                            if #t::NIN > 0 {
+                                ::denmpc::fixed::inequalities(
+                                    &#t::INFO, p, &cin,
+                                    w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
+                                    residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
+                                );
+                            }
+                            #t::stage_gradient(
+                                t, xs, us, p,
+                                arr::<{ #t::NX }>(lambda_next, Self::#x)?,
+                                arr::<{ #t::NEQ }>(w, Self::#eq)?,
+                                &weight,
+                                arr_mut::<{ #t::NX }>(dhdx, Self::#x)?,
+                                arr_mut::<{ #t::NU }>(residual, Self::#u)?,
                             );
                         }
-                        <#ty>::stage_gradient(
-                            t, xs, us, p,
-                            arr::<{ <#ty>::NX }>(lambda_next, Self::#x)?,
-                            arr::<{ <#ty>::NEQ }>(w, Self::#eq)?,
-                            &weight,
-                            arr_mut::<{ <#ty>::NX }>(dhdx, Self::#x)?,
-                            arr_mut::<{ <#ty>::NU }>(residual, Self::#u)?,
-                        );
-                    }
-                });
-                init_aux.extend(quote! {
-                    if Self::#naux > 0 {
-                        let p = #params;
-                        let mut ceq = [0.0; <#ty>::NEQ];
-                        let mut cin = [0.0; <#ty>::NIN];
-                        <#ty>::residuals(t, #xs, #us, p, &mut ceq, &mut cin);
-                        ::denmpc::fixed::init_aux(&<#ty>::INFO, p, &cin, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
-                    }
-                });
-                guess.extend(quote! {
-                    if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(&<#ty>::INFO, "u_des")
-                        && len == <#ty>::NU
-                    {
-                        let src = self.params.get(Self::#p + off..Self::#p + off + len)?;
-                        w.get_mut(Self::#u..Self::#u + len)?.copy_from_slice(src);
-                    }
-                });
+                    },
+                    span,
+                ));
+                init_aux.extend(respan(
+                    quote! {
+                        if Self::#naux > 0 {
+                            let p = #params;
+                            let mut ceq = [0.0; #t::NEQ];
+                            let mut cin = [0.0; #t::NIN];
+                            #t::residuals(t, #xs, #us, p, &mut ceq, &mut cin);
+                            ::denmpc::fixed::init_aux(&#t::INFO, p, &cin, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
+                        }
+                    },
+                    span,
+                ));
+                guess.extend(respan(
+                    quote! {
+                        if let ::core::option::Option::Some((off, len)) = ::denmpc::fixed::param(&#t::INFO, "u_des")
+                            && len == #t::NU
+                        {
+                            let src = self.params.get(Self::#p + off..Self::#p + off + len)?;
+                            w.get_mut(Self::#u..Self::#u + len)?.copy_from_slice(src);
+                        }
+                    },
+                    span,
+                ));
             }
             EntryKind::Constraint | EntryKind::Coupling => {
                 let coupling = e.kind == EntryKind::Coupling;
@@ -443,8 +644,8 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                     .iter()
                     .enumerate()
                     .map(|(k, a)| {
-                        let al = a.to_string().to_uppercase();
-                        let n_sfx = if coupling { ["I", "J"][k] } else { "" };
+                        let al = ident_name(a).to_uppercase();
+                        let n_sfx = if coupling { ["_I", "_J"][k] } else { "" };
                         (
                             id("X", &al),
                             id("U", &al),
@@ -468,22 +669,22 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                 for (k, (x, u, bx, bu, nx, nu)) in sides.iter().enumerate() {
                     let (xv, uv) = (format_ident!("x{}", k), format_ident!("u{}", k));
                     let (gx, gu) = (format_ident!("gx{}", k), format_ident!("gu{}", k));
-                    let gx_ = quote!(let #xv = ::denmpc::fixed::gather::<{ <#ty>::#nx }>(x, Self::#x, &Self::#bx););
+                    let gx_ = quote!(let #xv = ::denmpc::fixed::gather::<{ #t::#nx }>(x, Self::#x, &Self::#bx););
                     xgathers.extend(gx_.clone());
                     gathers.extend(quote! {
                         #gx_
-                        let #uv = ::denmpc::fixed::gather::<{ <#ty>::#nu }>(w, Self::#u, &Self::#bu);
+                        let #uv = ::denmpc::fixed::gather::<{ #t::#nu }>(w, Self::#u, &Self::#bu);
                     });
                     args.push(quote!(&#xv));
                     args.push(quote!(&#uv));
                     xargs.push(quote!(&#xv));
                     grads.extend(quote! {
-                        let mut #gx = [0.0; <#ty>::#nx];
-                        let mut #gu = [0.0; <#ty>::#nu];
+                        let mut #gx = [0.0; #t::#nx];
+                        let mut #gu = [0.0; #t::#nu];
                     });
                     gargs.push(quote!(&mut #gx));
                     gargs.push(quote!(&mut #gu));
-                    fgrads.extend(quote!(let mut #gx = [0.0; <#ty>::#nx];));
+                    fgrads.extend(quote!(let mut #gx = [0.0; #t::#nx];));
                     fgargs.push(quote!(&mut #gx));
                     scatters.extend(quote! {
                         ::denmpc::fixed::scatter(&#gx, Self::#x, &Self::#bx, dhdx);
@@ -496,70 +697,89 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
                 let handles: Vec<Ident> = e
                     .agents
                     .iter()
-                    .map(|a| format_ident!("h_{}", a.to_string().to_uppercase().to_lowercase()))
+                    .map(|a| format_ident!("h_{}", ident_name(a).to_uppercase().to_lowercase()))
                     .collect();
                 let add = if coupling {
                     let (hi, hj) = (&handles[0], &handles[1]);
-                    quote!(c.add_coupling(::std::boxed::Box::new(<#ty as ::core::default::Default>::default()), #hi, #hj, #opts)?;)
+                    quote!(c.add_coupling(#t::boxed(), #hi, #hj, #opts)?;)
                 } else {
                     let ha = &handles[0];
-                    quote!(c.add_constraint(::std::boxed::Box::new(<#ty as ::core::default::Default>::default()), #ha, #opts)?;)
+                    quote!(c.add_constraint(#t::boxed(), #ha, #opts)?;)
                 };
-                modular.extend(add);
-                final_costate.extend(quote! {
-                    {
-                        #xgathers
-                        #fgrads
-                        <#ty>::final_gradient(t, #(#xargs,)* #params, #(#fgargs),*);
-                        #fscatters
-                    }
-                });
-                stage.extend(quote! {
-                    {
-                        let p = #params;
-                        #gathers
-                        let mut ceq = [0.0; <#ty>::NEQ];
-                        let mut cin = [0.0; <#ty>::NIN];
-                        let mut weight = [0.0; <#ty>::NIN];
-                        <#ty>::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
-                        arr_mut::<{ <#ty>::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
-                        // Constant condition: components without inequality rows skip the call.
-                        if <#ty>::NIN > 0 {
-                            ::denmpc::fixed::inequalities(
-                                &<#ty>::INFO, p, &cin,
-                                w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
-                                residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
-                            );
+                modular.extend(respan(add, span));
+                final_costate.extend(respan(
+                    quote! {
+                        {
+                            #xgathers
+                            #fgrads
+                            #t::final_gradient(t, #(#xargs,)* #params, #(#fgargs),*);
+                            #fscatters
                         }
-                        #grads
-                        <#ty>::stage_gradient(
-                            t, #(#args,)* p,
-                            arr::<{ <#ty>::NEQ }>(w, Self::#eq)?,
-                            &weight,
-                            #(#gargs),*
-                        );
-                        #scatters
-                    }
-                });
-                init_aux.extend(quote! {
-                    if Self::#naux > 0 {
-                        let p = #params;
-                        #gathers
-                        let mut ceq = [0.0; <#ty>::NEQ];
-                        let mut cin = [0.0; <#ty>::NIN];
-                        <#ty>::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
-                        ::denmpc::fixed::init_aux(&<#ty>::INFO, p, &cin, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
-                    }
-                });
+                    },
+                    span,
+                ));
+                stage.extend(respan(
+                    quote! {
+                        {
+                            let p = #params;
+                            #gathers
+                            let mut ceq = [0.0; #t::NEQ];
+                            let mut cin = [0.0; #t::NIN];
+                            let mut weight = [0.0; #t::NIN];
+                            #t::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
+                            arr_mut::<{ #t::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
+                            // Constant condition: components without inequality rows skip the call.
+                            if #t::NIN > 0 {
+                                ::denmpc::fixed::inequalities(
+                                    &#t::INFO, p, &cin,
+                                    w.get(Self::#aux..Self::#aux + Self::#naux)?, &mut weight,
+                                    residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
+                                );
+                            }
+                            #grads
+                            #t::stage_gradient(
+                                t, #(#args,)* p,
+                                arr::<{ #t::NEQ }>(w, Self::#eq)?,
+                                &weight,
+                                #(#gargs),*
+                            );
+                            #scatters
+                        }
+                    },
+                    span,
+                ));
+                init_aux.extend(respan(
+                    quote! {
+                        if Self::#naux > 0 {
+                            let p = #params;
+                            #gathers
+                            let mut ceq = [0.0; #t::NEQ];
+                            let mut cin = [0.0; #t::NIN];
+                            #t::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
+                            ::denmpc::fixed::init_aux(&#t::INFO, p, &cin, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
+                        }
+                    },
+                    span,
+                ));
             }
         }
     }
-    let agent_names: Vec<String> = agents.iter().map(|(a, _)| a.to_string()).collect();
-    let defaults = def.entries.iter().zip(labels).map(|(e, l)| {
-        let ty = &e.ty;
-        let p = id("P", l);
-        quote!(params[Self::#p..Self::#p + <#ty>::NP].copy_from_slice(&<#ty>::DEFAULT_PARAMS);)
-    });
+    // The types of entries left out for a mistake, named once so that their imports stay used
+    // (no warning on top of the error).
+    let left_out = def
+        .entries
+        .iter()
+        .filter(|e| !entries.iter().any(|x| std::ptr::eq(*x, *e)))
+        .map(|e| {
+            let ty = &e.ty;
+            quote!(let _ = ::core::marker::PhantomData::<#ty>;)
+        });
+    checks.extend(left_out);
+    let agent_names: Vec<String> = entries
+        .iter()
+        .filter(|e| e.kind == EntryKind::Agent)
+        .map(|e| ident_name(&e.agents[0]))
+        .collect();
 
     quote! {
         #docs
@@ -572,12 +792,12 @@ fn emit(def: &FixedDef, agents: &[(Ident, Path)], labels: &[String]) -> TokenStr
         impl ::core::default::Default for #name {
             fn default() -> Self {
                 let mut params = [0.0; Self::NP];
-                #(#defaults)*
+                #defaults
                 Self { params }
             }
         }
 
-        #[allow(clippy::all, non_upper_case_globals)]
+        #[allow(clippy::all, dead_code, non_upper_case_globals)]
         impl #name {
             /// Global state dimension.
             pub const NX: usize = #nx;

@@ -556,20 +556,19 @@ impl Lowerer<'_> {
                 );
             }
             _ if self.sides.is_empty() => {
-                let option = if OPTION_NAMES.contains(&m.as_str()) {
+                let why = if OPTION_NAMES.contains(&m.as_str()) {
                     format!(
-                        "; inequality options like `{base_name}.{m}` are runtime parameters, \
-                         not values in expressions"
+                        "inequality options like `{base_name}.{m}` are runtime parameters, not \
+                         values in expressions"
                     )
                 } else {
-                    String::new()
+                    "states, controls and parameters are used by their names".to_string()
                 };
-                return self.error(
-                    f.span(),
+                return self.error_spanned(
+                    f,
                     format!(
-                        "`{base_name}.{m}`: `.` reads a state or control of one agent of a \
-                         coupling (`i.x`); here states, controls and parameters are used by \
-                         their names{option}"
+                        "`{base_name}.{m}` is no value here: `.` reads a state or control of an \
+                         agent of a coupling (`i.x`); {why}"
                     ),
                 );
             }

@@ -316,3 +316,200 @@ fn one_mistake_gives_one_error() {
         "`+` of vectors of different lengths",
     );
 }
+
+#[test]
+fn raw_identifiers_name_what_they_spell() {
+    // `r#type` is the state `type` (constant STATE_TYPE), as `r#type` names `type` in Rust.
+    let src = "pub struct A { state x, r#type; control r#move; param r#loop = 1;
+               param_set r#fast { r#loop = 2 }
+               dynamics { x = r#type, r#type = r#loop * r#move }
+               inequality r#in: r#move <= 1, barrier(); }";
+    let m = check_source(Kind::Agent, src).expect("raw identifiers are names");
+    let names: Vec<&str> = m.sides[0].states.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["x", "type"]);
+    assert_eq!(m.sides[0].controls[0].name, "move");
+    let params: Vec<&str> = m.params.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(params, ["loop", "in.weight", "in.delta"]);
+    assert_eq!(m.param_sets[0].0, "fast");
+    assert_eq!(m.inequalities[0].name, "in");
+    agent_fails(
+        "state r#x; dynamics { x = v, v = u }",
+        "`x` is already declared as a state",
+    );
+    fails(
+        Kind::Coupling,
+        "agent i { state x; } agent r#i { state x; } stage_cost = sq(i.x);",
+        "agent `i` is declared twice",
+    );
+}
+
+#[test]
+fn names_that_give_the_same_constant() {
+    agent_fails(
+        "state X; dynamics { x = v, v = u, X = 0 } stage_cost = sq(X);",
+        "state `X` gives the constant `STATE_X`, which state `x` already gives",
+    );
+    agent_fails(
+        "param K = 1; dynamics { x = v, v = K * u }",
+        "parameter `K` gives the constant `P_K`, which parameter `k` already gives",
+    );
+    // Parameter before the inequality, and after it: refused at the second in source order.
+    agent_fails(
+        "param lim_weight = 1; dynamics { x = v, v = u } inequality lim: u <= 1, barrier();",
+        "option `weight` of inequality `lim` gives the constant `P_LIM_WEIGHT`, which \
+         parameter `lim_weight` already gives",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality lim: u <= 1, barrier(); param lim_weight = 1;",
+        "parameter `lim_weight` gives the constant `P_LIM_WEIGHT`, which option `weight` of \
+         inequality `lim` already gives",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality lim: u <= 1, barrier(); \
+         inequality LIM: u >= -1, barrier();",
+        "option `weight` of inequality `LIM` gives the constant `P_LIM_WEIGHT`, which option \
+         `weight` of inequality `lim` already gives",
+    );
+    agent_fails(
+        "param_set fast { k = 3 } param_set FAST { k = 1 } dynamics { x = v, v = u }",
+        "parameter set `FAST` gives the constant `PARAMS_FAST`, which parameter set `fast` \
+         already gives",
+    );
+    // Controls and states have their own prefixes: `x` and control `X` do not collide.
+    passes(Kind::Agent, "state x; control X; dynamics { x = X }");
+}
+
+#[test]
+fn constants_must_be_finite() {
+    agent_fails(
+        "param floor = ln(0); dynamics { x = v, v = u }",
+        "this constant expression evaluates to -inf; constants must be finite numbers",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u + sqrt(-1) }",
+        "this constant expression evaluates to NaN",
+    );
+    agent_fails(
+        "param c = [1, 2] / 0; dynamics { x = v, v = u }",
+        "this constant expression evaluates to inf",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u * exp(1000) }",
+        "this constant expression evaluates to inf",
+    );
+    agent_fails(
+        "dynamics { x = v, v = pow(u, 1 / 0) }",
+        "this constant expression evaluates to inf",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u / 0 }",
+        "division by zero: this divisor is the constant 0",
+    );
+    agent_fails(
+        "dynamics { x = v, v = [u, x] / [1, k - k] }",
+        "division by zero",
+    );
+    agent_fails(
+        "dynamics { x = v, v = pow(u, 1e300) }",
+        "the exponent of `pow` is 1e300; its magnitude must be at most 1024",
+    );
+    agent_fails(
+        "param w = []; dynamics { x = v, v = u }",
+        "parameter `w` has no entries",
+    );
+    agent_fails(
+        "param w = [0; 100000000000]; dynamics { x = v, v = u }",
+        "the repeat count 100000000000 is larger than 4096",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality a: u <= 1, barrier(weight = 1 / 0);",
+        "this constant expression evaluates to inf",
+    );
+    // Finite constants the engine leaves unfolded are numbers (here an option).
+    passes(
+        Kind::Agent,
+        "state x; control u; dynamics { x = u } \
+         inequality a: u <= 1, sigmoid(kappa_a = sig(1e200, 1e200) * 5);",
+    );
+}
+
+#[test]
+fn wording_names_the_rule() {
+    agent_fails(
+        "param phase = sin(t); dynamics { x = v, v = u }",
+        "`t` is reserved (time) and cannot appear in a constant",
+    );
+    agent_fails(
+        "param n = sum(states); dynamics { x = v, v = u }",
+        "`states` is reserved (the state vector) and cannot appear in a constant",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } inequality lim: u <= 1, barrier(); stage_cost = lim.weight;",
+        "`lim.weight` is no value here: `.` reads a state or control of an agent of a coupling \
+         (`i.x`); inequality options like `lim.weight` are runtime parameters",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = q.x;",
+        "`q.x` is no value here",
+    );
+    fails(
+        Kind::Coupling,
+        "agent a { state x; } agent b { state x; } stage_cost = sq(a.x - c.x);",
+        "`c` is not an agent of this coupling (its agents are `a` and `b`)",
+    );
+    fails(
+        Kind::Coupling,
+        "agent i { state x; } agent i { state y; } stage_cost = sq(i.x);",
+        "agent `i` is declared twice; the two agents of a coupling have different names",
+    );
+    fails(
+        Kind::Coupling,
+        "agent i { state x; } agent j { state x; } param d = i.x; stage_cost = sq(i.x - d);",
+        "`i.x` is a state of an agent and cannot appear in a constant",
+    );
+}
+
+#[test]
+fn one_mistake_gives_one_error_everywhere() {
+    // A closure body is lowered at every call; its mistake is reported at the first.
+    agent_fails(
+        "let f = |a| a * kk; dynamics { x = f(v), v = f(u) } stage_cost = f(x);",
+        "unknown name `kk`",
+    );
+    // A failed default poisons its parameter (no "unknown name" at its uses or in a set).
+    agent_fails(
+        "param gain = frob(1); param_set fast { gain = 2 } dynamics { x = v, v = gain * u }",
+        "unknown function `frob`",
+    );
+    // A refused declaration poisons its name, even a built-in one.
+    agent_fails(
+        "state states; dynamics { x = v, v = u, states = 0 } stage_cost = sq(states);",
+        "`states` is reserved",
+    );
+    agent_fails(
+        "state X; dynamics { x = v, v = u, X = 0 } stage_cost = X;",
+        "gives the constant `STATE_X`",
+    );
+    fails(
+        Kind::Coupling,
+        "agent i { state x; } agent j { state x; } agent k { state x; }
+         stage_cost = sq(i.x - j.x - k.x);",
+        "a coupling has exactly two agents",
+    );
+    fails(
+        Kind::Coupling,
+        "state x; agent i { state x; } agent j { state x; } stage_cost = sq(i.x - x);",
+        "a coupling declares states and controls per agent",
+    );
+    fails(
+        Kind::Constraint,
+        "agent i { state x; } stage_cost = sq(i.x);",
+        "`agent i { .. }` declares a side of a coupling",
+    );
+    // A failed option keeps its default; the inequality still exists (no "no constraint").
+    fails(
+        Kind::Constraint,
+        "control u; inequality a: u <= 1, barrier(weight = -1);",
+        "option `weight` must be positive",
+    );
+}

@@ -1,0 +1,17 @@
+// A failed method option: the option's parameter still exists.
+denmpc_macros::agent! {
+    pub struct Robot {
+        state x, v;
+        control u;
+        param k = 2;
+        dynamics { x = v, v = u }
+        inequality lim: u * u <= 1, barrier(weight = -1);
+    }
+}
+
+fn main() {
+    // The rest of the program uses the type as declared: no follow-on error.
+    let mut c = denmpc::Composition::new();
+    let _ = c.add_agent(Box::new(Robot), denmpc::AddOptions::named("r"));
+    let _ = (Robot::NX, Robot::STATE_X, Robot::CONTROL_U, Robot::P_K, Robot::DEFAULT_PARAMS, Robot::P_LIM_WEIGHT, Robot::P_LIM_DELTA);
+}

@@ -1,0 +1,18 @@
+// A mistake inside a closure is reported once, not at every call.
+denmpc_macros::agent! {
+    pub struct Robot {
+        state x, v;
+        control u;
+        param k = 2;
+        let f = |a| a * kk;
+        dynamics { x = f(v), v = f(u) }
+        stage_cost = f(x);
+    }
+}
+
+fn main() {
+    // The rest of the program uses the type as declared: no follow-on error.
+    let mut c = denmpc::Composition::new();
+    let _ = c.add_agent(Box::new(Robot), denmpc::AddOptions::named("r"));
+    let _ = (Robot::NX, Robot::STATE_X, Robot::CONTROL_U, Robot::P_K, Robot::DEFAULT_PARAMS);
+}

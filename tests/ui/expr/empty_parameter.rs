@@ -1,0 +1,18 @@
+// A parameter with no entries.
+denmpc_macros::agent! {
+    pub struct Robot {
+        state x, v;
+        control u;
+        param k = 2;
+        param w = [];
+        dynamics { x = v, v = u }
+        stage_cost = sum(w);
+    }
+}
+
+fn main() {
+    // The rest of the program uses the type as declared: no follow-on error.
+    let mut c = denmpc::Composition::new();
+    let _ = c.add_agent(Box::new(Robot), denmpc::AddOptions::named("r"));
+    let _ = (Robot::NX, Robot::STATE_X, Robot::CONTROL_U, Robot::P_K, Robot::DEFAULT_PARAMS, Robot::P_W);
+}

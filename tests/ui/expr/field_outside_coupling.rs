@@ -1,0 +1,18 @@
+// `.` reads an agent's state in couplings only; options are not values.
+denmpc_macros::agent! {
+    pub struct Robot {
+        state x, v;
+        control u;
+        param k = 2;
+        dynamics { x = v, v = u }
+        inequality lim: u * u <= 1, barrier(weight = 1e-3);
+        stage_cost = lim.weight;
+    }
+}
+
+fn main() {
+    // The rest of the program uses the type as declared: no follow-on error.
+    let mut c = denmpc::Composition::new();
+    let _ = c.add_agent(Box::new(Robot), denmpc::AddOptions::named("r"));
+    let _ = (Robot::NX, Robot::STATE_X, Robot::CONTROL_U, Robot::P_K, Robot::DEFAULT_PARAMS, Robot::P_LIM_WEIGHT);
+}

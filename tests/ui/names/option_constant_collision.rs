@@ -1,0 +1,18 @@
+// A parameter named like the constant of an inequality option (P_LIM_WEIGHT).
+denmpc_macros::agent! {
+    pub struct Robot {
+        state x, v;
+        control u;
+        param k = 2;
+        param lim_weight = 1;
+        dynamics { x = v, v = u }
+        inequality lim: u * u <= 1, barrier(delta = 1e-3);
+    }
+}
+
+fn main() {
+    // The rest of the program uses the type as declared: no follow-on error.
+    let mut c = denmpc::Composition::new();
+    let _ = c.add_agent(Box::new(Robot), denmpc::AddOptions::named("r"));
+    let _ = (Robot::NX, Robot::STATE_X, Robot::CONTROL_U, Robot::P_K, Robot::DEFAULT_PARAMS, Robot::P_LIM_WEIGHT);
+}
