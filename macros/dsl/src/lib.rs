@@ -60,9 +60,9 @@ use proc_macro2::TokenStream;
 use quote::quote;
 
 /// Parses, checks and expands one component definition. Errors become `compile_error!`s at the
-/// offending tokens, followed by the type expanded from what did not fail (see
-/// [`model::check`]), so that a mistake gives one error and the rest of the program, which uses
-/// the type, none. After a syntax error only the syntax errors are reported: the items that
+/// offending tokens, followed by a stub: the type with the interface its declarations describe
+/// ([`model::check`], [`model::Model::zeroed`]), so that a mistake gives one error and the rest
+/// of the program, which uses the type, none. After a syntax error only the syntax errors are reported: the items that
 /// did not parse are missing, and what the checks would say about that is no mistake of its
 /// own.
 pub fn expand(kind: Kind, input: TokenStream) -> TokenStream {
@@ -74,14 +74,16 @@ pub fn expand(kind: Kind, input: TokenStream) -> TokenStream {
     let mut errors = lower::Errors::default();
     let model = model::check(kind, &def, &mut errors);
     let err = match syntax {
-        Some(e) => name_construct(kind, input, e).to_compile_error(),
-        None => errors
-            .into_error()
-            .map(|e| e.to_compile_error())
-            .unwrap_or_default(),
+        Some(e) => Some(name_construct(kind, input, e)),
+        None => errors.into_error(),
     };
-    let items = expand::expand(model);
-    quote!(#err #items)
+    match err {
+        None => expand::expand(model),
+        Some(e) => {
+            let (e, items) = (e.to_compile_error(), expand::expand(model.zeroed()));
+            quote!(#e #items)
+        }
+    }
 }
 
 /// Prefixes syntax errors with the construct (`agent `Robot`: ..`) when the header parses.

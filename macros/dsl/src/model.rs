@@ -165,6 +165,23 @@ impl Model {
     pub fn n_in(&self) -> usize {
         self.inequalities.iter().map(|b| b.rows.len()).sum()
     }
+    /// The same interface (sides, parameters, blocks and their sizes) with every expression
+    /// 0: the stub a definition with errors expands to. The program does not compile anyway, so
+    /// its functions' values do not matter, and zeros make the stub cheap to emit and compile.
+    pub fn zeroed(mut self) -> Model {
+        let zero = self.graph.constant(0.0);
+        self.dynamics.iter_mut().for_each(|r| *r = zero);
+        for b in self.equalities.iter_mut().chain(&mut self.inequalities) {
+            b.rows.iter_mut().for_each(|r| *r = zero);
+        }
+        let none = Cost {
+            both: zero,
+            i_only: zero,
+        };
+        self.stage_cost = none;
+        self.final_cost = none;
+        self
+    }
 }
 
 /// Options of each inequality method: (name, default), in parameter order.
