@@ -194,14 +194,34 @@ pub fn parse_recovering(input: ParseStream) -> syn::Result<(ComponentDef, Option
     let vis = input.parse()?;
     input.parse::<Token![struct]>()?;
     let name = input.parse()?;
-    let body;
-    braced!(body in input);
     let mut items = Vec::new();
     let mut error: Option<syn::Error> = None;
     let mut record = |e: syn::Error| match &mut error {
         Some(first) => first.combine(e),
         None => error = Some(e),
     };
+    if !input.peek(syn::token::Brace) {
+        // `struct A<T> { .. }`, `struct A;`: the name is known, so the type can still be
+        // declared (with the items, if a body follows).
+        record(input.error(
+            "expected `{ .. }` with the items after the name (a component has no generic \
+             parameters)",
+        ));
+        while !input.is_empty() && !input.peek(syn::token::Brace) {
+            input.parse::<proc_macro2::TokenTree>()?;
+        }
+        if input.is_empty() {
+            let def = ComponentDef {
+                attrs,
+                vis,
+                name,
+                items,
+            };
+            return Ok((def, error));
+        }
+    }
+    let body;
+    braced!(body in input);
     while !body.is_empty() {
         let fork = body.fork();
         match fork.parse::<Item>() {

@@ -114,14 +114,32 @@ impl Parse for FixedDef {
         let vis = input.parse()?;
         input.parse::<Token![struct]>()?;
         let name = input.parse()?;
-        let body;
-        braced!(body in input);
         let mut entries = Vec::new();
         let mut syntax: Option<syn::Error> = None;
         let mut record = |e: syn::Error| match &mut syntax {
             Some(first) => first.combine(e),
             None => syntax = Some(e),
         };
+        if !input.peek(syn::token::Brace) {
+            record(input.error(
+                "expected `{ .. }` with the entries after the name (a composition has no \
+                 generic parameters)",
+            ));
+            while !input.is_empty() && !input.peek(syn::token::Brace) {
+                input.parse::<TokenTree>()?;
+            }
+            if input.is_empty() {
+                return Ok(FixedDef {
+                    attrs,
+                    vis,
+                    name,
+                    entries,
+                    syntax,
+                });
+            }
+        }
+        let body;
+        braced!(body in input);
         while !body.is_empty() {
             let fork = body.fork();
             match fork.parse::<Entry>() {

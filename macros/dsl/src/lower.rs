@@ -443,7 +443,7 @@ impl Lowerer<'_> {
                     return self.error(p.span(), "expected a simple function name");
                 };
                 let args: Vec<&Expr> = c.args.iter().collect();
-                self.call(env, name, &args, c.span())
+                self.call(env, name, &args, c.span(), None)
             }
             Expr::MethodCall(m) => {
                 let mut args: Vec<&Expr> = vec![&m.receiver];
@@ -456,7 +456,7 @@ impl Lowerer<'_> {
                     other => other,
                 };
                 let ident = Ident::new(name, m.method.span());
-                self.call(env, &ident, &args, m.span())
+                self.call(env, &ident, &args, m.span(), Some(&method))
             }
             Expr::Closure(c) => self.error(
                 c.span(),
@@ -673,8 +673,8 @@ impl Lowerer<'_> {
                     return self.error(
                         s,
                         format!(
-                            "an array holds scalars (a vector) or vectors (matrix rows), \
-                             not {}",
+                            "an array holds scalars (a vector) or vectors of one length (the \
+                             rows of a matrix); this entry is {} among vectors",
                             other.shape()
                         ),
                     );
@@ -865,7 +865,16 @@ impl Lowerer<'_> {
         }
     }
 
-    fn call(&mut self, env: &Env, name: &Ident, args: &[&Expr], span: Span) -> Lowered<Value> {
+    /// A call of a closure or built-in function; `method` is the spelling of a method call
+    /// (`x.powi(2)`: `powi`, with `x` the first of `args`), for messages.
+    fn call(
+        &mut self,
+        env: &Env,
+        name: &Ident,
+        args: &[&Expr],
+        span: Span,
+        method: Option<&str>,
+    ) -> Lowered<Value> {
         let key = ident_name(name);
         if let Some(Binding::Value(Value::Closure(c), _)) = env.get(&key) {
             let c = c.clone();
@@ -895,14 +904,21 @@ impl Lowerer<'_> {
             _ => 1,
         };
         if args.len() != arity {
-            return self.error(
-                span,
-                format!(
+            let plural = |n: usize| if n == 1 { "" } else { "s" };
+            let msg = match method {
+                Some(m) => format!(
+                    "`.{m}(..)` takes {} argument{} besides its receiver, found {}: {usage}",
+                    arity - 1,
+                    plural(arity - 1),
+                    args.len() - 1
+                ),
+                None => format!(
                     "`{key}` takes {arity} argument{}, found {}: {usage}",
-                    if arity == 1 { "" } else { "s" },
+                    plural(arity),
                     args.len()
                 ),
-            );
+            };
+            return self.error(span, msg);
         }
         if key == "pow" {
             let base = self.expr(env, args[0])?;

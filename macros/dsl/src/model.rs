@@ -369,16 +369,20 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Model {
     let mut refused_blocks: HashSet<String> = HashSet::new();
     let mut block_seen: HashSet<String> = HashSet::new();
     let mut set_seen: HashSet<String> = HashSet::new();
+    let mut wrong_kind_seen = false;
     for item in &def.items {
         match &item.kind {
             ItemKind::States(names) | ItemKind::Controls(names) => {
                 let is_state = matches!(item.kind, ItemKind::States(_));
                 if kind == Kind::Coupling {
-                    c.error(
-                        item.keyword,
-                        "a coupling declares states and controls per agent: \
-                         `agent i { state x, y; }`",
-                    );
+                    // One mistake (the wrong kind of definition): reported at its first item.
+                    if !std::mem::replace(&mut wrong_kind_seen, true) {
+                        c.error(
+                            item.keyword,
+                            "a coupling declares states and controls per agent: \
+                             `agent i { state x, y; }`",
+                        );
+                    }
                     c.refused.extend(names.iter().map(|n| ident_name(&n.name)));
                     continue;
                 }
@@ -399,15 +403,17 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Model {
             }
             ItemKind::Side(side) => {
                 if kind != Kind::Coupling {
-                    c.error(
-                        item.keyword,
-                        format!(
-                            "`agent {} {{ .. }}` declares a side of a coupling; {}s declare \
-                             `state` and `control` directly",
-                            ident_name(&side.name),
-                            kind.word()
-                        ),
-                    );
+                    if !std::mem::replace(&mut wrong_kind_seen, true) {
+                        c.error(
+                            item.keyword,
+                            format!(
+                                "`agent {} {{ .. }}` declares a side of a coupling; {}s declare \
+                                 `state` and `control` directly",
+                                ident_name(&side.name),
+                                kind.word()
+                            ),
+                        );
+                    }
                     c.refused.insert(ident_name(&side.name));
                     continue;
                 }
@@ -858,7 +864,15 @@ pub fn check(kind: Kind, def: &ComponentDef, errors: &mut Errors) -> Model {
                     continue;
                 }
                 dynamics_seen = true;
-                dynamics = lower_dynamics(&mut c, &env, &sides[0], d, item.keyword);
+                // Split over two blocks, neither block is missing an equation: only the
+                // second block is the mistake.
+                let complete = def
+                    .items
+                    .iter()
+                    .filter(|i| matches!(i.kind, ItemKind::Dynamics(_)))
+                    .count()
+                    == 1;
+                dynamics = lower_dynamics(&mut c, &env, &sides[0], d, item.keyword, complete);
             }
             ItemKind::StageCost(e) | ItemKind::FinalCost(e) => {
                 let is_final = matches!(item.kind, ItemKind::FinalCost(_));
@@ -1089,12 +1103,13 @@ fn lower_dynamics(
     side: &SideModel,
     d: &DynamicsDef,
     keyword: Span,
+    complete: bool,
 ) -> Option<Vec<Id>> {
     let n = side.states.len();
     match d {
         DynamicsDef::Vector(e) => {
             let rows = c.lowerer().rows(env, e, "`dynamics`").ok()?;
-            if rows.len() != n {
+            if rows.len() != n && complete {
                 c.error(
                     e.span(),
                     format!(
@@ -1154,6 +1169,9 @@ fn lower_dynamics(
                 .map(|(s, _)| s.name.as_str())
                 .collect();
             if !missing.is_empty() {
+                if !complete {
+                    return None;
+                }
                 c.error(
                     keyword,
                     format!(

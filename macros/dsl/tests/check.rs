@@ -513,3 +513,35 @@ fn one_mistake_gives_one_error_everywhere() {
         "option `weight` must be positive",
     );
 }
+
+#[test]
+fn more_wording() {
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = x.powi();",
+        "`.powi(..)` takes 1 argument besides its receiver, found 0",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = x.sin(1);",
+        "`.sin(..)` takes 0 arguments besides its receiver, found 1",
+    );
+    agent_fails(
+        "dynamics { x = v, v = u } stage_cost = sum([[1, 2], 3]);",
+        "this entry is a scalar among vectors",
+    );
+    // One mistake, one error: the second block, not the equations the first lacks.
+    agent_fails(
+        "dynamics { x = v } dynamics { v = u }",
+        "`dynamics` is defined twice",
+    );
+    // The wrong kind of definition is one mistake, reported at its first item.
+    fails(
+        Kind::Agent,
+        "state x; control u; agent i { state x; } agent j { state x; } dynamics { x = u }",
+        "`agent i { .. }` declares a side of a coupling",
+    );
+    fails(
+        Kind::Coupling,
+        "state x; control u; agent i { state x; } agent j { state x; } stage_cost = sq(i.x);",
+        "a coupling declares states and controls per agent",
+    );
+}
