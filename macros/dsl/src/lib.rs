@@ -47,6 +47,12 @@
 //! - A coupling declares its two agents by the names it reads, `agent i { state x, y, z; }`,
 //!   and uses them as `i.x`, `i.states`; `#[acts_on(i)]` on a term (or the coupling) makes it
 //!   act on the first agent only (thesis §7.2).
+//! - Names: a raw identifier names what it spells (`state r#type;` is the state `type`, with
+//!   the constant `STATE_TYPE`). Two names that give the same generated constant (`x` and `X`,
+//!   a parameter `lim_weight` beside option `weight` of inequality `lim`) are refused.
+//! - Constants must be finite: a constant part of an expression that evaluates to inf or NaN
+//!   (`ln(0)`, `1 / 0`), a division by the constant 0, a `pow` exponent beyond ±1024 and a
+//!   repeat count above 4096 are errors.
 #![warn(missing_docs)]
 
 pub mod ast;
