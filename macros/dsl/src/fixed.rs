@@ -463,12 +463,11 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                 );
                 let coupling = e.kind == EntryKind::Coupling;
                 let sfx = if coupling { ["_I", "_J"][k] } else { "" };
-                let n_sfx = if coupling { ["_I", "_J"][k] } else { "" };
                 let (states, controls) = (
                     format_ident!("STATES{}", sfx),
                     format_ident!("CONTROLS{}", sfx),
                 );
-                let (nx, nu) = (format_ident!("NX{}", n_sfx), format_ident!("NU{}", n_sfx));
+                let (nx, nu) = (format_ident!("NX{}", sfx), format_ident!("NU{}", sfx));
                 let (bx, bu) = (
                     id("BIND_X", &format!("{label}_{k}")),
                     id("BIND_U", &format!("{label}_{k}")),
@@ -663,14 +662,14 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                     .enumerate()
                     .map(|(k, a)| {
                         let al = ident_name(a).to_uppercase();
-                        let n_sfx = if coupling { ["_I", "_J"][k] } else { "" };
+                        let sfx = if coupling { ["_I", "_J"][k] } else { "" };
                         (
                             id("X", &al),
                             id("U", &al),
                             id("BIND_X", &format!("{label}_{k}")),
                             id("BIND_U", &format!("{label}_{k}")),
-                            format_ident!("NX{}", n_sfx),
-                            format_ident!("NU{}", n_sfx),
+                            format_ident!("NX{}", sfx),
+                            format_ident!("NU{}", sfx),
                         )
                     })
                     .collect();
