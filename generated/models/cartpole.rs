@@ -575,6 +575,56 @@ impl ::denmpc::component::Component for CartPole {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedAgent for CartPole {
+    const NP: usize = 18;
+    const NEQ: usize = 0;
+    const NIN: usize = 0;
+    const INFO: ::denmpc::component::ComponentInfo = CartPole::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &CartPole::DEFAULT_PARAMS;
+    type P = [f64; 18];
+    type Eq = [f64; 0];
+    type In = [f64; 0];
+    const NX: usize = 4;
+    const NU: usize = 1;
+    const STATES: &'static [&'static str] = &CartPole::STATES;
+    const CONTROLS: &'static [&'static str] = &CartPole::CONTROLS;
+    type X = [f64; 4];
+    type U = [f64; 1];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        CartPole::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        CartPole::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn dynamics(t: f64, x: &Self::X, u: &Self::U, p: &Self::P, out: &mut Self::X) {
+        CartPole::dynamics(t, x, u, p, out)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        lambda: &Self::X,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        CartPole::stage_gradient(t, x, u, p, lambda, mu, weight, dhdx, dhdu)
+    }
+}
 /// |force| <= f_max by auxiliary variables.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ForceLimitAuxiliary;
@@ -953,6 +1003,51 @@ impl ::denmpc::component::Component for ForceLimitAuxiliary {
         run().is_some()
     }
 }
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for ForceLimitAuxiliary {
+    const NP: usize = 3;
+    const NEQ: usize = 0;
+    const NIN: usize = 1;
+    const INFO: ::denmpc::component::ComponentInfo = ForceLimitAuxiliary::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &ForceLimitAuxiliary::DEFAULT_PARAMS;
+    type P = [f64; 3];
+    type Eq = [f64; 0];
+    type In = [f64; 1];
+    const NX: usize = 0;
+    const NU: usize = 1;
+    const STATES: &'static [&'static str] = &ForceLimitAuxiliary::STATES;
+    const CONTROLS: &'static [&'static str] = &ForceLimitAuxiliary::CONTROLS;
+    type X = [f64; 0];
+    type U = [f64; 1];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        ForceLimitAuxiliary::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        ForceLimitAuxiliary::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        ForceLimitAuxiliary::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
 /// |force| <= f_max by the relaxed barrier.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ForceLimitBarrier;
@@ -1329,5 +1424,50 @@ impl ::denmpc::component::Component for ForceLimitBarrier {
             ::core::option::Option::Some(())
         };
         run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for ForceLimitBarrier {
+    const NP: usize = 3;
+    const NEQ: usize = 0;
+    const NIN: usize = 1;
+    const INFO: ::denmpc::component::ComponentInfo = ForceLimitBarrier::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &ForceLimitBarrier::DEFAULT_PARAMS;
+    type P = [f64; 3];
+    type Eq = [f64; 0];
+    type In = [f64; 1];
+    const NX: usize = 0;
+    const NU: usize = 1;
+    const STATES: &'static [&'static str] = &ForceLimitBarrier::STATES;
+    const CONTROLS: &'static [&'static str] = &ForceLimitBarrier::CONTROLS;
+    type X = [f64; 0];
+    type U = [f64; 1];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        ForceLimitBarrier::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        ForceLimitBarrier::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        ForceLimitBarrier::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
     }
 }
