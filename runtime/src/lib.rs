@@ -12,6 +12,7 @@ pub mod compose;
 pub mod event;
 pub mod fixed;
 pub mod inequality;
+pub mod local;
 pub mod ocp;
 pub mod sim;
 pub mod solver;
