@@ -1,0 +1,20 @@
+//! Distributed DENMPC: every agent runs its own CMSC/GMRES loop on its *local problem*
+//! ([`denmpc::local`]), with its neighbours read from their predictions, and the agents
+//! exchange those predictions.
+//!
+//! - [`problem`]: a multi-agent problem described once and built as the central composition
+//!   or as any agent's local problem, with the same component names;
+//! - [`fixed_time`]: the optimality conditions at a frozen time solved exactly by Newton, the
+//!   reference for comparisons;
+//! - [`jacobi`]: the exchange at a frozen time in one process (direct copies), compared with
+//!   the central solution round by round;
+//! - [`scenarios`]: the problems of the comparisons (runtime-formation, the scaling swarm).
+#![warn(missing_docs)]
+
+pub mod agent;
+pub mod fixed_time;
+pub mod handover;
+pub mod jacobi;
+pub mod payload;
+pub mod problem;
+pub mod scenarios;

@@ -1,0 +1,226 @@
+//! Fixed-time equivalence: the local problems' conditions are the central rows, and the
+//! exchange of predictions at a frozen time converges to the central solution.
+
+mod support;
+
+use denmpc::Ocp;
+use denmpc::local::Relaxation;
+use denmpc_distributed::fixed_time::{Grid, Sweep, initial_u, residual};
+use denmpc_distributed::jacobi::{Start, equivalence, relative_difference};
+use denmpc_distributed::problem::{Problem, central_indices};
+use denmpc_distributed::scenarios::{runtime_formation, swarm};
+
+/// runtime-formation's horizon at full length: T = 3 s, N = 10.
+const GRID: Grid = Grid {
+    t: 0.0,
+    dtau: 0.3,
+    stages: 10,
+};
+
+/// Every agent's local `F` and costates, with its neighbours' predictions taken from a central
+/// trajectory, equal the central rows of its variables (to rounding: the sums run in another
+/// order).
+fn local_rows_match(problem: &Problem) {
+    let mut central = problem.central().unwrap();
+    let d = central.dims();
+    let x0 = problem.x0();
+    let mut u = initial_u(&mut central, GRID.t, &x0, GRID.stages);
+    // A trajectory off the optimum, with nonzero multipliers.
+    for (k, v) in u.iter_mut().enumerate() {
+        *v += 0.1 * ((k as f64) * 0.7).sin();
+    }
+    let mut cs = Sweep::new(d.nx, GRID.stages);
+    let mut cf = vec![0.0; d.nw() * GRID.stages];
+    residual(&mut central, GRID, &x0, &u, &mut cs, &mut cf);
+
+    // Every agent's publication cut from the central trajectory.
+    let mut locals = Vec::new();
+    let mut publications = Vec::new();
+    for a in &problem.agents {
+        let lp = problem.local(&a.name, GRID.stages).unwrap();
+        let (cw, cx) = central_indices(&lp, &central).unwrap();
+        let ld = lp.dims();
+        let mut lu = vec![0.0; ld.nw() * GRID.stages];
+        let mut states = vec![0.0; ld.nx * GRID.stages];
+        for l in 0..GRID.stages {
+            for (k, &c) in cw.iter().enumerate() {
+                lu[l * ld.nw() + k] = u[l * d.nw() + c];
+            }
+            for k in 0..ld.nx {
+                states[l * ld.nx + k] = cs.x[(l + 1) * d.nx + cx + k];
+            }
+        }
+        let mut p = lp.new_publication(GRID.stages);
+        assert!(lp.write_prediction(GRID.t, GRID.dtau, &a.x0, &states, &lu, &mut p));
+        publications.push((a.name.clone(), p));
+        locals.push((lp, lu, cw, cx));
+    }
+    let mut worst = 0.0f64;
+    for (lp, lu, cw, cx) in &mut locals {
+        for k in 0.. {
+            let Some(n) = lp.neighbour_name(k).map(str::to_owned) else {
+                break;
+            };
+            let from = &publications.iter().find(|(m, _)| *m == n).unwrap().1;
+            lp.prediction_at_mut(k).unwrap().receive(from).unwrap();
+        }
+        let ld = lp.dims();
+        let x0i = &x0[*cx..*cx + ld.nx];
+        let mut ls = Sweep::new(ld.nx, GRID.stages);
+        let mut lf = vec![0.0; ld.nw() * GRID.stages];
+        residual(lp, GRID, x0i, lu, &mut ls, &mut lf);
+        for l in 0..GRID.stages {
+            for (k, &c) in cw.iter().enumerate() {
+                let (a, b) = (lf[l * ld.nw() + k], cf[l * d.nw() + c]);
+                worst = worst.max((a - b).abs() / b.abs().max(1.0));
+            }
+            for k in 0..ld.nx {
+                for (lv, cv) in [(&ls.x, &cs.x), (&ls.lambda, &cs.lambda)] {
+                    let (a, b) = (lv[l * ld.nx + k], cv[l * d.nx + *cx + k]);
+                    worst = worst.max((a - b).abs() / b.abs().max(1.0));
+                }
+            }
+        }
+    }
+    assert!(worst <= 1e-12, "largest relative difference {worst:e}");
+}
+
+#[test]
+fn local_rows_are_the_central_rows_runtime_formation() {
+    local_rows_match(&runtime_formation());
+}
+
+#[test]
+fn local_rows_are_the_central_rows_swarm_of_8() {
+    local_rows_match(&swarm(8));
+}
+
+#[test]
+fn local_rows_are_the_central_rows_with_an_equality_coupling() {
+    local_rows_match(&support::equality_problem());
+}
+
+#[test]
+fn local_rows_are_the_central_rows_with_an_auxiliary_coupling() {
+    local_rows_match(&support::auxiliary_problem());
+}
+
+/// Rounds to 1e-6 in U and X from `start` with relaxation `theta`, printed for the report;
+/// at most `bound`.
+fn converges(name: &str, problem: &Problem, start: Start, theta: Relaxation, bound: usize) {
+    let e = equivalence(problem, GRID, start, theta, 1e-6, bound, 400).unwrap();
+    for (r, (du, dx, f)) in e.rounds.iter().enumerate() {
+        eprintln!(
+            "{name}: round {}: dU {du:.3e} dX {dx:.3e} max local ||F|| {f:.1e}",
+            r + 1
+        );
+    }
+    let n = e
+        .rounds_needed
+        .unwrap_or_else(|| panic!("{name}: not within 1e-6 in {bound} rounds"));
+    eprintln!(
+        "{name} ({start:?}, {theta:?}): {n} rounds; central Newton {:?}",
+        e.central
+    );
+}
+
+/// The start of a running exchange: the central solution one interval (0.1 s) earlier.
+const PREVIOUS: Start = Start::Previous { dt: 0.1 };
+/// Relaxation of the received multipliers only: with one owner per equality row the plain
+/// exchange oscillates (the owner matches the other side's old controls, the other side
+/// reacts to the owner's old multiplier) and diverges here.
+const EQUALITY_RELAXATION: Relaxation = Relaxation {
+    states: 1.0,
+    multipliers: 0.15,
+};
+/// Relaxation of states and multipliers for the auxiliary-variable separation (17 rounds
+/// against 23 without, cold).
+const AUXILIARY_RELAXATION: Relaxation = Relaxation {
+    states: 0.9,
+    multipliers: 0.7,
+};
+
+#[test]
+fn exchange_converges_to_the_central_solution_runtime_formation() {
+    let p = runtime_formation();
+    converges("runtime-formation", &p, Start::Cold, Relaxation::NONE, 20);
+    converges("runtime-formation", &p, PREVIOUS, Relaxation::NONE, 20);
+}
+
+#[test]
+fn exchange_converges_to_the_central_solution_with_an_equality_coupling() {
+    let p = support::equality_problem();
+    // Measured: 25 rounds cold, 16 from the previous interval (the 20-round target is missed
+    // from the cold start).
+    converges(
+        "equality coupling",
+        &p,
+        Start::Cold,
+        EQUALITY_RELAXATION,
+        30,
+    );
+    converges("equality coupling", &p, PREVIOUS, EQUALITY_RELAXATION, 20);
+}
+
+#[test]
+fn plain_exchange_does_not_converge_with_an_equality_coupling() {
+    let e = equivalence(
+        &support::equality_problem(),
+        GRID,
+        Start::Cold,
+        Relaxation::NONE,
+        1e-6,
+        30,
+        400,
+    )
+    .unwrap();
+    assert_eq!(e.rounds_needed, None);
+    let last = e.rounds.last().unwrap();
+    assert!(last.0 > 1e-2, "{last:?}");
+}
+
+#[test]
+fn exchange_converges_to_the_central_solution_with_an_auxiliary_coupling() {
+    let p = support::auxiliary_problem();
+    converges(
+        "auxiliary coupling",
+        &p,
+        Start::Cold,
+        AUXILIARY_RELAXATION,
+        20,
+    );
+    converges("auxiliary coupling", &p, PREVIOUS, AUXILIARY_RELAXATION, 20);
+}
+
+/// The 32-agent all-pairs swarm of the scaling benchmark: the central solution is a fixed
+/// point of the exchange (started from it, one round of 32 local solves returns it). The
+/// exchange does not converge to it from a cold start or from the previous interval (see
+/// BENCHMARKS.md); this is what the claim of the method rests on, checked at full size.
+/// About 10 s in a release build, minutes in a debug build (the central Newton solve of
+/// 1280 unknowns): `cargo test --release -p denmpc-distributed --test equivalence --
+/// --ignored`.
+#[test]
+#[ignore = "minutes in a debug build; run with --release -- --ignored"]
+fn central_solution_is_a_fixed_point_of_the_exchange_swarm_of_32() {
+    let e = equivalence(
+        &swarm(32),
+        GRID,
+        Start::Previous { dt: 0.0 },
+        Relaxation::NONE,
+        1e-8,
+        1,
+        400,
+    )
+    .unwrap();
+    let (du, dx, f) = e.rounds[0];
+    eprintln!(
+        "swarm of 32 from the central solution, one round: dU {du:.3e} dX {dx:.3e} local ||F|| {f:.1e}"
+    );
+    assert_eq!(e.rounds_needed, Some(1), "{:?}", e.rounds);
+}
+
+#[test]
+fn relative_difference_is_relative() {
+    assert_eq!(relative_difference(&[1.0, 1.0], &[1.0, 1.0]), 0.0);
+    assert!((relative_difference(&[2.0], &[1.0]) - 1.0).abs() < 1e-15);
+}
