@@ -1,9 +1,60 @@
 //! One agent's real-time controller in a distributed run: its local problem, its own
 //! continuation solver, and its published prediction.
 
-use denmpc::local::{LocalProblem, Prediction};
-use denmpc::solver::InitError;
-use denmpc::{Ocp, Settings, Solver, UpdateError, UpdateInfo};
+use denmpc::local::{CouplingOptions, LocalProblem, Prediction};
+use denmpc::solver::{AdoptInfo, InitError};
+use denmpc::{ComponentInfo, Ocp, Settings, Solver, UpdateError, UpdateInfo};
+
+use crate::membership::{CouplingRule, Freshness, Member, Staleness};
+
+/// What the agent tracks of one neighbour besides its prediction.
+#[derive(Clone, Debug)]
+struct Tracked {
+    name: String,
+    agent_type: &'static str,
+    info: &'static ComponentInfo,
+    /// `Prediction::received` when last looked at, and the stamp of that prediction.
+    seen: u64,
+    stamp: f64,
+    freshness: Freshness,
+}
+
+/// Report of [`Agent::join`] and [`Agent::leave`].
+#[derive(Clone, Debug)]
+pub struct MembershipChange {
+    /// Keys of the couplings added or removed.
+    pub couplings: Vec<String>,
+    /// The solver's warm start.
+    pub adopt: AdoptInfo,
+}
+
+/// Freshness counts of [`Agent::refresh`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FreshnessCount {
+    /// Neighbours flagged stale.
+    pub stale: usize,
+    /// Neighbours held stationary.
+    pub held: usize,
+}
+
+fn position(info: &ComponentInfo, x: &[f64]) -> Option<[f64; 3]> {
+    let states = info.sides.first()?.states;
+    let at = |n: &str| {
+        states
+            .iter()
+            .position(|s| *s == n)
+            .and_then(|k| x.get(k).copied())
+    };
+    Some([at("x")?, at("y")?, at("z")?])
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a.iter()
+        .zip(&b)
+        .map(|(p, q)| (p - q) * (p - q))
+        .sum::<f64>()
+        .sqrt()
+}
 
 /// An agent's controller (spec: one control interval = read the neighbours' latest
 /// predictions, one CMSC/GMRES update of the local problem, publish the new prediction).
@@ -12,6 +63,12 @@ use denmpc::{Ocp, Settings, Solver, UpdateError, UpdateInfo};
 pub struct Agent {
     local: LocalProblem,
     solver: Solver,
+    agent_type: &'static str,
+    info: &'static ComponentInfo,
+    rules: Vec<CouplingRule>,
+    staleness: Staleness,
+    tracked: Vec<Tracked>,
+    nb_x: Vec<f64>,
     publication: Prediction,
     /// A stage vector holding the applied control, for the model prediction of `x_0`.
     w: Vec<f64>,
@@ -20,11 +77,36 @@ pub struct Agent {
 }
 
 impl Agent {
-    /// The controller of `local` with solver `settings`.
+    /// The controller of `local` with solver `settings`, its neighbours and couplings as
+    /// given (membership changes by [`Agent::join`] and [`Agent::leave`] follow `rules`).
     pub fn new(local: LocalProblem, settings: Settings) -> Result<Self, String> {
         let d = local.dims();
         let solver = Solver::new(d, settings).map_err(|e| e.to_string())?;
+        let info = local
+            .composition()
+            .info(local.own())
+            .map_err(|e| e.to_string())?;
+        let tracked = local
+            .neighbours()
+            .filter_map(|n| {
+                let info = local.neighbour_type(n)?;
+                Some(Tracked {
+                    name: n.to_owned(),
+                    agent_type: info.name,
+                    info,
+                    seen: 0,
+                    stamp: f64::NEG_INFINITY,
+                    freshness: Freshness::Fresh,
+                })
+            })
+            .collect();
         Ok(Self {
+            agent_type: info.name,
+            info,
+            rules: Vec::new(),
+            staleness: Staleness::default(),
+            tracked,
+            nb_x: Vec::new(),
             publication: local.new_publication(settings.stages),
             w: vec![0.0; d.nw()],
             dx: vec![0.0; d.nx],
@@ -73,6 +155,250 @@ impl Agent {
             &mut self.publication,
         );
         Ok(info)
+    }
+
+    /// The coupling rules applied by [`Agent::join`].
+    pub fn set_rules(&mut self, rules: Vec<CouplingRule>) {
+        self.rules = rules;
+    }
+
+    /// The staleness thresholds of [`Agent::refresh`].
+    pub fn set_staleness(&mut self, s: Staleness) {
+        self.staleness = s;
+    }
+
+    /// Adds neighbour `name` of agent type `info` whose predictions have `stages` stages,
+    /// starting stationary at `x_neighbour`, with the couplings the rules give (within their
+    /// radius of the own state `x`), and carries the solution over (warm start at `(t, x)`).
+    /// Allocates (an event).
+    pub fn join(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        name: &str,
+        info: &'static ComponentInfo,
+        stages: usize,
+        x_neighbour: &[f64],
+    ) -> Result<MembershipChange, String> {
+        let nu = info.sides.first().map_or(0, |s| s.controls.len());
+        self.solver
+            .prepare_events(&mut self.local, t, x)
+            .map_err(|e| e.to_string())?;
+        let before = self.local.snapshot();
+        self.local
+            .add_neighbour(name, info, stages, x_neighbour, &vec![0.0; nu])
+            .map_err(|e| e.to_string())?;
+        let me_name = self.local.name().to_owned();
+        let me = Member {
+            name: &me_name,
+            agent_type: self.agent_type,
+        };
+        let other = Member {
+            name,
+            agent_type: info.name,
+        };
+        let near = match (position(self.info, x), position(info, x_neighbour)) {
+            (Some(a), Some(b)) => distance(a, b),
+            _ => 0.0,
+        };
+        let mut added = Vec::new();
+        for rule in &self.rules {
+            let Some((i, j)) = rule.sides(me, other) else {
+                continue;
+            };
+            if !rule.wanted(near, false) {
+                continue;
+            }
+            let (i, j) = (i.name.to_owned(), j.name.to_owned());
+            let r = self.local.add_coupling(
+                (rule.coupling)(),
+                &i,
+                &j,
+                CouplingOptions {
+                    key: None,
+                    params: Some(rule.params.clone()),
+                    acting_on_i_only: rule.acting_on_i_only,
+                },
+            );
+            match r {
+                Ok(Some(_)) => added.push(self.local.couplings().last().unwrap_or("").to_owned()),
+                Ok(None) => {}
+                Err(e) => {
+                    let _ = self.local.remove_neighbour(name);
+                    return Err(e.to_string());
+                }
+            }
+        }
+        let map = before.map_to(&self.local.snapshot());
+        let adopt = self
+            .solver
+            .adopt_layout(&mut self.local, &map, t, x)
+            .map_err(|e| e.to_string())?;
+        self.tracked.push(Tracked {
+            name: name.to_owned(),
+            agent_type: info.name,
+            info,
+            seen: 0,
+            stamp: t,
+            freshness: Freshness::Fresh,
+        });
+        self.refit_publication();
+        Ok(MembershipChange {
+            couplings: added,
+            adopt,
+        })
+    }
+
+    /// Removes neighbour `name` with its couplings and carries the solution over.
+    pub fn leave(&mut self, t: f64, x: &[f64], name: &str) -> Result<MembershipChange, String> {
+        self.solver
+            .prepare_events(&mut self.local, t, x)
+            .map_err(|e| e.to_string())?;
+        let before = self.local.snapshot();
+        let couplings: Vec<String> = self.local.couplings().map(str::to_owned).collect();
+        self.local
+            .remove_neighbour(name)
+            .map_err(|e| e.to_string())?;
+        let removed = couplings
+            .into_iter()
+            .filter(|k| !self.local.couplings().any(|c| c == k))
+            .collect();
+        let map = before.map_to(&self.local.snapshot());
+        let adopt = self
+            .solver
+            .adopt_layout(&mut self.local, &map, t, x)
+            .map_err(|e| e.to_string())?;
+        self.tracked.retain(|n| n.name != name);
+        self.refit_publication();
+        Ok(MembershipChange {
+            couplings: removed,
+            adopt,
+        })
+    }
+
+    fn refit_publication(&mut self) {
+        if !self.local.publication_fits(&self.publication) {
+            let stages = self.solver.settings().stages;
+            self.publication = self.local.new_publication(stages);
+        }
+    }
+
+    /// Looks at every neighbour's prediction at time `t`: a newly received one makes it
+    /// fresh; one older than the staleness thresholds is flagged, or held stationary at its
+    /// position at `t` (once, when it crosses `hold`). Never allocates.
+    pub fn refresh(&mut self, t: f64) -> FreshnessCount {
+        let mut count = FreshnessCount::default();
+        for (k, n) in self.tracked.iter_mut().enumerate() {
+            let Some(p) = self.local.prediction_at_mut(k) else {
+                continue;
+            };
+            if p.received() != n.seen {
+                n.seen = p.received();
+                n.stamp = p.stamp();
+            }
+            let f = self.staleness.classify(t - n.stamp);
+            if f == Freshness::Held && n.freshness != Freshness::Held {
+                p.hold_at(t);
+            }
+            n.freshness = f;
+            match f {
+                Freshness::Fresh => {}
+                Freshness::Stale => count.stale += 1,
+                Freshness::Held => count.held += 1,
+            }
+        }
+        count
+    }
+
+    /// Freshness of neighbour `name` at the last [`Agent::refresh`].
+    pub fn freshness(&self, name: &str) -> Option<Freshness> {
+        self.tracked
+            .iter()
+            .find(|n| n.name == name)
+            .map(|n| n.freshness)
+    }
+
+    /// Adds and removes couplings of radius rules whose neighbour crossed the radius
+    /// (measured between the own state `x` and the neighbour's prediction at `t`); an event
+    /// when something changes (then it allocates), otherwise free. Returns the number of
+    /// couplings changed.
+    pub fn apply_radius(&mut self, t: f64, x: &[f64]) -> Result<usize, String> {
+        if self.rules.iter().all(|r| r.radius.is_none()) {
+            return Ok(0);
+        }
+        let Some(me_pos) = position(self.info, x) else {
+            return Ok(0);
+        };
+        let mut changes: Vec<(usize, String, String, bool)> = Vec::new();
+        let me_name = self.local.name().to_owned();
+        for n in &self.tracked {
+            let Some(p) = self.local.prediction(&n.name) else {
+                continue;
+            };
+            self.nb_x.resize(p.nx(), 0.0);
+            p.sample_states(t, &mut self.nb_x);
+            let Some(pos) = position(n.info, &self.nb_x) else {
+                continue;
+            };
+            let d = distance(me_pos, pos);
+            let me = Member {
+                name: &me_name,
+                agent_type: self.agent_type,
+            };
+            let other = Member {
+                name: &n.name,
+                agent_type: n.agent_type,
+            };
+            for (r, rule) in self.rules.iter().enumerate() {
+                if rule.radius.is_none() {
+                    continue;
+                }
+                let Some((i, j)) = rule.sides(me, other) else {
+                    continue;
+                };
+                let key =
+                    denmpc::local::coupling_key((rule.coupling)().info().name, i.name, j.name);
+                let exists = self.local.couplings().any(|c| c == key);
+                if rule.wanted(d, exists) != exists {
+                    changes.push((r, i.name.to_owned(), j.name.to_owned(), !exists));
+                }
+            }
+        }
+        if changes.is_empty() {
+            return Ok(0);
+        }
+        self.solver
+            .prepare_events(&mut self.local, t, x)
+            .map_err(|e| e.to_string())?;
+        let before = self.local.snapshot();
+        for (r, i, j, add) in &changes {
+            let rule = &self.rules[*r];
+            if *add {
+                self.local
+                    .add_coupling(
+                        (rule.coupling)(),
+                        i,
+                        j,
+                        CouplingOptions {
+                            key: None,
+                            params: Some(rule.params.clone()),
+                            acting_on_i_only: rule.acting_on_i_only,
+                        },
+                    )
+                    .map_err(|e| e.to_string())?;
+            } else {
+                let key = denmpc::local::coupling_key((rule.coupling)().info().name, i, j);
+                self.local
+                    .remove_coupling(&key)
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        let map = before.map_to(&self.local.snapshot());
+        self.solver
+            .adopt_layout(&mut self.local, &map, t, x)
+            .map_err(|e| e.to_string())?;
+        self.refit_publication();
+        Ok(changes.len())
     }
 
     /// The control to apply until the next step.

@@ -15,6 +15,7 @@ pub mod agent;
 pub mod fixed_time;
 pub mod handover;
 pub mod jacobi;
+pub mod membership;
 pub mod payload;
 pub mod problem;
 pub mod scenarios;
