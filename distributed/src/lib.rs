@@ -12,10 +12,13 @@
 #![warn(missing_docs)]
 
 pub mod agent;
+pub mod compare;
 pub mod fixed_time;
 pub mod handover;
 pub mod jacobi;
 pub mod membership;
+pub mod node;
 pub mod payload;
 pub mod problem;
 pub mod scenarios;
+pub mod transport;

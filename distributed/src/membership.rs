@@ -16,7 +16,7 @@
 use crate::problem::Make;
 
 /// One coupling rule (module documentation).
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub struct CouplingRule {
     /// The coupling.
     pub coupling: Make,
