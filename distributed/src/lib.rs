@@ -17,8 +17,10 @@ pub mod fixed_time;
 pub mod handover;
 pub mod jacobi;
 pub mod membership;
+#[cfg(feature = "zenoh")]
 pub mod node;
 pub mod payload;
 pub mod problem;
 pub mod scenarios;
+#[cfg(feature = "zenoh")]
 pub mod transport;

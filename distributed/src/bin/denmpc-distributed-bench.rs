@@ -1,0 +1,207 @@
+//! `denmpc-distributed-bench`: the figures of distributed DENMPC, measured in one process
+//! (build with `--release`):
+//!
+//! - `scale`: per-agent update time of the distributed swarm (all pairs, and couplings within
+//!   a radius) beside the central update time of the same swarm, n = 4 .. 64; payload bytes
+//!   and messages per second; closed-loop cost and minimum distance of both;
+//! - `effects`: runtime-formation distributed with predictions delayed by one interval
+//!   (10 ms) and with one agent's clock 5 ms ahead, against the central run;
+//! - `equivalence`: rounds of the fixed-time exchange to 1e-6 of the central solution.
+//!
+//! The per-agent time is measured with the agents stepping one after another in one thread
+//! (the cost of an agent on a core of its own); messages are counted, not sent.
+
+use denmpc::Settings;
+use denmpc::alloc_counter::CountingAllocator;
+use denmpc::local::Relaxation;
+use denmpc_distributed::compare::{
+    Exchange, central, cost, distributed, final_gap, mean_us, min_distance,
+};
+use denmpc_distributed::fixed_time::Grid;
+use denmpc_distributed::jacobi::{Start, equivalence};
+use denmpc_distributed::membership::CouplingRule;
+use denmpc_distributed::payload::encode;
+use denmpc_distributed::scenarios::{collision_avoidance, runtime_formation, swarm};
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+fn settings() -> Settings {
+    Settings {
+        zeta: 10.0,
+        alpha: 2.0,
+        dt: 0.01,
+        horizon: 3.0,
+        stages: 10,
+        fd_step: 1e-3,
+        rtol: 0.1,
+        kmax: 6,
+        ..Settings::default()
+    }
+}
+
+fn p99(v: &[std::time::Duration]) -> f64 {
+    let mut s: Vec<f64> = v.iter().map(|d| d.as_secs_f64() * 1e6).collect();
+    s.sort_by(f64::total_cmp);
+    s.get(((s.len() as f64) * 0.99) as usize).copied().unwrap_or(f64::NAN)
+}
+
+fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
+    let s = settings();
+    println!(
+        "| n | couplings | central mean µs | agent mean µs (all pairs) | agent p99 µs | central / agent | agent mean µs (radius {radius} m) | couplings per agent (radius, end) | bytes per message | messages/s received per agent | cost central | cost distributed | min distance central | min distance distributed | allocations |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for &n in sizes {
+        let p = swarm(n);
+        let c = central(&p, s, duration)?;
+        let d = distributed(&p, s, duration, &Exchange::default())?;
+        let ca = collision_avoidance("a", "b");
+        let rules = vec![CouplingRule {
+            coupling: ca.make,
+            params: ca.params,
+            types: None,
+            radius: Some(radius),
+            acting_on_i_only: false,
+        }];
+        let r = distributed(
+            &p,
+            s,
+            duration,
+            &Exchange {
+                rules: Some(rules),
+                ..Exchange::default()
+            },
+        )?;
+        // One agent's payload: every agent publishes one per interval to n - 1 receivers.
+        let lp = p.local(&p.agents[0].name, s.stages).map_err(|e| e.to_string())?;
+        let mut bytes = Vec::new();
+        encode(&p.agents[0].name, "Rhmy", 1, 1, &lp.new_publication(s.stages), &mut bytes);
+        let (cm, am) = (mean_us(&c.update), mean_us(&d.update));
+        let per_agent_radius = {
+            // Couplings in the local problems at the end are not kept by `Run`; estimate
+            // from the final positions.
+            let x = r.x.last().cloned().unwrap_or_default();
+            let mut k = 0usize;
+            for i in 0..n {
+                for j in 0..n {
+                    if i != j {
+                        let dd: f64 = (0..3).map(|q| (x[6 * i + q] - x[6 * j + q]).powi(2)).sum::<f64>().sqrt();
+                        if dd <= 1.1 * radius {
+                            k += 1;
+                        }
+                    }
+                }
+            }
+            k as f64 / n as f64
+        };
+        println!(
+            "| {n} | {} | {cm:.1} | {am:.1} | {:.1} | {:.2} | {:.1} | {per_agent_radius:.1} | {} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {} / {} |",
+            n * (n - 1) / 2,
+            p99(&d.update),
+            cm / am,
+            mean_us(&r.update),
+            bytes.len(),
+            (n - 1) * 100,
+            cost(&p, &c, s.dt)?,
+            cost(&p, &d, s.dt)?,
+            min_distance(&p, &c),
+            min_distance(&p, &d),
+            c.allocations,
+            d.allocations,
+        );
+    }
+    Ok(())
+}
+
+fn effects(duration: f64) -> Result<(), String> {
+    let s = settings();
+    let p = runtime_formation();
+    let c = central(&p, s, duration)?;
+    let jc = cost(&p, &c, s.dt)?;
+    println!("| runtime-formation, {duration} s | final positions vs central [m] | cost | cost vs central | min distance [m] |");
+    println!("|---|---|---|---|---|");
+    println!("| central | 0 | {jc:.3} | - | {:.4} |", min_distance(&p, &c));
+    for (label, ex) in [
+        ("distributed, next interval (lag 10 ms)", Exchange::default()),
+        (
+            "distributed, delayed one more interval (+10 ms)",
+            Exchange {
+                delay: 1,
+                ..Exchange::default()
+            },
+        ),
+        (
+            "distributed, uav1's clock 5 ms ahead",
+            Exchange {
+                clock_offset: vec![0.005, 0.0, 0.0],
+                ..Exchange::default()
+            },
+        ),
+    ] {
+        let d = distributed(&p, s, duration, &ex)?;
+        let jd = cost(&p, &d, s.dt)?;
+        println!(
+            "| {label} | {:.2e} | {jd:.3} | {:+.3} % | {:.4} |",
+            final_gap(&p, &c, &d),
+            100.0 * (jd - jc) / jc,
+            min_distance(&p, &d)
+        );
+    }
+    Ok(())
+}
+
+fn equivalences() -> Result<(), String> {
+    let grid = Grid {
+        t: 0.0,
+        dtau: 0.3,
+        stages: 10,
+    };
+    println!("| problem | start | relaxation (states, multipliers) | rounds to 1e-6 | last dU | last dX |");
+    println!("|---|---|---|---|---|---|");
+    let cases: Vec<(&str, denmpc_distributed::problem::Problem)> = vec![
+        ("runtime-formation (3)", runtime_formation()),
+        ("swarm 4", swarm(4)),
+        ("swarm 8", swarm(8)),
+        ("swarm 32", swarm(32)),
+    ];
+    for (name, p) in &cases {
+        for start in [Start::Cold, Start::Previous { dt: 0.1 }] {
+            for th in [Relaxation::NONE, Relaxation { states: 0.5, multipliers: 1.0 }] {
+                let e = equivalence(p, grid, start, th, 1e-6, 40, 400)?;
+                let last = e.rounds.last().copied().unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+                println!(
+                    "| {name} | {start:?} | {}, {} | {} | {:.1e} | {:.1e} |",
+                    th.states,
+                    th.multipliers,
+                    e.rounds_needed.map_or("> 40".to_owned(), |r| r.to_string()),
+                    last.0,
+                    last.1
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let what = args.first().map_or("all", String::as_str);
+    let duration: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(2.0);
+    let r = match what {
+        "scale" => scale(&[4, 8, 16, 32, 64], duration, 2.5),
+        "effects" => effects(30.0),
+        "equivalence" => equivalences(),
+        "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
+            .and_then(|()| effects(30.0))
+            .and_then(|()| equivalences()),
+        other => Err(format!("unknown target {other}: scale [seconds], effects, equivalence, all")),
+    };
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("denmpc-distributed-bench: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
