@@ -43,7 +43,9 @@ fn settings() -> Settings {
 fn p99(v: &[std::time::Duration]) -> f64 {
     let mut s: Vec<f64> = v.iter().map(|d| d.as_secs_f64() * 1e6).collect();
     s.sort_by(f64::total_cmp);
-    s.get(((s.len() as f64) * 0.99) as usize).copied().unwrap_or(f64::NAN)
+    s.get(((s.len() as f64) * 0.99) as usize)
+        .copied()
+        .unwrap_or(f64::NAN)
 }
 
 fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
@@ -74,9 +76,18 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
             },
         )?;
         // One agent's payload: every agent publishes one per interval to n - 1 receivers.
-        let lp = p.local(&p.agents[0].name, s.stages).map_err(|e| e.to_string())?;
+        let lp = p
+            .local(&p.agents[0].name, s.stages)
+            .map_err(|e| e.to_string())?;
         let mut bytes = Vec::new();
-        encode(&p.agents[0].name, "Rhmy", 1, 1, &lp.new_publication(s.stages), &mut bytes);
+        encode(
+            &p.agents[0].name,
+            "Rhmy",
+            1,
+            1,
+            &lp.new_publication(s.stages),
+            &mut bytes,
+        );
         let (cm, am) = (mean_us(&c.update), mean_us(&d.update));
         let per_agent_radius = {
             // Couplings in the local problems at the end are not kept by `Run`; estimate
@@ -86,7 +97,10 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
             for i in 0..n {
                 for j in 0..n {
                     if i != j {
-                        let dd: f64 = (0..3).map(|q| (x[6 * i + q] - x[6 * j + q]).powi(2)).sum::<f64>().sqrt();
+                        let dd: f64 = (0..3)
+                            .map(|q| (x[6 * i + q] - x[6 * j + q]).powi(2))
+                            .sum::<f64>()
+                            .sqrt();
                         if dd <= 1.1 * radius {
                             k += 1;
                         }
@@ -119,11 +133,19 @@ fn effects(duration: f64) -> Result<(), String> {
     let p = runtime_formation();
     let c = central(&p, s, duration)?;
     let jc = cost(&p, &c, s.dt)?;
-    println!("| runtime-formation, {duration} s | final positions vs central [m] | cost | cost vs central | min distance [m] |");
+    println!(
+        "| runtime-formation, {duration} s | final positions vs central [m] | cost | cost vs central | min distance [m] |"
+    );
     println!("|---|---|---|---|---|");
-    println!("| central | 0 | {jc:.3} | - | {:.4} |", min_distance(&p, &c));
+    println!(
+        "| central | 0 | {jc:.3} | - | {:.4} |",
+        min_distance(&p, &c)
+    );
     for (label, ex) in [
-        ("distributed, next interval (lag 10 ms)", Exchange::default()),
+        (
+            "distributed, next interval (lag 10 ms)",
+            Exchange::default(),
+        ),
         (
             "distributed, delayed one more interval (+10 ms)",
             Exchange {
@@ -157,7 +179,9 @@ fn equivalences() -> Result<(), String> {
         dtau: 0.3,
         stages: 10,
     };
-    println!("| problem | start | relaxation (states, multipliers) | rounds to 1e-6 | last dU | last dX |");
+    println!(
+        "| problem | start | relaxation (states, multipliers) | rounds to 1e-6 | last dU | last dX |"
+    );
     println!("|---|---|---|---|---|---|");
     let cases: Vec<(&str, denmpc_distributed::problem::Problem)> = vec![
         ("runtime-formation (3)", runtime_formation()),
@@ -167,9 +191,19 @@ fn equivalences() -> Result<(), String> {
     ];
     for (name, p) in &cases {
         for start in [Start::Cold, Start::Previous { dt: 0.1 }] {
-            for th in [Relaxation::NONE, Relaxation { states: 0.5, multipliers: 1.0 }] {
+            for th in [
+                Relaxation::NONE,
+                Relaxation {
+                    states: 0.5,
+                    multipliers: 1.0,
+                },
+            ] {
                 let e = equivalence(p, grid, start, th, 1e-6, 40, 400)?;
-                let last = e.rounds.last().copied().unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+                let last = e
+                    .rounds
+                    .last()
+                    .copied()
+                    .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
                 println!(
                     "| {name} | {start:?} | {}, {} | {} | {:.1e} | {:.1e} |",
                     th.states,
@@ -195,7 +229,9 @@ fn main() -> std::process::ExitCode {
         "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
             .and_then(|()| effects(30.0))
             .and_then(|()| equivalences()),
-        other => Err(format!("unknown target {other}: scale [seconds], effects, equivalence, all")),
+        other => Err(format!(
+            "unknown target {other}: scale [seconds], effects, equivalence, all"
+        )),
     };
     match r {
         Ok(()) => std::process::ExitCode::SUCCESS,
