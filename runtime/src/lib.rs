@@ -14,6 +14,7 @@ pub mod compose;
 pub mod event;
 pub mod fixed;
 pub mod inequality;
+pub mod local;
 pub mod num;
 pub mod ocp;
 pub mod sim;

@@ -57,7 +57,8 @@ pub trait Ocp {
     /// rows equal `z` (to first order) at this `(x, u)`, in closed form, and evaluates the
     /// stage there; the aux part of `residual` then receives these condensed aux values instead
     /// of the aux rows. With the aux rows' own residual as target the condensed values are the
-    /// reference values. Without aux variables both forms are the same.
+    /// reference values. Without aux variables both forms are the same. Rows whose target
+    /// entries are NaN are evaluated as without a target (their aux values are data).
     fn stage(
         &mut self,
         t: f64,

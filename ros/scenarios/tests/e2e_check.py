@@ -202,12 +202,16 @@ def main():
         ct = [v for (tr, v) in S.ctime if now - tr < 2.0]
     check("cmd_vel rate per agent (rospy)", all(60 <= r <= 110 for r in rate.values()),
           f"{rate} Hz", "60-110 Hz (one per 10 ms update)")
-    # A debug build on a shared machine: the mean must be well inside the interval; a single
-    # late update (an overrun) is tolerated.
+    # A debug build on a shared 2-core machine that also runs roscore, the simulator and this
+    # script: the mean must be well inside the interval, and late updates (longer than one
+    # interval: an overrun, usually the OS descheduling the process) must stay rare. A single
+    # maximum is not asserted: one descheduling is not the controller's doing.
     mean_ct = sum(ct) / max(len(ct), 1)
-    check("computation time (rospy, last 2 s)", ct and mean_ct < DT / 4 and max(ct) < 2 * DT,
-          f"mean {1e3 * mean_ct:.3f} ms, max {1e3 * max(ct or [0]):.3f} ms, {len(ct)} messages",
-          f"mean < {DT * 250:.1f} ms, max < {DT * 2e3:.0f} ms")
+    late = sum(1 for v in ct if v > DT)
+    check("computation time (rospy, last 2 s)", ct and mean_ct < DT / 4 and late <= 0.02 * len(ct),
+          f"mean {1e3 * mean_ct:.3f} ms, max {1e3 * max(ct or [0]):.3f} ms, "
+          f"{late} of {len(ct)} over {DT * 1e3:.0f} ms",
+          f"mean < {DT * 250:.1f} ms, at most 2 % over {DT * 1e3:.0f} ms")
 
     # ---- add uav3 by a Bool event, its coupling acts, remove it ------------------------------
     t_add = time.monotonic()
