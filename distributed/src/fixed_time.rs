@@ -1,8 +1,8 @@
 //! The discretised optimality conditions at one frozen time, solved exactly: the reference by
 //! which a distributed solution is compared with the central one (fixed-time equivalence).
 //!
-//! With time `t`, the measured state `x_0` and the horizon frozen, the conditions of
-//! `algorithm.md` §2 condensed by single shooting are one system `F(U) = 0`:
+//! With time `t`, the measured state `x_0` and the horizon frozen, the discretised
+//! optimality conditions (thesis §4.3) condensed by single shooting are one system `F(U) = 0`:
 //!
 //! ```text
 //! x_{l+1} = x_l + dtau f(x_l, u_l),      lambda_N = dV/dx(x_N),

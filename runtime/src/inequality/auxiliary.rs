@@ -1,4 +1,4 @@
-//! Auxiliary-variable method (thesis (4.121)-(4.131), algorithm.md §4).
+//! Auxiliary-variable method (thesis (4.121)-(4.131)).
 //!
 //! Each row `c <= 0` becomes the equality `c + nu^2 = 0` with a slack `nu` and a multiplier
 //! `lambda_in`, both stage variables, and a small reward `-r nu` that keeps the slack away from

@@ -1,4 +1,4 @@
-//! Relaxed primal barrier (thesis (4.119), algorithm.md §4).
+//! Relaxed primal barrier (thesis (4.119)).
 //!
 //! The thesis adds `-q ln(-c)` to the stage cost, which is undefined for `c >= 0`; the explicit
 //! update `U += dt Udot` can step there. With `s = -c` (the margin) this method uses the relaxed

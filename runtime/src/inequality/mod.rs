@@ -1,4 +1,4 @@
-//! Inequality constraint handling (algorithm.md §4, thesis §4.5 and appendix A.2).
+//! Inequality constraint handling (thesis §4.5 and appendix A.2).
 //!
 //! A component announces blocks of inequality rows `c(x, u) <= 0`, each with an
 //! [`InequalityMethod`] that holds the *offsets* of the method's parameters in the component's

@@ -1,4 +1,4 @@
-//! Saturation-function soft constraint (thesis (4.137)-(4.141), algorithm.md §4).
+//! Saturation-function soft constraint (thesis (4.137)-(4.141)).
 //!
 //! A smooth step replaces the indicator of a violation: the row's Hamiltonian term is
 //!

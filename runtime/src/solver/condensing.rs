@@ -1,4 +1,4 @@
-//! The discretised optimality conditions of algorithm.md §2 as sweeps over the horizon grid.
+//! The discretised optimality conditions (thesis §4.3) as sweeps over the horizon grid.
 //!
 //! Storage. `U` is `N` stage vectors `w_l` of length `nw`, stage after stage. `X` (and the
 //! continuity residual `G`, and `Z`) store the thesis's `(x_1, lambda_1, .., x_N, lambda_N)`

@@ -1,5 +1,4 @@
-//! The continuation solver: CMSC/GMRES (multiple shooting) and C/GMRES (single shooting),
-//! algorithm.md §3.
+//! The continuation solver: CMSC/GMRES (multiple shooting) and C/GMRES (single shooting).
 
 use core::fmt;
 use std::time::{Duration, Instant};
@@ -456,7 +455,7 @@ fn displace(d: Layout, u: &[f64], h: f64, v: &[f64], us: &mut [f64]) {
     }
 }
 
-/// The continuation NMPC solver (algorithm.md §3): CMSC/GMRES or C/GMRES on an [`Ocp`].
+/// The continuation NMPC solver: CMSC/GMRES or C/GMRES on an [`Ocp`].
 ///
 /// Unknowns: `U = (w_0, .., w_{N-1})`, for multiple shooting also `X = (x_1, lambda_1, ..,
 /// x_N, lambda_N)` (stored as `[x_1..x_N | lambda_1..lambda_N]`), and the rate `Udot` (the
@@ -563,7 +562,7 @@ impl Solver {
         Ok(())
     }
 
-    /// Zero-horizon initialisation at `(t0, x0)` (algorithm.md §3): Newton on the `u` and `mu`
+    /// Zero-horizon initialisation at `(t0, x0)`: Newton on the `u` and `mu`
     /// rows of `F_0(x_0, w, dV/dx(x_0)) = 0` from [`Ocp::initial_guess`], the aux part of `w`
     /// set in closed form by [`Ocp::init_aux`] in every evaluation; then `w_l = w` for all
     /// stages, `X = S(U, 0, x_0, t_0)`, `Udot = 0`, and the horizon clock starts at `t0`.
@@ -722,7 +721,7 @@ impl Solver {
         (f_norm.is_finite() && work.solution_is_finite()).then_some((info, f_norm))
     }
 
-    /// One control update at absolute time `t` with the measured state `x0` (algorithm.md §3).
+    /// One control update at absolute time `t` with the measured state `x0`.
     ///
     /// Afterwards [`Solver::control`] is the input to apply over `[t, t + dt]` (`u_0` of `U` on
     /// entry) and the solver holds `U(t + dt)`. `dt` is `t` minus the previous update's time,

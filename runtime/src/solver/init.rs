@@ -1,4 +1,4 @@
-//! Zero-horizon initialisation (algorithm.md §3 "Initialisation"): Newton on the `u` and `mu`
+//! Zero-horizon initialisation: Newton on the `u` and `mu`
 //! rows of `F_0(x_0, w, dV/dx(x_0)) = 0`, with a forward-difference Jacobian and a dense LU
 //! with partial pivoting, all in buffers allocated once, so that the solver can re-initialise
 //! inside a control update without allocating. Every index is below `m <= nw` or `nx`, the
@@ -138,7 +138,7 @@ impl Newton {
         self.iterate(ocp, t, x0, Unknowns::All(m), max_iterations, tol)
     }
 
-    /// The local zero-horizon solve of an event (algorithm.md §6): Newton on the stage entries
+    /// The local zero-horizon solve of an event: Newton on the stage entries
     /// `rows` (controls and equality multipliers of new components) and their rows of `F_0`,
     /// every other entry of `self.w` fixed at the value the caller put there; of the aux part
     /// only the entries `aux` are set in closed form. `rows.len() <= nu + neq`.

@@ -1,12 +1,12 @@
 //! Continuation NMPC solvers: CMSC/GMRES (multiple shooting, default) and C/GMRES (single
-//! shooting), algorithm.md §2-3 (thesis §4.3).
+//! shooting), thesis §4.3.
 //!
 //! - [`Settings`]: the parameters (zeta, alpha, T_f, N, h, rtol, kmax, dt, shooting).
 //! - [`Solver`]: zero-horizon initialisation, then one continuation step per control interval.
 //! - [`gmres`]: the matrix-free GMRES it uses, usable on its own.
 //!
 //! Events: [`Solver::prepare_events`] and [`Solver::adopt_layout`] carry the solution of the
-//! staying components over to a new layout (algorithm.md §6).
+//! staying components over to a new layout.
 //!
 //! Architecture invariant: after [`Solver::new`] nothing allocates except
 //! [`Solver::adopt_layout`] / [`Solver::carry_layout`] (structural events): every buffer,

@@ -250,7 +250,7 @@ impl Ocp for Lq {
 /// x = (theta, omega), f = (omega, -a sin theta - b omega + u).
 /// L = q0 (theta - thd)^2 + q1 omega^2 + r u^2, V = p0 (theta - thd)^2 + p1 omega^2.
 /// With `bound = Some(umax)`: u^2 - umax^2 <= 0 by the auxiliary-variable method, w = [u, nu,
-/// lambda_in], F = [dH/du, 2 lambda_in nu - r_aux, u^2 - umax^2 + nu^2] (algorithm.md §4).
+/// lambda_in], F = [dH/du, 2 lambda_in nu - r_aux, u^2 - umax^2 + nu^2] (thesis (4.121)-(4.131)).
 /// `poison` makes the dynamics return NaN (failure injection); `nan_in_calls` makes the
 /// stage residual NaN on those call numbers.
 #[derive(Clone, Debug)]
