@@ -19,11 +19,12 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     let summary = sim.run(20.0)?;
 
+    // The record as CSV, SVG plots (states and controls by unit with their targets, the
+    // paths, ||F||, update times) and a summary with a diagnosis, all in `out/`.
     std::fs::create_dir_all(&out)?;
-    let csv = out.join("unicycles.csv");
-    std::fs::write(&csv, sim.record().to_csv())?;
-    // TODO(plots): write the SVG plots of the record with the reporting crate (denmpc-report)
-    // here once it is merged; until then the CSV holds every series.
+    let report = denmpc_report::Report::new(&sim).label("unicycles");
+    let files = report.write(&out)?;
+    print!("{}", report.diagnosis());
 
     let rec = sim.record();
     let series = |robot: &str, state: &str| rec.state(robot, state).unwrap_or_default();
@@ -49,7 +50,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         summary.final_f_norm,
         summary.recoveries
     );
-    println!("wrote {}", csv.display());
+    println!("wrote {} files into {}", files.len(), out.display());
     if !ok {
         return Err("the robots did not reach their targets apart".into());
     }
