@@ -211,7 +211,7 @@ pub fn central_indices(local: &LocalProblem, central: &Composition) -> Option<(V
         let Ok(Some(name)) = inner.name(h) else {
             continue;
         };
-        let Ok(ch) = central.handle(name) else {
+        let Some(ch) = central.find(name) else {
             continue;
         };
         let (a, b) = (inner.layout(h).ok()?, central.layout(ch).ok()?);
@@ -223,7 +223,7 @@ pub fn central_indices(local: &LocalProblem, central: &Composition) -> Option<(V
             }
         }
     }
-    let own = central.handle(local.name()).ok()?;
+    let own = central.find(local.name())?;
     let x = central.layout(own).ok()?.x.start;
     let d = local.dims().nw();
     let out: Vec<usize> = (0..d)

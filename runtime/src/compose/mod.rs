@@ -538,11 +538,17 @@ impl Composition {
 
     /// The component with this user-chosen name.
     pub fn handle(&self, name: &str) -> Result<Handle, ComposeError> {
+        self.find(name).ok_or_else(|| self.unknown_name(name))
+    }
+
+    /// The component with this user-chosen name, if any. Unlike [`Composition::handle`] it
+    /// builds no error (whose "did you mean" compares the name with every other): the lookup
+    /// for code that expects a miss, such as the duplicate check of every add.
+    pub fn find(&self, name: &str) -> Option<Handle> {
         self.order
             .iter()
             .copied()
             .find(|&h| self.entry(h).is_ok_and(|e| e.name.as_deref() == Some(name)))
-            .ok_or_else(|| self.unknown_name(name))
     }
 
     /// The agents a constraint (`[Some(a), None]`) or coupling (`[Some(i), Some(j)]`) is
@@ -813,7 +819,7 @@ impl Composition {
             .unwrap_or_else(|| info.default_params.to_vec());
         check_params(&who, info, &params)?;
         if let Some(n) = &options.name
-            && self.handle(n).is_ok()
+            && self.find(n).is_some()
         {
             return Err(ComposeError::DuplicateName(n.clone()));
         }
