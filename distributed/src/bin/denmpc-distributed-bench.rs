@@ -222,15 +222,28 @@ fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let what = args.first().map_or("all", String::as_str);
     let duration: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(2.0);
+    // `scale [seconds] [n,n,..]`: the swarm sizes (default 4, 8, 16, 32, 64).
+    let sizes: Vec<usize> = match args.get(2) {
+        Some(list) => match list.split(',').map(str::parse).collect() {
+            Ok(v) => v,
+            Err(_) => {
+                eprintln!(
+                    "denmpc-distributed-bench: sizes must be a comma-separated list, got {list}"
+                );
+                return std::process::ExitCode::FAILURE;
+            }
+        },
+        None => vec![4, 8, 16, 32, 64],
+    };
     let r = match what {
-        "scale" => scale(&[4, 8, 16, 32, 64], duration, 2.5),
+        "scale" => scale(&sizes, duration, 2.5),
         "effects" => effects(30.0),
         "equivalence" => equivalences(),
         "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
             .and_then(|()| effects(30.0))
             .and_then(|()| equivalences()),
         other => Err(format!(
-            "unknown target {other}: scale [seconds], effects, equivalence, all"
+            "unknown target {other}: scale [seconds] [n,n,..], effects, equivalence, all"
         )),
     };
     match r {

@@ -41,8 +41,10 @@
 //! [`LocalProblem`]'s structural methods; the [`Ocp`] methods copy and call.
 
 mod prediction;
+mod sample_cache;
 
 pub use prediction::{Prediction, PredictionError, Relaxation, Section};
+use sample_cache::SampleCache;
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -194,9 +196,19 @@ pub struct LocalProblem {
     published: Vec<(String, Vec<usize>)>,
     dims: OcpDims,
     full: Full,
+    /// The neighbours' states at recent evaluation times ([`sample_cache`]).
+    states_cache: SampleCache,
+    /// The neighbours' controls and the multipliers of the rows they own, likewise.
+    stage_cache: SampleCache,
     /// For the `&self` methods of [`Ocp`] (`project`, `initial_guess`).
     w_scratch: RefCell<Vec<f64>>,
 }
+
+/// Slots of the sample caches: the distinct evaluation times of one update are the horizon's
+/// nodes and the same shifted by the forward-difference step, `2 (N + 1)`; 64 covers
+/// `N <= 31`. With longer horizons the caches miss and every evaluation samples (as without
+/// them).
+const SAMPLE_SLOTS: usize = 64;
 
 impl fmt::Debug for LocalProblem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -286,6 +298,8 @@ impl LocalProblem {
             published: Vec::new(),
             dims: OcpDims::default(),
             full: Full::default(),
+            states_cache: SampleCache::default(),
+            stage_cache: SampleCache::default(),
             w_scratch: RefCell::new(Vec::new()),
         };
         p.replan();
@@ -338,12 +352,20 @@ impl LocalProblem {
     /// [`Prediction::receive`]). Does not allocate.
     pub fn prediction_mut(&mut self, name: &str) -> Option<&mut Prediction> {
         let k = self.neighbour_index(name)?;
+        self.forget_samples();
         Some(&mut self.neighbours[k].prediction)
     }
 
     /// The prediction of neighbour number `k` (join order), for loops without name lookups.
     pub fn prediction_at_mut(&mut self, k: usize) -> Option<&mut Prediction> {
+        self.forget_samples();
         self.neighbours.get_mut(k).map(|n| &mut n.prediction)
+    }
+
+    /// Empties the sample caches: a prediction may change.
+    fn forget_samples(&mut self) {
+        self.states_cache.clear();
+        self.stage_cache.clear();
     }
 
     /// Neighbour number `k`'s name.
@@ -735,6 +757,15 @@ impl LocalProblem {
         }
         f.aux_target.clear();
         f.aux_target.resize(d.nw(), f64::NAN);
+        let width_x = self.neighbours.iter().map(|n| n.x.len()).sum();
+        let width_w = self.neighbours.iter().map(|n| n.u.len()).sum::<usize>()
+            + self
+                .foreign
+                .iter()
+                .map(|r| r.eq.len() + r.aux.len())
+                .sum::<usize>();
+        self.states_cache.reset(SAMPLE_SLOTS, width_x);
+        self.stage_cache.reset(SAMPLE_SLOTS, width_w);
         let mut s = self.w_scratch.borrow_mut();
         s.clear();
         s.resize(d.nw(), 0.0);
@@ -750,9 +781,14 @@ impl LocalProblem {
     fn fill_states(&mut self, t: f64, x: &[f64]) {
         let f = &mut self.full;
         f.x[..self.nx].copy_from_slice(x);
+        let ranges = || self.neighbours.iter().map(|n| n.x.clone());
+        if self.states_cache.load(t, ranges(), &mut f.x) {
+            return;
+        }
         for n in &self.neighbours {
             n.prediction.sample_states(t, &mut f.x[n.x.clone()]);
         }
+        self.states_cache.store(t, ranges(), &f.x);
     }
 
     /// Local `w` into the composition's `w`; the neighbours' controls and the multipliers of
@@ -762,6 +798,16 @@ impl LocalProblem {
         for (&i, &v) in self.w_map.iter().zip(w) {
             f.w[i] = v;
         }
+        let ranges = || {
+            let foreign = self
+                .foreign
+                .iter()
+                .flat_map(|r| [r.eq.clone(), r.aux.clone()]);
+            self.neighbours.iter().map(|n| n.u.clone()).chain(foreign)
+        };
+        if self.stage_cache.load(t, ranges(), &mut f.w) {
+            return;
+        }
         for n in &self.neighbours {
             n.prediction.sample_controls(t, &mut f.w[n.u.clone()]);
         }
@@ -770,6 +816,7 @@ impl LocalProblem {
             p.sample_multipliers(t, r.column, &mut f.w[r.eq.clone()]);
             p.sample_multipliers(t, r.column + r.eq.len(), &mut f.w[r.aux.clone()]);
         }
+        self.stage_cache.store(t, ranges(), &f.w);
     }
 }
 
