@@ -1295,6 +1295,17 @@ impl ClosedLoop {
         &self.solver
     }
 
+    /// The state the solver received in the last step (the plant state after the hook).
+    pub fn measured(&self) -> &[f64] {
+        &self.x_meas
+    }
+
+    /// The composition and the solver, taking the loop apart (benchmarks replay updates on
+    /// them).
+    pub fn into_parts(self) -> (Composition, Solver) {
+        (self.composition, self.solver)
+    }
+
     /// The plant of an agent.
     pub fn plant(&self, agent: Handle) -> Option<&Plant> {
         self.plants

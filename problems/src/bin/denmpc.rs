@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc::solver::Shooting;
 use denmpc_problems::report::summary::{check_line, check_text, runs_text};
-use denmpc_problems::report::{bench, csv, plot};
+use denmpc_problems::report::{bench, csv, glue, plot};
 use denmpc_problems::scenarios::{self, Options, Scenario};
 
 // Counts allocations per thread so that the summaries can report allocations per update; it
@@ -392,6 +392,7 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
             }
             Target::Extra("scaling") => bench::scaling(&bench::SCALING_SIZES, repeat(3), 5.0),
             Target::Extra("event-cost") => bench::event_cost(repeat(30)),
+            Target::Extra("glue") => glue::glue(repeat(1)),
             Target::Extra(other) => Err(format!("no benchmark for `{other}`")),
         };
         match report {

@@ -1,4 +1,4 @@
-//! Benchmarks of `denmpc bench`: the update time of every scenario, and four targets of
+//! Benchmarks of `denmpc bench`: the update time of every scenario, and five targets of
 //! their own ([`EXTRA_TARGETS`]):
 //!
 //! - `formation-fixed-vs-modular`: thesis §7.5.1's problem as the fixed `ocp!` composition
@@ -10,6 +10,8 @@
 //! - `scaling`: n = 1, 2, 4, 8, 16, 32 RHMY agents with all-pairs collision avoidance and the
 //!   runtime-formation settings, then again with rtol 0 (every update runs all kmax GMRES
 //!   iterations); the growth exponent of the update time in the number of couplings;
+//! - `glue` ([`super::glue`]): kernel calls per update and the share of an update spent
+//!   outside the generated kernels, per scenario run;
 //! - `event-cost`: "add an agent with its input limits and two couplings" to a running 2-agent
 //!   loop (warm start, with and without the event refinement) against a cold restart.
 //!
@@ -35,7 +37,7 @@ use crate::scenarios::{Scenario, ScenarioError};
 use crate::terms::{CollisionAvoidancePair, InputLimitsAuxiliary, InputLimitsBarrier};
 
 /// The benchmark targets that are not scenarios: `(name, what it measures)`.
-pub const EXTRA_TARGETS: [(&str, &str); 4] = [
+pub const EXTRA_TARGETS: [(&str, &str); 5] = [
     (
         "formation-fixed-vs-modular",
         "§7.5.1 formation as the fixed ocp! composition and as the runtime composition, side by side; ratio modular/fixed",
@@ -47,6 +49,10 @@ pub const EXTRA_TARGETS: [(&str, &str); 4] = [
     (
         "scaling",
         "n = 1..32 RHMY agents, all-pairs collision avoidance, runtime-formation settings (and with rtol 0: always kmax GMRES iterations); growth exponent in the couplings",
+    ),
+    (
+        "glue",
+        "every scenario run and the 32-agent swarm: Ocp and kernel calls per update, one real update replayed against its calls through the composed functions and through the kernels alone; glue share = update / kernel time",
     ),
     (
         "event-cost",
@@ -681,6 +687,11 @@ fn full_updates(cl: &ClosedLoop, kmax: usize) -> (f64, usize) {
         .collect();
     let t = Timing::of(&times);
     (if t.count == 0 { f64::NAN } else { t.mean_us }, t.count)
+}
+
+/// The solver settings of the scaling benchmark (runtime-formation's).
+pub fn scaling_settings() -> Settings {
+    formation_tuning().settings(&Options::default())
 }
 
 /// The agent counts of the scaling benchmark.

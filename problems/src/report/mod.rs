@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod csv;
+pub mod glue;
 pub mod plot;
 pub mod summary;
 

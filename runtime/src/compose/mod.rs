@@ -36,11 +36,13 @@
 //! indices).
 
 mod error;
+mod kernels;
 mod layout;
 mod stage;
 
 pub(crate) use error::Suggest;
 pub use error::{ComposeError, Var, Who, WhoData, closest, edit_distance};
+pub use kernels::{KernelCalls, Kernels};
 pub use layout::{LayoutMap, LayoutSnapshot};
 pub use stage::Violation;
 

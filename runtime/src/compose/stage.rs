@@ -127,7 +127,14 @@ fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, 
 /// An agent's dynamics through the per-call slice interface (its range of `dx` zeroed first,
 /// in case a hand-written kernel leaves entries unwritten).
 #[inline(never)]
-fn generic_dynamics(e: &Entry, t: f64, x: &[f64], w: &[f64], params: &[f64], dx: &mut [f64]) {
+pub(super) fn generic_dynamics(
+    e: &Entry,
+    t: f64,
+    x: &[f64],
+    w: &[f64],
+    params: &[f64],
+    dx: &mut [f64],
+) {
     let at = Point {
         t,
         x: [&x[e.layout.x.clone()], &[]],
@@ -141,7 +148,7 @@ fn generic_dynamics(e: &Entry, t: f64, x: &[f64], w: &[f64], params: &[f64], dx:
 
 /// A component's `dV/dx` through the per-call slice interface, added into `lambda`.
 #[inline(never)]
-fn generic_final_gradient(
+pub(super) fn generic_final_gradient(
     e: &Entry,
     t: f64,
     x: &[f64],
@@ -174,7 +181,7 @@ fn generic_final_gradient(
 /// One component's part of [`Ocp::stage`] through the per-call slice interface: gather its
 /// inputs, residuals and inequality weights, the fused gradient kernel, scatter its outputs.
 #[inline(never)]
-fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
+pub(super) fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scratch) {
     let StageArgs {
         t,
         x,
