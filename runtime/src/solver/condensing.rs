@@ -91,6 +91,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
 ) {
     let (nx, nw, n) = (d.nx, d.nw, d.n);
     let half = n * nx;
+    let dtau = grid.dtau;
     let (xs, lams) = x.split_at_mut(half);
     let (zx, zl) = match z {
         Some(z) => {
@@ -100,60 +101,79 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
         None => (None, None),
     };
 
-    // Forward: states x_1..x_N.
-    for (l, w) in u.chunks_exact(nw).enumerate() {
-        let (done, rest) = xs.split_at_mut(l * nx);
-        let prev: &[f64] = if l == 0 { x0 } else { &done[(l - 1) * nx..] };
-        let next = &mut rest[..nx];
-        ocp.dynamics(grid.tau(l), prev, w, next);
-        for (n, p) in next.iter_mut().zip(prev) {
-            *n = p + grid.dtau * *n;
-        }
-        if let Some(zx) = zx {
-            for (ni, zi) in next.iter_mut().zip(&zx[l * nx..(l + 1) * nx]) {
-                *ni += zi;
+    // Forward: states x_1..x_N, each step in one pass (`x_{l+1} = (x_l + dtau f) + Z_x`,
+    // the same operations in the same order as two passes, so bit-identical).
+    {
+        let mut prev: &[f64] = x0;
+        let mut next_iter = xs.chunks_exact_mut(nx);
+        let mut zx_iter = zx.map(|z| z.chunks_exact(nx));
+        for (l, w) in u.chunks_exact(nw).enumerate() {
+            let Some(next) = next_iter.next() else {
+                break;
+            };
+            ocp.dynamics(grid.tau(l), prev, w, next);
+            match zx_iter.as_mut().and_then(Iterator::next) {
+                Some(zl) => {
+                    for ((ni, p), zi) in next.iter_mut().zip(prev).zip(zl) {
+                        *ni = p + dtau * *ni + zi;
+                    }
+                }
+                None => {
+                    for (ni, p) in next.iter_mut().zip(prev) {
+                        *ni = p + dtau * *ni;
+                    }
+                }
             }
+            prev = next;
         }
     }
 
     // Backward: lambda_N, then lambda_l from stage l for l = N-1..1 (stage 0 gives F_0 only).
-    {
-        let lam_n = &mut lams[(n - 1) * nx..];
-        ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], lam_n);
-        if let Some(zl) = zl {
-            for (li, zi) in lam_n.iter_mut().zip(&zl[(n - 1) * nx..]) {
-                *li += zi;
-            }
+    // Chunks are walked from the end: `lam_iter` yields lambda_N, lambda_{N-1}, .., lambda_1,
+    // `x_iter` x_{N-1}, .., x_1 (x_0 is the measurement).
+    let mut lam_iter = lams.chunks_exact_mut(nx).rev();
+    let mut zl_iter = zl.map(|z| z.chunks_exact(nx).rev());
+    let Some(lam_n) = lam_iter.next() else {
+        return;
+    };
+    ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], lam_n);
+    if let Some(zn) = zl_iter.as_mut().and_then(Iterator::next) {
+        for (li, zi) in lam_n.iter_mut().zip(zn) {
+            *li += zi;
         }
     }
-    for l in (0..n).rev() {
-        let w = &u[l * nw..(l + 1) * nw];
-        let xl: &[f64] = if l == 0 {
+    let mut lam_next: &[f64] = lam_n;
+    let mut x_iter = xs[..(n - 1) * nx].chunks_exact(nx).rev();
+    let mut za_iter = z_aux.map(|z| z.chunks_exact(nw).rev());
+    let stages = u.chunks_exact(nw).zip(f.chunks_exact_mut(nw)).enumerate().rev();
+    for (l, (w, fl)) in stages {
+        let xl = if l == 0 {
             x0
         } else {
-            &xs[(l - 1) * nx..l * nx]
+            x_iter.next().unwrap_or(x0)
         };
-        let (head, tail) = lams.split_at_mut(l * nx);
-        let lam_next = &tail[..nx];
-        ocp.stage(
-            grid.tau(l),
-            xl,
-            w,
-            z_aux.map(|z| &z[l * nw..(l + 1) * nw]),
-            lam_next,
-            scratch,
-            &mut f[l * nw..(l + 1) * nw],
-        );
+        let zal = za_iter.as_mut().and_then(Iterator::next);
+        ocp.stage(grid.tau(l), xl, w, zal, lam_next, scratch, fl);
         if l >= 1 {
-            let lam = &mut head[(l - 1) * nx..];
-            for ((li, next_i), s) in lam[..nx].iter_mut().zip(lam_next).zip(&*scratch) {
-                *li = next_i + grid.dtau * s;
-            }
-            if let Some(zl) = zl {
-                for (li, zi) in lam.iter_mut().zip(&zl[(l - 1) * nx..l * nx]) {
-                    *li += zi;
+            let Some(lam) = lam_iter.next() else {
+                break;
+            };
+            // `(lambda_{l+1} + dtau dH/dx) + Z_lambda` in one pass (bit-identical to two).
+            match zl_iter.as_mut().and_then(Iterator::next) {
+                Some(zll) => {
+                    for (((li, next_i), s), zi) in
+                        lam.iter_mut().zip(lam_next).zip(&*scratch).zip(zll)
+                    {
+                        *li = next_i + dtau * s + zi;
+                    }
+                }
+                None => {
+                    for ((li, next_i), s) in lam.iter_mut().zip(lam_next).zip(&*scratch) {
+                        *li = next_i + dtau * s;
+                    }
                 }
             }
+            lam_next = lam;
         }
     }
 }
