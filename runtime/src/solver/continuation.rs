@@ -416,6 +416,10 @@ pub(super) fn norm(a: &[f64]) -> f64 {
 
 /// `out` = the reduced part of `full` (`N nw` -> `N nr`).
 fn gather(d: Layout, full: &[f64], out: &mut [f64]) {
+    if d.nr == d.nw {
+        out.copy_from_slice(full);
+        return;
+    }
     for (o, f) in out.chunks_exact_mut(d.nr).zip(full.chunks_exact(d.nw)) {
         o.copy_from_slice(&f[..d.nr]);
     }
@@ -423,6 +427,10 @@ fn gather(d: Layout, full: &[f64], out: &mut [f64]) {
 
 /// The reduced part of `full` set from `reduced` (`N nr` -> `N nw`, aux entries kept).
 fn scatter(d: Layout, reduced: &[f64], full: &mut [f64]) {
+    if d.nr == d.nw {
+        full.copy_from_slice(reduced);
+        return;
+    }
     for (f, r) in full.chunks_exact_mut(d.nw).zip(reduced.chunks_exact(d.nr)) {
         f[..d.nr].copy_from_slice(r);
     }
@@ -444,6 +452,13 @@ fn gather_difference(d: Layout, a: &[f64], b: &[f64], out: &mut [f64]) {
 /// `us = u + h v` on the reduced entries (`v` reduced), the aux entries of `u` unchanged (they
 /// are the reference values of the condensing).
 fn displace(d: Layout, u: &[f64], h: f64, v: &[f64], us: &mut [f64]) {
+    if d.nr == d.nw {
+        // No aux entries: one flat pass (stage-wise loops of a few entries cost ~4x more).
+        for ((s, ui), vi) in us.iter_mut().zip(u).zip(v) {
+            *s = ui + h * vi;
+        }
+        return;
+    }
     for ((s, ul), vl) in us
         .chunks_exact_mut(d.nw)
         .zip(u.chunks_exact(d.nw))
@@ -932,8 +947,10 @@ impl Solver {
         } = &mut self.work;
         let condensed = d.nr < d.nw;
         z.iter_mut().for_each(|e| *e *= c);
-        for (a, f) in za.iter_mut().zip(f0.iter()) {
-            *a = c * f;
+        if condensed {
+            for (a, f) in za.iter_mut().zip(f0.iter()) {
+                *a = c * f;
+            }
         }
         let zx = multiple.then_some(&z[..]);
         let za = condensed.then_some(&za[..]);
