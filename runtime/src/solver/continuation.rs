@@ -386,9 +386,10 @@ impl Work {
     }
 
     pub(super) fn solution_is_finite(&self) -> bool {
+        // Without early exit (the common case is all finite), so that it vectorises.
         [&self.u, &self.udot, &self.x]
             .iter()
-            .all(|v| v.iter().all(|e| e.is_finite()))
+            .all(|v| !v.iter().fold(false, |bad, e| bad | !e.is_finite()))
     }
 }
 
@@ -1019,8 +1020,11 @@ impl Solver {
         for (ui, vi) in w.u.iter_mut().zip(w.udot.iter()) {
             *ui += dt * vi;
         }
-        for wl in w.u.chunks_exact_mut(self.layout.nw) {
-            ocp.project(wl);
+        // `Ocp::project` only acts on aux variables; without them it is a no-op per stage.
+        if self.layout.nr < self.layout.nw {
+            for wl in w.u.chunks_exact_mut(self.layout.nw) {
+                ocp.project(wl);
+            }
         }
     }
 
