@@ -74,9 +74,12 @@ struct BenchArgs {
     #[arg(long)]
     json: bool,
     /// Repetitions; rows report medians [default: 1 for scenarios, 30 for
-    /// formation-fixed-vs-modular and event-cost, 3 for scaling].
+    /// formation-fixed-vs-modular and event-cost, 3 for scaling, 200 replays for glue].
     #[arg(long, value_name = "R", value_parser = parse_repeat, allow_negative_numbers = true)]
     repeat: Option<u64>,
+    /// glue only: the runs of this scenario id alone (`scaling` for the 32-agent swarm).
+    #[arg(long, value_name = "ID")]
+    only: Option<String>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -392,7 +395,7 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
             }
             Target::Extra("scaling") => bench::scaling(&bench::SCALING_SIZES, repeat(3), 5.0),
             Target::Extra("event-cost") => bench::event_cost(repeat(30)),
-            Target::Extra("glue") => glue::glue(repeat(1)),
+            Target::Extra("glue") => glue::glue(repeat(200), args.only.as_deref()),
             Target::Extra(other) => Err(format!("no benchmark for `{other}`")),
         };
         match report {

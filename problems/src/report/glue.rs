@@ -13,9 +13,16 @@
 //!
 //! The glue share is update time / kernel time of the same calls (medians over the
 //! repetitions), split into the solver's part (update / composed calls) and the composition's
-//! (composed calls / kernels). The three drivers are `#[inline(never)]` so that callgrind with
-//! `--toggle-collect='*glue::timed_update*'` (or `*glue::kernel_pass*`) counts their
-//! instructions alone, deterministically.
+//! (composed calls / kernels). The three drivers are `#[inline(never)]` so that callgrind
+//! counts their instructions alone, deterministically (every replay is the same update):
+//!
+//! ```sh
+//! valgrind --tool=callgrind --toggle-collect='*glue::timed_update*' \
+//!     target/release/denmpc bench glue --only benchmark-physical --repeat 4
+//! ```
+//!
+//! gives `4 x (runs of the scenario)` updates (`--toggle-collect='*glue::kernel_pass*'`: their
+//! kernels; the swarm, `--only scaling`, replays `ceil(R / 4)` times per run).
 
 use std::cell::Cell;
 use std::hint::black_box;
@@ -151,16 +158,14 @@ impl Outputs {
     }
 }
 
-/// One update from a clone of `snapshot` on the bare composition: its wall time (the clone
-/// is outside the timed part).
+/// One update of `s` (a fresh clone of the snapshot) on the bare composition: its wall time.
 #[inline(never)]
 pub fn timed_update(
-    snapshot: &Solver,
+    s: &mut Solver,
     ocp: &mut Composition,
     t: f64,
     x0: &[f64],
 ) -> (Duration, Option<usize>) {
-    let mut s = snapshot.clone();
     let start = Instant::now();
     let r = s.update(ocp, t, x0);
     let elapsed = start.elapsed();
@@ -323,7 +328,8 @@ fn measure(scenario: &str, run: &str, s: Sample, reps: usize) -> Result<Measured
     let mut out = Outputs::new(dims);
     let (mut tu, mut to, mut tk) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..reps {
-        let (d, it) = timed_update(&snapshot, &mut composition, t, &x0);
+        let mut s = snapshot.clone();
+        let (d, it) = timed_update(&mut s, &mut composition, t, &x0);
         if it != Some(gmres_iterations) {
             return Err("a timed replay differed from the logged update".to_owned());
         }
@@ -382,13 +388,17 @@ fn measure(scenario: &str, run: &str, s: Sample, reps: usize) -> Result<Measured
 /// The header of the note table of [`glue`].
 const HEADER: &str = "| scenario | run | N | kmax | GMRES it. | Ocp calls dyn / stage / final | sweeps | C++ 2 kmax | kernel calls | update p50 | composed calls p50 | kernels p50 | ns / kernel call | glue share | solver part | composition part |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|";
 
-/// Replays per sample (times `repeat`).
-const REPS: usize = 200;
-
-/// The glue benchmark over every scenario run and the 32-agent swarm (`reps = 200 repeat`
-/// interleaved repetitions each).
-pub fn glue(repeat: usize) -> Result<BenchReport, String> {
-    let reps = REPS * repeat.max(1);
+/// The glue benchmark over every scenario run and the 32-agent swarm (`reps` interleaved
+/// repetitions each, a quarter of them for the swarm), or over the runs of scenario `only`
+/// (`scaling`: the swarm).
+pub fn glue(reps: usize, only: Option<&str>) -> Result<BenchReport, String> {
+    let reps = reps.max(1);
+    if let Some(id) = only
+        && id != "scaling"
+        && scenarios::find(id).is_none()
+    {
+        return Err(format!("glue: unknown scenario `{id}`"));
+    }
     let mut report = BenchReport::default();
     let mut lines = Vec::new();
     let mut push = |m: Measured| {
@@ -396,6 +406,9 @@ pub fn glue(repeat: usize) -> Result<BenchReport, String> {
         report.rows.push(m.row);
     };
     for sc in scenarios::all() {
+        if only.is_some_and(|id| id != sc.id) {
+            continue;
+        }
         eprintln!("[bench] glue: {}", sc.id);
         let p = (sc.build)(&Options::default())
             .map_err(|e: ScenarioError| format!("{}: {e}", sc.id))?;
@@ -406,8 +419,11 @@ pub fn glue(repeat: usize) -> Result<BenchReport, String> {
             push(measure(sc.id, run.label, s, reps).map_err(|e| format!("{}: {e}", sc.id))?);
         }
     }
-    eprintln!("[bench] glue: scaling n = 32");
     let settings = super::bench::scaling_settings();
+    let swarm = only.is_none_or(|id| id == "scaling");
+    if swarm {
+        eprintln!("[bench] glue: scaling n = 32");
+    }
     for (label, settings) in [
         ("n=32", settings),
         (
@@ -418,6 +434,9 @@ pub fn glue(repeat: usize) -> Result<BenchReport, String> {
             },
         ),
     ] {
+        if !swarm {
+            break;
+        }
         let cl = super::bench::swarm(32, settings).map_err(|e| format!("scaling: {e}"))?;
         let s = sample(cl, 2.0, 0.5).map_err(|e| format!("scaling {label}: {e}"))?;
         push(measure("scaling", label, s, reps.div_ceil(4))?);

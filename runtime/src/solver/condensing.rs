@@ -145,7 +145,11 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
     let mut lam_next: &[f64] = lam_n;
     let mut x_iter = xs[..(n - 1) * nx].chunks_exact(nx).rev();
     let mut za_iter = z_aux.map(|z| z.chunks_exact(nw).rev());
-    let stages = u.chunks_exact(nw).zip(f.chunks_exact_mut(nw)).enumerate().rev();
+    let stages = u
+        .chunks_exact(nw)
+        .zip(f.chunks_exact_mut(nw))
+        .enumerate()
+        .rev();
     for (l, (w, fl)) in stages {
         let xl = if l == 0 {
             x0
