@@ -59,6 +59,17 @@ impl Partial {
     }
 }
 
+/// An adjoint in the reverse sweep as `c * node`: the constant factors of the local partials
+/// (the 2 of `d(a^2)/da`, the signs of subtractions, the 1/2 of a square root) multiply `c`
+/// instead of every term they reach, and are applied once, where the adjoint of a variable is
+/// read (or where two terms of different coefficients meet). So `d/da (a^2 + b)^2` is
+/// `4 * (a * (a^2 + b))`, not `2 * (2 * a) * ...` in every term of a sum.
+#[derive(Clone, Copy, Debug)]
+struct Scaled {
+    c: f64,
+    node: Id,
+}
+
 impl Graph {
     /// `sign * (g * factor) / divisor`.
     fn apply_partial(&mut self, g: Id, p: Partial) -> Id {
@@ -197,34 +208,139 @@ impl Graph {
         );
         let nodes = self.reachable(outputs);
         let active = self.active_set(&nodes, wrt);
-        let mut adjoint: HashMap<Id, Id> = HashMap::new();
+        let mut adjoint: HashMap<Id, Scaled> = HashMap::new();
         for (&out, &cot) in outputs.iter().zip(cotangents) {
-            self.accumulate(&mut adjoint, out, cot);
+            let seed = self.split(cot);
+            self.accumulate(&mut adjoint, out, seed);
         }
         for &id in nodes.iter().rev() {
             if active.get(&id) != Some(&true) || matches!(self.node(id), Node::Var(_)) {
                 continue;
             }
             let Some(&g) = adjoint.get(&id) else { continue };
-            if self.is_const(g, 0.0) {
+            if g.c == 0.0 || self.is_const(g.node, 0.0) {
                 continue;
             }
             for (child, p) in self.partials(id).into_iter().flatten() {
                 if active.get(&child) == Some(&true) {
-                    let contribution = self.apply_partial(g, p);
+                    let contribution = self.apply_scaled(g, p);
                     self.accumulate(&mut adjoint, child, contribution);
                 }
             }
         }
         let zero = self.constant(0.0);
         wrt.iter()
-            .map(|v| adjoint.get(v).copied().unwrap_or(zero))
+            .map(|v| match adjoint.get(v) {
+                Some(&s) => self.materialise(s),
+                None => zero,
+            })
             .collect()
     }
 
-    fn accumulate(&mut self, adjoint: &mut HashMap<Id, Id>, id: Id, contribution: Id) {
+    /// Splits the constant factors and the sign off `id`: `c * t` and `-t` give `(c, t)` and
+    /// `(-1, t)`, a constant `k` gives `(k, 1)`.
+    fn split(&mut self, id: Id) -> Scaled {
+        let (mut c, mut node) = (1.0, id);
+        loop {
+            match self.node(node) {
+                Node::Neg(t) => {
+                    c = -c;
+                    node = t;
+                }
+                Node::Mul(a, t) if self.as_const(a).is_some() => {
+                    c *= self.as_const(a).unwrap_or(1.0);
+                    node = t;
+                }
+                Node::Const(k) if k.get() != 1.0 => {
+                    c *= k.get();
+                    node = self.constant(1.0);
+                }
+                _ => break,
+            }
+        }
+        if c.is_finite() {
+            Scaled { c, node }
+        } else {
+            Scaled { c: 1.0, node: id }
+        }
+    }
+
+    /// `c * s`, split; multiplied out if `c` times the split coefficient is out of range.
+    fn times(&mut self, c: f64, s: Id) -> Scaled {
+        let rest = self.split(s);
+        let cc = c * rest.c;
+        if cc.is_finite() {
+            Scaled { c: cc, node: rest.node }
+        } else {
+            let node = self.materialise(Scaled { c, node: s });
+            Scaled { c: 1.0, node }
+        }
+    }
+
+    /// `c * node` as one node.
+    fn materialise(&mut self, s: Scaled) -> Id {
+        if s.c == 1.0 {
+            return s.node;
+        }
+        let c = self.constant(s.c);
+        self.mul(c, s.node)
+    }
+
+    /// [`Graph::apply_partial`] on a scaled adjoint: the partial's constant factor and sign
+    /// multiply the coefficient, only the rest of it becomes nodes.
+    fn apply_scaled(&mut self, g: Scaled, p: Partial) -> Scaled {
+        let mut c = g.c;
+        let mut r = g.node;
+        if let Some(f) = p.factor {
+            let f = self.split(f);
+            c *= f.c;
+            r = self.mul(r, f.node);
+        }
+        if let Some(d) = p.divisor {
+            r = if p.safe {
+                self.safe_div(r, d)
+            } else {
+                self.div(r, d)
+            };
+        }
+        if p.negate {
+            c = -c;
+        }
+        let rest = self.split(r);
+        let c = c * rest.c;
+        if c.is_finite() {
+            Scaled { c, node: rest.node }
+        } else {
+            // Out of range as a coefficient: keep the product in the graph.
+            let m = self.materialise(g);
+            let v = self.apply_partial(m, p);
+            Scaled { c: 1.0, node: v }
+        }
+    }
+
+    /// Adds `contribution` to the adjoint of `id`. Terms with equal (or opposite) coefficients
+    /// add (or subtract) under the common coefficient; others are multiplied out first.
+    fn accumulate(&mut self, adjoint: &mut HashMap<Id, Scaled>, id: Id, contribution: Scaled) {
         let sum = match adjoint.get(&id) {
-            Some(&prev) => self.add(prev, contribution),
+            Some(&prev) if prev.c == contribution.c => {
+                let s = self.add(prev.node, contribution.node);
+                self.times(prev.c, s)
+            }
+            // Opposite signs: under the positive coefficient, so that a sum which starts with
+            // a negative term does not end in a negation.
+            Some(&prev) if prev.c == -contribution.c && prev.c > 0.0 => {
+                let s = self.sub(prev.node, contribution.node);
+                self.times(prev.c, s)
+            }
+            Some(&prev) if prev.c == -contribution.c => {
+                let s = self.sub(contribution.node, prev.node);
+                self.times(contribution.c, s)
+            }
+            Some(&prev) => {
+                let (a, b) = (self.materialise(prev), self.materialise(contribution));
+                let s = self.add(a, b);
+                self.split(s)
+            }
             None => contribution,
         };
         adjoint.insert(id, sum);

@@ -366,6 +366,17 @@ fn const_ident(prefix: &str, name: &str) -> Option<proc_macro2::Ident> {
     .ok()
 }
 
+/// Operation counts of every function `expand` generates for `model` (the atomic functions of
+/// Table 7.1, then the fused kernels), by name, in emission order.
+pub fn op_counts(mut model: Model) -> Vec<(String, denmpc_codegen::OpCounts)> {
+    let (atomic, fused, _) = functions(&mut model);
+    atomic
+        .iter()
+        .chain(&fused)
+        .map(|f| (f.name.clone(), model.graph.op_counts(f)))
+        .collect()
+}
+
 /// Expands a checked model into items.
 pub fn expand(mut model: Model) -> TokenStream {
     let (atomic, fused, has_final_gradient) = functions(&mut model);
