@@ -270,7 +270,10 @@ impl Graph {
         let rest = self.split(s);
         let cc = c * rest.c;
         if cc.is_finite() {
-            Scaled { c: cc, node: rest.node }
+            Scaled {
+                c: cc,
+                node: rest.node,
+            }
         } else {
             let node = self.materialise(Scaled { c, node: s });
             Scaled { c: 1.0, node }

@@ -26,7 +26,14 @@ fn main() {
         });
         for item in file.items {
             let syn::Item::Macro(m) = item else { continue };
-            let kind = match m.mac.path.segments.last().map(|s| s.ident.to_string()).as_deref() {
+            let kind = match m
+                .mac
+                .path
+                .segments
+                .last()
+                .map(|s| s.ident.to_string())
+                .as_deref()
+            {
                 Some("agent") => Kind::Agent,
                 Some("constraint") => Kind::Constraint,
                 Some("coupling") => Kind::Coupling,
