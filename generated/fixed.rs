@@ -348,33 +348,46 @@ impl FormationFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         lambda.fill(0.0);
-        <Rhmy as ::denmpc::fixed::FixedAgent>::final_gradient(
-            t,
-            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
-            arr::<
-                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
-            >(&self.params, Self::P_A)?,
-            arr_mut::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(lambda, Self::X_A)?,
-        );
-        <Rhmy as ::denmpc::fixed::FixedAgent>::final_gradient(
-            t,
-            arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
-            arr::<
-                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
-            >(&self.params, Self::P_B)?,
-            arr_mut::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(lambda, Self::X_B)?,
-        );
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_A)?;
+            let x0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?;
+            <Rhmy as ::denmpc::fixed::FixedAgent>::final_gradient(
+                t,
+                x0,
+                p,
+                arr_mut::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda, Self::X_A)?,
+            );
+        }
+        {
+            let p = arr::<
+                { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_B)?;
+            let x0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?;
+            <Rhmy as ::denmpc::fixed::FixedAgent>::final_gradient(
+                t,
+                x0,
+                p,
+                arr_mut::<
+                    { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda, Self::X_B)?,
+            );
+        }
+        {
+            let p = arr::<
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_A, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0);
             let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
-                &x0,
-                arr::<
-                    { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
-                >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?,
+                x0,
+                p,
                 &mut gx0,
             );
             ::denmpc::fixed::scatter(
@@ -385,16 +398,17 @@ impl FormationFixed {
             );
         }
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_B, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0);
             let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
-                &x0,
-                arr::<
-                    { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
-                >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?,
+                x0,
+                p,
                 &mut gx0,
             );
             ::denmpc::fixed::scatter(
@@ -405,21 +419,22 @@ impl FormationFixed {
             );
         }
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
+            >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_A, &Self::BIND_X_FORMATION_DISTANCE_A_B_0);
-            let x1 = ::denmpc::fixed::gather::<
+            let x1 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_B, &Self::BIND_X_FORMATION_DISTANCE_A_B_1);
             let mut gx0 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I];
             let mut gx1 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J];
             <FormationDistance as ::denmpc::fixed::FixedCoupling>::final_gradient(
                 t,
-                &x0,
-                &x1,
-                arr::<
-                    { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
-                >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?,
+                x0,
+                x1,
+                p,
                 &mut gx0,
                 &mut gx1,
             );
@@ -455,17 +470,15 @@ impl FormationFixed {
             let p = arr::<
                 { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_A)?;
-            let (xs, us) = (
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?,
-            );
+            let x0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?;
+            let u0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?;
             let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
             let mut weight = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
             <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -475,23 +488,21 @@ impl FormationFixed {
             >(residual, Self::EQ_A)?
                 .copy_from_slice(&ceq);
             if <Rhmy as ::denmpc::fixed::FixedAgent>::NIN > 0 {
+                let aux = Self::AUX_A;
                 ::denmpc::fixed::inequalities(
                     &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
-                    w.get(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
-                    ::denmpc::fixed::window(
-                        aux_target,
-                        Self::AUX_A..Self::AUX_A + Self::NAUX_A,
-                    )?,
+                    w.get(aux..aux + Self::NAUX_A)?,
+                    ::denmpc::fixed::window(aux_target, aux..aux + Self::NAUX_A)?,
                     &mut weight,
-                    residual.get_mut(Self::AUX_A..Self::AUX_A + Self::NAUX_A)?,
+                    residual.get_mut(aux..aux + Self::NAUX_A)?,
                 );
             }
             <Rhmy as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
@@ -510,17 +521,15 @@ impl FormationFixed {
             let p = arr::<
                 { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_B)?;
-            let (xs, us) = (
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?,
-            );
+            let x0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?;
+            let u0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?;
             let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
             let mut weight = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
             <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -530,23 +539,21 @@ impl FormationFixed {
             >(residual, Self::EQ_B)?
                 .copy_from_slice(&ceq);
             if <Rhmy as ::denmpc::fixed::FixedAgent>::NIN > 0 {
+                let aux = Self::AUX_B;
                 ::denmpc::fixed::inequalities(
                     &<Rhmy as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
-                    w.get(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
-                    ::denmpc::fixed::window(
-                        aux_target,
-                        Self::AUX_B..Self::AUX_B + Self::NAUX_B,
-                    )?,
+                    w.get(aux..aux + Self::NAUX_B)?,
+                    ::denmpc::fixed::window(aux_target, aux..aux + Self::NAUX_B)?,
                     &mut weight,
-                    residual.get_mut(Self::AUX_B..Self::AUX_B + Self::NAUX_B)?,
+                    residual.get_mut(aux..aux + Self::NAUX_B)?,
                 );
             }
             <Rhmy as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <Rhmy as ::denmpc::fixed::FixedAgent>::NX },
@@ -565,10 +572,10 @@ impl FormationFixed {
             let p = arr::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_A, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_A, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_A_0);
             let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
@@ -576,8 +583,8 @@ impl FormationFixed {
             let mut weight = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -587,34 +594,26 @@ impl FormationFixed {
             >(residual, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_A)?
                 .copy_from_slice(&ceq);
             if <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
+                let aux = Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A;
                 ::denmpc::fixed::inequalities(
                     &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
-                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
-                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
+                        aux..aux + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
                     )?,
                     &mut weight,
-                    residual
-                        .get_mut(
-                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_A
-                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A,
-                        )?,
+                    residual.get_mut(aux..aux + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_A)?,
                 );
             }
             let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
             let mut gu0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ },
@@ -640,10 +639,10 @@ impl FormationFixed {
             let p = arr::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_B, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_B, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_B_0);
             let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
@@ -651,8 +650,8 @@ impl FormationFixed {
             let mut weight = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -662,34 +661,26 @@ impl FormationFixed {
             >(residual, Self::EQ_INPUT_LIMITS_AUXILIARY_ON_B)?
                 .copy_from_slice(&ceq);
             if <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
+                let aux = Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B;
                 ::denmpc::fixed::inequalities(
                     &<InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
-                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
-                            + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
+                        aux..aux + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
                     )?,
                     &mut weight,
-                    residual
-                        .get_mut(
-                            Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B..Self::AUX_INPUT_LIMITS_AUXILIARY_ON_B
-                                + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B,
-                        )?,
+                    residual.get_mut(aux..aux + Self::NAUX_INPUT_LIMITS_AUXILIARY_ON_B)?,
                 );
             }
             let mut gx0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX];
             let mut gu0 = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ },
@@ -715,16 +706,16 @@ impl FormationFixed {
             let p = arr::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_A, &Self::BIND_X_FORMATION_DISTANCE_A_B_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_A, &Self::BIND_U_FORMATION_DISTANCE_A_B_0);
-            let x1 = ::denmpc::fixed::gather::<
+            let x1 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_B, &Self::BIND_X_FORMATION_DISTANCE_A_B_1);
-            let u1 = ::denmpc::fixed::gather::<
+            let u1 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_B, &Self::BIND_U_FORMATION_DISTANCE_A_B_1);
             let mut ceq = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ];
@@ -732,10 +723,10 @@ impl FormationFixed {
             let mut weight = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN];
             <FormationDistance as ::denmpc::fixed::FixedCoupling>::residuals(
                 t,
-                &x0,
-                &u0,
-                &x1,
-                &u1,
+                x0,
+                u0,
+                x1,
+                u1,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -745,26 +736,18 @@ impl FormationFixed {
             >(residual, Self::EQ_FORMATION_DISTANCE_A_B)?
                 .copy_from_slice(&ceq);
             if <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN > 0 {
+                let aux = Self::AUX_FORMATION_DISTANCE_A_B;
                 ::denmpc::fixed::inequalities(
                     &<FormationDistance as ::denmpc::fixed::FixedCoupling>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
-                                + Self::NAUX_FORMATION_DISTANCE_A_B,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_FORMATION_DISTANCE_A_B)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
-                            + Self::NAUX_FORMATION_DISTANCE_A_B,
+                        aux..aux + Self::NAUX_FORMATION_DISTANCE_A_B,
                     )?,
                     &mut weight,
-                    residual
-                        .get_mut(
-                            Self::AUX_FORMATION_DISTANCE_A_B..Self::AUX_FORMATION_DISTANCE_A_B
-                                + Self::NAUX_FORMATION_DISTANCE_A_B,
-                        )?,
+                    residual.get_mut(aux..aux + Self::NAUX_FORMATION_DISTANCE_A_B)?,
                 );
             }
             let mut gx0 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I];
@@ -773,10 +756,10 @@ impl FormationFixed {
             let mut gu1 = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J];
             <FormationDistance as ::denmpc::fixed::FixedCoupling>::stage_gradient(
                 t,
-                &x0,
-                &u0,
-                &x1,
-                &u1,
+                x0,
+                u0,
+                x1,
+                u1,
                 p,
                 arr::<
                     { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ },
@@ -825,12 +808,14 @@ impl FormationFixed {
             let p = arr::<
                 { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_A)?;
+            let x0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?;
+            let u0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?;
             let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
             <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_A)?,
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_A)?,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -846,12 +831,14 @@ impl FormationFixed {
             let p = arr::<
                 { <Rhmy as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_B)?;
+            let x0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?;
+            let u0 = arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?;
             let mut ceq = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Rhmy as ::denmpc::fixed::FixedAgent>::NIN];
             <Rhmy as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_B)?,
-                arr::<{ <Rhmy as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_B)?,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -867,18 +854,18 @@ impl FormationFixed {
             let p = arr::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_A)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_A, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_A_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_A, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_A_0);
             let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
             let mut cin = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -898,18 +885,18 @@ impl FormationFixed {
             let p = arr::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_AUXILIARY_ON_B)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_B, &Self::BIND_X_INPUT_LIMITS_AUXILIARY_ON_B_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_B, &Self::BIND_U_INPUT_LIMITS_AUXILIARY_ON_B_0);
             let mut ceq = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NEQ];
             let mut cin = [0.0; <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsAuxiliary as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -929,26 +916,26 @@ impl FormationFixed {
             let p = arr::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_FORMATION_DISTANCE_A_B)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_A, &Self::BIND_X_FORMATION_DISTANCE_A_B_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_A, &Self::BIND_U_FORMATION_DISTANCE_A_B_0);
-            let x1 = ::denmpc::fixed::gather::<
+            let x1 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_B, &Self::BIND_X_FORMATION_DISTANCE_A_B_1);
-            let u1 = ::denmpc::fixed::gather::<
+            let u1 = &::denmpc::fixed::gather::<
                 { <FormationDistance as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_B, &Self::BIND_U_FORMATION_DISTANCE_A_B_1);
             let mut ceq = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NEQ];
             let mut cin = [0.0; <FormationDistance as ::denmpc::fixed::FixedCoupling>::NIN];
             <FormationDistance as ::denmpc::fixed::FixedCoupling>::residuals(
                 t,
-                &x0,
-                &u0,
-                &x1,
-                &u1,
+                x0,
+                u0,
+                x1,
+                u1,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -1517,37 +1504,50 @@ impl CooperativeFixed {
     ) -> ::core::option::Option<()> {
         use ::denmpc::fixed::{arr, arr_mut};
         lambda.fill(0.0);
-        <Hmdv as ::denmpc::fixed::FixedAgent>::final_gradient(
-            t,
-            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
-            arr::<
-                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
-            >(&self.params, Self::P_MUAV)?,
-            arr_mut::<
-                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
-            >(lambda, Self::X_MUAV)?,
-        );
-        <Hmdv as ::denmpc::fixed::FixedAgent>::final_gradient(
-            t,
-            arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_ARDRONE)?,
-            arr::<
-                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
-            >(&self.params, Self::P_ARDRONE)?,
-            arr_mut::<
-                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
-            >(lambda, Self::X_ARDRONE)?,
-        );
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_MUAV)?;
+            let x0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(x, Self::X_MUAV)?;
+            <Hmdv as ::denmpc::fixed::FixedAgent>::final_gradient(
+                t,
+                x0,
+                p,
+                arr_mut::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda, Self::X_MUAV)?,
+            );
+        }
+        {
+            let p = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
+            >(&self.params, Self::P_ARDRONE)?;
+            let x0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(x, Self::X_ARDRONE)?;
+            <Hmdv as ::denmpc::fixed::FixedAgent>::final_gradient(
+                t,
+                x0,
+                p,
+                arr_mut::<
+                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+                >(lambda, Self::X_ARDRONE)?,
+            );
+        }
+        {
+            let p = arr::<
+                { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
+            >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
             let mut gx0 = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX];
             <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
-                &x0,
-                arr::<
-                    { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
-                >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?,
+                x0,
+                p,
                 &mut gx0,
             );
             ::denmpc::fixed::scatter(
@@ -1558,16 +1558,17 @@ impl CooperativeFixed {
             );
         }
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
             let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
-                &x0,
-                arr::<
-                    { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
-                >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?,
+                x0,
+                p,
                 &mut gx0,
             );
             ::denmpc::fixed::scatter(
@@ -1578,16 +1579,17 @@ impl CooperativeFixed {
             );
         }
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
+            >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
             let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::final_gradient(
                 t,
-                &x0,
-                arr::<
-                    { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
-                >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
+                x0,
+                p,
                 &mut gx0,
             );
             ::denmpc::fixed::scatter(
@@ -1598,21 +1600,22 @@ impl CooperativeFixed {
             );
         }
         {
-            let x0 = ::denmpc::fixed::gather::<
+            let p = arr::<
+                { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
+            >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
+            let x0 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
-            let x1 = ::denmpc::fixed::gather::<
+            let x1 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
             let mut gx0 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I];
             let mut gx1 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J];
             <CameraFacing as ::denmpc::fixed::FixedCoupling>::final_gradient(
                 t,
-                &x0,
-                &x1,
-                arr::<
-                    { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
-                >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?,
+                x0,
+                x1,
+                p,
                 &mut gx0,
                 &mut gx1,
             );
@@ -1648,17 +1651,19 @@ impl CooperativeFixed {
             let p = arr::<
                 { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_MUAV)?;
-            let (xs, us) = (
-                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
-                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_MUAV)?,
-            );
+            let x0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(x, Self::X_MUAV)?;
+            let u0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+            >(w, Self::U_MUAV)?;
             let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
             let mut weight = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
             <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -1668,23 +1673,21 @@ impl CooperativeFixed {
             >(residual, Self::EQ_MUAV)?
                 .copy_from_slice(&ceq);
             if <Hmdv as ::denmpc::fixed::FixedAgent>::NIN > 0 {
+                let aux = Self::AUX_MUAV;
                 ::denmpc::fixed::inequalities(
                     &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
-                    w.get(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
-                    ::denmpc::fixed::window(
-                        aux_target,
-                        Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV,
-                    )?,
+                    w.get(aux..aux + Self::NAUX_MUAV)?,
+                    ::denmpc::fixed::window(aux_target, aux..aux + Self::NAUX_MUAV)?,
                     &mut weight,
-                    residual.get_mut(Self::AUX_MUAV..Self::AUX_MUAV + Self::NAUX_MUAV)?,
+                    residual.get_mut(aux..aux + Self::NAUX_MUAV)?,
                 );
             }
             <Hmdv as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
@@ -1703,19 +1706,19 @@ impl CooperativeFixed {
             let p = arr::<
                 { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_ARDRONE)?;
-            let (xs, us) = (
-                arr::<
-                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
-                >(x, Self::X_ARDRONE)?,
-                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_ARDRONE)?,
-            );
+            let x0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(x, Self::X_ARDRONE)?;
+            let u0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+            >(w, Self::U_ARDRONE)?;
             let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
             let mut weight = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
             <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -1725,26 +1728,21 @@ impl CooperativeFixed {
             >(residual, Self::EQ_ARDRONE)?
                 .copy_from_slice(&ceq);
             if <Hmdv as ::denmpc::fixed::FixedAgent>::NIN > 0 {
+                let aux = Self::AUX_ARDRONE;
                 ::denmpc::fixed::inequalities(
                     &<Hmdv as ::denmpc::fixed::FixedAgent>::INFO,
                     p,
                     &cin,
-                    w.get(Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE)?,
-                    ::denmpc::fixed::window(
-                        aux_target,
-                        Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE,
-                    )?,
+                    w.get(aux..aux + Self::NAUX_ARDRONE)?,
+                    ::denmpc::fixed::window(aux_target, aux..aux + Self::NAUX_ARDRONE)?,
                     &mut weight,
-                    residual
-                        .get_mut(
-                            Self::AUX_ARDRONE..Self::AUX_ARDRONE + Self::NAUX_ARDRONE,
-                        )?,
+                    residual.get_mut(aux..aux + Self::NAUX_ARDRONE)?,
                 );
             }
             <Hmdv as ::denmpc::fixed::FixedAgent>::stage_gradient(
                 t,
-                xs,
-                us,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
@@ -1765,10 +1763,10 @@ impl CooperativeFixed {
             let p = arr::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0);
             let mut ceq = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ];
@@ -1776,8 +1774,8 @@ impl CooperativeFixed {
             let mut weight = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN];
             <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -1787,34 +1785,27 @@ impl CooperativeFixed {
             >(residual, Self::EQ_END_EFFECTOR_TRACKING_ON_MUAV)?
                 .copy_from_slice(&ceq);
             if <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
+                let aux = Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV;
                 ::denmpc::fixed::inequalities(
                     &<EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
-                                + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
-                            + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
+                        aux..aux + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
                     )?,
                     &mut weight,
                     residual
-                        .get_mut(
-                            Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV..Self::AUX_END_EFFECTOR_TRACKING_ON_MUAV
-                                + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV,
-                        )?,
+                        .get_mut(aux..aux + Self::NAUX_END_EFFECTOR_TRACKING_ON_MUAV)?,
                 );
             }
             let mut gx0 = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX];
             let mut gu0 = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU];
             <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ },
@@ -1840,10 +1831,10 @@ impl CooperativeFixed {
             let p = arr::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0);
             let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
@@ -1851,8 +1842,8 @@ impl CooperativeFixed {
             let mut weight = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -1862,34 +1853,26 @@ impl CooperativeFixed {
             >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_MUAV)?
                 .copy_from_slice(&ceq);
             if <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
+                let aux = Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV;
                 ::denmpc::fixed::inequalities(
                     &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
-                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
-                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
+                        aux..aux + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
                     )?,
                     &mut weight,
-                    residual
-                        .get_mut(
-                            Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV..Self::AUX_INPUT_LIMITS_BARRIER_ON_MUAV
-                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV,
-                        )?,
+                    residual.get_mut(aux..aux + Self::NAUX_INPUT_LIMITS_BARRIER_ON_MUAV)?,
                 );
             }
             let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
             let mut gu0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ },
@@ -1915,10 +1898,10 @@ impl CooperativeFixed {
             let p = arr::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_ARDRONE, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
             let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
@@ -1926,8 +1909,8 @@ impl CooperativeFixed {
             let mut weight = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -1937,34 +1920,27 @@ impl CooperativeFixed {
             >(residual, Self::EQ_INPUT_LIMITS_BARRIER_ON_ARDRONE)?
                 .copy_from_slice(&ceq);
             if <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN > 0 {
+                let aux = Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE;
                 ::denmpc::fixed::inequalities(
                     &<InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                            + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
+                        aux..aux + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
                     )?,
                     &mut weight,
                     residual
-                        .get_mut(
-                            Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE..Self::AUX_INPUT_LIMITS_BARRIER_ON_ARDRONE
-                                + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE,
-                        )?,
+                        .get_mut(aux..aux + Self::NAUX_INPUT_LIMITS_BARRIER_ON_ARDRONE)?,
                 );
             }
             let mut gx0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX];
             let mut gu0 = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::stage_gradient(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 arr::<
                     { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ },
@@ -1990,16 +1966,16 @@ impl CooperativeFixed {
             let p = arr::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_MUAV, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0);
-            let x1 = ::denmpc::fixed::gather::<
+            let x1 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
-            let u1 = ::denmpc::fixed::gather::<
+            let u1 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_ARDRONE, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1);
             let mut ceq = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ];
@@ -2007,10 +1983,10 @@ impl CooperativeFixed {
             let mut weight = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN];
             <CameraFacing as ::denmpc::fixed::FixedCoupling>::residuals(
                 t,
-                &x0,
-                &u0,
-                &x1,
-                &u1,
+                x0,
+                u0,
+                x1,
+                u1,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -2020,26 +1996,18 @@ impl CooperativeFixed {
             >(residual, Self::EQ_CAMERA_FACING_MUAV_ARDRONE)?
                 .copy_from_slice(&ceq);
             if <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN > 0 {
+                let aux = Self::AUX_CAMERA_FACING_MUAV_ARDRONE;
                 ::denmpc::fixed::inequalities(
                     &<CameraFacing as ::denmpc::fixed::FixedCoupling>::INFO,
                     p,
                     &cin,
-                    w
-                        .get(
-                            Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
-                                + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
-                        )?,
+                    w.get(aux..aux + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE)?,
                     ::denmpc::fixed::window(
                         aux_target,
-                        Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
-                            + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
+                        aux..aux + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
                     )?,
                     &mut weight,
-                    residual
-                        .get_mut(
-                            Self::AUX_CAMERA_FACING_MUAV_ARDRONE..Self::AUX_CAMERA_FACING_MUAV_ARDRONE
-                                + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE,
-                        )?,
+                    residual.get_mut(aux..aux + Self::NAUX_CAMERA_FACING_MUAV_ARDRONE)?,
                 );
             }
             let mut gx0 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I];
@@ -2048,10 +2016,10 @@ impl CooperativeFixed {
             let mut gu1 = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J];
             <CameraFacing as ::denmpc::fixed::FixedCoupling>::stage_gradient(
                 t,
-                &x0,
-                &u0,
-                &x1,
-                &u1,
+                x0,
+                u0,
+                x1,
+                u1,
                 p,
                 arr::<
                     { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ },
@@ -2100,12 +2068,18 @@ impl CooperativeFixed {
             let p = arr::<
                 { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_MUAV)?;
+            let x0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(x, Self::X_MUAV)?;
+            let u0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+            >(w, Self::U_MUAV)?;
             let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
             <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NX }>(x, Self::X_MUAV)?,
-                arr::<{ <Hmdv as ::denmpc::fixed::FixedAgent>::NU }>(w, Self::U_MUAV)?,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -2121,16 +2095,18 @@ impl CooperativeFixed {
             let p = arr::<
                 { <Hmdv as ::denmpc::fixed::FixedAgent>::NP },
             >(&self.params, Self::P_ARDRONE)?;
+            let x0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
+            >(x, Self::X_ARDRONE)?;
+            let u0 = arr::<
+                { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
+            >(w, Self::U_ARDRONE)?;
             let mut ceq = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NEQ];
             let mut cin = [0.0; <Hmdv as ::denmpc::fixed::FixedAgent>::NIN];
             <Hmdv as ::denmpc::fixed::FixedAgent>::residuals(
                 t,
-                arr::<
-                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NX },
-                >(x, Self::X_ARDRONE)?,
-                arr::<
-                    { <Hmdv as ::denmpc::fixed::FixedAgent>::NU },
-                >(w, Self::U_ARDRONE)?,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -2146,18 +2122,18 @@ impl CooperativeFixed {
             let p = arr::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_END_EFFECTOR_TRACKING_ON_MUAV)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_END_EFFECTOR_TRACKING_ON_MUAV_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_END_EFFECTOR_TRACKING_ON_MUAV_0);
             let mut ceq = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NEQ];
             let mut cin = [0.0; <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::NIN];
             <EndEffectorTracking as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -2177,18 +2153,18 @@ impl CooperativeFixed {
             let p = arr::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_MUAV)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_MUAV, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_MUAV_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_MUAV, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_MUAV_0);
             let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
             let mut cin = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -2208,18 +2184,18 @@ impl CooperativeFixed {
             let p = arr::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NP },
             >(&self.params, Self::P_INPUT_LIMITS_BARRIER_ON_ARDRONE)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NX },
             >(x, Self::X_ARDRONE, &Self::BIND_X_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NU },
             >(w, Self::U_ARDRONE, &Self::BIND_U_INPUT_LIMITS_BARRIER_ON_ARDRONE_0);
             let mut ceq = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NEQ];
             let mut cin = [0.0; <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::NIN];
             <InputLimitsBarrier as ::denmpc::fixed::FixedConstraint>::residuals(
                 t,
-                &x0,
-                &u0,
+                x0,
+                u0,
                 p,
                 &mut ceq,
                 &mut cin,
@@ -2239,26 +2215,26 @@ impl CooperativeFixed {
             let p = arr::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NP },
             >(&self.params, Self::P_CAMERA_FACING_MUAV_ARDRONE)?;
-            let x0 = ::denmpc::fixed::gather::<
+            let x0 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_I },
             >(x, Self::X_MUAV, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_0);
-            let u0 = ::denmpc::fixed::gather::<
+            let u0 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_I },
             >(w, Self::U_MUAV, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_0);
-            let x1 = ::denmpc::fixed::gather::<
+            let x1 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NX_J },
             >(x, Self::X_ARDRONE, &Self::BIND_X_CAMERA_FACING_MUAV_ARDRONE_1);
-            let u1 = ::denmpc::fixed::gather::<
+            let u1 = &::denmpc::fixed::gather::<
                 { <CameraFacing as ::denmpc::fixed::FixedCoupling>::NU_J },
             >(w, Self::U_ARDRONE, &Self::BIND_U_CAMERA_FACING_MUAV_ARDRONE_1);
             let mut ceq = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NEQ];
             let mut cin = [0.0; <CameraFacing as ::denmpc::fixed::FixedCoupling>::NIN];
             <CameraFacing as ::denmpc::fixed::FixedCoupling>::residuals(
                 t,
-                &x0,
-                &u0,
-                &x1,
-                &u1,
+                x0,
+                u0,
+                x1,
+                u1,
                 p,
                 &mut ceq,
                 &mut cin,

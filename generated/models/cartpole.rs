@@ -946,15 +946,15 @@ impl ::denmpc::component::Component for ForceLimitAuxiliary {
         use ::denmpc::fixed::{arr, arr_mut};
         let mut run = || -> ::core::option::Option<()> {
             let (x, w) = (a.x, a.w);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&ForceLimitAuxiliary::INFO);
             let p = arr::<3>(a.params, b.params())?;
             let x0 = &b.gather_states::<0>(0, x)?;
             let u0 = &b.gather_controls::<1>(0, w)?;
             let mut ceq = [0.0; 0];
             let mut cin = [0.0; 1];
+            let mut weight = [0.0; 1];
             ForceLimitAuxiliary::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
-            let mut weight = [0.0; 1];
-            const NAUX: usize = ::denmpc::fixed::aux_len(&ForceLimitAuxiliary::INFO);
             let aux = b.aux();
             ::denmpc::fixed::inequalities(
                 &ForceLimitAuxiliary::INFO,
@@ -1369,15 +1369,15 @@ impl ::denmpc::component::Component for ForceLimitBarrier {
         use ::denmpc::fixed::{arr, arr_mut};
         let mut run = || -> ::core::option::Option<()> {
             let (x, w) = (a.x, a.w);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&ForceLimitBarrier::INFO);
             let p = arr::<3>(a.params, b.params())?;
             let x0 = &b.gather_states::<0>(0, x)?;
             let u0 = &b.gather_controls::<1>(0, w)?;
             let mut ceq = [0.0; 0];
             let mut cin = [0.0; 1];
+            let mut weight = [0.0; 1];
             ForceLimitBarrier::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
-            let mut weight = [0.0; 1];
-            const NAUX: usize = ::denmpc::fixed::aux_len(&ForceLimitBarrier::INFO);
             let aux = b.aux();
             ::denmpc::fixed::inequalities(
                 &ForceLimitBarrier::INFO,

@@ -1217,53 +1217,50 @@ impl PhysicalQuat {
         let t22 = p[2] * x[10];
         let t23 = p[3] * x[11];
         let t24 = p[4] * x[12];
-        let t25 = 0.5 * (x[6] * lambda[9]) + 0.5 * (x[7] * lambda[8])
-            - 0.5 * (x[8] * lambda[7]) - 0.5 * (x[9] * lambda[6]);
-        let t26 = 0.5 * (x[6] * lambda[8]) - 0.5 * (x[7] * lambda[9])
-            + 0.5 * (x[9] * lambda[7]) - 0.5 * (x[8] * lambda[6]);
-        let t27 = 0.5 * (x[8] * lambda[9]) - 0.5 * (x[9] * lambda[8])
-            + 0.5 * (x[6] * lambda[7]) - 0.5 * (x[7] * lambda[6]);
+        let t25 = x[6] * lambda[9] + x[7] * lambda[8] - x[8] * lambda[7]
+            - x[9] * lambda[6];
+        let t26 = x[6] * lambda[8] - x[7] * lambda[9] + x[9] * lambda[7]
+            - x[8] * lambda[6];
+        let t27 = x[8] * lambda[9] - x[9] * lambda[8] + x[6] * lambda[7]
+            - x[7] * lambda[6];
         let t28 = lambda[12] / p[4];
         let t29 = lambda[11] / p[3];
         let t30 = lambda[10] / p[2];
-        let t31 = 2.0 * (x[11] * t25);
-        let t32 = 2.0 * (x[10] * t25);
+        let t31 = x[11] * t25;
+        let t32 = x[10] * t25;
         let t33 = x[11] * t26;
-        let t34 = 2.0 * (x[10] * t26);
-        let t35 = 2.0 * (x[11] * t27);
-        let t36 = 2.0 * (x[12] * t26) + 2.0 * (t18 * lambda[4]);
-        let t37 = 2.0 * (x[12] * t27) + 2.0 * (t18 * lambda[3]);
-        let t38 = -2.0 * (x[12] * t25 + t18 * lambda[5]);
-        let t39 = t36 + t31;
-        let t40 = t31 - t36;
-        let t41 = t37 + t32;
-        let t42 = t37 - t32;
-        let t43 = t34 + t35;
-        let t44 = t34 - t35;
-        let t45 = 2.0 * (x[10] * t27);
+        let t34 = x[10] * t26;
+        let t35 = x[11] * t27;
+        let t36 = x[10] * t27;
+        let t37 = x[12] * t26 + 2.0 * (t18 * lambda[4]);
+        let t38 = x[12] * t27 + 2.0 * (t18 * lambda[3]);
+        let t39 = t37 + t31;
+        let t40 = t31 - t37;
+        let t41 = -2.0 * (t18 * lambda[5] + 0.5 * (x[12] * t25));
+        let t42 = t38 + t32;
+        let t43 = t38 - t32;
+        let t44 = t34 + t35;
+        let t45 = t34 - t35;
         out[0] = 0.0;
         out[1] = 0.0;
         out[2] = 0.0;
         out[3] = lambda[0];
         out[4] = lambda[1];
         out[5] = lambda[2];
-        out[6] = 0.5 * (t21 * lambda[9]) + 0.5 * (t20 * lambda[8])
-            + 0.5 * (t19 * lambda[7]) + x[7] * t40 + x[8] * t42 + x[9] * t44;
-        out[7] = 0.5 * (t21 * lambda[8]) - 0.5 * (t20 * lambda[9])
-            - 0.5 * (t19 * lambda[6]) + x[6] * t40 + 2.0 * (x[7] * (t38 - 2.0 * t33))
-            + x[9] * t41 + x[8] * t43;
-        out[8] = 0.5 * (t19 * lambda[9]) - 0.5 * (t21 * lambda[7])
-            - 0.5 * (t20 * lambda[6]) + x[9] * t39 + x[6] * t42 + x[7] * t43
-            + 2.0 * (x[8] * (t38 - t45));
-        out[9] = 0.5 * (t20 * lambda[7]) - 0.5 * (t19 * lambda[8])
-            - 0.5 * (t21 * lambda[6]) + x[8] * t39 + x[7] * t41 + x[6] * t44
-            + 2.0 * (x[9] * (-2.0 * t33 - t45));
-        out[10] = t24 * t29 - t23 * t28 + p[2] * (x[11] * t28 - x[12] * t29)
-            + 2.0 * (t15 * t25) + 2.0 * (t9 * t26) + t2 * t27;
-        out[11] = t22 * t28 - t24 * t30 + p[3] * (x[12] * t30 - x[10] * t28)
-            + 2.0 * (t16 * t25) + t11 * t26 + 2.0 * (t5 * t27);
-        out[12] = t23 * t30 - t22 * t29 + p[4] * (x[10] * t29 - x[11] * t30) + t17 * t25
-            + 2.0 * (t14 * t26) + 2.0 * (t8 * t27);
+        out[6] = x[7] * t40 + 0.5 * (t21 * lambda[9] + t20 * lambda[8] + t19 * lambda[7])
+            + x[8] * t43 + x[9] * t45;
+        out[7] = x[6] * t40 + 0.5 * (t21 * lambda[8] - t20 * lambda[9] - t19 * lambda[6])
+            + 2.0 * (x[7] * (t41 - t33)) + x[9] * t42 + x[8] * t44;
+        out[8] = x[9] * t39 + 0.5 * (t19 * lambda[9] - t21 * lambda[7] - t20 * lambda[6])
+            + x[6] * t43 + x[7] * t44 + 2.0 * (x[8] * (t41 - t36));
+        out[9] = x[8] * t39 + 0.5 * (t20 * lambda[7] - t19 * lambda[8] - t21 * lambda[6])
+            + x[7] * t42 + x[6] * t45 - 2.0 * (x[9] * (t33 + t36));
+        out[10] = t24 * t29 - t23 * t28 + p[2] * (x[11] * t28 - x[12] * t29) + t15 * t25
+            + t9 * t26 + 0.5 * (t2 * t27);
+        out[11] = t22 * t28 - t24 * t30 + p[3] * (x[12] * t30 - x[10] * t28) + t16 * t25
+            + 0.5 * (t11 * t26) + t5 * t27;
+        out[12] = t23 * t30 - t22 * t29 + p[4] * (x[10] * t29 - x[11] * t30)
+            + 0.5 * (t17 * t25) + t14 * t26 + t8 * t27;
     }
     /// (df/du)^T lambda.
     #[inline]
@@ -1439,30 +1436,30 @@ impl PhysicalQuat {
         let t22 = p[2] * x[10];
         let t23 = p[3] * x[11];
         let t24 = p[4] * x[12];
-        let t25 = 0.5 * (x[6] * lambda[9]) + 0.5 * (x[7] * lambda[8])
-            - 0.5 * (x[8] * lambda[7]) - 0.5 * (x[9] * lambda[6]);
-        let t26 = 0.5 * (x[6] * lambda[8]) - 0.5 * (x[7] * lambda[9])
-            + 0.5 * (x[9] * lambda[7]) - 0.5 * (x[8] * lambda[6]);
-        let t27 = 0.5 * (x[8] * lambda[9]) - 0.5 * (x[9] * lambda[8])
-            + 0.5 * (x[6] * lambda[7]) - 0.5 * (x[7] * lambda[6]);
+        let t25 = x[6] * lambda[9] + x[7] * lambda[8] - x[8] * lambda[7]
+            - x[9] * lambda[6];
+        let t26 = x[6] * lambda[8] - x[7] * lambda[9] + x[9] * lambda[7]
+            - x[8] * lambda[6];
+        let t27 = x[8] * lambda[9] - x[9] * lambda[8] + x[6] * lambda[7]
+            - x[7] * lambda[6];
         let t28 = lambda[12] / p[4];
         let t29 = lambda[11] / p[3];
         let t30 = lambda[10] / p[2];
-        let t31 = 2.0 * (x[11] * t25);
-        let t32 = 2.0 * (x[10] * t25);
+        let t31 = x[11] * t25;
+        let t32 = x[10] * t25;
         let t33 = x[11] * t26;
-        let t34 = 2.0 * (x[10] * t26);
-        let t35 = 2.0 * (x[11] * t27);
-        let t36 = 2.0 * (x[12] * t26) + 2.0 * (t18 * lambda[4]);
-        let t37 = 2.0 * (x[12] * t27) + 2.0 * (t18 * lambda[3]);
-        let t38 = -2.0 * (x[12] * t25 + t18 * lambda[5]);
-        let t39 = t36 + t31;
-        let t40 = t31 - t36;
-        let t41 = t37 + t32;
-        let t42 = t37 - t32;
-        let t43 = t34 + t35;
-        let t44 = t34 - t35;
-        let t45 = 2.0 * (x[10] * t27);
+        let t34 = x[10] * t26;
+        let t35 = x[11] * t27;
+        let t36 = x[10] * t27;
+        let t37 = x[12] * t26 + 2.0 * (t18 * lambda[4]);
+        let t38 = x[12] * t27 + 2.0 * (t18 * lambda[3]);
+        let t39 = t37 + t31;
+        let t40 = t31 - t37;
+        let t41 = -2.0 * (t18 * lambda[5] + 0.5 * (x[12] * t25));
+        let t42 = t38 + t32;
+        let t43 = t38 - t32;
+        let t44 = t34 + t35;
+        let t45 = t34 - t35;
         dhdx[0] += 2.0 * (p[5] * (x[0] - p[22]));
         dhdx[1] += 2.0 * (p[6] * (x[1] - p[23]));
         dhdx[2] += 2.0 * (p[7] * (x[2] - p[24]));
@@ -1472,31 +1469,31 @@ impl PhysicalQuat {
         dhdx[6]
             += 2.0 * (p[11] * (x[6] - p[28])) + 0.5 * (t21 * lambda[9])
                 + 0.5 * (t20 * lambda[8]) + 0.5 * (t19 * lambda[7]) + x[7] * t40
-                + x[8] * t42 + x[9] * t44;
+                + x[8] * t43 + x[9] * t45;
         dhdx[7]
             += 2.0 * (p[12] * (x[7] - p[29])) - 0.5 * (t20 * lambda[9])
                 + 0.5 * (t21 * lambda[8]) - 0.5 * (t19 * lambda[6]) + x[6] * t40
-                + 2.0 * (x[7] * (t38 - 2.0 * t33)) + x[9] * t41 + x[8] * t43;
+                + 2.0 * (x[7] * (t41 - t33)) + x[9] * t42 + x[8] * t44;
         dhdx[8]
             += 2.0 * (p[13] * (x[8] - p[30])) + 0.5 * (t19 * lambda[9])
                 - 0.5 * (t21 * lambda[7]) - 0.5 * (t20 * lambda[6]) + x[9] * t39
-                + x[6] * t42 + x[7] * t43 + 2.0 * (x[8] * (t38 - t45));
+                + x[6] * t43 + x[7] * t44 + 2.0 * (x[8] * (t41 - t36));
         dhdx[9]
             += 2.0 * (p[14] * (x[9] - p[31])) - 0.5 * (t19 * lambda[8])
                 + 0.5 * (t20 * lambda[7]) - 0.5 * (t21 * lambda[6]) + x[8] * t39
-                + x[7] * t41 + x[6] * t44 + 2.0 * (x[9] * (-2.0 * t33 - t45));
+                + x[7] * t42 + x[6] * t45 - 2.0 * (x[9] * (t33 + t36));
         dhdx[10]
             += 2.0 * (p[15] * (x[10] - p[32])) - t23 * t28 + t24 * t29
-                + p[2] * (x[11] * t28 - x[12] * t29) + 2.0 * (t15 * t25)
-                + 2.0 * (t9 * t26) + t2 * t27;
+                + p[2] * (x[11] * t28 - x[12] * t29) + t15 * t25 + t9 * t26
+                + 0.5 * (t2 * t27);
         dhdx[11]
             += 2.0 * (p[16] * (x[11] - p[33])) + t22 * t28 - t24 * t30
-                + p[3] * (x[12] * t30 - x[10] * t28) + 2.0 * (t16 * t25) + t11 * t26
-                + 2.0 * (t5 * t27);
+                + p[3] * (x[12] * t30 - x[10] * t28) + t16 * t25 + 0.5 * (t11 * t26)
+                + t5 * t27;
         dhdx[12]
             += 2.0 * (p[17] * (x[12] - p[34])) - t22 * t29 + t23 * t30
-                + p[4] * (x[10] * t29 - x[11] * t30) + t17 * t25 + 2.0 * (t14 * t26)
-                + 2.0 * (t8 * t27);
+                + p[4] * (x[10] * t29 - x[11] * t30) + 0.5 * (t17 * t25) + t14 * t26
+                + t8 * t27;
         dhdu[0]
             += 2.0 * (p[18] * (u[0] - p[35]))
                 + (t17 * lambda[5] + 2.0 * (t14 * lambda[4]) + 2.0 * (t8 * lambda[3]))

@@ -347,15 +347,15 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
         use ::denmpc::fixed::{arr, arr_mut};
         let mut run = || -> ::core::option::Option<()> {
             let (x, w) = (a.x, a.w);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsBarrier::INFO);
             let p = arr::<2>(a.params, b.params())?;
             let x0 = &b.gather_states::<0>(0, x)?;
             let u0 = &b.gather_controls::<4>(0, w)?;
             let mut ceq = [0.0; 0];
             let mut cin = [0.0; 4];
+            let mut weight = [0.0; 4];
             InputLimitsBarrier::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
-            let mut weight = [0.0; 4];
-            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsBarrier::INFO);
             let aux = b.aux();
             ::denmpc::fixed::inequalities(
                 &InputLimitsBarrier::INFO,
@@ -795,15 +795,15 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
         use ::denmpc::fixed::{arr, arr_mut};
         let mut run = || -> ::core::option::Option<()> {
             let (x, w) = (a.x, a.w);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsAuxiliary::INFO);
             let p = arr::<2>(a.params, b.params())?;
             let x0 = &b.gather_states::<0>(0, x)?;
             let u0 = &b.gather_controls::<4>(0, w)?;
             let mut ceq = [0.0; 0];
             let mut cin = [0.0; 4];
+            let mut weight = [0.0; 4];
             InputLimitsAuxiliary::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
-            let mut weight = [0.0; 4];
-            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsAuxiliary::INFO);
             let aux = b.aux();
             ::denmpc::fixed::inequalities(
                 &InputLimitsAuxiliary::INFO,
@@ -1243,15 +1243,15 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
         use ::denmpc::fixed::{arr, arr_mut};
         let mut run = || -> ::core::option::Option<()> {
             let (x, w) = (a.x, a.w);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsSigmoid::INFO);
             let p = arr::<2>(a.params, b.params())?;
             let x0 = &b.gather_states::<0>(0, x)?;
             let u0 = &b.gather_controls::<4>(0, w)?;
             let mut ceq = [0.0; 0];
             let mut cin = [0.0; 4];
+            let mut weight = [0.0; 4];
             InputLimitsSigmoid::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
             arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
-            let mut weight = [0.0; 4];
-            const NAUX: usize = ::denmpc::fixed::aux_len(&InputLimitsSigmoid::INFO);
             let aux = b.aux();
             ::denmpc::fixed::inequalities(
                 &InputLimitsSigmoid::INFO,

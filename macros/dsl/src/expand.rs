@@ -8,6 +8,7 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::model::{Kind, Method, Model};
+use crate::stage;
 
 /// The vectors every function of a component may take, in argument order.
 struct Vectors {
@@ -858,12 +859,50 @@ fn fixed_kind_impl(
     }
 }
 
+/// Where a generated component's entries are for its bound kernels: read from the `Binding`
+/// `b` the composition resolved.
+struct BindingOffsets;
+
+impl stage::Offsets for BindingOffsets {
+    fn params(&self) -> TokenStream {
+        quote!(b.params())
+    }
+    fn own_states(&self) -> TokenStream {
+        quote!(b.own_states())
+    }
+    fn own_controls(&self) -> TokenStream {
+        quote!(b.own_controls())
+    }
+    fn equalities(&self) -> TokenStream {
+        quote!(b.equalities())
+    }
+    fn aux(&self) -> TokenStream {
+        quote!(b.aux())
+    }
+    fn gather_states(&self, k: usize, n: &TokenStream, src: &TokenStream) -> TokenStream {
+        let k = lit(k);
+        quote!(b.gather_states::<#n>(#k, #src)?)
+    }
+    fn gather_controls(&self, k: usize, n: &TokenStream, src: &TokenStream) -> TokenStream {
+        let k = lit(k);
+        quote!(b.gather_controls::<#n>(#k, #src)?)
+    }
+    fn scatter_states(&self, k: usize, g: &TokenStream, dst: &TokenStream) -> TokenStream {
+        let k = lit(k);
+        quote!(b.scatter_states(#k, #g, #dst);)
+    }
+    fn scatter_controls(&self, k: usize, g: &TokenStream, dst: &TokenStream) -> TokenStream {
+        let k = lit(k);
+        quote!(b.scatter_controls(#k, #g, #dst);)
+    }
+}
+
 /// The bound kernels of the runtime trait (`has_bound_kernels`, `stage_bound`,
-/// `dynamics_bound`, `final_gradient_bound`): the same code an `ocp!` fixed composition emits
-/// per component, with the offsets read from the composition's `Binding` instead of constants.
-/// Agents read and write their own consecutive slices in place; constraints and couplings
-/// gather each side into arrays and scatter-add their gradients, in the fixed composition's
-/// order of operations (so the two give the same numbers).
+/// `dynamics_bound`, `final_gradient_bound`): the code an `ocp!` fixed composition emits per
+/// component ([`stage`], the one emitter of both), with the offsets read from the composition's
+/// `Binding` instead of constants. Agents read and write their own consecutive slices in place;
+/// constraints and couplings gather each side into arrays and scatter-add their gradients, in
+/// the fixed composition's order of operations (so the two give the same numbers).
 fn bound_kernels(
     name: &proc_macro2::Ident,
     kind: Kind,
@@ -872,108 +911,48 @@ fn bound_kernels(
     n_eq: usize,
     n_in: usize,
 ) -> TokenStream {
-    let (np, neq, nin) = (lit(np), lit(n_eq), lit(n_in));
+    use stage::{Buffers, Rows, Site, Size, StageBuffers};
     let agent = kind == Kind::Agent;
-    let (nx0, nu0) = (lit(side_dims[0].0), lit(side_dims[0].1));
-    // Inputs of every side: the arguments of the stage and terminal kernels.
-    let mut inputs = TokenStream::new();
-    let mut x_inputs = TokenStream::new();
-    let (mut stage_args, mut terminal_args) = (Vec::new(), Vec::new());
-    for (k, &(nx, nu)) in side_dims.iter().enumerate() {
-        let (xv, uv) = (format_ident!("x{}", k), format_ident!("u{}", k));
-        let (nx, nu, kl) = (lit(nx), lit(nu), lit(k));
-        if agent {
-            inputs.extend(quote! {
-                let #xv = arr::<#nx>(x, b.own_states())?;
-                let #uv = arr::<#nu>(w, b.own_controls())?;
-            });
-            x_inputs.extend(quote!(let #xv = arr::<#nx>(x, b.own_states())?;));
-        } else {
-            inputs.extend(quote! {
-                let #xv = &b.gather_states::<#nx>(#kl, x)?;
-                let #uv = &b.gather_controls::<#nu>(#kl, w)?;
-            });
-            x_inputs.extend(quote!(let #xv = &b.gather_states::<#nx>(#kl, x)?;));
-        }
-        stage_args.push(quote!(#xv));
-        stage_args.push(quote!(#uv));
-        terminal_args.push(quote!(#xv));
-    }
-    let constraints = if n_eq + n_in > 0 {
-        quote! {
-            let mut ceq = [0.0; #neq];
-            let mut cin = [0.0; #nin];
-            #name::residuals(a.t, #(#stage_args,)* p, &mut ceq, &mut cin);
-            arr_mut::<#neq>(a.residual, b.equalities())?.copy_from_slice(&ceq);
-            let mut weight = [0.0; #nin];
-            // The blocks' methods are constants of the component: inlined and unrolled, with
-            // their parameters read from `p` (as in a fixed composition).
-            const NAUX: usize = ::denmpc::fixed::aux_len(&#name::INFO);
-            let aux = b.aux();
-            ::denmpc::fixed::inequalities(
-                &#name::INFO, p, &cin,
-                w.get(aux..aux + NAUX)?,
-                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
-                &mut weight,
-                a.residual.get_mut(aux..aux + NAUX)?,
-            );
-        }
-    } else {
-        quote!(let weight = [0.0; 0];)
+    let site = Site {
+        path: quote!(#name),
+        agent,
+        sides: side_dims
+            .iter()
+            .map(|&(nx, nu)| (Size::Lit(nx), Size::Lit(nu)))
+            .collect(),
+        np: Size::Lit(np),
+        neq: Size::Lit(n_eq),
+        nin: Size::Lit(n_in),
+        naux: quote!(NAUX),
+        rows: Rows::Known(n_eq + n_in > 0),
     };
-    let (gradient, final_gradient) = if agent {
-        (
-            quote! {
-                #name::stage_gradient(
-                    a.t, #(#stage_args,)* p,
-                    arr::<#nx0>(a.lambda_next, b.own_states())?,
-                    arr::<#neq>(w, b.equalities())?,
-                    &weight,
-                    arr_mut::<#nx0>(a.dhdx, b.own_states())?,
-                    arr_mut::<#nu0>(a.residual, b.own_controls())?,
-                );
-            },
-            quote! {
-                #name::final_gradient(t, #(#terminal_args,)* p, arr_mut::<#nx0>(lambda, b.own_states())?);
-            },
-        )
+    let naux = if n_eq + n_in > 0 {
+        quote!(const NAUX: usize = ::denmpc::fixed::aux_len(&#name::INFO);)
     } else {
-        let (mut locals, mut x_locals) = (TokenStream::new(), TokenStream::new());
-        let (mut outs, mut x_outs) = (Vec::new(), Vec::new());
-        let (mut scatters, mut x_scatters) = (TokenStream::new(), TokenStream::new());
-        for (k, &(nx, nu)) in side_dims.iter().enumerate() {
-            let (gx, gu) = (format_ident!("gx{}", k), format_ident!("gu{}", k));
-            let (nx, nu, kl) = (lit(nx), lit(nu), lit(k));
-            locals.extend(quote!(let mut #gx = [0.0; #nx]; let mut #gu = [0.0; #nu];));
-            x_locals.extend(quote!(let mut #gx = [0.0; #nx];));
-            outs.push(quote!(&mut #gx));
-            outs.push(quote!(&mut #gu));
-            x_outs.push(quote!(&mut #gx));
-            scatters.extend(quote! {
-                b.scatter_states(#kl, &#gx, a.dhdx);
-                b.scatter_controls(#kl, &#gu, a.residual);
-            });
-            x_scatters.extend(quote!(b.scatter_states(#kl, &#gx, lambda);));
-        }
-        (
-            quote! {
-                #locals
-                #name::stage_gradient(
-                    a.t, #(#stage_args,)* p,
-                    arr::<#neq>(w, b.equalities())?,
-                    &weight,
-                    #(#outs),*
-                );
-                #scatters
-            },
-            quote! {
-                #x_locals
-                #name::final_gradient(t, #(#terminal_args,)* p, #(#x_outs),*);
-                #x_scatters
-            },
-        )
+        TokenStream::new()
     };
+    let stage_buffers = Buffers {
+        t: quote!(a.t),
+        x: quote!(x),
+        w: quote!(w),
+        params: quote!(a.params),
+    };
+    let stage_outputs = StageBuffers {
+        aux_target: quote!(a.aux_target),
+        lambda_next: quote!(a.lambda_next),
+        dhdx: quote!(a.dhdx),
+        residual: quote!(a.residual),
+    };
+    let buffers = Buffers {
+        t: quote!(t),
+        x: quote!(x),
+        w: quote!(w),
+        params: quote!(params),
+    };
+    let stage = stage::stage(&site, &BindingOffsets, &stage_buffers, &stage_outputs);
+    let final_gradient = stage::final_gradient(&site, &BindingOffsets, &buffers, &quote!(lambda));
     let dynamics = if agent {
+        let dynamics = stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx));
         quote! {
             fn dynamics_bound(
                 &self,
@@ -986,13 +965,7 @@ fn bound_kernels(
             ) -> bool {
                 use ::denmpc::fixed::{arr, arr_mut};
                 let mut run = || -> ::core::option::Option<()> {
-                    #name::dynamics(
-                        t,
-                        arr::<#nx0>(x, b.own_states())?,
-                        arr::<#nu0>(w, b.own_controls())?,
-                        arr::<#np>(params, b.params())?,
-                        arr_mut::<#nx0>(dx, b.own_states())?,
-                    );
+                    #dynamics
                     ::core::option::Option::Some(())
                 };
                 run().is_some()
@@ -1013,10 +986,8 @@ fn bound_kernels(
             use ::denmpc::fixed::{arr, arr_mut};
             let mut run = || -> ::core::option::Option<()> {
                 let (x, w) = (a.x, a.w);
-                let p = arr::<#np>(a.params, b.params())?;
-                #inputs
-                #constraints
-                #gradient
+                #naux
+                #stage
                 ::core::option::Option::Some(())
             };
             run().is_some()
@@ -1032,8 +1003,6 @@ fn bound_kernels(
         ) -> bool {
             use ::denmpc::fixed::{arr, arr_mut};
             let mut run = || -> ::core::option::Option<()> {
-                let p = arr::<#np>(params, b.params())?;
-                #x_inputs
                 #final_gradient
                 ::core::option::Option::Some(())
             };

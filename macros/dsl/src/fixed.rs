@@ -26,6 +26,7 @@ use syn::{Attribute, Ident, Path, Token, Visibility, braced, parenthesized};
 
 use crate::ast::doc_text;
 use crate::lower::ident_name;
+use crate::stage;
 
 mod kw {
     syn::custom_keyword!(agent);
@@ -366,6 +367,96 @@ fn type_span(ty: &Path) -> Span {
         .map_or_else(Span::call_site, |s| s.ident.span())
 }
 
+/// How the per-entry code names an entry's kernels and sizes: through the trait of its kind
+/// (`t`, spanned at its type), sizes as the trait's constants.
+fn entry_site(e: &Entry, t: &TokenStream, naux: &Ident) -> stage::Site {
+    use stage::Size;
+    let size = |name: String| {
+        let c = format_ident!("{}", name);
+        Size::Path(quote!(#t::#c))
+    };
+    let sfx: &[&str] = match e.kind {
+        EntryKind::Coupling => &["_I", "_J"],
+        EntryKind::Agent | EntryKind::Constraint => &[""],
+    };
+    stage::Site {
+        path: t.clone(),
+        agent: e.kind == EntryKind::Agent,
+        sides: sfx
+            .iter()
+            .map(|s| (size(format!("NX{s}")), size(format!("NU{s}"))))
+            .collect(),
+        np: size("NP".into()),
+        neq: size("NEQ".into()),
+        nin: size("NIN".into()),
+        naux: quote!(Self::#naux),
+        rows: stage::Rows::Constant,
+    }
+}
+
+/// Where an entry's entries are in a fixed composition: constants of the composition (`Self::X_A`,
+/// `Self::EQ_C`, ...); the sides of a constraint or coupling through the constant maps of their
+/// bindings (`Self::BIND_X_C_0`).
+struct ConstOffsets {
+    p: Ident,
+    /// An agent's own first state and control (`None` for constraints and couplings, whose
+    /// sides are reached through `sides`).
+    x: Option<Ident>,
+    u: Option<Ident>,
+    eq: Ident,
+    aux: Ident,
+    /// Per side: the agent's first state and control, the maps of the side's states and
+    /// controls into the agent's.
+    sides: Vec<[Ident; 4]>,
+}
+
+impl stage::Offsets for ConstOffsets {
+    fn params(&self) -> TokenStream {
+        let p = &self.p;
+        quote!(Self::#p)
+    }
+    fn own_states(&self) -> TokenStream {
+        match &self.x {
+            Some(x) => quote!(Self::#x),
+            None => quote!(::core::compile_error!(
+                "internal error of denmpc-dsl: no own states"
+            )),
+        }
+    }
+    fn own_controls(&self) -> TokenStream {
+        match &self.u {
+            Some(u) => quote!(Self::#u),
+            None => quote!(::core::compile_error!(
+                "internal error of denmpc-dsl: no own controls"
+            )),
+        }
+    }
+    fn equalities(&self) -> TokenStream {
+        let eq = &self.eq;
+        quote!(Self::#eq)
+    }
+    fn aux(&self) -> TokenStream {
+        let aux = &self.aux;
+        quote!(Self::#aux)
+    }
+    fn gather_states(&self, k: usize, n: &TokenStream, src: &TokenStream) -> TokenStream {
+        let [x, _, bx, _] = &self.sides[k];
+        quote!(::denmpc::fixed::gather::<#n>(#src, Self::#x, &Self::#bx))
+    }
+    fn gather_controls(&self, k: usize, n: &TokenStream, src: &TokenStream) -> TokenStream {
+        let [_, u, _, bu] = &self.sides[k];
+        quote!(::denmpc::fixed::gather::<#n>(#src, Self::#u, &Self::#bu))
+    }
+    fn scatter_states(&self, k: usize, g: &TokenStream, dst: &TokenStream) -> TokenStream {
+        let [x, _, bx, _] = &self.sides[k];
+        quote!(::denmpc::fixed::scatter(#g, Self::#x, &Self::#bx, #dst);)
+    }
+    fn scatter_controls(&self, k: usize, g: &TokenStream, dst: &TokenStream) -> TokenStream {
+        let [_, u, _, bu] = &self.sides[k];
+        quote!(::denmpc::fixed::scatter(#g, Self::#u, &Self::#bu, #dst);)
+    }
+}
+
 fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
     let name = &def.name;
     let vis = &def.vis;
@@ -546,6 +637,18 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
     let mut guess = TokenStream::new();
     let mut modular = TokenStream::new();
     let mut defaults = TokenStream::new();
+    let buffers = stage::Buffers {
+        t: quote!(t),
+        x: quote!(x),
+        w: quote!(w),
+        params: quote!(&self.params),
+    };
+    let stage_outputs = stage::StageBuffers {
+        aux_target: quote!(aux_target),
+        lambda_next: quote!(lambda_next),
+        dhdx: quote!(dhdx),
+        residual: quote!(residual),
+    };
     for (e, label) in entries.iter().zip(labels) {
         let t = as_kind(e);
         let span = type_span(&e.ty);
@@ -575,8 +678,6 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
         match e.kind {
             EntryKind::Agent => {
                 let (x, u) = (id("X", label), id("U", label));
-                let xs = quote!(arr::<{ #t::NX }>(x, Self::#x)?);
-                let us = quote!(arr::<{ #t::NU }>(w, Self::#u)?);
                 let agent_name = ident_name(&e.agents[0]);
                 modular.extend(respan(
                     quote! {
@@ -588,59 +689,26 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                     },
                     span,
                 ));
-                dynamics.extend(respan(
-                    quote! {
-                        #t::dynamics(t, #xs, #us, #params, arr_mut::<{ #t::NX }>(dx, Self::#x)?);
-                    },
-                    span,
-                ));
-                final_costate.extend(respan(
-                    quote! {
-                        #t::final_gradient(t, #xs, #params, arr_mut::<{ #t::NX }>(lambda, Self::#x)?);
-                    },
-                    span,
-                ));
-                stage.extend(respan(
-                    quote! {
-                        {
-                            let p = #params;
-                            let (xs, us) = (#xs, #us);
-                            let mut ceq = [0.0; #t::NEQ];
-                            let mut cin = [0.0; #t::NIN];
-                            let mut weight = [0.0; #t::NIN];
-                            #t::residuals(t, xs, us, p, &mut ceq, &mut cin);
-                            arr_mut::<{ #t::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
-                            // Constant condition: components without inequality rows skip the call.
-                            if #t::NIN > 0 {
-                                ::denmpc::fixed::inequalities(
-                                    &#t::INFO, p, &cin,
-                                    w.get(Self::#aux..Self::#aux + Self::#naux)?,
-                                    ::denmpc::fixed::window(
-                                        aux_target, Self::#aux..Self::#aux + Self::#naux,
-                                    )?,
-                                    &mut weight,
-                                    residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
-                                );
-                            }
-                            #t::stage_gradient(
-                                t, xs, us, p,
-                                arr::<{ #t::NX }>(lambda_next, Self::#x)?,
-                                arr::<{ #t::NEQ }>(w, Self::#eq)?,
-                                &weight,
-                                arr_mut::<{ #t::NX }>(dhdx, Self::#x)?,
-                                arr_mut::<{ #t::NU }>(residual, Self::#u)?,
-                            );
-                        }
-                    },
-                    span,
-                ));
+                let site = entry_site(e, &t, &naux);
+                let offsets = ConstOffsets {
+                    p: p.clone(),
+                    x: Some(x.clone()),
+                    u: Some(u.clone()),
+                    eq: eq.clone(),
+                    aux: aux.clone(),
+                    sides: Vec::new(),
+                };
+                let dx = stage::dynamics(&site, &offsets, &buffers, &quote!(dx));
+                dynamics.extend(respan(dx, span));
+                let fg = stage::final_gradient(&site, &offsets, &buffers, &quote!(lambda));
+                final_costate.extend(respan(quote!({ #fg }), span));
+                let st = stage::stage(&site, &offsets, &buffers, &stage_outputs);
+                stage.extend(respan(quote!({ #st }), span));
+                let (inputs, _) = stage::residual_inputs(&site, &offsets, &buffers);
                 init_aux.extend(respan(
                     quote! {
                         if Self::#naux > 0 {
-                            let p = #params;
-                            let mut ceq = [0.0; #t::NEQ];
-                            let mut cin = [0.0; #t::NIN];
-                            #t::residuals(t, #xs, #us, p, &mut ceq, &mut cin);
+                            #inputs
                             ::denmpc::fixed::init_aux(&#t::INFO, p, &cin, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
                         }
                     },
@@ -677,44 +745,6 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                         )
                     })
                     .collect();
-                let mut gathers = TokenStream::new();
-                let mut xgathers = TokenStream::new();
-                let mut args = Vec::new();
-                let mut xargs = Vec::new();
-                let mut grads = TokenStream::new();
-                let mut gargs = Vec::new();
-                let mut fgrads = TokenStream::new();
-                let mut fgargs = Vec::new();
-                let mut scatters = TokenStream::new();
-                let mut fscatters = TokenStream::new();
-                for (k, (x, u, bx, bu, nx, nu)) in sides.iter().enumerate() {
-                    let (xv, uv) = (format_ident!("x{}", k), format_ident!("u{}", k));
-                    let (gx, gu) = (format_ident!("gx{}", k), format_ident!("gu{}", k));
-                    let gx_ = quote!(let #xv = ::denmpc::fixed::gather::<{ #t::#nx }>(x, Self::#x, &Self::#bx););
-                    xgathers.extend(gx_.clone());
-                    gathers.extend(quote! {
-                        #gx_
-                        let #uv = ::denmpc::fixed::gather::<{ #t::#nu }>(w, Self::#u, &Self::#bu);
-                    });
-                    args.push(quote!(&#xv));
-                    args.push(quote!(&#uv));
-                    xargs.push(quote!(&#xv));
-                    grads.extend(quote! {
-                        let mut #gx = [0.0; #t::#nx];
-                        let mut #gu = [0.0; #t::#nu];
-                    });
-                    gargs.push(quote!(&mut #gx));
-                    gargs.push(quote!(&mut #gu));
-                    fgrads.extend(quote!(let mut #gx = [0.0; #t::#nx];));
-                    fgargs.push(quote!(&mut #gx));
-                    scatters.extend(quote! {
-                        ::denmpc::fixed::scatter(&#gx, Self::#x, &Self::#bx, dhdx);
-                        ::denmpc::fixed::scatter(&#gu, Self::#u, &Self::#bu, residual);
-                    });
-                    fscatters.extend(quote! {
-                        ::denmpc::fixed::scatter(&#gx, Self::#x, &Self::#bx, lambda);
-                    });
-                }
                 let handles: Vec<Ident> = e
                     .agents
                     .iter()
@@ -728,59 +758,27 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                     quote!(c.add_constraint(#t::boxed(), #ha, #opts)?;)
                 };
                 modular.extend(respan(add, span));
-                final_costate.extend(respan(
-                    quote! {
-                        {
-                            #xgathers
-                            #fgrads
-                            #t::final_gradient(t, #(#xargs,)* #params, #(#fgargs),*);
-                            #fscatters
-                        }
-                    },
-                    span,
-                ));
-                stage.extend(respan(
-                    quote! {
-                        {
-                            let p = #params;
-                            #gathers
-                            let mut ceq = [0.0; #t::NEQ];
-                            let mut cin = [0.0; #t::NIN];
-                            let mut weight = [0.0; #t::NIN];
-                            #t::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
-                            arr_mut::<{ #t::NEQ }>(residual, Self::#eq)?.copy_from_slice(&ceq);
-                            // Constant condition: components without inequality rows skip the call.
-                            if #t::NIN > 0 {
-                                ::denmpc::fixed::inequalities(
-                                    &#t::INFO, p, &cin,
-                                    w.get(Self::#aux..Self::#aux + Self::#naux)?,
-                                    ::denmpc::fixed::window(
-                                        aux_target, Self::#aux..Self::#aux + Self::#naux,
-                                    )?,
-                                    &mut weight,
-                                    residual.get_mut(Self::#aux..Self::#aux + Self::#naux)?,
-                                );
-                            }
-                            #grads
-                            #t::stage_gradient(
-                                t, #(#args,)* p,
-                                arr::<{ #t::NEQ }>(w, Self::#eq)?,
-                                &weight,
-                                #(#gargs),*
-                            );
-                            #scatters
-                        }
-                    },
-                    span,
-                ));
+                let site = entry_site(e, &t, &naux);
+                let offsets = ConstOffsets {
+                    p: p.clone(),
+                    x: None,
+                    u: None,
+                    eq: eq.clone(),
+                    aux: aux.clone(),
+                    sides: sides
+                        .iter()
+                        .map(|(x, u, bx, bu, _, _)| [x.clone(), u.clone(), bx.clone(), bu.clone()])
+                        .collect(),
+                };
+                let fg = stage::final_gradient(&site, &offsets, &buffers, &quote!(lambda));
+                final_costate.extend(respan(quote!({ #fg }), span));
+                let st = stage::stage(&site, &offsets, &buffers, &stage_outputs);
+                stage.extend(respan(quote!({ #st }), span));
+                let (inputs, _) = stage::residual_inputs(&site, &offsets, &buffers);
                 init_aux.extend(respan(
                     quote! {
                         if Self::#naux > 0 {
-                            let p = #params;
-                            #gathers
-                            let mut ceq = [0.0; #t::NEQ];
-                            let mut cin = [0.0; #t::NIN];
-                            #t::residuals(t, #(#args,)* p, &mut ceq, &mut cin);
+                            #inputs
                             ::denmpc::fixed::init_aux(&#t::INFO, p, &cin, w.get_mut(Self::#aux..Self::#aux + Self::#naux)?);
                         }
                     },

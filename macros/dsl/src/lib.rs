@@ -11,6 +11,7 @@ pub mod expand;
 pub mod fixed;
 pub mod lower;
 pub mod model;
+mod stage;
 
 pub use model::Kind;
 use proc_macro2::TokenStream;
