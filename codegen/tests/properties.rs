@@ -893,3 +893,43 @@ fn hard_cases() {
     let p = [0.0, 0.0, 0.0, 1.0, 0.029363512585657368, 1.0];
     check_vjp(&var(0), &e2, &p, [0.0, 1.4956373990297482]).unwrap();
 }
+
+/// The reverse sweep applies constant factors once per variable: the gradient of
+/// `q0 (x0 - x1)^2 + q1 (x0 + x1)^2` is `2 (q0 (x0 - x1) + q1 (x0 + x1))` per entry (one
+/// multiplication by 2), not `2 q0 (x0 - x1) + 2 q1 (x0 + x1)`; and its values are right.
+#[test]
+fn constant_factors_are_applied_once_per_variable() {
+    let mut g = Graph::new();
+    let x = g.vector("x", 2);
+    let q = g.vector("q", 2);
+    let (xs, qs) = (g.vars(x), g.vars(q));
+    let d = g.sub(xs[0], xs[1]);
+    let s = g.add(xs[0], xs[1]);
+    let (d2, s2) = (g.powi(d, 2), g.powi(s, 2));
+    let (a, b) = (g.mul(qs[0], d2), g.mul(qs[1], s2));
+    let f = g.add(a, b);
+    let grad = g.gradient(f, &xs);
+    let func = Function::new("grad", &[x, q]).output("out", grad.clone());
+    let ops = g.op_counts(&func);
+    // Shared: x0 - x1, x0 + x1, q0 (x0 - x1), q1 (x0 + x1); per entry one add or sub and one
+    // multiplication by 2.
+    assert_eq!(
+        ops.mul,
+        2 + 2,
+        "{}",
+        pretty(g.emit_function(&func).expect("emits"))
+    );
+    assert_eq!(ops.total(), 4 + 2 * 2, "{ops}");
+    let (xv, qv) = ([0.7, -1.3], [2.5, 0.25]);
+    let got = g.eval(&grad, &[(x, &xv[..]), (q, &qv[..])]);
+    let want = [
+        2.0 * qv[0] * (xv[0] - xv[1]) + 2.0 * qv[1] * (xv[0] + xv[1]),
+        -2.0 * qv[0] * (xv[0] - xv[1]) + 2.0 * qv[1] * (xv[0] + xv[1]),
+    ];
+    for (g, w) in got.iter().zip(want) {
+        assert!(
+            (g - w).abs() <= 1e-14 * w.abs().max(1.0),
+            "{got:?} vs {want:?}"
+        );
+    }
+}
