@@ -80,8 +80,8 @@ pub(crate) trait Offsets {
     fn equalities(&self) -> TokenStream;
     /// First auxiliary variable in `w` and in the residual.
     fn aux(&self) -> TokenStream;
-    /// Expression of type `Option<[f64; n]>`-after-`?` or `[f64; n]`: side `k`'s states
-    /// gathered from `src` (constraints and couplings).
+    /// An expression of type `[f64; n]` (it may end in `?`): side `k`'s states gathered from
+    /// `src` (constraints and couplings).
     fn gather_states(&self, k: usize, n: &TokenStream, src: &TokenStream) -> TokenStream;
     /// Side `k`'s controls gathered from `src`.
     fn gather_controls(&self, k: usize, n: &TokenStream, src: &TokenStream) -> TokenStream;
