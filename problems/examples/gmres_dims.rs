@@ -8,7 +8,9 @@
 use denmpc_problems::scenarios::{self, Options};
 
 fn main() {
-    println!("| scenario | run | N | nu | neq | naux | N nw (iterated aux) | N (nu + neq) (condensed) |");
+    println!(
+        "| scenario | run | N | nu | neq | naux | N nw (iterated aux) | N (nu + neq) (condensed) |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for s in scenarios::all() {
         let Ok(prepared) = (s.build)(&Options::default()) else {

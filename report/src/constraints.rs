@@ -101,7 +101,12 @@ pub(crate) fn params_over_time(cl: &ClosedLoop, h: Handle) -> Vec<Vec<f64>> {
 }
 
 /// The recorded inputs of one side: `(states, controls)`, one series per name.
-fn side_series(r: &Record, agent: &str, states: &[&str], controls: &[&str]) -> [Vec<Vec<f64>>; 2] {
+pub(crate) fn side_series(
+    r: &Record,
+    agent: &str,
+    states: &[&str],
+    controls: &[&str],
+) -> [Vec<Vec<f64>>; 2] {
     let nan = || vec![f64::NAN; r.len()];
     [
         states

@@ -39,6 +39,7 @@
 //! primitives, for figures of one's own (e.g. derived series).
 
 pub mod constraints;
+pub mod cost;
 pub mod csv;
 pub mod diagnose;
 pub mod figure;

@@ -50,8 +50,8 @@ use crate::num::Num;
 use crate::ocp::Ocp;
 use crate::sim::{Plant, SimError};
 use crate::solver::{
-    AdoptError, AdoptInfo, InitError, InitInfo, InitialGuess, Settings, SettingsError, Solver,
-    Status, UpdateError,
+    AdoptError, AdoptInfo, EventRestart, InitError, InitInfo, InitialGuess, Settings,
+    SettingsError, Solver, Status, UpdateError,
 };
 
 /// An event of the closed loop: a composition event, or one that also concerns plants.
@@ -261,6 +261,26 @@ pub struct AdoptRecord {
     pub elapsed: Duration,
 }
 
+/// The event phase of one step, in [`ClosedLoop::phase_log`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhaseRecord {
+    /// Time of the step.
+    pub t: f64,
+    /// Step index.
+    pub step: usize,
+    /// Events handled (applied or refused).
+    pub events: usize,
+    /// Wall time of the whole event phase: composition changes, plants, record,
+    /// [`Solver::prepare_events`], [`Solver::adopt_layout`] or [`Solver::restart`].
+    pub elapsed: Duration,
+    /// Heap allocations of the event phase (needs the counting allocator).
+    pub allocations: u64,
+    /// The solver was restarted cold after parameter events
+    /// ([`crate::Settings::event_restart`]; structural events report it in
+    /// [`ClosedLoop::adopt_log`]).
+    pub restarted: bool,
+}
+
 /// Context of the per-step hook ([`ClosedLoop::set_hook`]).
 pub struct StepContext<'a> {
     /// Time of the step.
@@ -333,8 +353,6 @@ pub struct Segment {
     pub nu: usize,
     /// The agents.
     pub agents: Vec<AgentLayout>,
-    x_base: usize,
-    u_base: usize,
 }
 
 struct Tracked {
@@ -346,8 +364,10 @@ struct Tracked {
 #[derive(Default)]
 pub struct Record {
     t: Vec<f64>,
-    x: Vec<f64>,
-    u: Vec<f64>,
+    /// Plant states and applied controls, one buffer per segment (a new layout starts new
+    /// buffers instead of growing, and so copying, the whole history).
+    x: Vec<Vec<f64>>,
+    u: Vec<Vec<f64>>,
     params: Vec<f64>,
     f_norm: Vec<f64>,
     g_norm: Vec<f64>,
@@ -386,8 +406,10 @@ impl Record {
     fn reserve(&mut self, steps: usize) {
         let (nx, nu) = self.segments.last().map_or((0, 0), |s| (s.nx, s.nu));
         self.t.reserve(steps);
-        self.x.reserve(steps * nx);
-        self.u.reserve(steps * nu);
+        if let (Some(x), Some(u)) = (self.x.last_mut(), self.u.last_mut()) {
+            x.reserve(steps * nx);
+            u.reserve(steps * nu);
+        }
         self.params.reserve(steps * self.param_width);
         self.f_norm.reserve(steps);
         self.g_norm.reserve(steps);
@@ -446,28 +468,26 @@ impl Record {
             .map(|t| (t.label.as_str(), t.index.len()))
     }
 
-    fn segment(&self, step: usize) -> Option<&Segment> {
-        let k = self.segments.partition_point(|s| s.first_step <= step);
-        k.checked_sub(1).map(|k| &self.segments[k])
-    }
-
-    /// Offset of `step`'s row in the flat `x` and `u` buffers.
-    fn offsets(&self, step: usize) -> Option<(&Segment, usize, usize)> {
-        let s = self.segment(step)?;
-        let k = step - s.first_step;
-        Some((s, s.x_base + k * s.nx, s.u_base + k * s.nu))
+    /// The segment of `step` (its index) and the step's row within it.
+    fn offsets(&self, step: usize) -> Option<(usize, &Segment, usize)> {
+        let i = self
+            .segments
+            .partition_point(|s| s.first_step <= step)
+            .checked_sub(1)?;
+        let s = &self.segments[i];
+        Some((i, s, step - s.first_step))
     }
 
     /// The global plant state recorded at `step`.
     pub fn x_at(&self, step: usize) -> Option<&[f64]> {
-        let (s, x, _) = self.offsets(step)?;
-        self.x.get(x..x + s.nx)
+        let (i, s, k) = self.offsets(step)?;
+        self.x.get(i)?.get(k * s.nx..(k + 1) * s.nx)
     }
 
     /// The global control applied over `step`'s interval.
     pub fn u_at(&self, step: usize) -> Option<&[f64]> {
-        let (s, _, u) = self.offsets(step)?;
-        self.u.get(u..u + s.nu)
+        let (i, s, k) = self.offsets(step)?;
+        self.u.get(i)?.get(k * s.nu..(k + 1) * s.nu)
     }
 
     /// The tracked parameters at `step`, in [`ClosedLoop::track_param`] order, flattened.
@@ -499,18 +519,20 @@ impl Record {
             let Some(a) = s.agents.iter().find(|a| a.name == agent) else {
                 continue;
             };
-            let (names, range, base, width, flat) = if control {
-                (a.controls, &a.u, s.u_base, s.nu, &self.u)
+            let (names, range, width, flat) = if control {
+                (a.controls, &a.u, s.nu, self.u.get(k))
             } else {
-                (a.states, &a.x, s.x_base, s.nx, &self.x)
+                (a.states, &a.x, s.nx, self.x.get(k))
             };
-            let Some(i) = names.iter().position(|&n| n == name) else {
+            let (Some(i), Some(flat)) = (names.iter().position(|&n| n == name), flat) else {
                 continue;
             };
             found = true;
             for step in s.first_step..end {
-                let row = base + (step - s.first_step) * width;
-                out[step] = flat[row + range.start + i];
+                let row = (step - s.first_step) * width;
+                if let Some(v) = flat.get(row + range.start + i) {
+                    out[step] = *v;
+                }
             }
         }
         found.then_some(out)
@@ -713,6 +735,7 @@ pub struct ClosedLoop {
     planned: usize,
     event_log: Vec<EventRecord>,
     adopt_log: Vec<AdoptRecord>,
+    phase_log: Vec<PhaseRecord>,
 }
 
 impl fmt::Debug for ClosedLoop {
@@ -756,6 +779,7 @@ impl ClosedLoop {
             planned: 0,
             event_log: Vec::new(),
             adopt_log: Vec::new(),
+            phase_log: Vec::new(),
         })
     }
 
@@ -943,10 +967,24 @@ impl ClosedLoop {
         // from the step's allocation count.
         let a0 = allocations();
         self.collect_events(t);
-        if !self.backlog.is_empty() || self.pending.is_some() {
-            n_events = self.handle_events(t, step);
+        let phased = !self.backlog.is_empty() || self.pending.is_some();
+        if phased {
+            let start = Instant::now();
+            let restarted;
+            (n_events, restarted) = self.handle_events(t, step, start);
+            self.phase_log.push(PhaseRecord {
+                t,
+                step,
+                events: n_events,
+                elapsed: start.elapsed(),
+                allocations: 0,
+                restarted,
+            });
         }
         let a_events = allocations() - a0;
+        if phased && let Some(p) = self.phase_log.last_mut() {
+            p.allocations = a_events;
+        }
 
         self.x_meas.copy_from_slice(&self.x_plant);
         if let Some(hook) = &mut self.hook {
@@ -989,8 +1027,10 @@ impl ClosedLoop {
 
         let r = &mut self.record;
         r.t.push(t);
-        r.x.extend_from_slice(&self.x_plant);
-        r.u.extend_from_slice(&self.u);
+        if let (Some(x), Some(u)) = (r.x.last_mut(), r.u.last_mut()) {
+            x.extend_from_slice(&self.x_plant);
+            u.extend_from_slice(&self.u);
+        }
         for tr in &r.tracked {
             match self.composition.param_at(tr.index) {
                 Ok(v) => r.params.extend_from_slice(v),
@@ -1050,10 +1090,10 @@ impl ClosedLoop {
     /// The event phase of a step: applies the backlog, then adopts the layout in the solver
     /// if the measurement is finite (else at the first step with one); returns the number of
     /// events handled.
-    fn handle_events(&mut self, t: f64, step: usize) -> usize {
-        let start = Instant::now();
+    fn handle_events(&mut self, t: f64, step: usize, start: Instant) -> (usize, bool) {
         let mut map: Option<LayoutMap> = None;
         let mut n = 0;
+        let mut params_changed = false;
         if !self.backlog.is_empty() {
             if self.pending.is_none()
                 && self.solver.is_initialized()
@@ -1066,7 +1106,9 @@ impl ClosedLoop {
             }
             while let Some(e) = self.backlog.pop_front() {
                 let what = format!("{e:?}");
+                let param = matches!(e, LoopEvent::Ocp(Event::SetParam { .. }));
                 let result = self.apply_one(e, &mut map);
+                params_changed |= param && result.is_ok();
                 self.event_log.push(EventRecord {
                     t,
                     step,
@@ -1076,6 +1118,7 @@ impl ClosedLoop {
                 n += 1;
             }
         }
+        let structural = map.is_some();
         if let Some(map) = map {
             // Carry the applied control (for the KeepLast fallback); new agents start at 0.
             let old_u = std::mem::take(&mut self.u);
@@ -1094,7 +1137,23 @@ impl ClosedLoop {
         if self.pending.is_some() && finite(&self.x_plant) {
             self.adopt_pending(t, step, start);
         }
-        n
+        let restart = self.settings.event_restart;
+        let mut restarted = false;
+        if params_changed
+            && !structural
+            && self.pending.is_none()
+            && restart != EventRestart::Never
+            && self.solver.is_initialized()
+            && self.solver.dims() == self.composition.dims()
+            && finite(&self.x_plant)
+        {
+            let keep = restart == EventRestart::KeepHorizon;
+            restarted = self
+                .solver
+                .restart(&mut self.composition, t, &self.x_plant, keep)
+                .is_ok();
+        }
+        (n, restarted)
     }
 
     /// [`Solver::adopt_layout`] of the pending map (or a rebuilt, cold-initialised solver).
@@ -1246,15 +1305,17 @@ impl ClosedLoop {
         // A segment replaced within the same step (several structural phases) is dropped.
         if r.segments.last().is_some_and(|s| s.first_step == step) {
             r.segments.pop();
+            r.x.pop();
+            r.u.pop();
         }
         r.segments.push(Segment {
             first_step: step,
             nx: d.nx,
             nu: d.nu,
             agents,
-            x_base: r.x.len(),
-            u_base: r.u.len(),
         });
+        r.x.push(Vec::new());
+        r.u.push(Vec::new());
     }
 
     /// A fresh solver for the current layout, cold-initialised at `t` if the measurement
@@ -1324,6 +1385,11 @@ impl ClosedLoop {
     /// Every layout adoption of the solver.
     pub fn adopt_log(&self) -> &[AdoptRecord] {
         &self.adopt_log
+    }
+
+    /// Every step's event phase (steps with events or a pending adoption).
+    pub fn phase_log(&self) -> &[PhaseRecord] {
+        &self.phase_log
     }
 
     /// Statistics of the record (allocates: sorts the update times).

@@ -21,6 +21,6 @@ pub use closed_loop::{ClosedLoop, LoopEvent};
 pub use component::{Component, ComponentInfo, Kind};
 pub use compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex};
 pub use event::{ComponentRef, Event};
-pub use ocp::{Ocp, OcpDims};
+pub use ocp::{Focus, Ocp, OcpDims};
 pub use sim::{Integrator, Plant};
 pub use solver::{Settings, Shooting, Solver, Status, UpdateError, UpdateInfo};

@@ -34,6 +34,15 @@ impl OcpDims {
     }
 }
 
+/// The entries a restricted evaluation must get right ([`Ocp::set_focus`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Focus<'a> {
+    /// Stage-vector entries (controls, multipliers, aux variables), ascending.
+    pub w: &'a [usize],
+    /// State entries, ascending.
+    pub x: &'a [usize],
+}
+
 /// A multi-agent optimal control problem, discretised by the solver.
 ///
 /// All methods write into caller buffers of the lengths given by [`Ocp::dims`] and must neither
@@ -80,4 +89,17 @@ pub trait Ocp {
     /// A starting guess for the controls and multipliers of one stage before the zero-horizon
     /// solve (e.g. the desired controls); writes the `u` and `mu` parts of `w`.
     fn initial_guess(&self, w: &mut [f64]);
+
+    /// Restricts the evaluations that follow ([`Ocp::dynamics`], [`Ocp::final_costate`],
+    /// [`Ocp::stage`], [`Ocp::init_aux`]) to what determines the `focus` entries: with a
+    /// focus set, only the entries `focus.w` of `residual` (and of `w` for `init_aux`) and
+    /// `focus.x` of `dx`, `lambda` and `dhdx` need be exact, the others are unspecified.
+    /// `None` restores the full evaluation. The solver's event phase uses it for the new
+    /// agents' local problem ([`crate::solver::EventStart::Horizon`]) and always clears it
+    /// before returning. The default ignores the focus (every evaluation stays full, which is
+    /// always exact); an implementation may allocate when a focus is set, not when it is
+    /// cleared.
+    fn set_focus(&mut self, focus: Option<Focus<'_>>) {
+        let _ = focus;
+    }
 }

@@ -10,6 +10,7 @@ mod common;
 use common::{Distance, InputLimit, Method, PM_DEFAULTS, PointMass, dist, pm};
 use denmpc::closed_loop::{ClosedLoop, LoopEvent, StepStatus};
 use denmpc::sim::Plant;
+use denmpc::solver::EventStart;
 use denmpc::{AddOptions, ComponentRef, Composition, Event, Handle, Ocp, Settings, Solver};
 
 const T1: f64 = 3.0;
@@ -152,6 +153,7 @@ struct Outcome {
 fn scenario(refine: usize) -> Outcome {
     let settings = Settings {
         event_refine_iterations: refine,
+        event_start: EventStart::ZeroHorizon,
         ..settings()
     };
     let dt = settings.dt;

@@ -9,7 +9,7 @@ mod loop_common;
 
 use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::event::Applied;
-use denmpc::solver::AdoptError;
+use denmpc::solver::{AdoptError, EventStart};
 use denmpc::{
     AddOptions, ComponentRef, Composition, Event, LayoutMap, Ocp, Settings, Shooting, Solver,
 };
@@ -113,8 +113,10 @@ fn rel_diff(a: f64, b: f64) -> f64 {
 #[test]
 fn add_carries_the_staying_solution_and_initialises_only_the_new_agent() {
     for shooting in [Shooting::Multiple, Shooting::Single] {
+        // algorithm.md §6's start: the zero-horizon solution copied to every stage.
         let mut run = Run::new(Settings {
             shooting,
+            event_start: EventStart::ZeroHorizon,
             ..settings()
         });
         run.steps(60);
@@ -397,6 +399,7 @@ fn refinement_of_the_new_entries_shrinks_the_jump() {
     for refine in [0, 3] {
         let mut run = Run::new(Settings {
             event_refine_iterations: refine,
+            event_start: EventStart::ZeroHorizon,
             ..settings()
         });
         run.steps(60);

@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc::solver::Shooting;
 use denmpc_problems::report::summary::{check_line, check_text, runs_text};
-use denmpc_problems::report::{bench, csv, plot};
+use denmpc_problems::report::{bench, csv, events, plot};
 use denmpc_problems::scenarios::{self, Options, Scenario};
 
 // Counts allocations per thread so that the summaries can report allocations per update; it
@@ -74,7 +74,8 @@ struct BenchArgs {
     #[arg(long)]
     json: bool,
     /// Repetitions; rows report medians [default: 1 for scenarios, 30 for
-    /// formation-fixed-vs-modular and event-cost, 3 for scaling].
+    /// formation-fixed-vs-modular and event-cost, 3 for scaling, 5 for event-strategies
+    /// (its swarm runs once)].
     #[arg(long, value_name = "R", value_parser = parse_repeat, allow_negative_numbers = true)]
     repeat: Option<u64>,
 }
@@ -104,7 +105,8 @@ fn bench_help() -> String {
     s.push_str(
         "\nColumns: scenario, run, solver, composition (modular or fixed), agents, N, kmax, \
          updates, mean/p50/p99/max update time [µs], allocations per update, the thesis's t_c. \
-         For event-cost the times and allocations are per event and `updates` counts events.",
+         For event-cost and event-strategies the times and allocations are per event and \
+         `updates` counts events.",
     );
     s
 }
@@ -392,6 +394,10 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
             }
             Target::Extra("scaling") => bench::scaling(&bench::SCALING_SIZES, repeat(3), 5.0),
             Target::Extra("event-cost") => bench::event_cost(repeat(30)),
+            Target::Extra("event-strategies") => events::event_strategies(repeat(5), None),
+            Target::Extra("event-strategies-formation") => {
+                events::event_strategies(repeat(5), Some("runtime-formation"))
+            }
             Target::Extra(other) => Err(format!("no benchmark for `{other}`")),
         };
         match report {

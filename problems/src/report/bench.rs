@@ -1,4 +1,4 @@
-//! Benchmarks of `denmpc bench`: the update time of every scenario, and four targets of
+//! Benchmarks of `denmpc bench`: the update time of every scenario, and the targets of
 //! their own ([`EXTRA_TARGETS`]):
 //!
 //! - `formation-fixed-vs-modular`: thesis §7.5.1's problem as the fixed `ocp!` composition
@@ -11,7 +11,9 @@
 //!   runtime-formation settings, then again with rtol 0 (every update runs all kmax GMRES
 //!   iterations); the growth exponent of the update time in the number of couplings;
 //! - `event-cost`: "add an agent with its input limits and two couplings" to a running 2-agent
-//!   loop (warm start, with and without the event refinement) against a cold restart.
+//!   loop (warm start, with and without the event refinement) against a cold restart;
+//! - `event-strategies` (and `event-strategies-formation`): the closed loop after four kinds of
+//!   event under five strategies ([`super::events`]).
 //!
 //! Results are [`BenchRow`]s with at least the keys of the issue (scenario, solver,
 //! composition, agents, N, kmax, updates, mean/p50/p99/max µs, allocations per update), shown
@@ -35,7 +37,7 @@ use crate::scenarios::{Scenario, ScenarioError};
 use crate::terms::{CollisionAvoidancePair, InputLimitsAuxiliary, InputLimitsBarrier};
 
 /// The benchmark targets that are not scenarios: `(name, what it measures)`.
-pub const EXTRA_TARGETS: [(&str, &str); 4] = [
+pub const EXTRA_TARGETS: [(&str, &str); 6] = [
     (
         "formation-fixed-vs-modular",
         "§7.5.1 formation as the fixed ocp! composition and as the runtime composition, side by side; ratio modular/fixed",
@@ -51,6 +53,14 @@ pub const EXTRA_TARGETS: [(&str, &str); 4] = [
     (
         "event-cost",
         "adding an agent with its input limits and two couplings to a running 2-agent loop: time and ||F|| jump, warm start vs cold restart",
+    ),
+    (
+        "event-strategies",
+        "closed loop after an event (add agent, add coupling, remove agent, target step) in runtime-formation and the 32-agent swarm, per strategy (warm starts, cold restarts): cost, violation, distance, ||F||, event phase",
+    ),
+    (
+        "event-strategies-formation",
+        "event-strategies for runtime-formation only (seconds instead of minutes)",
     ),
 ];
 
@@ -184,7 +194,7 @@ impl BenchRow {
     }
 }
 
-fn round3(v: f64) -> f64 {
+pub(super) fn round3(v: f64) -> f64 {
     (v * 1e3).round() / 1e3
 }
 
@@ -240,7 +250,7 @@ pub fn table_line(r: &BenchRow) -> String {
 }
 
 /// A progress line on stderr (benchmarks print their results to stdout only).
-fn progress(msg: &str) {
+pub(super) fn progress(msg: &str) {
     eprintln!("[bench] {msg}");
 }
 
@@ -613,7 +623,7 @@ pub fn cooperative_fixed_vs_modular(repeat: usize) -> Result<BenchReport, String
 
 /// The runtime-formation settings: N 10, T 3, h 1e-3, zeta 10, dt 0.01, kmax 6, alpha 2,
 /// rtol 0.1.
-fn formation_tuning() -> Tuning {
+pub(super) fn formation_tuning() -> Tuning {
     Tuning {
         zeta: 10.0,
         alpha: 2.0,
@@ -634,7 +644,7 @@ const SWARM_TARGET: [f64; 6] = [0.0, 0.0, 2.0, 0.0, 0.0, 0.0];
 /// Grid spacing of the start positions (m, at least 1.2 m apart).
 const GRID_SPACING: f64 = 1.5;
 
-fn rhmy_overrides() -> [(&'static str, &'static [f64]); 3] {
+pub(super) fn rhmy_overrides() -> [(&'static str, &'static [f64]); 3] {
     [
         ("weight_x", &SWARM_Q),
         ("weight_u", &SWARM_R),
@@ -816,16 +826,16 @@ fn scaling_variant(
 
 /// Time of the event in the event-cost loop (s, as runtime-formation's t1), and how long it
 /// runs afterwards.
-const EVENT_AT: f64 = 8.0;
+pub(super) const EVENT_AT: f64 = 8.0;
 const AFTER_EVENT: f64 = 1.0;
 
 /// Start positions of runtime-formation (problems/src/scenarios/formation.rs): UAV 1 and 2
 /// 1.2 m apart at z = 2, UAV 3 added at (2.4, 1, 2).
-const PAIR_STARTS: [[f64; 6]; 2] = [
+pub(super) const PAIR_STARTS: [[f64; 6]; 2] = [
     [0.0, -0.6, 2.0, 0.0, 0.0, 0.0],
     [0.0, 0.6, 2.0, 0.0, 0.0, 0.0],
 ];
-const THIRD_START: [f64; 6] = [2.4, 1.0, 2.0, 0.0, 0.0, 0.0];
+pub(super) const THIRD_START: [f64; 6] = [2.4, 1.0, 2.0, 0.0, 0.0, 0.0];
 
 /// What one event-cost repetition measured.
 #[derive(Clone, Copy, Debug, Default)]
@@ -852,7 +862,7 @@ struct EventSample {
 
 /// The 2-agent loop with the third agent, its input limits and its two couplings scheduled at
 /// [`EVENT_AT`].
-fn event_loop(settings: Settings) -> Result<ClosedLoop, String> {
+pub(super) fn event_loop(settings: Settings) -> Result<ClosedLoop, String> {
     let mut cl = swarm_of(&PAIR_STARTS, settings).map_err(|e| e.to_string())?;
     let p3 =
         crate::scenarios::common::params(&Rhmy, &rhmy_overrides()).map_err(|e| e.to_string())?;
@@ -893,7 +903,10 @@ fn event_loop(settings: Settings) -> Result<ClosedLoop, String> {
 }
 
 /// A loop of RHMY agents at `starts` with barrier limits and all-pairs collision avoidance.
-fn swarm_of(starts: &[[f64; 6]], settings: Settings) -> Result<ClosedLoop, ScenarioError> {
+pub(super) fn swarm_of(
+    starts: &[[f64; 6]],
+    settings: Settings,
+) -> Result<ClosedLoop, ScenarioError> {
     let mut c = Composition::new();
     let mut agents = Vec::new();
     for k in 0..starts.len() {

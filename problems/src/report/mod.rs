@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod csv;
+pub mod events;
 pub mod plot;
 pub mod summary;
 

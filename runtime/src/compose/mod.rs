@@ -232,6 +232,15 @@ struct Slot {
     entry: Option<Entry>,
 }
 
+/// The components a focused evaluation runs ([`crate::Ocp::set_focus`]): subsets of
+/// `active`, `active_agents` and `active_final`, in their order.
+#[derive(Default)]
+pub(crate) struct FocusLists {
+    pub(crate) stage: Vec<usize>,
+    pub(crate) agents: Vec<usize>,
+    pub(crate) finals: Vec<usize>,
+}
+
 /// Scratch buffers for one component call, sized to the largest component.
 #[derive(Default)]
 struct Scratch {
@@ -259,6 +268,8 @@ pub struct Composition {
     /// gradient (for the terminal costate), in the same order.
     active_agents: Vec<usize>,
     active_final: Vec<usize>,
+    /// The restricted lists of [`crate::Ocp::set_focus`], if a focus is set.
+    focus: Option<FocusLists>,
     params: Vec<f64>,
     dims: OcpDims,
     scratch: Scratch,
@@ -940,8 +951,58 @@ impl Composition {
         Ok(removed)
     }
 
+    /// The component lists of a focus: every component that writes a focus entry (an agent
+    /// whose states or controls are in it, a component reading such a state or control, or
+    /// owning such a multiplier or aux variable). Out-of-range entries are ignored.
+    pub(crate) fn focus_lists(&self, w: &[usize], x: &[usize]) -> FocusLists {
+        let d = self.dims;
+        let mut in_w = vec![false; d.nw()];
+        let mut in_x = vec![false; d.nx];
+        for &k in w {
+            if let Some(b) = in_w.get_mut(k) {
+                *b = true;
+            }
+        }
+        for &k in x {
+            if let Some(b) = in_x.get_mut(k) {
+                *b = true;
+            }
+        }
+        fn hits(mask: &[bool], mut r: impl Iterator<Item = usize>) -> bool {
+            r.any(|k| mask.get(k).copied().unwrap_or(false))
+        }
+        let touches = |e: &Entry| {
+            let b = &e.binding;
+            hits(&in_x, e.layout.x.clone())
+                || hits(&in_w, e.layout.u.clone())
+                || hits(&in_w, e.layout.eq.clone())
+                || hits(&in_w, e.layout.aux.clone())
+                || hits(&in_x, b.x.iter().flatten().copied())
+                || hits(&in_w, b.u.iter().flatten().copied())
+        };
+        let entry = |i: &usize| self.slots.get(*i).and_then(|s| s.entry.as_ref());
+        let pick = |list: &[usize], keep: &dyn Fn(&Entry) -> bool| -> Vec<usize> {
+            list.iter()
+                .copied()
+                .filter(|i| entry(i).is_some_and(keep))
+                .collect()
+        };
+        FocusLists {
+            stage: pick(&self.active, &touches),
+            agents: pick(&self.active_agents, &|e: &Entry| {
+                hits(&in_x, e.layout.x.clone())
+            }),
+            finals: pick(&self.active_final, &|e: &Entry| {
+                hits(&in_x, e.layout.x.clone())
+                    || hits(&in_x, e.binding.x.iter().flatten().copied())
+            }),
+        }
+    }
+
     /// Recomputes every offset, compacts the parameter block and resizes the scratch.
     fn relayout(&mut self) {
+        // A focus names entries of the old layout.
+        self.focus = None;
         self.active.clear();
         self.active
             .extend(self.order.iter().map(|h| h.index as usize));

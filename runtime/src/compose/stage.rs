@@ -9,7 +9,7 @@ use std::ops::Range;
 use super::{Composition, Entry, Handle, Scratch};
 use crate::component::{Binding, Gradient, Kind, Multipliers, Point, StageArgs, scatter_add};
 use crate::inequality::{self, Handler};
-use crate::ocp::{Ocp, OcpDims};
+use crate::ocp::{Focus, Ocp, OcpDims};
 
 /// The most violated inequality row, for reports ([`Composition::max_violation`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -411,7 +411,11 @@ impl Ocp for Composition {
         }
         // No zero fill: the agents' state ranges tile `dx` and each kernel assigns its range.
         let mut fitted = true;
-        for &i in &self.active_agents {
+        let agents = match &self.focus {
+            Some(f) => &f.agents,
+            None => &self.active_agents,
+        };
+        for &i in agents {
             let Some(e) = self.slots[i].entry.as_ref() else {
                 continue;
             };
@@ -438,12 +442,17 @@ impl Ocp for Composition {
         let Self {
             slots,
             active_final,
+            focus,
             params,
             scratch,
             ..
         } = self;
+        let finals = match focus {
+            Some(f) => &f.finals,
+            None => active_final,
+        };
         let mut fitted = true;
-        for &i in active_final.iter() {
+        for &i in finals.iter() {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
@@ -490,10 +499,15 @@ impl Ocp for Composition {
         let Self {
             slots,
             active,
+            focus,
             params,
             scratch,
             ..
         } = self;
+        let list = match focus {
+            Some(f) => &f.stage,
+            None => active,
+        };
         let mut a = StageArgs {
             t,
             x,
@@ -505,7 +519,7 @@ impl Ocp for Composition {
             residual,
         };
         let mut fitted = true;
-        for &i in active.iter() {
+        for &i in list.iter() {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
@@ -530,11 +544,16 @@ impl Ocp for Composition {
         let Self {
             slots,
             active,
+            focus,
             params,
             scratch,
             ..
         } = self;
-        for &i in active.iter() {
+        let list = match focus {
+            Some(f) => &f.stage,
+            None => active,
+        };
+        for &i in list.iter() {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
@@ -566,6 +585,12 @@ impl Ocp for Composition {
                 m.method().project(rows.len(), &mut w[aux]);
             });
         }
+    }
+
+    /// Evaluates only the components that write a focus entry
+    /// ([`Composition::focus_lists`]); allocates the lists when a focus is set.
+    fn set_focus(&mut self, focus: Option<Focus<'_>>) {
+        self.focus = focus.map(|f| self.focus_lists(f.w, f.x));
     }
 
     /// Controls per agent: those set by [`Composition::set_initial_controls`], else its

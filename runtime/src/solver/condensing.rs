@@ -208,3 +208,79 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
         *g = li - s;
     }
 }
+
+/// [`condense`] on the state entries `states` only (ascending indices into one node's `nx`):
+/// their states and costates are recomputed, every other entry of `x` is read as it is (the
+/// held predictions of the other agents). Exact on the `states` entries when no other state
+/// depends on them, as for the agent-local dynamics of a composition; with a focus on them
+/// ([`Ocp::set_focus`]) only what they and the focus rows depend on is evaluated.
+///
+/// Lengths as [`condense`], `states` entries below `nx`; `dx` (scratch): `nx`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn condense_states<O: Ocp + ?Sized>(
+    ocp: &mut O,
+    d: Layout,
+    grid: Grid,
+    u: &[f64],
+    z: Option<&[f64]>,
+    z_aux: Option<&[f64]>,
+    x0: &[f64],
+    states: &[usize],
+    x: &mut [f64],
+    f: &mut [f64],
+    scratch: &mut [f64],
+    dx: &mut [f64],
+) {
+    let (nx, nw, n) = (d.nx, d.nw, d.n);
+    let half = n * nx;
+    let (xs, lams) = x.split_at_mut(half);
+    let (zx, zl) = match z {
+        Some(z) => {
+            let (a, b) = z.split_at(half);
+            (Some(a), Some(b))
+        }
+        None => (None, None),
+    };
+    for (l, w) in u.chunks_exact(nw).enumerate() {
+        let (done, rest) = xs.split_at_mut(l * nx);
+        let prev: &[f64] = if l == 0 { x0 } else { &done[(l - 1) * nx..] };
+        let next = &mut rest[..nx];
+        ocp.dynamics(grid.tau(l), prev, w, dx);
+        for &k in states {
+            next[k] = prev[k] + grid.dtau * dx[k] + zx.map_or(0.0, |z| z[l * nx + k]);
+        }
+    }
+    {
+        ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], dx);
+        let lam_n = &mut lams[(n - 1) * nx..];
+        for &k in states {
+            lam_n[k] = dx[k] + zl.map_or(0.0, |z| z[(n - 1) * nx + k]);
+        }
+    }
+    for l in (0..n).rev() {
+        let w = &u[l * nw..(l + 1) * nw];
+        let xl: &[f64] = if l == 0 {
+            x0
+        } else {
+            &xs[(l - 1) * nx..l * nx]
+        };
+        let (head, tail) = lams.split_at_mut(l * nx);
+        let lam_next = &tail[..nx];
+        ocp.stage(
+            grid.tau(l),
+            xl,
+            w,
+            z_aux.map(|z| &z[l * nw..(l + 1) * nw]),
+            lam_next,
+            scratch,
+            &mut f[l * nw..(l + 1) * nw],
+        );
+        if l >= 1 {
+            let lam = &mut head[(l - 1) * nx..];
+            for &k in states {
+                lam[k] =
+                    lam_next[k] + grid.dtau * scratch[k] + zl.map_or(0.0, |z| z[(l - 1) * nx + k]);
+            }
+        }
+    }
+}

@@ -378,7 +378,7 @@ impl Work {
         self.control_good.copy_from_slice(&self.control);
     }
 
-    fn restore(&mut self) {
+    pub(super) fn restore(&mut self) {
         self.u.copy_from_slice(&self.u_good);
         self.udot.copy_from_slice(&self.udot_good);
         self.x.copy_from_slice(&self.x_good);
@@ -616,7 +616,7 @@ impl Solver {
             }
         }
         self.work.backup();
-        match self.reinitialize_with(ocp, t0, x0, guess) {
+        match self.reinitialize_with(ocp, t0, x0, guess, 0.0) {
             Some((info, f_norm)) => {
                 self.f_norm = f_norm;
                 self.clock = Clock {
@@ -642,21 +642,24 @@ impl Solver {
         t: f64,
         x0: &[f64],
     ) -> Option<(InitInfo, f64)> {
-        self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp)
+        self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp, 0.0)
     }
 
-    fn reinitialize_with<O: Ocp + ?Sized>(
+    /// As [`Solver::reinitialize`] from `guess`, with `X` condensed on the grid of the horizon
+    /// `T(since)` (`since = 0` for a clock started at `t`).
+    pub(super) fn reinitialize_with<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         t: f64,
         x0: &[f64],
         guess: InitialGuess<'_>,
+        since: f64,
     ) -> Option<(InitInfo, f64)> {
         let s = &self.settings;
         let d = self.layout;
         let grid = Grid {
             t,
-            dtau: s.horizon_at(0.0) / s.stages as f64,
+            dtau: s.horizon_at(since) / s.stages as f64,
         };
         let work = &mut self.work;
         let info = match guess {

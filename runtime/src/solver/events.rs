@@ -27,13 +27,13 @@
 use core::fmt;
 use std::time::{Duration, Instant};
 
-use super::condensing::{Grid, Layout, condense, residuals};
-use super::continuation::{Solver, UpdateError, Work, norm};
+use super::condensing::{Grid, Layout, condense, condense_states, residuals};
+use super::continuation::{Clock, InitError, Solver, UpdateError, Work, norm};
 use super::gmres::{Gmres, GmresParams, GmresStatus};
-use super::init::{InitInfo, Newton};
-use super::settings::Shooting;
+use super::init::{InitInfo, InitialGuess, Newton};
+use super::settings::{EventRestart, EventStart, Shooting};
 use crate::compose::LayoutMap;
-use crate::ocp::{Ocp, OcpDims};
+use crate::ocp::{Focus, Ocp, OcpDims};
 
 /// The continuity residual saved by [`Solver::prepare_events`].
 #[derive(Clone, Debug)]
@@ -85,18 +85,48 @@ pub struct AdoptInfo {
     pub new_aux: usize,
     /// The local Newton solve (zero iterations when nothing is new).
     pub init: InitInfo,
-    /// `||F||` right after the zero-horizon initialisation of the new entries, before the
-    /// optional refinement ([`crate::Settings::event_refine_iterations`]); equals `f_norm`
-    /// without refinement.
+    /// `||F||` of the zero-horizon copy start (algorithm.md §6), before the horizon start
+    /// ([`EventStart::Horizon`]) and the refinement
+    /// ([`crate::Settings::event_refine_iterations`]); equals `f_norm` without either.
     pub f_norm_unrefined: f64,
+    /// The horizon start of the new entries, if it ran ([`EventStart::Horizon`] with new
+    /// controls or multipliers).
+    pub horizon: Option<HorizonInfo>,
+    /// `||F||` of the adopted solution over the new entries' rows (controls, multipliers and
+    /// aux variables of new components, every stage); 0 without new entries.
+    pub f_norm_new_rows: f64,
+    /// `||F||` of the adopted solution over the staying entries' rows: what the new
+    /// components' couplings change for the staying agents, which no start of the new entries
+    /// removes.
+    pub f_norm_staying_rows: f64,
     /// Accepted Newton iterations of the refinement (0 when off or not improving).
     pub refine_iterations: usize,
     /// Whether the dimensions changed (the workspace was reallocated).
     pub resized: bool,
-    /// The warm start produced a non-finite value and the solver was cold-initialised in the
-    /// new layout instead (zero-horizon solve of everything, horizon clock restarted at `t`).
+    /// The solver was cold-initialised in the new layout (zero-horizon solve of everything):
+    /// asked for by [`crate::Settings::event_restart`] (the clock restarted at `t`, or kept
+    /// for [`EventRestart::KeepHorizon`]), or because the warm start produced a non-finite
+    /// value (clock restarted at `t`).
     pub cold: bool,
     /// Wall time of the adoption.
+    pub elapsed: Duration,
+}
+
+/// Report of the horizon start of the new entries ([`EventStart::Horizon`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HorizonInfo {
+    /// Accepted Newton iterations.
+    pub iterations: usize,
+    /// GMRES iterations over all Newton iterations (each one evaluation of the local problem).
+    pub gmres_iterations: usize,
+    /// `||F||` over the new controls' and multipliers' rows of every stage before (the
+    /// zero-horizon copy) and after.
+    pub residual_before: f64,
+    /// As `residual_before`, after the horizon start.
+    pub residual: f64,
+    /// The wall-time budget stopped the iteration before its cap.
+    pub budget_exhausted: bool,
+    /// Wall time of the horizon start.
     pub elapsed: Duration,
 }
 
@@ -173,6 +203,43 @@ impl Solver {
         Grid {
             t,
             dtau: s.horizon_at(t - self.clock.t0) / s.stages as f64,
+        }
+    }
+
+    /// A cold restart at `(t, x0)` in the current layout (after a parameter event, say): the
+    /// zero-horizon solve of the whole problem copied into every stage, `Udot = 0`. With
+    /// `keep_horizon` the horizon clock is kept (the copy spans the current horizon `T(t)`,
+    /// [`EventRestart::KeepHorizon`]); otherwise, or before the first initialisation, the
+    /// clock restarts at `t` and the horizon regrows from zero ([`EventRestart::Regrow`], the
+    /// same as [`Solver::initialize`]). The next update uses [`crate::Settings::dt`] as its
+    /// interval. No allocation; errors leave the solver as it was.
+    pub fn restart<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        keep_horizon: bool,
+    ) -> Result<InitInfo, InitError> {
+        if !(keep_horizon && self.clock.initialized) {
+            return self.initialize(ocp, t, x0);
+        }
+        self.check_input(ocp.dims(), t, x0)?;
+        let t0 = self.clock.t0;
+        self.work.backup();
+        match self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp, t - t0) {
+            Some((info, f_norm)) => {
+                self.f_norm = f_norm;
+                self.clock = Clock {
+                    initialized: true,
+                    t0,
+                    t_prev: None,
+                };
+                Ok(info)
+            }
+            None => {
+                self.work.restore();
+                Err(InitError::NonFiniteResidual)
+            }
         }
     }
 
@@ -345,7 +412,11 @@ impl Solver {
         if prepared.is_none() {
             self.event.g.fill(0.0);
         }
-        let warm = self.warm_start(ocp, map, t, x0);
+        let restart = self.settings.event_restart;
+        let warm = match restart {
+            EventRestart::Never => self.warm_start(ocp, map, t, x0),
+            EventRestart::Regrow | EventRestart::KeepHorizon => None,
+        };
         let g_norm = norm(&self.event.g);
         self.event.saved = None;
         let mut info = AdoptInfo {
@@ -361,6 +432,9 @@ impl Solver {
                 converged: true,
             },
             f_norm_unrefined: f64::NAN,
+            horizon: None,
+            f_norm_new_rows: 0.0,
+            f_norm_staying_rows: f64::NAN,
             refine_iterations: 0,
             resized,
             cold: false,
@@ -371,13 +445,26 @@ impl Solver {
                 info.init = w.init;
                 info.f_norm = w.f_norm;
                 info.f_norm_unrefined = w.f_norm_unrefined;
+                info.horizon = w.horizon;
                 info.refine_iterations = w.refine_iterations;
                 info.new_unknowns = w.unknowns;
                 info.new_aux = w.aux;
             }
-            None => match self.reinitialize(ocp, t, x0) {
+            None => match self.reinitialize_with(
+                ocp,
+                t,
+                x0,
+                InitialGuess::Ocp,
+                match restart {
+                    EventRestart::KeepHorizon => t - self.clock.t0,
+                    _ => 0.0,
+                },
+            ) {
                 Some((init, f_norm)) => {
-                    self.clock.t0 = t;
+                    if restart != EventRestart::KeepHorizon {
+                        self.clock.t0 = t;
+                    }
+                    self.clock.t_prev = None;
                     info.init = init;
                     info.f_norm = f_norm;
                     info.f_norm_unrefined = f_norm;
@@ -391,15 +478,39 @@ impl Solver {
             },
         }
         self.f_norm = info.f_norm;
+        let nw = self.layout.nw;
+        let (mut fresh, mut staying) = (0.0, 0.0);
+        for fl in self.work.f0.chunks_exact(nw) {
+            for (v, k) in fl.iter().zip(&map.w) {
+                match (k, info.cold) {
+                    (None, false) => fresh += v * v,
+                    _ => staying += v * v,
+                }
+            }
+        }
+        info.f_norm_new_rows = f64::sqrt(fresh);
+        info.f_norm_staying_rows = f64::sqrt(staying);
         self.work.backup();
         info.elapsed = start.elapsed();
         Ok(info)
     }
 
-    /// Steps 4 and 5 after [`Solver::carry`]: the local zero-horizon solve of the new entries
-    /// and the re-condensing. Returns the Newton info, `||F||` and the counts, or `None` on a
-    /// non-finite value.
+    /// Steps 4 and 5 after [`Solver::carry`]: the local zero-horizon solve of the new entries,
+    /// the re-condensing, the horizon start and the refinement. Returns the reports, or `None`
+    /// on a non-finite value. The OCP's focus is cleared on every path.
     fn warm_start<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        map: &LayoutMap,
+        t: f64,
+        x0: &[f64],
+    ) -> Option<Warm> {
+        let warm = self.warm_start_focused(ocp, map, t, x0);
+        ocp.set_focus(None);
+        warm
+    }
+
+    fn warm_start_focused<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         map: &LayoutMap,
@@ -411,7 +522,17 @@ impl Solver {
         let fresh = |k: &usize| map.w[*k].is_none();
         let rows: Vec<usize> = (0..m).filter(fresh).collect();
         let aux: Vec<usize> = (m..nw).filter(fresh).collect();
+        // The new agents' states (the map gives none of them an old entry).
+        let states: Vec<usize> = (0..d.nx).filter(|&k| map.x[k].is_none()).collect();
+        let focus_w: Vec<usize> = (0..nw).filter(fresh).collect();
+        let focus = Focus {
+            w: &focus_w,
+            x: &states,
+        };
         let s = self.settings;
+        if !focus_w.is_empty() {
+            ocp.set_focus(Some(focus));
+        }
         let newton = &mut self.newton;
         let work = &mut self.work;
         newton.w.copy_from_slice(&work.u[..nw]);
@@ -435,8 +556,52 @@ impl Solver {
                 wl[k] = newton.w[k];
             }
         }
+        ocp.set_focus(None);
+        self.recondense(ocp, t, x0);
+        let work = &self.work;
+        let f_norm_unrefined = norm(&work.f0);
+        if !(f_norm_unrefined.is_finite() && work.solution_is_finite()) {
+            return None;
+        }
+        let horizon = match s.event_start {
+            EventStart::Horizon { iterations, budget } if iterations > 0 && !rows.is_empty() => {
+                ocp.set_focus(Some(focus));
+                let h = self.horizon_start(ocp, &rows, &aux, &states, t, x0, iterations, budget);
+                ocp.set_focus(None);
+                if h.iterations > 0 {
+                    self.recondense(ocp, t, x0);
+                    if !(norm(&self.work.f0).is_finite() && self.work.solution_is_finite()) {
+                        return None;
+                    }
+                }
+                Some(h)
+            }
+            _ => None,
+        };
+        let refine_iterations = if s.event_refine_iterations > 0 && !rows.is_empty() {
+            self.refine(ocp, &rows, &aux, t, x0, s.event_refine_iterations)
+        } else {
+            0
+        };
+        let work = &mut self.work;
+        for &k in rows.iter().filter(|&&k| k < d.nu) {
+            work.control[k] = work.u[k];
+        }
+        Some(Warm {
+            init,
+            f_norm: norm(&work.f0),
+            f_norm_unrefined,
+            horizon,
+            refine_iterations,
+            unknowns: rows.len(),
+            aux: aux.len(),
+        })
+    }
+
+    /// `X = S(U, G_kept, x0, t)` and `F` into the workspace (full evaluation).
+    fn recondense<O: Ocp + ?Sized>(&mut self, ocp: &mut O, t: f64, x0: &[f64]) {
         let grid = self.grid_at(t);
-        let z = match s.shooting {
+        let z = match self.settings.shooting {
             Shooting::Multiple => Some(&self.event.g[..]),
             Shooting::Single => None,
         };
@@ -453,27 +618,143 @@ impl Solver {
             &mut work.f0,
             &mut work.scratch,
         );
-        let f_norm_unrefined = norm(&work.f0);
-        if !(f_norm_unrefined.is_finite() && work.solution_is_finite()) {
-            return None;
-        }
-        let refine_iterations = if s.event_refine_iterations > 0 && !rows.is_empty() {
-            self.refine(ocp, &rows, &aux, t, x0, s.event_refine_iterations)
-        } else {
-            0
+    }
+
+    /// The horizon start ([`EventStart::Horizon`]): damped Newton-GMRES on the new controls
+    /// and multipliers `rows` of every stage, residual their rows of `F(U, S(U, G_kept))` with
+    /// only the new agents' `states` (and costates) condensed and every other entry of `X`
+    /// held; the new aux variables `aux` condensed in closed form at every evaluation (aux
+    /// rows' target 0) and taken over as reference values after each accepted step. The
+    /// Jacobian products are forward differences. Writes the result into `U`; the caller
+    /// re-condenses. Allocates (events only).
+    #[allow(clippy::too_many_arguments)]
+    fn horizon_start<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        rows: &[usize],
+        aux: &[usize],
+        states: &[usize],
+        t: f64,
+        x0: &[f64],
+        iterations: usize,
+        budget: f64,
+    ) -> HorizonInfo {
+        let start = Instant::now();
+        let d = self.layout;
+        let (m, dim) = (rows.len(), d.n * rows.len());
+        let z = match self.settings.shooting {
+            Shooting::Multiple => Some(self.event.g.clone()),
+            Shooting::Single => None,
         };
-        let work = &mut self.work;
-        for &k in rows.iter().filter(|&&k| k < d.nu) {
-            work.control[k] = work.u[k];
+        let z_aux = (!aux.is_empty()).then(|| vec![0.0; d.nu_total()]);
+        let mut local = HorizonLocal {
+            d,
+            grid: self.grid_at(t),
+            z: z.as_deref(),
+            z_aux: z_aux.as_deref(),
+            rows,
+            aux,
+            states,
+            x0,
+            u: self.work.u.clone(),
+            x: self.work.x.clone(),
+            f: vec![0.0; d.nu_total()],
+            scratch: vec![0.0; d.nx],
+            dx: vec![0.0; d.nx],
+            tmp: vec![0.0; d.nw],
+        };
+        let mut v: Vec<f64> = (0..dim)
+            .map(|j| self.work.u[(j / m) * d.nw + rows[j % m]])
+            .collect();
+        let mut r = vec![0.0; dim];
+        local.eval(ocp, &v, &mut r);
+        let mut rn = norm(&r);
+        let mut info = HorizonInfo {
+            iterations: 0,
+            gmres_iterations: 0,
+            residual_before: rn,
+            residual: rn,
+            budget_exhausted: false,
+            elapsed: Duration::ZERO,
+        };
+        let kmax = dim.min(HORIZON_KMAX);
+        let mut gmres = Gmres::new(dim, kmax);
+        let params = GmresParams {
+            rtol: HORIZON_RTOL,
+            atol: 0.0,
+            kmax,
+            ..GmresParams::default()
+        };
+        let (mut b, mut dv) = (vec![0.0; dim], vec![0.0; dim]);
+        let (mut vt, mut rt) = (vec![0.0; dim], vec![0.0; dim]);
+        let mut accepted_u = local.u.clone();
+        let mut last = Duration::ZERO;
+        for _ in 0..iterations {
+            if !rn.is_finite() || rn == 0.0 {
+                break;
+            }
+            let elapsed = start.elapsed();
+            if (elapsed + last).as_secs_f64() > budget {
+                info.budget_exhausted = true;
+                break;
+            }
+            let began = Instant::now();
+            for (bi, ri) in b.iter_mut().zip(&r) {
+                *bi = -ri;
+            }
+            dv.fill(0.0);
+            let scale = v.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+            let h = f64::EPSILON.sqrt() * scale;
+            let mut op = |dir: &[f64], out: &mut [f64]| {
+                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(dir) {
+                    *p = vi + h * di;
+                }
+                local.eval(ocp, &vt, out);
+                for (o, ri) in out.iter_mut().zip(&r) {
+                    *o = (*o - ri) / h;
+                }
+            };
+            match gmres.solve(&mut op, &b, &mut dv, &params) {
+                Ok(g) if g.status != GmresStatus::NonFinite => {
+                    info.gmres_iterations += g.iterations
+                }
+                _ => break,
+            }
+            let mut accepted = false;
+            let mut alpha = 1.0;
+            for _ in 0..HORIZON_BACKTRACKS {
+                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(&dv) {
+                    *p = vi + alpha * di;
+                }
+                local.eval(ocp, &vt, &mut rt);
+                let n = norm(&rt);
+                if n.is_finite() && n < (1.0 - 1e-4 * alpha) * rn {
+                    v.copy_from_slice(&vt);
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                break;
+            }
+            // The condensed aux values of the accepted point become the reference values.
+            local.take_aux(ocp);
+            local.eval(ocp, &v, &mut r);
+            rn = norm(&r);
+            if !(rn.is_finite() && finite(&local.u)) {
+                break;
+            }
+            accepted_u.copy_from_slice(&local.u);
+            info.iterations += 1;
+            info.residual = rn;
+            last = began.elapsed();
         }
-        Some(Warm {
-            init,
-            f_norm: norm(&work.f0),
-            f_norm_unrefined,
-            refine_iterations,
-            unknowns: rows.len(),
-            aux: aux.len(),
-        })
+        if info.iterations > 0 {
+            self.work.u.copy_from_slice(&accepted_u);
+        }
+        info.elapsed = start.elapsed();
+        info
     }
 
     /// The optional refinement ([`crate::Settings::event_refine_iterations`]): damped
@@ -599,9 +880,87 @@ struct Warm {
     init: InitInfo,
     f_norm: f64,
     f_norm_unrefined: f64,
+    horizon: Option<HorizonInfo>,
     refine_iterations: usize,
     unknowns: usize,
     aux: usize,
+}
+
+/// GMRES iterations per Newton iteration of the horizon start, at most.
+const HORIZON_KMAX: usize = 30;
+/// Relative GMRES tolerance of the horizon start's Newton steps.
+const HORIZON_RTOL: f64 = 1e-3;
+/// Step halvings of the horizon start's line search.
+const HORIZON_BACKTRACKS: usize = 8;
+
+/// The residual of the horizon start: a trial `U` with the new controls and multipliers `v`,
+/// only the new agents' states and costates condensed.
+struct HorizonLocal<'a> {
+    d: Layout,
+    grid: Grid,
+    z: Option<&'a [f64]>,
+    /// Aux rows' targets (zeros), if there are new aux variables.
+    z_aux: Option<&'a [f64]>,
+    rows: &'a [usize],
+    aux: &'a [usize],
+    states: &'a [usize],
+    x0: &'a [f64],
+    u: Vec<f64>,
+    x: Vec<f64>,
+    f: Vec<f64>,
+    scratch: Vec<f64>,
+    dx: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+impl HorizonLocal<'_> {
+    /// `r` = the rows `rows` of every stage of `F` with the new entries `v`.
+    fn eval<O: Ocp + ?Sized>(&mut self, ocp: &mut O, v: &[f64], r: &mut [f64]) {
+        let (nw, m) = (self.d.nw, self.rows.len());
+        for (l, wl) in self.u.chunks_exact_mut(nw).enumerate() {
+            for (i, &k) in self.rows.iter().enumerate() {
+                wl[k] = v[l * m + i];
+            }
+        }
+        condense_states(
+            ocp,
+            self.d,
+            self.grid,
+            &self.u,
+            self.z,
+            self.z_aux,
+            self.x0,
+            self.states,
+            &mut self.x,
+            &mut self.f,
+            &mut self.scratch,
+            &mut self.dx,
+        );
+        for (l, fl) in self.f.chunks_exact(nw).enumerate() {
+            for (i, &k) in self.rows.iter().enumerate() {
+                r[l * m + i] = fl[k];
+            }
+        }
+    }
+
+    /// The new aux entries of `U` set to the condensed values of the last evaluation, then
+    /// projected ([`Ocp::project`]).
+    fn take_aux<O: Ocp + ?Sized>(&mut self, ocp: &mut O) {
+        if self.z_aux.is_none() {
+            return;
+        }
+        let nw = self.d.nw;
+        for (wl, fl) in self.u.chunks_exact_mut(nw).zip(self.f.chunks_exact(nw)) {
+            for &k in self.aux {
+                wl[k] = fl[k];
+            }
+            self.tmp.copy_from_slice(wl);
+            ocp.project(&mut self.tmp);
+            for &k in self.aux {
+                wl[k] = self.tmp[k];
+            }
+        }
+    }
 }
 
 /// The residual of the refinement: a trial `U` with the new entries `v`, condensed.

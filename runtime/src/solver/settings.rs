@@ -15,6 +15,52 @@ pub enum Shooting {
     Single,
 }
 
+/// How [`crate::solver::Solver::adopt_layout`] starts the new components' entries of `U` after
+/// a structural event (the staying entries are carried over in every case).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EventStart {
+    /// algorithm.md §6: the new entries' zero-horizon solution (Newton at the measured state,
+    /// every staying entry fixed) copied into every stage.
+    ZeroHorizon,
+    /// The zero-horizon copy, then Newton-GMRES on the new agents' local problem over the
+    /// whole horizon: unknowns the new controls and multipliers of every stage, residual their
+    /// rows of `F(U, S(U, G_kept))`, the new agents' states and costates condensed, the new
+    /// aux variables condensed in closed form, everything else held (the staying agents'
+    /// predictions, controls and multipliers). Only the new agents, their constraints and
+    /// their couplings are evaluated ([`crate::Ocp::set_focus`]).
+    Horizon {
+        /// Newton iterations at most.
+        iterations: usize,
+        /// Wall-time budget (seconds): no Newton iteration starts that would end past it
+        /// (predicted from the previous one). `f64::INFINITY`: the iteration cap alone.
+        budget: f64,
+    },
+}
+
+impl Default for EventStart {
+    /// [`EventStart::Horizon`] with 3 iterations within 0.2 ms.
+    fn default() -> Self {
+        Self::Horizon {
+            iterations: 3,
+            budget: 2e-4,
+        }
+    }
+}
+
+/// Whether the solver keeps its solution at an event or restarts cold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum EventRestart {
+    /// Keep it (warm start, [`EventStart`] for the new entries): the default.
+    #[default]
+    Never,
+    /// Cold restart as DENMPC does: zero-horizon solve of the whole problem at the event's
+    /// measurement, the horizon clock restarted there (`T` regrows from zero).
+    Regrow,
+    /// Cold restart keeping the horizon length: the zero-horizon solution of the whole problem
+    /// copied over the current horizon `T(t)`, the clock kept.
+    KeepHorizon,
+}
+
 /// Parameters of the continuation solver (algorithm.md §3, thesis Table 4.3 and (5.20)-(5.21)).
 ///
 /// The thesis's names are given in brackets. Constructors:
@@ -82,6 +128,13 @@ pub struct Settings {
     /// closed form at every stage. It removes most of the `||F||` jump a long horizon causes
     /// (the zero-horizon solution is then far from the new agent's plan). `0` (default): off.
     pub event_refine_iterations: usize,
+    /// How the new components' entries start after a structural event (default
+    /// [`EventStart::Horizon`]).
+    pub event_start: EventStart,
+    /// Warm start or cold restart at events: structural ones
+    /// ([`crate::solver::Solver::adopt_layout`]) and, in a [`crate::ClosedLoop`], parameter
+    /// events. Default [`EventRestart::Never`].
+    pub event_restart: EventRestart,
 }
 
 impl Default for Settings {
@@ -103,6 +156,8 @@ impl Default for Settings {
             max_state: 1e12,
             max_interval: None,
             event_refine_iterations: 0,
+            event_start: EventStart::default(),
+            event_restart: EventRestart::Never,
         }
     }
 }
@@ -220,6 +275,8 @@ impl Settings {
             max_state: 1e12,
             max_interval: None,
             event_refine_iterations: 0,
+            event_start: EventStart::default(),
+            event_restart: EventRestart::Never,
         }
     }
 
@@ -242,7 +299,8 @@ impl Settings {
     /// Checks the settings (setup time only; allocates the warning list).
     ///
     /// Errors: non-finite reals; `zeta`, `horizon`, `fd_step`, `dt`, `init_tol`, `max_residual`
-    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero. Warnings: see [`Warning`].
+    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero; an
+    /// [`EventStart::Horizon`] budget NaN or negative (infinite is allowed). Warnings: see [`Warning`].
     pub fn validate(&self) -> Result<Vec<Warning>, SettingsError> {
         let reals = [
             ("zeta", self.zeta),
@@ -295,6 +353,21 @@ impl Settings {
                 Some(v) if v.is_nan() => return Err(SettingsError::NonFinite { field, value: v }),
                 Some(v) if v <= 0.0 => return Err(SettingsError::NotPositive { field, value: v }),
                 _ => {}
+            }
+        }
+        if let EventStart::Horizon { budget, .. } = self.event_start {
+            let field = "event_start.budget";
+            if budget.is_nan() {
+                return Err(SettingsError::NonFinite {
+                    field,
+                    value: budget,
+                });
+            }
+            if budget < 0.0 {
+                return Err(SettingsError::Negative {
+                    field,
+                    value: budget,
+                });
             }
         }
         let mut warnings = Vec::new();
