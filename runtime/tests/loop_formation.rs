@@ -10,7 +10,7 @@ mod common;
 use common::{Distance, InputLimit, Method, PM_DEFAULTS, PointMass, dist, pm};
 use denmpc::closed_loop::{ClosedLoop, LoopEvent, StepStatus};
 use denmpc::sim::Plant;
-use denmpc::solver::EventStart;
+use denmpc::solver::{EventPolish, EventStart};
 use denmpc::{AddOptions, ComponentRef, Composition, Event, Handle, Ocp, Settings, Solver};
 
 const T1: f64 = 3.0;
@@ -153,7 +153,12 @@ struct Outcome {
 fn scenario(refine: usize) -> Outcome {
     let settings = Settings {
         event_refine_iterations: refine,
+        // algorithm.md §6 (what this test checks: the staying agents' control continuous).
         event_start: EventStart::ZeroHorizon,
+        event_polish: EventPolish {
+            iterations: 0,
+            kmax: 0,
+        },
         ..settings()
     };
     let dt = settings.dt;

@@ -9,7 +9,7 @@ mod loop_common;
 
 use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::event::Applied;
-use denmpc::solver::{AdoptError, EventStart};
+use denmpc::solver::{AdoptError, EventPolish, EventRestart, EventStart};
 use denmpc::{
     AddOptions, ComponentRef, Composition, Event, LayoutMap, Ocp, Settings, Shooting, Solver,
 };
@@ -117,6 +117,10 @@ fn add_carries_the_staying_solution_and_initialises_only_the_new_agent() {
         let mut run = Run::new(Settings {
             shooting,
             event_start: EventStart::ZeroHorizon,
+            event_polish: EventPolish {
+                iterations: 0,
+                kmax: 0,
+            },
             ..settings()
         });
         run.steps(60);
@@ -400,6 +404,10 @@ fn refinement_of_the_new_entries_shrinks_the_jump() {
         let mut run = Run::new(Settings {
             event_refine_iterations: refine,
             event_start: EventStart::ZeroHorizon,
+            event_polish: EventPolish {
+                iterations: 0,
+                kmax: 0,
+            },
             ..settings()
         });
         run.steps(60);
@@ -431,4 +439,232 @@ fn refinement_of_the_new_entries_shrinks_the_jump() {
     assert_eq!(f[0].1, 0);
     assert!(f[1].1 > 0);
     assert!(f[1].0 < 0.7 * f[0].0, "{f:?}");
+}
+
+/// Settings with one event strategy: the start of the new entries, the polish on or off,
+/// no time budget (so that the iteration counts, not the machine, decide).
+fn strategy(start: EventStart, polish: bool) -> Settings {
+    Settings {
+        event_start: start,
+        event_polish: if polish {
+            EventPolish::default()
+        } else {
+            EventPolish {
+                iterations: 0,
+                kmax: 0,
+            }
+        },
+        event_budget: Some(f64::INFINITY),
+        ..settings()
+    }
+}
+
+/// What an add of `a3` far from its target (1.2, 1.6, moving) gave under `settings`, 60
+/// updates into the run: the adoption's report, the solver before and after, the map, and
+/// the allocations and `||F||` of the 300 updates that follow.
+fn add_far(
+    settings: Settings,
+) -> (
+    denmpc::solver::AdoptInfo,
+    Solver,
+    Solver,
+    LayoutMap,
+    u64,
+    Vec<f64>,
+) {
+    let mut run = Run::new(settings);
+    run.steps(60);
+    let old = run.s.clone();
+    let map = run.apply(add_third(), &[1.2, 1.6, 0.3, 0.0]);
+    let t = run.t();
+    let info = run.s.adopt_layout(&mut run.c, &map, t, &run.x).unwrap();
+    let adopted = run.s.clone();
+    let (allocs, f) = run.steps(300);
+    (info, old, adopted, map, allocs, f)
+}
+
+/// The horizon start (deliverable of issue 15): the new agent's controls, multipliers and
+/// aux variables solved over the whole horizon against the staying agents' held
+/// predictions, instead of its zero-horizon solution copied to every stage. The new rows'
+/// residual falls below the copy's (here, far from the target with saturated inputs, by a
+/// third), the staying entries of `U` and the horizon clock are untouched, the new aux
+/// variables (the auxiliary-variable input limit of `a3`) stay on their branch, and the
+/// updates after the event do not allocate.
+#[test]
+fn horizon_start_solves_the_new_rows_over_the_horizon() {
+    for shooting in [Shooting::Multiple, Shooting::Single] {
+        let with = |start| Settings {
+            shooting,
+            ..strategy(start, false)
+        };
+        let (copy, ..) = add_far(with(EventStart::ZeroHorizon));
+        let (info, old, adopted, map, allocs, f) =
+            add_far(with(EventStart::Horizon { iterations: 4 }));
+        let h = info.horizon.expect("the horizon start ran");
+        eprintln!(
+            "{shooting:?}: new rows ||F|| copy {:.3e} -> horizon {:.3e} ({} Newton, {} GMRES, {:?}); \
+             staying rows {:.3e} / {:.3e}; whole {:.3e} / {:.3e}",
+            copy.f_norm_new_rows,
+            info.f_norm_new_rows,
+            h.iterations,
+            h.gmres_iterations,
+            h.elapsed,
+            copy.f_norm_staying_rows,
+            info.f_norm_staying_rows,
+            copy.f_norm,
+            info.f_norm
+        );
+        assert!(copy.horizon.is_none());
+        assert!(
+            h.iterations > 0 && !h.budget_exhausted && !h.reverted,
+            "{h:?}"
+        );
+        assert!(
+            info.f_norm_new_rows < 0.8 * copy.f_norm_new_rows,
+            "{} vs copy {}",
+            info.f_norm_new_rows,
+            copy.f_norm_new_rows
+        );
+        assert!(
+            info.f_norm < copy.f_norm,
+            "{} vs {}",
+            info.f_norm,
+            copy.f_norm
+        );
+        // The staying entries of U bitwise as carried; the clock kept.
+        let (nw, nw_old) = (adopted.dims().nw(), old.dims().nw());
+        for l in 0..old.settings().stages {
+            for (k, o) in map.w.iter().enumerate() {
+                if let Some(o) = o {
+                    assert_eq!(
+                        adopted.stage_vectors()[l * nw + k].to_bits(),
+                        old.stage_vectors()[l * nw_old + o].to_bits()
+                    );
+                }
+            }
+        }
+        assert_eq!(adopted.time_origin(), old.time_origin());
+        // The new agent's plan now varies over the horizon (the copy is constant).
+        let first = adopted.stage_vector(0).unwrap()[..adopted.dims().nu].to_vec();
+        let last = adopted.stage_vector(9).unwrap()[..adopted.dims().nu].to_vec();
+        assert_ne!(
+            first[4..6],
+            last[4..6],
+            "a3's controls differ between stages"
+        );
+        assert_eq!(allocs, 0, "allocation in updates after the horizon start");
+        assert!(f.iter().all(|v| v.is_finite()));
+        assert!(f[299] < 0.05 * f[0], "{:?}", &f[290..]);
+    }
+}
+
+/// The polish (one Newton-GMRES iteration on the whole solution) takes up part of the
+/// staying agents' reaction to the new couplings, which the horizon start leaves in their
+/// rows: the whole `||F||` falls below both the copy's and the horizon start's; the staying
+/// agents' controls move; the updates after it do not allocate.
+#[test]
+fn polish_removes_the_staying_rows_residual() {
+    let (copy, ..) = add_far(strategy(EventStart::ZeroHorizon, false));
+    let (horizon, ..) = add_far(strategy(EventStart::default(), false));
+    let (info, old, adopted, map, allocs, f) = add_far(strategy(EventStart::default(), true));
+    let p = info.polish.expect("the polish ran");
+    eprintln!(
+        "whole ||F||: copy {:.3e}, horizon {:.3e} (staying rows {:.3e}), polished {:.3e} \
+         (staying {:.3e}; {} Newton, {} GMRES, {:?})",
+        copy.f_norm,
+        horizon.f_norm,
+        horizon.f_norm_staying_rows,
+        info.f_norm,
+        info.f_norm_staying_rows,
+        p.iterations,
+        p.gmres_iterations,
+        p.elapsed
+    );
+    assert!(
+        p.iterations == 1 && !p.budget_exhausted && !p.reverted,
+        "{p:?}"
+    );
+    assert!(
+        info.f_norm < horizon.f_norm,
+        "{} vs {}",
+        info.f_norm,
+        horizon.f_norm
+    );
+    assert!(
+        info.f_norm < copy.f_norm,
+        "{} vs {}",
+        info.f_norm,
+        copy.f_norm
+    );
+    let nw_old = old.dims().nw();
+    let moved = map.w[..2]
+        .iter()
+        .enumerate()
+        .any(|(k, o)| adopted.stage_vectors()[k] != old.stage_vectors()[o.unwrap() % nw_old]);
+    assert!(moved, "the staying agents' controls react");
+    assert_eq!(adopted.time_origin(), old.time_origin());
+    assert_eq!(allocs, 0);
+    assert!(f[299] < 0.05 * f[0].max(1e-3), "{:?}", &f[290..]);
+}
+
+/// `Settings::event_budget` bounds the Newton solves of the event phase: with a budget no
+/// iteration fits in, neither the horizon start nor the polish runs and the result is the
+/// zero-horizon copy, bitwise.
+#[test]
+fn event_budget_stops_the_event_solves() {
+    let (copy, _, copied, ..) = add_far(strategy(EventStart::ZeroHorizon, false));
+    let (info, _, adopted, ..) = add_far(Settings {
+        event_budget: Some(1e-12),
+        ..strategy(EventStart::default(), true)
+    });
+    let (h, p) = (info.horizon.unwrap(), info.polish.unwrap());
+    assert!(h.budget_exhausted && h.iterations == 0, "{h:?}");
+    assert!(p.budget_exhausted && p.iterations == 0, "{p:?}");
+    assert_eq!(info.f_norm.to_bits(), copy.f_norm.to_bits());
+    assert_eq!(snapshot(&adopted)[..5], snapshot(&copied)[..5]);
+}
+
+/// Cold restarts by rule (`Settings::event_restart`): `Regrow` re-initialises in the new
+/// layout and restarts the clock at the event, `KeepHorizon` keeps it (the zero-horizon
+/// solution spans the current horizon). `Solver::restart` does the same without an event
+/// and refuses a bad measurement without change.
+#[test]
+fn restart_rules_reinitialise_by_rule() {
+    for (restart, keeps_clock) in [
+        (EventRestart::Regrow, false),
+        (EventRestart::KeepHorizon, true),
+    ] {
+        let mut run = Run::new(Settings {
+            event_restart: restart,
+            ..settings()
+        });
+        run.steps(60);
+        let t0 = run.s.time_origin();
+        let map = run.apply(add_third(), &a3_state());
+        let t = run.t();
+        let info = run.s.adopt_layout(&mut run.c, &map, t, &run.x).unwrap();
+        assert!(info.cold && info.horizon.is_none(), "{info:?}");
+        let origin = if keeps_clock { t0 } else { t };
+        assert_eq!(run.s.time_origin(), origin);
+        // Every stage holds the same zero-horizon solution.
+        let nw = run.c.dims().nw();
+        let w0 = run.s.stage_vector(0).unwrap().to_vec();
+        assert!(run.s.stage_vectors().chunks_exact(nw).all(|w| w == w0));
+        let (allocs, f) = run.steps(100);
+        assert_eq!(allocs, 0);
+        assert!(f.iter().all(|v| v.is_finite()));
+
+        // Without an event.
+        let t = run.t();
+        let before = snapshot(&run.s);
+        let nan = vec![f64::NAN; run.x.len()];
+        assert!(run.s.restart(&mut run.c, t, &nan, keeps_clock).is_err());
+        assert_eq!(snapshot(&run.s), before);
+        let t_origin = run.s.time_origin();
+        run.s.restart(&mut run.c, t, &run.x, keeps_clock).unwrap();
+        let origin = if keeps_clock { t_origin } else { t };
+        assert_eq!(run.s.time_origin(), origin);
+        let (allocs, _) = run.steps(10);
+        assert_eq!(allocs, 0);
+    }
 }

@@ -3,7 +3,8 @@
 //!
 //! Two problems: runtime-formation's (RHMY agents with barrier input limits and pairwise
 //! collision avoidance, its settings; events at 8 s) and the 32-agent scaling swarm (the same
-//! agents on a 1.5 m grid, all-pairs collision avoidance; events at [`SWARM_EVENT_AT`]). Per
+//! agents on a 1.5 m grid, all-pairs collision avoidance; events in transit at
+//! [`SWARM_TRANSIT_AT`] and settled at [`SWARM_SETTLED_AT`]). Per
 //! problem four event kinds ([`EventKind`]), per kind every [`STRATEGIES`] entry: one closed
 //! loop each, deterministic up to the event, so that every strategy meets the event in the
 //! same state (checked: the pre-event `||F||` and states agree bitwise).
@@ -21,7 +22,7 @@ use denmpc::closed_loop::{ClosedLoop, LoopEvent};
 use denmpc::compose::AddOptions;
 use denmpc::event::Event;
 use denmpc::sim::Plant;
-use denmpc::solver::{EventRestart, EventStart};
+use denmpc::solver::{EventPolish, EventRestart, EventStart};
 use denmpc_report::constraints;
 use denmpc_report::cost::closed_loop_cost;
 
@@ -40,8 +41,11 @@ pub const WINDOW: f64 = 5.0;
 const F_WINDOW: f64 = 1.0;
 /// Event time in the runtime-formation problem (s): its t1.
 const FORMATION_EVENT_AT: f64 = super::bench::EVENT_AT;
-/// Event time in the 32-agent swarm (s).
-pub const SWARM_EVENT_AT: f64 = 4.0;
+/// Event times in the 32-agent swarm (s): in transit (the agents still converging on the
+/// common target, `||F||` about 10 with its kmax 6) and settled (`||F||` about 0.03).
+pub const SWARM_TRANSIT_AT: f64 = 4.0;
+/// See [`SWARM_TRANSIT_AT`].
+pub const SWARM_SETTLED_AT: f64 = 12.0;
 /// Agents of the swarm problem.
 pub const SWARM_AGENTS: usize = 32;
 
@@ -57,14 +61,19 @@ pub enum EventKind {
     RemoveAgent,
     /// The target of one agent steps by 1 m in x.
     TargetStep,
+    /// A parameter event that sets an agent's target to the value it has: nothing changes,
+    /// so the warm strategies keep running as they were and only the cold restarts act. The
+    /// control experiment: what a restart alone does to the closed loop.
+    NoChange,
 }
 
 /// Every event kind, in table order.
-pub const KINDS: [EventKind; 4] = [
+pub const KINDS: [EventKind; 5] = [
     EventKind::AddAgent,
     EventKind::AddCoupling,
     EventKind::RemoveAgent,
     EventKind::TargetStep,
+    EventKind::NoChange,
 ];
 
 impl EventKind {
@@ -75,6 +84,7 @@ impl EventKind {
             Self::AddCoupling => "add-coupling",
             Self::RemoveAgent => "remove-agent",
             Self::TargetStep => "target-step",
+            Self::NoChange => "no-change",
         }
     }
 }
@@ -97,12 +107,13 @@ impl Strategy {
 }
 
 /// The strategies compared.
-pub const STRATEGIES: [Strategy; 5] = [
+pub const STRATEGIES: [Strategy; 7] = [
     Strategy {
         label: "warm-copy",
         what: "warm start, new entries' zero-horizon solution copied to every stage (algorithm.md §6)",
         apply: |s| Settings {
             event_start: EventStart::ZeroHorizon,
+            event_polish: NO_POLISH,
             event_refine_iterations: 0,
             event_restart: EventRestart::Never,
             ..s
@@ -113,6 +124,7 @@ pub const STRATEGIES: [Strategy; 5] = [
         what: "warm-copy, then 5 Newton iterations on the new entries of the whole F (event_refine_iterations)",
         apply: |s| Settings {
             event_start: EventStart::ZeroHorizon,
+            event_polish: NO_POLISH,
             event_refine_iterations: 5,
             event_restart: EventRestart::Never,
             ..s
@@ -120,9 +132,37 @@ pub const STRATEGIES: [Strategy; 5] = [
     },
     Strategy {
         label: "warm-horizon",
-        what: "warm start, new agents' local problem over the horizon (EventStart::Horizon, the default)",
+        what: "warm start, the new agents' local problem over the horizon (EventStart::Horizon, 2 iterations), no polish",
         apply: |s| Settings {
             event_start: EventStart::default(),
+            event_polish: NO_POLISH,
+            event_refine_iterations: 0,
+            event_restart: EventRestart::Never,
+            ..s
+        },
+    },
+    Strategy {
+        label: "warm-default",
+        what: "the defaults: horizon start, then one polish iteration (6 GMRES) on the whole solution, within the event budget dt/4",
+        apply: |s| Settings {
+            event_start: EventStart::default(),
+            event_polish: EventPolish::default(),
+            event_budget: None,
+            event_refine_iterations: 0,
+            event_restart: EventRestart::Never,
+            ..s
+        },
+    },
+    Strategy {
+        label: "warm-polish2-unbounded",
+        what: "horizon start, then two polish iterations (10 GMRES each) without time budget",
+        apply: |s| Settings {
+            event_start: EventStart::default(),
+            event_polish: EventPolish {
+                iterations: 2,
+                kmax: 10,
+            },
+            event_budget: Some(f64::INFINITY),
             event_refine_iterations: 0,
             event_restart: EventRestart::Never,
             ..s
@@ -146,6 +186,11 @@ pub const STRATEGIES: [Strategy; 5] = [
     },
 ];
 
+const NO_POLISH: EventPolish = EventPolish {
+    iterations: 0,
+    kmax: 0,
+};
+
 /// A problem with its events.
 #[derive(Clone, Copy, Debug)]
 pub struct Problem {
@@ -165,8 +210,8 @@ impl Problem {
     }
 }
 
-/// runtime-formation and the 32-agent swarm.
-pub const PROBLEMS: [Problem; 2] = [
+/// runtime-formation and the 32-agent swarm, in transit and settled.
+pub const PROBLEMS: [Problem; 3] = [
     Problem {
         label: "runtime-formation",
         event_at: FORMATION_EVENT_AT,
@@ -174,10 +219,16 @@ pub const PROBLEMS: [Problem; 2] = [
         build: formation,
     },
     Problem {
-        label: "swarm-32",
-        event_at: SWARM_EVENT_AT,
+        label: "swarm-32-transit",
+        event_at: SWARM_TRANSIT_AT,
         agents: SWARM_AGENTS,
-        build: swarm_problem,
+        build: |k, s| swarm_problem(k, s, SWARM_TRANSIT_AT),
+    },
+    Problem {
+        label: "swarm-32-settled",
+        event_at: SWARM_SETTLED_AT,
+        agents: SWARM_AGENTS,
+        build: |k, s| swarm_problem(k, s, SWARM_SETTLED_AT),
     },
 ];
 
@@ -197,12 +248,12 @@ fn formation_coupling(i: &str, j: &str) -> Result<LoopEvent, String> {
     .into())
 }
 
-/// `agent`'s target stepped 1 m in x from (0, 0, 2).
-fn target_step(agent: &str) -> LoopEvent {
+/// `agent`'s target set to `(x, 0, 2)` (it is `(0, 0, 2)`).
+fn target_at(agent: &str, x: f64) -> LoopEvent {
     Event::SetParam {
         target: agent.into(),
         name: "x_des".into(),
-        values: vec![1.0, 0.0, 2.0, 0.0, 0.0, 0.0],
+        values: vec![x, 0.0, 2.0, 0.0, 0.0, 0.0],
     }
     .into()
 }
@@ -262,18 +313,19 @@ fn formation(kind: EventKind, settings: Settings) -> Result<ClosedLoop, String> 
             target: "uav3".into(),
         }
         .into(),
-        EventKind::TargetStep => target_step("uav1"),
+        EventKind::TargetStep => target_at("uav1", 1.0),
+        EventKind::NoChange => target_at("uav1", 0.0),
     };
     cl.schedule(at, event).map_err(err)?;
     Ok(cl)
 }
 
-/// Where the 33rd agent joins the swarm: 2 m beyond the grid's +x edge, level with its
-/// middle row (the swarm has contracted towards the target by then).
+/// Where the 33rd agent joins the swarm: (7, 0, 2), 2.25 m beyond the start grid's +x edge,
+/// 3-4 m outside the swarm at the event times (it has contracted towards the target).
 const SWARM_NEWCOMER: [f64; 6] = [7.0, 0.0, 2.0, 0.0, 0.0, 0.0];
 
-/// The 32-agent swarm with the event `kind` at [`SWARM_EVENT_AT`].
-fn swarm_problem(kind: EventKind, settings: Settings) -> Result<ClosedLoop, String> {
+/// The 32-agent swarm with the event `kind` at `at`.
+fn swarm_problem(kind: EventKind, settings: Settings, at: f64) -> Result<ClosedLoop, String> {
     let n = SWARM_AGENTS;
     let mut cl = swarm(n, settings).map_err(err)?;
     let names: Vec<String> = (1..=n).map(|k| format!("uav{k}")).collect();
@@ -286,10 +338,11 @@ fn swarm_problem(kind: EventKind, settings: Settings) -> Result<ClosedLoop, Stri
             }
             .into(),
         ],
-        EventKind::TargetStep => vec![target_step("uav1")],
+        EventKind::TargetStep => vec![target_at("uav1", 1.0)],
+        EventKind::NoChange => vec![target_at("uav1", 0.0)],
     };
     for e in events {
-        cl.schedule(SWARM_EVENT_AT, e).map_err(err)?;
+        cl.schedule(at, e).map_err(err)?;
     }
     Ok(cl)
 }
@@ -305,6 +358,8 @@ pub struct Outcome {
     pub f_before: f64,
     /// `||F||` at the event step's update (the adopted or restarted solution).
     pub f_event: f64,
+    /// `||G||` there (a parameter event shows in the costates' continuity, not in `F`).
+    pub g_event: f64,
     /// Largest `||F||` over [`F_WINDOW`] from the event on.
     pub f_max_1s: f64,
     /// Time from the event until `||F||` is back at or below `f_before` (NaN: not within the
@@ -408,6 +463,7 @@ pub fn run_one(problem: &Problem, kind: EventKind, settings: Settings) -> Result
         allocations: phase.allocations,
         f_before,
         f_event: f[k],
+        g_event: r.g_norm()[k],
         f_max_1s,
         reconverge_s,
         cost,
@@ -447,25 +503,41 @@ pub fn event_strategies(repeat: usize, only: Option<&str>) -> Result<BenchReport
                 let settings = strategy.settings(base);
                 let mut times = Vec::new();
                 let mut first: Option<Outcome> = None;
+                let mut spread = 0.0f64;
                 for _ in 0..reps {
                     let o = run_one(problem, kind, settings).map_err(|e| {
                         format!("{} {} {}: {e}", problem.label, kind.label(), strategy.label)
                     })?;
                     times.push(Duration::from_secs_f64(o.phase_us * 1e-6));
                     if let Some(f) = &first {
-                        if f.fingerprint != o.fingerprint || f.cost.to_bits() != o.cost.to_bits() {
+                        if f.fingerprint != o.fingerprint {
                             return Err(format!(
-                                "{} {} {}: repetitions differ (the loop is not deterministic)",
+                                "{} {} {}: repetitions reach the event in different states (the loop is not deterministic)",
                                 problem.label,
                                 kind.label(),
                                 strategy.label
                             ));
+                        }
+                        if f.cost.to_bits() != o.cost.to_bits() {
+                            // The event budget is wall time: a solve it stops in one run and
+                            // not in another changes what follows.
+                            let delta = (o.cost - f.cost) / f.cost;
+                            spread = spread.max(delta.abs());
                         }
                     } else {
                         first = Some(o);
                     }
                 }
                 let mut o = first.ok_or("no run")?;
+                if spread > 0.0 {
+                    report.notes.push(format!(
+                        "{} {} {}: the closed loop after the event differs between repetitions (the event budget is wall time), cost up to {:.2e} relative; the first run is reported",
+                        problem.label,
+                        kind.label(),
+                        strategy.label,
+                        spread
+                    ));
+                }
                 let timing = Timing::of(&times);
                 o.phase_us = timing.p50_us;
                 if let Some((s0, o0)) = outcomes.first()
@@ -525,6 +597,7 @@ fn row(
             ("min_distance", Value::Num(round3(o.min_distance))),
             ("f_norm_before", Value::Num(o.f_before)),
             ("f_norm_event", Value::Num(o.f_event)),
+            ("g_norm_event", Value::Num(o.g_event)),
             ("f_norm_max_1s", Value::Num(o.f_max_1s)),
             ("f_norm_end", Value::Num(o.f_end)),
             ("reconverge_s", Value::Num(o.reconverge_s)),
@@ -544,7 +617,7 @@ fn notes(
     outcomes: &[(Strategy, Outcome)],
 ) {
     report.notes.push(format!(
-        "{} {}: | strategy | cost {WINDOW} s | rel. to cold-regrow | max violation | min distance m | ||F|| before | at event | max 1 s | reconverge s | phase µs | allocs | new rows | staying rows |",
+        "{} {}: | strategy | cost {WINDOW} s | rel. to cold-regrow | max violation | min distance m | ||F|| before | at event | max 1 s | ||G|| at event | reconverge s | phase µs | allocs | new rows | staying rows |",
         problem.label,
         kind.label()
     ));
@@ -559,7 +632,7 @@ fn notes(
             format!("{:.2}", o.reconverge_s)
         };
         report.notes.push(format!(
-            "{} {}: | {} | {:.4} | {:+.2} % | {:.2e} | {:.3} | {:.2e} | {:.3} | {:.3} | {rec} | {:.0} | {} | {:.2e} | {:.2e} |",
+            "{} {}: | {} | {:.4} | {:+.2} % | {:.2e} | {:.3} | {:.2e} | {:.3e} | {:.3e} | {:.2e} | {rec} | {:.0} | {} | {:.2e} | {:.2e} |",
             problem.label,
             kind.label(),
             s.label,
@@ -570,6 +643,7 @@ fn notes(
             o.f_before,
             o.f_event,
             o.f_max_1s,
+            o.g_event,
             o.phase_us,
             o.allocations,
             o.f_new_rows,

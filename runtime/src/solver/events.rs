@@ -31,7 +31,7 @@ use super::condensing::{Grid, Layout, condense, condense_states, residuals};
 use super::continuation::{Clock, InitError, Solver, UpdateError, Work, norm};
 use super::gmres::{Gmres, GmresParams, GmresStatus};
 use super::init::{InitInfo, InitialGuess, Newton};
-use super::settings::{EventRestart, EventStart, Shooting};
+use super::settings::{EventPolish, EventRestart, EventStart, Shooting};
 use crate::compose::LayoutMap;
 use crate::ocp::{Focus, Ocp, OcpDims};
 
@@ -91,7 +91,10 @@ pub struct AdoptInfo {
     pub f_norm_unrefined: f64,
     /// The horizon start of the new entries, if it ran ([`EventStart::Horizon`] with new
     /// controls or multipliers).
-    pub horizon: Option<HorizonInfo>,
+    pub horizon: Option<NewtonInfo>,
+    /// The polish of the whole solution, if it ran ([`crate::Settings::event_polish`]; its
+    /// residuals are over every control and multiplier row).
+    pub polish: Option<NewtonInfo>,
     /// `||F||` of the adopted solution over the new entries' rows (controls, multipliers and
     /// aux variables of new components, every stage); 0 without new entries.
     pub f_norm_new_rows: f64,
@@ -112,22 +115,27 @@ pub struct AdoptInfo {
     pub elapsed: Duration,
 }
 
-/// Report of the horizon start of the new entries ([`EventStart::Horizon`]).
+/// Report of a Newton-GMRES solve of the event phase: the horizon start of the new entries
+/// ([`EventStart::Horizon`]) or the polish ([`crate::Settings::event_polish`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HorizonInfo {
+pub struct NewtonInfo {
     /// Accepted Newton iterations.
     pub iterations: usize,
     /// GMRES iterations over all Newton iterations (each one evaluation of the local problem).
     pub gmres_iterations: usize,
-    /// `||F||` over the new controls' and multipliers' rows of every stage before (the
-    /// zero-horizon copy) and after.
+    /// `||F||` over the rows solved for (the new controls and multipliers, or all of them),
+    /// every stage, before.
     pub residual_before: f64,
     /// As `residual_before`, after the horizon start.
     pub residual: f64,
-    /// The wall-time budget stopped the iteration before its cap.
+    /// The wall-time budget ([`crate::Settings::event_budget`]) stopped the iteration before
+    /// its cap.
     pub budget_exhausted: bool,
     /// Wall time of the horizon start.
     pub elapsed: Duration,
+    /// The solve did not lower the whole `||F||` and its result was dropped (the fallback:
+    /// the solution before it is kept).
+    pub reverted: bool,
 }
 
 /// A refused [`Solver::adopt_layout`] or [`Solver::carry_layout`]; the solver is unchanged.
@@ -325,11 +333,12 @@ impl Solver {
     /// [`Solver::adopt_layout`]. Allocates when the dimensions change.
     pub fn carry_layout(&mut self, map: &LayoutMap) -> Result<(), AdoptError> {
         self.check_map(map)?;
-        self.carry(map);
+        let _ = self.carry(map);
         Ok(())
     }
 
-    fn carry(&mut self, map: &LayoutMap) {
+    /// Returns what it replaced, for [`Carried::restore`].
+    fn carry(&mut self, map: &LayoutMap) -> Carried {
         let (old, new) = (map.old, map.new);
         let layout = Layout::new(new, self.settings.stages);
         let mut work = Work::new(new, layout);
@@ -346,6 +355,7 @@ impl Solver {
             *c = k.and_then(|k| src.control.get(k).copied()).unwrap_or(0.0);
         }
         let mut g = vec![0.0; layout.nx_total()];
+        let saved = self.event.saved;
         match self.event.saved {
             Some(s) if s.dims == old => {
                 carry_x(&self.event.g, &mut g);
@@ -353,18 +363,34 @@ impl Solver {
             }
             _ => self.event.saved = None,
         }
-        self.event.g = g;
+        let event_g = std::mem::replace(&mut self.event.g, g);
         work.backup();
-        self.work = work;
+        let mut carried = Carried {
+            work: std::mem::replace(&mut self.work, work),
+            event_g,
+            event_saved: saved,
+            solvers: None,
+            dims: old,
+            layout: self.layout,
+            clock: self.clock,
+            f_norm: self.f_norm,
+        };
         if new != old {
             let n = layout.nr_total();
             let kmax = self.settings.kmax.min(n);
-            self.gmres = Gmres::new(n, kmax);
+            carried.solvers = Some((
+                std::mem::replace(&mut self.gmres, Gmres::new(n, kmax)),
+                self.gmres_params,
+                std::mem::replace(
+                    &mut self.newton,
+                    Newton::new(new.nx, new.nu, new.neq, new.nw()),
+                ),
+            ));
             self.gmres_params.kmax = kmax;
-            self.newton = Newton::new(new.nx, new.nu, new.neq, new.nw());
         }
         self.dims = new;
         self.layout = layout;
+        carried
     }
 
     /// Adopts the layout `map.new` of `ocp` after structural events, with a warm start
@@ -405,10 +431,9 @@ impl Solver {
         if !t.is_finite() || !finite(x0) {
             return Err(AdoptError::NonFiniteMeasurement);
         }
-        let before = self.clone();
         let prepared = self.event.saved.filter(|s| s.t == t && s.dims == map.old);
         let resized = map.old != map.new;
-        self.carry(map);
+        let before = self.carry(map);
         if prepared.is_none() {
             self.event.g.fill(0.0);
         }
@@ -433,6 +458,7 @@ impl Solver {
             },
             f_norm_unrefined: f64::NAN,
             horizon: None,
+            polish: None,
             f_norm_new_rows: 0.0,
             f_norm_staying_rows: f64::NAN,
             refine_iterations: 0,
@@ -446,6 +472,7 @@ impl Solver {
                 info.f_norm = w.f_norm;
                 info.f_norm_unrefined = w.f_norm_unrefined;
                 info.horizon = w.horizon;
+                info.polish = w.polish;
                 info.refine_iterations = w.refine_iterations;
                 info.new_unknowns = w.unknowns;
                 info.new_aux = w.aux;
@@ -472,7 +499,7 @@ impl Solver {
                     info.cold = true;
                 }
                 None => {
-                    *self = before;
+                    before.restore(self);
                     return Err(AdoptError::NonFiniteResidual);
                 }
             },
@@ -563,18 +590,48 @@ impl Solver {
         if !(f_norm_unrefined.is_finite() && work.solution_is_finite()) {
             return None;
         }
+        let deadline = Deadline::after(s.event_budget());
         let horizon = match s.event_start {
-            EventStart::Horizon { iterations, budget } if iterations > 0 && !rows.is_empty() => {
+            EventStart::Horizon { iterations } if iterations > 0 && !rows.is_empty() => {
                 ocp.set_focus(Some(focus));
-                let h = self.horizon_start(ocp, &rows, &aux, &states, t, x0, iterations, budget);
+                // The new aux variables iterated with the controls and multipliers (their
+                // rows solved too), not condensed: the condensed local problem is not the one
+                // the update solves, and its solution can be worse on the whole F.
+                let with_aux: Vec<usize> = rows.iter().chain(&aux).copied().collect();
+                let set = Unknowns {
+                    rows: &with_aux,
+                    aux: &[],
+                    states: &states,
+                };
+                let saved = self.work.u.clone();
+                let mut h = self.newton_solve(ocp, set, t, x0, iterations, HORIZON_KMAX, deadline);
                 ocp.set_focus(None);
                 if h.iterations > 0 {
-                    self.recondense(ocp, t, x0);
-                    if !(norm(&self.work.f0).is_finite() && self.work.solution_is_finite()) {
-                        return None;
-                    }
+                    h.reverted = !self.keep_if_better(ocp, t, x0, &saved, f_norm_unrefined)?;
                 }
                 Some(h)
+            }
+            _ => None,
+        };
+        let polish = match s.event_polish {
+            EventPolish { iterations, kmax } if iterations > 0 && kmax > 0 => {
+                let all: Vec<usize> = (0..m).collect();
+                let all_aux: Vec<usize> = (m..nw).collect();
+                let all_states: Vec<usize> = (0..d.nx).collect();
+                let set = Unknowns {
+                    rows: &all,
+                    aux: &all_aux,
+                    states: &all_states,
+                };
+                let saved = self.work.u.clone();
+                let before = norm(&self.work.f0);
+                let mut p = self.newton_solve(ocp, set, t, x0, iterations, kmax, deadline);
+                if p.iterations > 0 {
+                    p.reverted = !self.keep_if_better(ocp, t, x0, &saved, before)?;
+                    let work = &mut self.work;
+                    work.control.copy_from_slice(&work.u[..d.nu]);
+                }
+                Some(p)
             }
             _ => None,
         };
@@ -592,6 +649,7 @@ impl Solver {
             f_norm: norm(&work.f0),
             f_norm_unrefined,
             horizon,
+            polish,
             refine_iterations,
             unknowns: rows.len(),
             aux: aux.len(),
@@ -620,27 +678,56 @@ impl Solver {
         );
     }
 
-    /// The horizon start ([`EventStart::Horizon`]): damped Newton-GMRES on the new controls
-    /// and multipliers `rows` of every stage, residual their rows of `F(U, S(U, G_kept))` with
-    /// only the new agents' `states` (and costates) condensed and every other entry of `X`
-    /// held; the new aux variables `aux` condensed in closed form at every evaluation (aux
-    /// rows' target 0) and taken over as reference values after each accepted step. The
-    /// Jacobian products are forward differences. Writes the result into `U`; the caller
-    /// re-condenses. Allocates (events only).
-    #[allow(clippy::too_many_arguments)]
-    fn horizon_start<O: Ocp + ?Sized>(
+    /// The fallback of the event solves: re-condenses at the solved `U` and keeps it if the
+    /// whole `||F||` is below `before` (that of `saved`); else restores `saved` and its
+    /// condensing. The local residual of a solve is not the whole `F` (the held entries of
+    /// `X`, the condensed aux variables), so a local decrease may be a global increase.
+    /// Returns whether it kept the solve, `None` on a non-finite result.
+    fn keep_if_better<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
-        rows: &[usize],
-        aux: &[usize],
-        states: &[usize],
+        t: f64,
+        x0: &[f64],
+        saved: &[f64],
+        before: f64,
+    ) -> Option<bool> {
+        self.recondense(ocp, t, x0);
+        let after = norm(&self.work.f0);
+        let kept = after.is_finite() && self.work.solution_is_finite() && after < before;
+        if !kept {
+            self.work.u.copy_from_slice(saved);
+            self.recondense(ocp, t, x0);
+            if !(norm(&self.work.f0).is_finite() && self.work.solution_is_finite()) {
+                return None;
+            }
+        }
+        Some(kept)
+    }
+
+    /// Damped Newton-GMRES on the stage entries `set.rows` of every stage (the horizon start:
+    /// the new controls and multipliers; the polish: all of them), residual their rows of
+    /// `F(U, S(U, G_kept))` with only the states (and costates) `set.states` condensed and
+    /// every other entry of `X` held; the aux variables `set.aux` condensed in closed form at
+    /// every evaluation (aux rows' target 0) and taken over as reference values after each
+    /// accepted step. Jacobian products by forward differences; GMRES to
+    /// [`HORIZON_RTOL`] or `kmax` iterations. Stops at `iterations`, at a non-decreasing
+    /// residual, or before an iteration predicted to end past `deadline`. Writes the result
+    /// into `U`; the caller re-condenses ([`Solver::keep_if_better`]). Allocates (events
+    /// only).
+    #[allow(clippy::too_many_arguments)]
+    fn newton_solve<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        set: Unknowns<'_>,
         t: f64,
         x0: &[f64],
         iterations: usize,
-        budget: f64,
-    ) -> HorizonInfo {
+        kmax: usize,
+        deadline: Deadline,
+    ) -> NewtonInfo {
         let start = Instant::now();
         let d = self.layout;
+        let Unknowns { rows, aux, states } = set;
         let (m, dim) = (rows.len(), d.n * rows.len());
         let z = match self.settings.shooting {
             Shooting::Multiple => Some(self.event.g.clone()),
@@ -667,17 +754,20 @@ impl Solver {
             .map(|j| self.work.u[(j / m) * d.nw + rows[j % m]])
             .collect();
         let mut r = vec![0.0; dim];
+        let began = Instant::now();
         local.eval(ocp, &v, &mut r);
+        let eval_time = began.elapsed();
         let mut rn = norm(&r);
-        let mut info = HorizonInfo {
+        let mut info = NewtonInfo {
             iterations: 0,
             gmres_iterations: 0,
             residual_before: rn,
             residual: rn,
             budget_exhausted: false,
             elapsed: Duration::ZERO,
+            reverted: false,
         };
-        let kmax = dim.min(HORIZON_KMAX);
+        let kmax = dim.min(kmax).max(1);
         let mut gmres = Gmres::new(dim, kmax);
         let params = GmresParams {
             rtol: HORIZON_RTOL,
@@ -688,17 +778,19 @@ impl Solver {
         let (mut b, mut dv) = (vec![0.0; dim], vec![0.0; dim]);
         let (mut vt, mut rt) = (vec![0.0; dim], vec![0.0; dim]);
         let mut accepted_u = local.u.clone();
-        let mut last = Duration::ZERO;
+        // An iteration: GMRES (kmax evaluations) and the line search (one, usually).
+        let mut predicted = eval_time * (kmax as u32 + 1);
+        let mut kept_aux = Vec::new();
         for _ in 0..iterations {
             if !rn.is_finite() || rn == 0.0 {
                 break;
             }
-            let elapsed = start.elapsed();
-            if (elapsed + last).as_secs_f64() > budget {
+            if deadline.passed_after(predicted) {
                 info.budget_exhausted = true;
                 break;
             }
             let began = Instant::now();
+            let rn_start = rn;
             for (bi, ri) in b.iter_mut().zip(&r) {
                 *bi = -ri;
             }
@@ -730,6 +822,8 @@ impl Solver {
                 let n = norm(&rt);
                 if n.is_finite() && n < (1.0 - 1e-4 * alpha) * rn {
                     v.copy_from_slice(&vt);
+                    r.copy_from_slice(&rt);
+                    rn = n;
                     accepted = true;
                     break;
                 }
@@ -738,17 +832,26 @@ impl Solver {
             if !accepted {
                 break;
             }
-            // The condensed aux values of the accepted point become the reference values.
-            local.take_aux(ocp);
-            local.eval(ocp, &v, &mut r);
-            rn = norm(&r);
+            // The condensed aux values of the accepted point become the reference values, if
+            // that does not undo the step's decrease.
+            if local.take_aux(ocp, &mut kept_aux) {
+                local.eval(ocp, &v, &mut r);
+                let n = norm(&r);
+                if n.is_finite() && n < rn_start {
+                    rn = n;
+                } else {
+                    local.restore_aux(&kept_aux);
+                    local.eval(ocp, &v, &mut r);
+                    rn = norm(&r);
+                }
+            }
             if !(rn.is_finite() && finite(&local.u)) {
                 break;
             }
             accepted_u.copy_from_slice(&local.u);
             info.iterations += 1;
             info.residual = rn;
-            last = began.elapsed();
+            predicted = began.elapsed();
         }
         if info.iterations > 0 {
             self.work.u.copy_from_slice(&accepted_u);
@@ -875,12 +978,45 @@ impl Solver {
     }
 }
 
+/// What [`Solver::carry`] replaced: the solver before the carry, restored when the warm
+/// start and the cold initialisation both fail (moved, not copied: the event phase stays
+/// short).
+struct Carried {
+    work: Work,
+    event_g: Vec<f64>,
+    event_saved: Option<Saved>,
+    /// GMRES workspace, its parameters and the Newton buffers, if the dimensions changed.
+    solvers: Option<(Gmres, GmresParams, Newton)>,
+    dims: OcpDims,
+    layout: Layout,
+    clock: Clock,
+    f_norm: f64,
+}
+
+impl Carried {
+    fn restore(self, s: &mut Solver) {
+        s.work = self.work;
+        s.event.g = self.event_g;
+        s.event.saved = self.event_saved;
+        if let Some((gmres, params, newton)) = self.solvers {
+            s.gmres = gmres;
+            s.gmres_params = params;
+            s.newton = newton;
+        }
+        s.dims = self.dims;
+        s.layout = self.layout;
+        s.clock = self.clock;
+        s.f_norm = self.f_norm;
+    }
+}
+
 /// Result of the warm start.
 struct Warm {
     init: InitInfo,
     f_norm: f64,
     f_norm_unrefined: f64,
-    horizon: Option<HorizonInfo>,
+    horizon: Option<NewtonInfo>,
+    polish: Option<NewtonInfo>,
     refine_iterations: usize,
     unknowns: usize,
     aux: usize,
@@ -890,6 +1026,35 @@ struct Warm {
 const HORIZON_KMAX: usize = 30;
 /// Relative GMRES tolerance of the horizon start's Newton steps.
 const HORIZON_RTOL: f64 = 1e-3;
+
+/// The unknowns of [`Solver::newton_solve`]: stage entries with their rows, condensed aux
+/// entries, condensed states.
+#[derive(Clone, Copy)]
+struct Unknowns<'a> {
+    rows: &'a [usize],
+    aux: &'a [usize],
+    states: &'a [usize],
+}
+
+/// When the event phase's Newton solves must have ended ([`crate::Settings::event_budget`]).
+#[derive(Clone, Copy, Debug)]
+struct Deadline(Option<Instant>);
+
+impl Deadline {
+    /// `budget` seconds from now (none if infinite or not representable).
+    fn after(budget: f64) -> Self {
+        Self(
+            Duration::try_from_secs_f64(budget)
+                .ok()
+                .and_then(|b| Instant::now().checked_add(b)),
+        )
+    }
+
+    /// Whether a piece of work taking `work` would end past the deadline.
+    fn passed_after(&self, work: Duration) -> bool {
+        self.0.is_some_and(|d| Instant::now() + work > d)
+    }
+}
 /// Step halvings of the horizon start's line search.
 const HORIZON_BACKTRACKS: usize = 8;
 
@@ -943,21 +1108,51 @@ impl HorizonLocal<'_> {
         }
     }
 
-    /// The new aux entries of `U` set to the condensed values of the last evaluation, then
-    /// projected ([`Ocp::project`]).
-    fn take_aux<O: Ocp + ?Sized>(&mut self, ocp: &mut O) {
+    /// The new aux entries of `U` moved towards the condensed values of the last evaluation,
+    /// stage by stage, by the largest step of 1, 1/2, 1/4, ... (at most
+    /// [`HORIZON_BACKTRACKS`] halvings, else none) that [`Ocp::project`] leaves unchanged: a
+    /// full step to a condensed slack outside its method's domain would be clipped to the
+    /// boundary, where the aux multipliers' closed form blows up. `keep` receives the entries
+    /// before, for [`HorizonLocal::restore_aux`]. Returns whether there were any.
+    fn take_aux<O: Ocp + ?Sized>(&mut self, ocp: &mut O, keep: &mut Vec<f64>) -> bool {
         if self.z_aux.is_none() {
-            return;
+            return false;
         }
         let nw = self.d.nw;
+        keep.clear();
         for (wl, fl) in self.u.chunks_exact_mut(nw).zip(self.f.chunks_exact(nw)) {
-            for &k in self.aux {
-                wl[k] = fl[k];
+            keep.extend(self.aux.iter().map(|&k| wl[k]));
+            let mut theta = 1.0;
+            for _ in 0..=HORIZON_BACKTRACKS {
+                self.tmp.copy_from_slice(wl);
+                for &k in self.aux {
+                    self.tmp[k] = wl[k] + theta * (fl[k] - wl[k]);
+                }
+                let trial: Vec<f64> = self.aux.iter().map(|&k| self.tmp[k]).collect();
+                ocp.project(&mut self.tmp);
+                if self
+                    .aux
+                    .iter()
+                    .zip(&trial)
+                    .all(|(&k, v)| self.tmp[k].to_bits() == v.to_bits())
+                {
+                    for &k in self.aux {
+                        wl[k] = self.tmp[k];
+                    }
+                    break;
+                }
+                theta *= 0.5;
             }
-            self.tmp.copy_from_slice(wl);
-            ocp.project(&mut self.tmp);
-            for &k in self.aux {
-                wl[k] = self.tmp[k];
+        }
+        true
+    }
+
+    /// Undoes [`HorizonLocal::take_aux`] with its `keep`.
+    fn restore_aux(&mut self, keep: &[f64]) {
+        let (nw, a) = (self.d.nw, self.aux.len());
+        for (wl, kl) in self.u.chunks_exact_mut(nw).zip(keep.chunks_exact(a.max(1))) {
+            for (&k, &v) in self.aux.iter().zip(kl) {
+                wl[k] = v;
             }
         }
     }

@@ -24,4 +24,6 @@ pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateIn
 pub use events::{AdoptError, AdoptInfo, PreEventInfo};
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
 pub use init::{InitInfo, InitialGuess};
-pub use settings::{EventRestart, EventStart, Settings, SettingsError, Shooting, Warning};
+pub use settings::{
+    EventPolish, EventRestart, EventStart, Settings, SettingsError, Shooting, Warning,
+};

@@ -17,32 +17,52 @@ pub enum Shooting {
 
 /// How [`crate::solver::Solver::adopt_layout`] starts the new components' entries of `U` after
 /// a structural event (the staying entries are carried over in every case).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EventStart {
     /// algorithm.md §6: the new entries' zero-horizon solution (Newton at the measured state,
     /// every staying entry fixed) copied into every stage.
     ZeroHorizon,
-    /// The zero-horizon copy, then Newton-GMRES on the new agents' local problem over the
-    /// whole horizon: unknowns the new controls and multipliers of every stage, residual their
-    /// rows of `F(U, S(U, G_kept))`, the new agents' states and costates condensed, the new
-    /// aux variables condensed in closed form, everything else held (the staying agents'
+    /// The zero-horizon copy, then damped Newton-GMRES on the new agents' local problem over
+    /// the whole horizon: unknowns the new controls and multipliers of every stage, residual
+    /// their rows of `F(U, S(U, G_kept))`, the new agents' states and costates condensed, the
+    /// new aux variables condensed in closed form, everything else held (the staying agents'
     /// predictions, controls and multipliers). Only the new agents, their constraints and
-    /// their couplings are evaluated ([`crate::Ocp::set_focus`]).
+    /// their couplings are evaluated ([`crate::Ocp::set_focus`]). Within
+    /// [`Settings::event_budget`].
     Horizon {
         /// Newton iterations at most.
         iterations: usize,
-        /// Wall-time budget (seconds): no Newton iteration starts that would end past it
-        /// (predicted from the previous one). `f64::INFINITY`: the iteration cap alone.
-        budget: f64,
     },
 }
 
 impl Default for EventStart {
-    /// [`EventStart::Horizon`] with 3 iterations within 0.2 ms.
+    /// [`EventStart::Horizon`] with 2 Newton iterations.
     fn default() -> Self {
-        Self::Horizon {
-            iterations: 3,
-            budget: 2e-4,
+        Self::Horizon { iterations: 2 }
+    }
+}
+
+/// Newton-GMRES on the whole solution after the start of the new entries
+/// ([`Settings::event_polish`]): every control and multiplier of every stage, the staying
+/// agents' included, residual `F(U, S(U, G_kept))`, aux variables condensed in closed form.
+/// The staying agents' reaction to the new components (their couplings act on the staying
+/// agents' costates), which no start of the new entries alone removes. Within
+/// [`Settings::event_budget`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EventPolish {
+    /// Newton iterations at most (0: off).
+    pub iterations: usize,
+    /// GMRES iterations per Newton iteration at most (each one evaluation of the whole
+    /// problem).
+    pub kmax: usize,
+}
+
+impl Default for EventPolish {
+    /// One Newton iteration with at most 6 GMRES iterations.
+    fn default() -> Self {
+        Self {
+            iterations: 1,
+            kmax: 6,
         }
     }
 }
@@ -131,6 +151,15 @@ pub struct Settings {
     /// How the new components' entries start after a structural event (default
     /// [`EventStart::Horizon`]).
     pub event_start: EventStart,
+    /// Newton-GMRES on the whole solution after the start (default one iteration).
+    pub event_polish: EventPolish,
+    /// Wall-time budget (seconds) of the horizon start and the polish of a structural event
+    /// together: no Newton iteration starts that is predicted to end past it (from the
+    /// previous iteration, or for the first one from the time of one evaluation times the
+    /// GMRES iterations it may take). `None` (default): a quarter of [`Settings::dt`], so
+    /// that the event and the update that follows it fit in one control interval;
+    /// `Some(f64::INFINITY)`: the iteration caps alone.
+    pub event_budget: Option<f64>,
     /// Warm start or cold restart at events: structural ones
     /// ([`crate::solver::Solver::adopt_layout`]) and, in a [`crate::ClosedLoop`], parameter
     /// events. Default [`EventRestart::Never`].
@@ -157,6 +186,8 @@ impl Default for Settings {
             max_interval: None,
             event_refine_iterations: 0,
             event_start: EventStart::default(),
+            event_polish: EventPolish::default(),
+            event_budget: None,
             event_restart: EventRestart::Never,
         }
     }
@@ -276,6 +307,8 @@ impl Settings {
             max_interval: None,
             event_refine_iterations: 0,
             event_start: EventStart::default(),
+            event_polish: EventPolish::default(),
+            event_budget: None,
             event_restart: EventRestart::Never,
         }
     }
@@ -299,8 +332,8 @@ impl Settings {
     /// Checks the settings (setup time only; allocates the warning list).
     ///
     /// Errors: non-finite reals; `zeta`, `horizon`, `fd_step`, `dt`, `init_tol`, `max_residual`
-    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero; an
-    /// [`EventStart::Horizon`] budget NaN or negative (infinite is allowed). Warnings: see [`Warning`].
+    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero; `max_state`,
+    /// `max_interval`, `event_budget` NaN or not positive (infinite is allowed). Warnings: see [`Warning`].
     pub fn validate(&self) -> Result<Vec<Warning>, SettingsError> {
         let reals = [
             ("zeta", self.zeta),
@@ -348,26 +381,12 @@ impl Settings {
         for (field, value) in [
             ("max_state", Some(self.max_state)),
             ("max_interval", self.max_interval),
+            ("event_budget", self.event_budget),
         ] {
             match value {
                 Some(v) if v.is_nan() => return Err(SettingsError::NonFinite { field, value: v }),
                 Some(v) if v <= 0.0 => return Err(SettingsError::NotPositive { field, value: v }),
                 _ => {}
-            }
-        }
-        if let EventStart::Horizon { budget, .. } = self.event_start {
-            let field = "event_start.budget";
-            if budget.is_nan() {
-                return Err(SettingsError::NonFinite {
-                    field,
-                    value: budget,
-                });
-            }
-            if budget < 0.0 {
-                return Err(SettingsError::Negative {
-                    field,
-                    value: budget,
-                });
             }
         }
         let mut warnings = Vec::new();
@@ -380,6 +399,11 @@ impl Settings {
             warnings.push(Warning::FdStepTooLarge { h_zeta });
         }
         Ok(warnings)
+    }
+
+    /// The wall-time budget of an event's Newton solves ([`Settings::event_budget`]).
+    pub fn event_budget(&self) -> f64 {
+        self.event_budget.unwrap_or(0.25 * self.dt)
     }
 
     /// The interval above which an update re-initialises ([`Settings::max_interval`]).
