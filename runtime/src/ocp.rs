@@ -66,7 +66,8 @@ pub trait Ocp {
     /// rows equal `z` (to first order) at this `(x, u)`, in closed form, and evaluates the
     /// stage there; the aux part of `residual` then receives these condensed aux values instead
     /// of the aux rows. With the aux rows' own residual as target the condensed values are the
-    /// reference values. Without aux variables both forms are the same.
+    /// reference values. Without aux variables both forms are the same. Rows whose target
+    /// entries are NaN are evaluated as without a target (their aux values are data).
     fn stage(
         &mut self,
         t: f64,
@@ -79,7 +80,7 @@ pub trait Ocp {
     );
 
     /// Sets the `aux` part of `w` in closed form from its `u` part at `(t, x)` (start values of
-    /// auxiliary variables, algorithm.md §3 "Initialisation"). No-op without such variables.
+    /// auxiliary variables, the solver's initialisation). No-op without such variables.
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]);
 
     /// Projects `w` back into the region where the inequality methods are valid after an

@@ -1,4 +1,4 @@
-//! Inequality constraint handling (algorithm.md §4, thesis §4.5 and appendix A.2).
+//! Inequality constraint handling (thesis §4.5 and appendix A.2).
 //!
 //! A component announces blocks of inequality rows `c(x, u) <= 0`, each with an
 //! [`InequalityMethod`] that holds the *offsets* of the method's parameters in the component's
@@ -70,7 +70,8 @@ pub trait Method {
 
     /// Weights and aux rows of a block: [`Method::row_stage`] per row without `target`
     /// (`out` receives the aux rows `dh/da`), [`Method::row_condense`] with it (`out` receives
-    /// the condensed aux values).
+    /// the condensed aux values). A row whose target holds a NaN is evaluated, not condensed:
+    /// its aux values are data (a neighbour's, in a distributed local problem).
     fn stage(
         &self,
         cin: &[f64],
@@ -82,9 +83,9 @@ pub trait Method {
         let n = self.aux_per_row();
         for (k, (&c, v)) in cin.iter().zip(weight.iter_mut()).enumerate() {
             let (a, o) = (slot(aux, k, n), slot_mut(out, k, n));
-            *v = match target {
-                None => self.row_stage(c, a, o),
-                Some(z) => self.row_condense(c, a, slot(z, k, n), o),
+            *v = match target.map(|z| slot(z, k, n)) {
+                Some(z) if !z.iter().any(|e| e.is_nan()) => self.row_condense(c, a, z, o),
+                _ => self.row_stage(c, a, o),
             };
         }
     }
