@@ -668,3 +668,40 @@ fn restart_rules_reinitialise_by_rule() {
         assert_eq!(allocs, 0);
     }
 }
+
+/// The fallback rule (`EventRestart::Fallback`): the warm start runs; if it leaves `||F||`
+/// above the threshold the solver restarts cold (as `Regrow`: clock restarted at the event),
+/// else it keeps the warm solution (clock kept). The far add leaves `||F||` about 12.
+#[test]
+fn fallback_restarts_when_the_warm_start_leaves_a_large_residual() {
+    for (threshold, falls_back) in [(1.0, true), (1e3, false)] {
+        let mut run = Run::new(Settings {
+            event_restart: EventRestart::Fallback {
+                max_residual: threshold,
+            },
+            ..strategy(EventStart::default(), true)
+        });
+        run.steps(60);
+        let t0 = run.s.time_origin();
+        let map = run.apply(add_third(), &[1.2, 1.6, 0.3, 0.0]);
+        let t = run.t();
+        let info = run.s.adopt_layout(&mut run.c, &map, t, &run.x).unwrap();
+        assert_eq!(info.fell_back, falls_back, "{info:?}");
+        assert_eq!(info.cold, falls_back);
+        if falls_back {
+            assert_eq!(run.s.time_origin(), t);
+        } else {
+            assert_eq!(run.s.time_origin(), t0);
+            assert!(info.f_norm <= threshold);
+            assert!(info.horizon.is_some());
+        }
+        let (allocs, f) = run.steps(100);
+        assert_eq!(allocs, 0);
+        assert!(f.iter().all(|v| v.is_finite()));
+    }
+    let bad = Settings {
+        event_restart: EventRestart::Fallback { max_residual: 0.0 },
+        ..settings()
+    };
+    assert!(bad.validate().is_err());
+}

@@ -107,7 +107,7 @@ impl Strategy {
 }
 
 /// The strategies compared.
-pub const STRATEGIES: [Strategy; 7] = [
+pub const STRATEGIES: [Strategy; 8] = [
     Strategy {
         label: "warm-copy",
         what: "warm start, new entries' zero-horizon solution copied to every stage (algorithm.md §6)",
@@ -154,6 +154,20 @@ pub const STRATEGIES: [Strategy; 7] = [
         },
     },
     Strategy {
+        label: "warm-fallback",
+        what: "the defaults, then a cold restart (Regrow) if the adopted ||F|| is above 10 (EventRestart::Fallback)",
+        apply: |s| Settings {
+            event_start: EventStart::default(),
+            event_polish: EventPolish::default(),
+            event_budget: None,
+            event_refine_iterations: 0,
+            event_restart: EventRestart::Fallback {
+                max_residual: FALLBACK_RESIDUAL,
+            },
+            ..s
+        },
+    },
+    Strategy {
         label: "warm-polish2-unbounded",
         what: "horizon start, then two polish iterations (10 GMRES each) without time budget",
         apply: |s| Settings {
@@ -185,6 +199,9 @@ pub const STRATEGIES: [Strategy; 7] = [
         },
     },
 ];
+
+/// The threshold of the `warm-fallback` strategy.
+pub const FALLBACK_RESIDUAL: f64 = 10.0;
 
 const NO_POLISH: EventPolish = EventPolish {
     iterations: 0,

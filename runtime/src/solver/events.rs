@@ -111,6 +111,9 @@ pub struct AdoptInfo {
     /// for [`EventRestart::KeepHorizon`]), or because the warm start produced a non-finite
     /// value (clock restarted at `t`).
     pub cold: bool,
+    /// The cold restart was the fallback of [`EventRestart::Fallback`]: the warm start ran and
+    /// left `||F||` above its threshold.
+    pub fell_back: bool,
     /// Wall time of the adoption.
     pub elapsed: Duration,
 }
@@ -438,10 +441,19 @@ impl Solver {
             self.event.g.fill(0.0);
         }
         let restart = self.settings.event_restart;
-        let warm = match restart {
-            EventRestart::Never => self.warm_start(ocp, map, t, x0),
+        let mut warm = match restart {
+            EventRestart::Never | EventRestart::Fallback { .. } => {
+                self.warm_start(ocp, map, t, x0)
+            }
             EventRestart::Regrow | EventRestart::KeepHorizon => None,
         };
+        let mut fell_back = false;
+        if let (EventRestart::Fallback { max_residual }, Some(w)) = (restart, &warm)
+            && !(w.f_norm <= max_residual)
+        {
+            warm = None;
+            fell_back = true;
+        }
         let g_norm = norm(&self.event.g);
         self.event.saved = None;
         let mut info = AdoptInfo {
@@ -464,6 +476,7 @@ impl Solver {
             refine_iterations: 0,
             resized,
             cold: false,
+            fell_back,
             elapsed: Duration::ZERO,
         };
         match warm {

@@ -68,7 +68,7 @@ impl Default for EventPolish {
 }
 
 /// Whether the solver keeps its solution at an event or restarts cold.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum EventRestart {
     /// Keep it (warm start, [`EventStart`] for the new entries): the default.
     #[default]
@@ -79,6 +79,15 @@ pub enum EventRestart {
     /// Cold restart keeping the horizon length: the zero-horizon solution of the whole problem
     /// copied over the current horizon `T(t)`, the clock kept.
     KeepHorizon,
+    /// The fallback rule: warm start as [`EventRestart::Never`], then a cold restart as
+    /// [`EventRestart::Regrow`] if the adopted solution's `||F||` is above `max_residual`
+    /// (the warm start did not get near the new problem's solution; the bench
+    /// `event-strategies` shows where a restart wins: large post-event residuals). Structural
+    /// events only; parameter events keep the warm solution.
+    Fallback {
+        /// `||F||` of the adopted solution above which the solver restarts (positive).
+        max_residual: f64,
+    },
 }
 
 /// Parameters of the continuation solver (algorithm.md §3, thesis Table 4.3 and (5.20)-(5.21)).
@@ -387,6 +396,21 @@ impl Settings {
                 Some(v) if v.is_nan() => return Err(SettingsError::NonFinite { field, value: v }),
                 Some(v) if v <= 0.0 => return Err(SettingsError::NotPositive { field, value: v }),
                 _ => {}
+            }
+        }
+        if let EventRestart::Fallback { max_residual } = self.event_restart {
+            let field = "event_restart.max_residual";
+            if max_residual.is_nan() {
+                return Err(SettingsError::NonFinite {
+                    field,
+                    value: max_residual,
+                });
+            }
+            if max_residual <= 0.0 {
+                return Err(SettingsError::NotPositive {
+                    field,
+                    value: max_residual,
+                });
             }
         }
         let mut warnings = Vec::new();
