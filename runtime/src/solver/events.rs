@@ -442,9 +442,7 @@ impl Solver {
         }
         let restart = self.settings.event_restart;
         let mut warm = match restart {
-            EventRestart::Never | EventRestart::Fallback { .. } => {
-                self.warm_start(ocp, map, t, x0)
-            }
+            EventRestart::Never | EventRestart::Fallback { .. } => self.warm_start(ocp, map, t, x0),
             EventRestart::Regrow | EventRestart::KeepHorizon => None,
         };
         let mut fell_back = false;
