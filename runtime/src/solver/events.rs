@@ -447,7 +447,7 @@ impl Solver {
         };
         let mut fell_back = false;
         if let (EventRestart::Fallback { max_residual }, Some(w)) = (restart, &warm)
-            && !(w.f_norm <= max_residual)
+            && (w.f_norm.is_nan() || w.f_norm > max_residual)
         {
             warm = None;
             fell_back = true;

@@ -21,7 +21,7 @@ mod init;
 mod settings;
 
 pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateInfo};
-pub use events::{AdoptError, AdoptInfo, PreEventInfo};
+pub use events::{AdoptError, AdoptInfo, NewtonInfo, PreEventInfo};
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
 pub use init::{InitInfo, InitialGuess};
 pub use settings::{
