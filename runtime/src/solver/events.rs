@@ -1,4 +1,4 @@
-//! Events on the solver side (algorithm.md §6): adopting a new layout with a warm start.
+//! Events on the solver side: adopting a new layout with a warm start.
 //!
 //! After a structural event the [`crate::Composition`] reports a [`LayoutMap`] from the old
 //! to the new layout. [`Solver::adopt_layout`] then
@@ -27,13 +27,13 @@
 use core::fmt;
 use std::time::{Duration, Instant};
 
-use super::condensing::{Grid, Layout, condense, residuals};
-use super::continuation::{Solver, UpdateError, Work, norm};
+use super::condensing::{Grid, Layout, condense, condense_states, residuals};
+use super::continuation::{Clock, InitError, Solver, UpdateError, Work, norm};
 use super::gmres::{Gmres, GmresParams, GmresStatus};
-use super::init::{InitInfo, Newton};
-use super::settings::Shooting;
+use super::init::{InitInfo, InitialGuess, Newton};
+use super::settings::{EventPolish, EventRestart, EventStart, Shooting};
 use crate::compose::LayoutMap;
-use crate::ocp::{Ocp, OcpDims};
+use crate::ocp::{Focus, Ocp, OcpDims};
 
 /// The continuity residual saved by [`Solver::prepare_events`].
 #[derive(Clone, Debug)]
@@ -85,19 +85,60 @@ pub struct AdoptInfo {
     pub new_aux: usize,
     /// The local Newton solve (zero iterations when nothing is new).
     pub init: InitInfo,
-    /// `||F||` right after the zero-horizon initialisation of the new entries, before the
-    /// optional refinement ([`crate::Settings::event_refine_iterations`]); equals `f_norm`
-    /// without refinement.
+    /// `||F||` of the zero-horizon copy start, before the horizon start
+    /// ([`EventStart::Horizon`]) and the refinement
+    /// ([`crate::Settings::event_refine_iterations`]); equals `f_norm` without either.
     pub f_norm_unrefined: f64,
+    /// The horizon start of the new entries, if it ran ([`EventStart::Horizon`] with new
+    /// controls or multipliers).
+    pub horizon: Option<NewtonInfo>,
+    /// The polish of the whole solution, if it ran ([`crate::Settings::event_polish`]; its
+    /// residuals are over every control and multiplier row).
+    pub polish: Option<NewtonInfo>,
+    /// `||F||` of the adopted solution over the new entries' rows (controls, multipliers and
+    /// aux variables of new components, every stage); 0 without new entries.
+    pub f_norm_new_rows: f64,
+    /// `||F||` of the adopted solution over the staying entries' rows: what the new
+    /// components' couplings change for the staying agents, which no start of the new entries
+    /// removes.
+    pub f_norm_staying_rows: f64,
     /// Accepted Newton iterations of the refinement (0 when off or not improving).
     pub refine_iterations: usize,
     /// Whether the dimensions changed (the workspace was reallocated).
     pub resized: bool,
-    /// The warm start produced a non-finite value and the solver was cold-initialised in the
-    /// new layout instead (zero-horizon solve of everything, horizon clock restarted at `t`).
+    /// The solver was cold-initialised in the new layout (zero-horizon solve of everything):
+    /// asked for by [`crate::Settings::event_restart`] (the clock restarted at `t`, or kept
+    /// for [`EventRestart::KeepHorizon`]), or because the warm start produced a non-finite
+    /// value (clock restarted at `t`).
     pub cold: bool,
+    /// The cold restart was the fallback of [`EventRestart::Fallback`]: the warm start ran and
+    /// left `||F||` above its threshold.
+    pub fell_back: bool,
     /// Wall time of the adoption.
     pub elapsed: Duration,
+}
+
+/// Report of a Newton-GMRES solve of the event phase: the horizon start of the new entries
+/// ([`EventStart::Horizon`]) or the polish ([`crate::Settings::event_polish`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NewtonInfo {
+    /// Accepted Newton iterations.
+    pub iterations: usize,
+    /// GMRES iterations over all Newton iterations (each one evaluation of the local problem).
+    pub gmres_iterations: usize,
+    /// `||F||` over the rows solved for (the new controls and multipliers, or all of them),
+    /// every stage, before.
+    pub residual_before: f64,
+    /// As `residual_before`, after the horizon start.
+    pub residual: f64,
+    /// The wall-time budget ([`crate::Settings::event_budget`]) stopped the iteration before
+    /// its cap.
+    pub budget_exhausted: bool,
+    /// Wall time of the horizon start.
+    pub elapsed: Duration,
+    /// The solve did not lower the whole `||F||` and its result was dropped (the fallback:
+    /// the solution before it is kept).
+    pub reverted: bool,
 }
 
 /// A refused [`Solver::adopt_layout`] or [`Solver::carry_layout`]; the solver is unchanged.
@@ -173,6 +214,43 @@ impl Solver {
         Grid {
             t,
             dtau: s.horizon_at(t - self.clock.t0) / s.stages as f64,
+        }
+    }
+
+    /// A cold restart at `(t, x0)` in the current layout (after a parameter event, say): the
+    /// zero-horizon solve of the whole problem copied into every stage, `Udot = 0`. With
+    /// `keep_horizon` the horizon clock is kept (the copy spans the current horizon `T(t)`,
+    /// [`EventRestart::KeepHorizon`]); otherwise, or before the first initialisation, the
+    /// clock restarts at `t` and the horizon regrows from zero ([`EventRestart::Regrow`], the
+    /// same as [`Solver::initialize`]). The next update uses [`crate::Settings::dt`] as its
+    /// interval. No allocation; errors leave the solver as it was.
+    pub fn restart<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        keep_horizon: bool,
+    ) -> Result<InitInfo, InitError> {
+        if !(keep_horizon && self.clock.initialized) {
+            return self.initialize(ocp, t, x0);
+        }
+        self.check_input(ocp.dims(), t, x0)?;
+        let t0 = self.clock.t0;
+        self.work.backup();
+        match self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp, t - t0) {
+            Some((info, f_norm)) => {
+                self.f_norm = f_norm;
+                self.clock = Clock {
+                    initialized: true,
+                    t0,
+                    t_prev: None,
+                };
+                Ok(info)
+            }
+            None => {
+                self.work.restore();
+                Err(InitError::NonFiniteResidual)
+            }
         }
     }
 
@@ -258,11 +336,12 @@ impl Solver {
     /// [`Solver::adopt_layout`]. Allocates when the dimensions change.
     pub fn carry_layout(&mut self, map: &LayoutMap) -> Result<(), AdoptError> {
         self.check_map(map)?;
-        self.carry(map);
+        let _ = self.carry(map);
         Ok(())
     }
 
-    fn carry(&mut self, map: &LayoutMap) {
+    /// Returns what it replaced, for [`Carried::restore`].
+    fn carry(&mut self, map: &LayoutMap) -> Carried {
         let (old, new) = (map.old, map.new);
         let layout = Layout::new(new, self.settings.stages);
         let mut work = Work::new(new, layout);
@@ -279,6 +358,7 @@ impl Solver {
             *c = k.and_then(|k| src.control.get(k).copied()).unwrap_or(0.0);
         }
         let mut g = vec![0.0; layout.nx_total()];
+        let saved = self.event.saved;
         match self.event.saved {
             Some(s) if s.dims == old => {
                 carry_x(&self.event.g, &mut g);
@@ -286,22 +366,38 @@ impl Solver {
             }
             _ => self.event.saved = None,
         }
-        self.event.g = g;
+        let event_g = std::mem::replace(&mut self.event.g, g);
         work.backup();
-        self.work = work;
+        let mut carried = Carried {
+            work: std::mem::replace(&mut self.work, work),
+            event_g,
+            event_saved: saved,
+            solvers: None,
+            dims: old,
+            layout: self.layout,
+            clock: self.clock,
+            f_norm: self.f_norm,
+        };
         if new != old {
             let n = layout.nr_total();
             let kmax = self.settings.kmax.min(n);
-            self.gmres = Gmres::new(n, kmax);
+            carried.solvers = Some((
+                std::mem::replace(&mut self.gmres, Gmres::new(n, kmax)),
+                self.gmres_params,
+                std::mem::replace(
+                    &mut self.newton,
+                    Newton::new(new.nx, new.nu, new.neq, new.nw()),
+                ),
+            ));
             self.gmres_params.kmax = kmax;
-            self.newton = Newton::new(new.nx, new.nu, new.neq, new.nw());
         }
         self.dims = new;
         self.layout = layout;
+        carried
     }
 
     /// Adopts the layout `map.new` of `ocp` after structural events, with a warm start
-    /// (algorithm.md §6): carries the staying entries ([`Solver::carry_layout`]), initialises
+    ///: carries the staying entries ([`Solver::carry_layout`]), initialises
     /// the new components' stage entries by a local zero-horizon solve (Newton on their controls
     /// and multipliers with every staying entry fixed, their aux variables in closed form),
     /// copies them into every stage (their `Udot` is zero), and re-condenses
@@ -338,14 +434,24 @@ impl Solver {
         if !t.is_finite() || !finite(x0) {
             return Err(AdoptError::NonFiniteMeasurement);
         }
-        let before = self.clone();
         let prepared = self.event.saved.filter(|s| s.t == t && s.dims == map.old);
         let resized = map.old != map.new;
-        self.carry(map);
+        let before = self.carry(map);
         if prepared.is_none() {
             self.event.g.fill(0.0);
         }
-        let warm = self.warm_start(ocp, map, t, x0);
+        let restart = self.settings.event_restart;
+        let mut warm = match restart {
+            EventRestart::Never | EventRestart::Fallback { .. } => self.warm_start(ocp, map, t, x0),
+            EventRestart::Regrow | EventRestart::KeepHorizon => None,
+        };
+        let mut fell_back = false;
+        if let (EventRestart::Fallback { max_residual }, Some(w)) = (restart, &warm)
+            && (w.f_norm.is_nan() || w.f_norm > max_residual)
+        {
+            warm = None;
+            fell_back = true;
+        }
         let g_norm = norm(&self.event.g);
         self.event.saved = None;
         let mut info = AdoptInfo {
@@ -361,9 +467,14 @@ impl Solver {
                 converged: true,
             },
             f_norm_unrefined: f64::NAN,
+            horizon: None,
+            polish: None,
+            f_norm_new_rows: 0.0,
+            f_norm_staying_rows: f64::NAN,
             refine_iterations: 0,
             resized,
             cold: false,
+            fell_back,
             elapsed: Duration::ZERO,
         };
         match warm {
@@ -371,13 +482,27 @@ impl Solver {
                 info.init = w.init;
                 info.f_norm = w.f_norm;
                 info.f_norm_unrefined = w.f_norm_unrefined;
+                info.horizon = w.horizon;
+                info.polish = w.polish;
                 info.refine_iterations = w.refine_iterations;
                 info.new_unknowns = w.unknowns;
                 info.new_aux = w.aux;
             }
-            None => match self.reinitialize(ocp, t, x0) {
+            None => match self.reinitialize_with(
+                ocp,
+                t,
+                x0,
+                InitialGuess::Ocp,
+                match restart {
+                    EventRestart::KeepHorizon => t - self.clock.t0,
+                    _ => 0.0,
+                },
+            ) {
                 Some((init, f_norm)) => {
-                    self.clock.t0 = t;
+                    if restart != EventRestart::KeepHorizon {
+                        self.clock.t0 = t;
+                    }
+                    self.clock.t_prev = None;
                     info.init = init;
                     info.f_norm = f_norm;
                     info.f_norm_unrefined = f_norm;
@@ -385,21 +510,45 @@ impl Solver {
                     info.cold = true;
                 }
                 None => {
-                    *self = before;
+                    before.restore(self);
                     return Err(AdoptError::NonFiniteResidual);
                 }
             },
         }
         self.f_norm = info.f_norm;
+        let nw = self.layout.nw;
+        let (mut fresh, mut staying) = (0.0, 0.0);
+        for fl in self.work.f0.chunks_exact(nw) {
+            for (v, k) in fl.iter().zip(&map.w) {
+                match (k, info.cold) {
+                    (None, false) => fresh += v * v,
+                    _ => staying += v * v,
+                }
+            }
+        }
+        info.f_norm_new_rows = f64::sqrt(fresh);
+        info.f_norm_staying_rows = f64::sqrt(staying);
         self.work.backup();
         info.elapsed = start.elapsed();
         Ok(info)
     }
 
-    /// Steps 4 and 5 after [`Solver::carry`]: the local zero-horizon solve of the new entries
-    /// and the re-condensing. Returns the Newton info, `||F||` and the counts, or `None` on a
-    /// non-finite value.
+    /// Steps 4 and 5 after [`Solver::carry`]: the local zero-horizon solve of the new entries,
+    /// the re-condensing, the horizon start and the refinement. Returns the reports, or `None`
+    /// on a non-finite value. The OCP's focus is cleared on every path.
     fn warm_start<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        map: &LayoutMap,
+        t: f64,
+        x0: &[f64],
+    ) -> Option<Warm> {
+        let warm = self.warm_start_focused(ocp, map, t, x0);
+        ocp.set_focus(None);
+        warm
+    }
+
+    fn warm_start_focused<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
         map: &LayoutMap,
@@ -411,7 +560,17 @@ impl Solver {
         let fresh = |k: &usize| map.w[*k].is_none();
         let rows: Vec<usize> = (0..m).filter(fresh).collect();
         let aux: Vec<usize> = (m..nw).filter(fresh).collect();
+        // The new agents' states (the map gives none of them an old entry).
+        let states: Vec<usize> = (0..d.nx).filter(|&k| map.x[k].is_none()).collect();
+        let focus_w: Vec<usize> = (0..nw).filter(fresh).collect();
+        let focus = Focus {
+            w: &focus_w,
+            x: &states,
+        };
         let s = self.settings;
+        if !focus_w.is_empty() {
+            ocp.set_focus(Some(focus));
+        }
         let newton = &mut self.newton;
         let work = &mut self.work;
         newton.w.copy_from_slice(&work.u[..nw]);
@@ -435,8 +594,83 @@ impl Solver {
                 wl[k] = newton.w[k];
             }
         }
+        ocp.set_focus(None);
+        self.recondense(ocp, t, x0);
+        let work = &self.work;
+        let f_norm_unrefined = norm(&work.f0);
+        if !(f_norm_unrefined.is_finite() && work.solution_is_finite()) {
+            return None;
+        }
+        let deadline = Deadline::after(s.event_budget());
+        let horizon = match s.event_start {
+            EventStart::Horizon { iterations } if iterations > 0 && !rows.is_empty() => {
+                ocp.set_focus(Some(focus));
+                // The new aux variables iterated with the controls and multipliers (their
+                // rows solved too), not condensed: the condensed local problem is not the one
+                // the update solves, and its solution can be worse on the whole F.
+                let with_aux: Vec<usize> = rows.iter().chain(&aux).copied().collect();
+                let set = Unknowns {
+                    rows: &with_aux,
+                    aux: &[],
+                    states: &states,
+                };
+                let saved = self.work.u.clone();
+                let mut h = self.newton_solve(ocp, set, t, x0, iterations, HORIZON_KMAX, deadline);
+                ocp.set_focus(None);
+                if h.iterations > 0 {
+                    h.reverted = !self.keep_if_better(ocp, t, x0, &saved, f_norm_unrefined)?;
+                }
+                Some(h)
+            }
+            _ => None,
+        };
+        let polish = match s.event_polish {
+            EventPolish { iterations, kmax } if iterations > 0 && kmax > 0 => {
+                let all: Vec<usize> = (0..m).collect();
+                let all_aux: Vec<usize> = (m..nw).collect();
+                let all_states: Vec<usize> = (0..d.nx).collect();
+                let set = Unknowns {
+                    rows: &all,
+                    aux: &all_aux,
+                    states: &all_states,
+                };
+                let saved = self.work.u.clone();
+                let before = norm(&self.work.f0);
+                let mut p = self.newton_solve(ocp, set, t, x0, iterations, kmax, deadline);
+                if p.iterations > 0 {
+                    p.reverted = !self.keep_if_better(ocp, t, x0, &saved, before)?;
+                    let work = &mut self.work;
+                    work.control.copy_from_slice(&work.u[..d.nu]);
+                }
+                Some(p)
+            }
+            _ => None,
+        };
+        let refine_iterations = if s.event_refine_iterations > 0 && !rows.is_empty() {
+            self.refine(ocp, &rows, &aux, t, x0, s.event_refine_iterations)
+        } else {
+            0
+        };
+        let work = &mut self.work;
+        for &k in rows.iter().filter(|&&k| k < d.nu) {
+            work.control[k] = work.u[k];
+        }
+        Some(Warm {
+            init,
+            f_norm: norm(&work.f0),
+            f_norm_unrefined,
+            horizon,
+            polish,
+            refine_iterations,
+            unknowns: rows.len(),
+            aux: aux.len(),
+        })
+    }
+
+    /// `X = S(U, G_kept, x0, t)` and `F` into the workspace (full evaluation).
+    fn recondense<O: Ocp + ?Sized>(&mut self, ocp: &mut O, t: f64, x0: &[f64]) {
         let grid = self.grid_at(t);
-        let z = match s.shooting {
+        let z = match self.settings.shooting {
             Shooting::Multiple => Some(&self.event.g[..]),
             Shooting::Single => None,
         };
@@ -453,27 +687,188 @@ impl Solver {
             &mut work.f0,
             &mut work.scratch,
         );
-        let f_norm_unrefined = norm(&work.f0);
-        if !(f_norm_unrefined.is_finite() && work.solution_is_finite()) {
-            return None;
+    }
+
+    /// The fallback of the event solves: re-condenses at the solved `U` and keeps it if the
+    /// whole `||F||` is below `before` (that of `saved`); else restores `saved` and its
+    /// condensing. The local residual of a solve is not the whole `F` (the held entries of
+    /// `X`, the condensed aux variables), so a local decrease may be a global increase.
+    /// Returns whether it kept the solve, `None` on a non-finite result.
+    fn keep_if_better<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        saved: &[f64],
+        before: f64,
+    ) -> Option<bool> {
+        self.recondense(ocp, t, x0);
+        let after = norm(&self.work.f0);
+        let kept = after.is_finite() && self.work.solution_is_finite() && after < before;
+        if !kept {
+            self.work.u.copy_from_slice(saved);
+            self.recondense(ocp, t, x0);
+            if !(norm(&self.work.f0).is_finite() && self.work.solution_is_finite()) {
+                return None;
+            }
         }
-        let refine_iterations = if s.event_refine_iterations > 0 && !rows.is_empty() {
-            self.refine(ocp, &rows, &aux, t, x0, s.event_refine_iterations)
-        } else {
-            0
+        Some(kept)
+    }
+
+    /// Damped Newton-GMRES on the stage entries `set.rows` of every stage (the horizon start:
+    /// the new controls and multipliers; the polish: all of them), residual their rows of
+    /// `F(U, S(U, G_kept))` with only the states (and costates) `set.states` condensed and
+    /// every other entry of `X` held; the aux variables `set.aux` condensed in closed form at
+    /// every evaluation (aux rows' target 0) and taken over as reference values after each
+    /// accepted step. Jacobian products by forward differences; GMRES to
+    /// [`HORIZON_RTOL`] or `kmax` iterations. Stops at `iterations`, at a non-decreasing
+    /// residual, or before an iteration predicted to end past `deadline`. Writes the result
+    /// into `U`; the caller re-condenses ([`Solver::keep_if_better`]). Allocates (events
+    /// only).
+    #[allow(clippy::too_many_arguments)]
+    fn newton_solve<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        set: Unknowns<'_>,
+        t: f64,
+        x0: &[f64],
+        iterations: usize,
+        kmax: usize,
+        deadline: Deadline,
+    ) -> NewtonInfo {
+        let start = Instant::now();
+        let d = self.layout;
+        let Unknowns { rows, aux, states } = set;
+        let (m, dim) = (rows.len(), d.n * rows.len());
+        let z = match self.settings.shooting {
+            Shooting::Multiple => Some(self.event.g.clone()),
+            Shooting::Single => None,
         };
-        let work = &mut self.work;
-        for &k in rows.iter().filter(|&&k| k < d.nu) {
-            work.control[k] = work.u[k];
+        let z_aux = (!aux.is_empty()).then(|| vec![0.0; d.nu_total()]);
+        let mut local = HorizonLocal {
+            d,
+            grid: self.grid_at(t),
+            z: z.as_deref(),
+            z_aux: z_aux.as_deref(),
+            rows,
+            aux,
+            states,
+            x0,
+            u: self.work.u.clone(),
+            x: self.work.x.clone(),
+            f: vec![0.0; d.nu_total()],
+            scratch: vec![0.0; d.nx],
+            dx: vec![0.0; d.nx],
+            tmp: vec![0.0; d.nw],
+        };
+        let mut v: Vec<f64> = (0..dim)
+            .map(|j| self.work.u[(j / m) * d.nw + rows[j % m]])
+            .collect();
+        let mut r = vec![0.0; dim];
+        let began = Instant::now();
+        local.eval(ocp, &v, &mut r);
+        let eval_time = began.elapsed();
+        let mut rn = norm(&r);
+        let mut info = NewtonInfo {
+            iterations: 0,
+            gmres_iterations: 0,
+            residual_before: rn,
+            residual: rn,
+            budget_exhausted: false,
+            elapsed: Duration::ZERO,
+            reverted: false,
+        };
+        let kmax = dim.min(kmax).max(1);
+        let mut gmres = Gmres::new(dim, kmax);
+        let params = GmresParams {
+            rtol: HORIZON_RTOL,
+            atol: 0.0,
+            kmax,
+            ..GmresParams::default()
+        };
+        let (mut b, mut dv) = (vec![0.0; dim], vec![0.0; dim]);
+        let (mut vt, mut rt) = (vec![0.0; dim], vec![0.0; dim]);
+        let mut accepted_u = local.u.clone();
+        // An iteration: GMRES (kmax evaluations) and the line search (one, usually).
+        let mut predicted = eval_time * (kmax as u32 + 1);
+        let mut kept_aux = Vec::new();
+        for _ in 0..iterations {
+            if !rn.is_finite() || rn == 0.0 {
+                break;
+            }
+            if deadline.passed_after(predicted) {
+                info.budget_exhausted = true;
+                break;
+            }
+            let began = Instant::now();
+            let rn_start = rn;
+            for (bi, ri) in b.iter_mut().zip(&r) {
+                *bi = -ri;
+            }
+            dv.fill(0.0);
+            let scale = v.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+            let h = f64::EPSILON.sqrt() * scale;
+            let mut op = |dir: &[f64], out: &mut [f64]| {
+                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(dir) {
+                    *p = vi + h * di;
+                }
+                local.eval(ocp, &vt, out);
+                for (o, ri) in out.iter_mut().zip(&r) {
+                    *o = (*o - ri) / h;
+                }
+            };
+            match gmres.solve(&mut op, &b, &mut dv, &params) {
+                Ok(g) if g.status != GmresStatus::NonFinite => {
+                    info.gmres_iterations += g.iterations
+                }
+                _ => break,
+            }
+            let mut accepted = false;
+            let mut alpha = 1.0;
+            for _ in 0..HORIZON_BACKTRACKS {
+                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(&dv) {
+                    *p = vi + alpha * di;
+                }
+                local.eval(ocp, &vt, &mut rt);
+                let n = norm(&rt);
+                if n.is_finite() && n < (1.0 - 1e-4 * alpha) * rn {
+                    v.copy_from_slice(&vt);
+                    r.copy_from_slice(&rt);
+                    rn = n;
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                break;
+            }
+            // The condensed aux values of the accepted point become the reference values, if
+            // that does not undo the step's decrease.
+            if local.take_aux(ocp, &mut kept_aux) {
+                local.eval(ocp, &v, &mut r);
+                let n = norm(&r);
+                if n.is_finite() && n < rn_start {
+                    rn = n;
+                } else {
+                    local.restore_aux(&kept_aux);
+                    local.eval(ocp, &v, &mut r);
+                    rn = norm(&r);
+                }
+            }
+            if !(rn.is_finite() && finite(&local.u)) {
+                break;
+            }
+            accepted_u.copy_from_slice(&local.u);
+            info.iterations += 1;
+            info.residual = rn;
+            predicted = began.elapsed();
         }
-        Some(Warm {
-            init,
-            f_norm: norm(&work.f0),
-            f_norm_unrefined,
-            refine_iterations,
-            unknowns: rows.len(),
-            aux: aux.len(),
-        })
+        if info.iterations > 0 {
+            self.work.u.copy_from_slice(&accepted_u);
+        }
+        info.elapsed = start.elapsed();
+        info
     }
 
     /// The optional refinement ([`crate::Settings::event_refine_iterations`]): damped
@@ -594,14 +989,184 @@ impl Solver {
     }
 }
 
+/// What [`Solver::carry`] replaced: the solver before the carry, restored when the warm
+/// start and the cold initialisation both fail (moved, not copied: the event phase stays
+/// short).
+struct Carried {
+    work: Work,
+    event_g: Vec<f64>,
+    event_saved: Option<Saved>,
+    /// GMRES workspace, its parameters and the Newton buffers, if the dimensions changed.
+    solvers: Option<(Gmres, GmresParams, Newton)>,
+    dims: OcpDims,
+    layout: Layout,
+    clock: Clock,
+    f_norm: f64,
+}
+
+impl Carried {
+    fn restore(self, s: &mut Solver) {
+        s.work = self.work;
+        s.event.g = self.event_g;
+        s.event.saved = self.event_saved;
+        if let Some((gmres, params, newton)) = self.solvers {
+            s.gmres = gmres;
+            s.gmres_params = params;
+            s.newton = newton;
+        }
+        s.dims = self.dims;
+        s.layout = self.layout;
+        s.clock = self.clock;
+        s.f_norm = self.f_norm;
+    }
+}
+
 /// Result of the warm start.
 struct Warm {
     init: InitInfo,
     f_norm: f64,
     f_norm_unrefined: f64,
+    horizon: Option<NewtonInfo>,
+    polish: Option<NewtonInfo>,
     refine_iterations: usize,
     unknowns: usize,
     aux: usize,
+}
+
+/// GMRES iterations per Newton iteration of the horizon start, at most.
+const HORIZON_KMAX: usize = 30;
+/// Relative GMRES tolerance of the horizon start's Newton steps.
+const HORIZON_RTOL: f64 = 1e-3;
+
+/// The unknowns of [`Solver::newton_solve`]: stage entries with their rows, condensed aux
+/// entries, condensed states.
+#[derive(Clone, Copy)]
+struct Unknowns<'a> {
+    rows: &'a [usize],
+    aux: &'a [usize],
+    states: &'a [usize],
+}
+
+/// When the event phase's Newton solves must have ended ([`crate::Settings::event_budget`]).
+#[derive(Clone, Copy, Debug)]
+struct Deadline(Option<Instant>);
+
+impl Deadline {
+    /// `budget` seconds from now (none if infinite or not representable).
+    fn after(budget: f64) -> Self {
+        Self(
+            Duration::try_from_secs_f64(budget)
+                .ok()
+                .and_then(|b| Instant::now().checked_add(b)),
+        )
+    }
+
+    /// Whether a piece of work taking `work` would end past the deadline.
+    fn passed_after(&self, work: Duration) -> bool {
+        self.0.is_some_and(|d| Instant::now() + work > d)
+    }
+}
+/// Step halvings of the horizon start's line search.
+const HORIZON_BACKTRACKS: usize = 8;
+
+/// The residual of the horizon start: a trial `U` with the new controls and multipliers `v`,
+/// only the new agents' states and costates condensed.
+struct HorizonLocal<'a> {
+    d: Layout,
+    grid: Grid,
+    z: Option<&'a [f64]>,
+    /// Aux rows' targets (zeros), if there are new aux variables.
+    z_aux: Option<&'a [f64]>,
+    rows: &'a [usize],
+    aux: &'a [usize],
+    states: &'a [usize],
+    x0: &'a [f64],
+    u: Vec<f64>,
+    x: Vec<f64>,
+    f: Vec<f64>,
+    scratch: Vec<f64>,
+    dx: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+impl HorizonLocal<'_> {
+    /// `r` = the rows `rows` of every stage of `F` with the new entries `v`.
+    fn eval<O: Ocp + ?Sized>(&mut self, ocp: &mut O, v: &[f64], r: &mut [f64]) {
+        let (nw, m) = (self.d.nw, self.rows.len());
+        for (l, wl) in self.u.chunks_exact_mut(nw).enumerate() {
+            for (i, &k) in self.rows.iter().enumerate() {
+                wl[k] = v[l * m + i];
+            }
+        }
+        condense_states(
+            ocp,
+            self.d,
+            self.grid,
+            &self.u,
+            self.z,
+            self.z_aux,
+            self.x0,
+            self.states,
+            &mut self.x,
+            &mut self.f,
+            &mut self.scratch,
+            &mut self.dx,
+        );
+        for (l, fl) in self.f.chunks_exact(nw).enumerate() {
+            for (i, &k) in self.rows.iter().enumerate() {
+                r[l * m + i] = fl[k];
+            }
+        }
+    }
+
+    /// The new aux entries of `U` moved towards the condensed values of the last evaluation,
+    /// stage by stage, by the largest step of 1, 1/2, 1/4, ... (at most
+    /// [`HORIZON_BACKTRACKS`] halvings, else none) that [`Ocp::project`] leaves unchanged: a
+    /// full step to a condensed slack outside its method's domain would be clipped to the
+    /// boundary, where the aux multipliers' closed form blows up. `keep` receives the entries
+    /// before, for [`HorizonLocal::restore_aux`]. Returns whether there were any.
+    fn take_aux<O: Ocp + ?Sized>(&mut self, ocp: &mut O, keep: &mut Vec<f64>) -> bool {
+        if self.z_aux.is_none() {
+            return false;
+        }
+        let nw = self.d.nw;
+        keep.clear();
+        for (wl, fl) in self.u.chunks_exact_mut(nw).zip(self.f.chunks_exact(nw)) {
+            keep.extend(self.aux.iter().map(|&k| wl[k]));
+            let mut theta = 1.0;
+            for _ in 0..=HORIZON_BACKTRACKS {
+                self.tmp.copy_from_slice(wl);
+                for &k in self.aux {
+                    self.tmp[k] = wl[k] + theta * (fl[k] - wl[k]);
+                }
+                let trial: Vec<f64> = self.aux.iter().map(|&k| self.tmp[k]).collect();
+                ocp.project(&mut self.tmp);
+                if self
+                    .aux
+                    .iter()
+                    .zip(&trial)
+                    .all(|(&k, v)| self.tmp[k].to_bits() == v.to_bits())
+                {
+                    for &k in self.aux {
+                        wl[k] = self.tmp[k];
+                    }
+                    break;
+                }
+                theta *= 0.5;
+            }
+        }
+        true
+    }
+
+    /// Undoes [`HorizonLocal::take_aux`] with its `keep`.
+    fn restore_aux(&mut self, keep: &[f64]) {
+        let (nw, a) = (self.d.nw, self.aux.len());
+        for (wl, kl) in self.u.chunks_exact_mut(nw).zip(keep.chunks_exact(a.max(1))) {
+            for (&k, &v) in self.aux.iter().zip(kl) {
+                wl[k] = v;
+            }
+        }
+    }
 }
 
 /// The residual of the refinement: a trial `U` with the new entries `v`, condensed.

@@ -15,7 +15,82 @@ pub enum Shooting {
     Single,
 }
 
-/// Parameters of the continuation solver (algorithm.md §3, thesis Table 4.3 and (5.20)-(5.21)).
+/// How [`crate::solver::Solver::adopt_layout`] starts the new components' entries of `U` after
+/// a structural event (the staying entries are carried over in every case).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EventStart {
+    /// The thesis's rule: the new entries' zero-horizon solution (Newton at the measured state,
+    /// every staying entry fixed) copied into every stage.
+    ZeroHorizon,
+    /// The zero-horizon copy, then damped Newton-GMRES on the new agents' local problem over
+    /// the whole horizon: unknowns the new controls and multipliers of every stage, residual
+    /// their rows of `F(U, S(U, G_kept))`, the new agents' states and costates condensed, the
+    /// new aux variables condensed in closed form, everything else held (the staying agents'
+    /// predictions, controls and multipliers). Only the new agents, their constraints and
+    /// their couplings are evaluated ([`crate::Ocp::set_focus`]). Within
+    /// [`Settings::event_budget`].
+    Horizon {
+        /// Newton iterations at most.
+        iterations: usize,
+    },
+}
+
+impl Default for EventStart {
+    /// [`EventStart::Horizon`] with 2 Newton iterations.
+    fn default() -> Self {
+        Self::Horizon { iterations: 2 }
+    }
+}
+
+/// Newton-GMRES on the whole solution after the start of the new entries
+/// ([`Settings::event_polish`]): every control and multiplier of every stage, the staying
+/// agents' included, residual `F(U, S(U, G_kept))`, aux variables condensed in closed form.
+/// The staying agents' reaction to the new components (their couplings act on the staying
+/// agents' costates), which no start of the new entries alone removes. Within
+/// [`Settings::event_budget`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EventPolish {
+    /// Newton iterations at most (0: off).
+    pub iterations: usize,
+    /// GMRES iterations per Newton iteration at most (each one evaluation of the whole
+    /// problem).
+    pub kmax: usize,
+}
+
+impl Default for EventPolish {
+    /// One Newton iteration with at most 6 GMRES iterations.
+    fn default() -> Self {
+        Self {
+            iterations: 1,
+            kmax: 6,
+        }
+    }
+}
+
+/// Whether the solver keeps its solution at an event or restarts cold.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum EventRestart {
+    /// Keep it (warm start, [`EventStart`] for the new entries): the default.
+    #[default]
+    Never,
+    /// Cold restart as DENMPC does: zero-horizon solve of the whole problem at the event's
+    /// measurement, the horizon clock restarted there (`T` regrows from zero).
+    Regrow,
+    /// Cold restart keeping the horizon length: the zero-horizon solution of the whole problem
+    /// copied over the current horizon `T(t)`, the clock kept.
+    KeepHorizon,
+    /// The fallback rule: warm start as [`EventRestart::Never`], then a cold restart as
+    /// [`EventRestart::Regrow`] if the adopted solution's `||F||` is above `max_residual`
+    /// (the warm start did not get near the new problem's solution; the bench
+    /// `event-strategies` shows where a restart wins: large post-event residuals). Structural
+    /// events only; parameter events keep the warm solution.
+    Fallback {
+        /// `||F||` of the adopted solution above which the solver restarts (positive).
+        max_residual: f64,
+    },
+}
+
+/// Parameters of the continuation solver (thesis Table 4.3 and (5.20)-(5.21)).
 ///
 /// The thesis's names are given in brackets. Constructors:
 /// - [`Settings::fixed_horizon`] and [`Settings::growing_horizon`]: a horizon, a stage count and
@@ -43,7 +118,7 @@ pub struct Settings {
     /// `0` means GMRES always runs `kmax` iterations (unless the Krylov space is exhausted).
     pub rtol: f64,
     /// Absolute GMRES tolerance: GMRES also stops when `||b - A Udot|| <= atol`. `0` (default)
-    /// disables it, so that every test is relative as algorithm.md §3 asks.
+    /// disables it, so that every test is relative.
     pub atol: f64,
     /// Maximum GMRES iterations per update `kmax` (imax), at least 1. Capped internally at the
     /// GMRES dimension `N (nu + neq)` ([`crate::solver::Solver::gmres_dimension`]), where the
@@ -76,12 +151,28 @@ pub struct Settings {
     /// `T_f`, beyond which the held prediction says nothing; `Some(f64::INFINITY)` turns the
     /// guard off.
     pub max_interval: Option<f64>,
-    /// Beyond algorithm.md §6 (which stops at the zero-horizon solve): Newton iterations on the
+    /// Beyond the thesis (which stops at the zero-horizon solve): Newton iterations on the
     /// new components' controls and multipliers over the whole horizon after a structural
     /// event ([`crate::solver::Solver::adopt_layout`]), staying entries fixed, aux variables in
     /// closed form at every stage. It removes most of the `||F||` jump a long horizon causes
     /// (the zero-horizon solution is then far from the new agent's plan). `0` (default): off.
     pub event_refine_iterations: usize,
+    /// How the new components' entries start after a structural event (default
+    /// [`EventStart::Horizon`]).
+    pub event_start: EventStart,
+    /// Newton-GMRES on the whole solution after the start (default one iteration).
+    pub event_polish: EventPolish,
+    /// Wall-time budget (seconds) of the horizon start and the polish of a structural event
+    /// together: no Newton iteration starts that is predicted to end past it (from the
+    /// previous iteration, or for the first one from the time of one evaluation times the
+    /// GMRES iterations it may take). `None` (default): a quarter of [`Settings::dt`], so
+    /// that the event and the update that follows it fit in one control interval;
+    /// `Some(f64::INFINITY)`: the iteration caps alone.
+    pub event_budget: Option<f64>,
+    /// Warm start or cold restart at events: structural ones
+    /// ([`crate::solver::Solver::adopt_layout`]) and, in a [`crate::ClosedLoop`], parameter
+    /// events. Default [`EventRestart::Never`].
+    pub event_restart: EventRestart,
 }
 
 impl Default for Settings {
@@ -103,6 +194,10 @@ impl Default for Settings {
             max_state: 1e12,
             max_interval: None,
             event_refine_iterations: 0,
+            event_start: EventStart::default(),
+            event_polish: EventPolish::default(),
+            event_budget: None,
+            event_restart: EventRestart::Never,
         }
     }
 }
@@ -160,8 +255,8 @@ impl std::error::Error for SettingsError {}
 /// A valid but questionable setting, found by [`Settings::validate`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Warning {
-    /// `zeta dt > 1`: past the stability edge of the explicit continuation step (algorithm.md
-    /// §3). The thesis's §4.4 benchmark sits exactly at `zeta dt = 1`.
+    /// `zeta dt > 1`: past the stability edge of the explicit continuation step. The thesis's
+    /// §4.4 benchmark sits exactly at `zeta dt = 1`.
     ContinuationUnstable {
         /// The product `zeta * dt`.
         zeta_dt: f64,
@@ -220,6 +315,10 @@ impl Settings {
             max_state: 1e12,
             max_interval: None,
             event_refine_iterations: 0,
+            event_start: EventStart::default(),
+            event_polish: EventPolish::default(),
+            event_budget: None,
+            event_restart: EventRestart::Never,
         }
     }
 
@@ -242,7 +341,8 @@ impl Settings {
     /// Checks the settings (setup time only; allocates the warning list).
     ///
     /// Errors: non-finite reals; `zeta`, `horizon`, `fd_step`, `dt`, `init_tol`, `max_residual`
-    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero. Warnings: see [`Warning`].
+    /// not positive; `alpha`, `rtol`, `atol` negative; `stages`, `kmax` zero; `max_state`,
+    /// `max_interval`, `event_budget` NaN or not positive (infinite is allowed). Warnings: see [`Warning`].
     pub fn validate(&self) -> Result<Vec<Warning>, SettingsError> {
         let reals = [
             ("zeta", self.zeta),
@@ -290,11 +390,27 @@ impl Settings {
         for (field, value) in [
             ("max_state", Some(self.max_state)),
             ("max_interval", self.max_interval),
+            ("event_budget", self.event_budget),
         ] {
             match value {
                 Some(v) if v.is_nan() => return Err(SettingsError::NonFinite { field, value: v }),
                 Some(v) if v <= 0.0 => return Err(SettingsError::NotPositive { field, value: v }),
                 _ => {}
+            }
+        }
+        if let EventRestart::Fallback { max_residual } = self.event_restart {
+            let field = "event_restart.max_residual";
+            if max_residual.is_nan() {
+                return Err(SettingsError::NonFinite {
+                    field,
+                    value: max_residual,
+                });
+            }
+            if max_residual <= 0.0 {
+                return Err(SettingsError::NotPositive {
+                    field,
+                    value: max_residual,
+                });
             }
         }
         let mut warnings = Vec::new();
@@ -307,6 +423,11 @@ impl Settings {
             warnings.push(Warning::FdStepTooLarge { h_zeta });
         }
         Ok(warnings)
+    }
+
+    /// The wall-time budget of an event's Newton solves ([`Settings::event_budget`]).
+    pub fn event_budget(&self) -> f64 {
+        self.event_budget.unwrap_or(0.25 * self.dt)
     }
 
     /// The interval above which an update re-initialises ([`Settings::max_interval`]).
