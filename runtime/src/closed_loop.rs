@@ -1142,7 +1142,9 @@ impl ClosedLoop {
         if params_changed
             && !structural
             && self.pending.is_none()
-            && restart != EventRestart::Never
+            // Fallback decides on the adopted residual of a structural event; a parameter
+            // event keeps the warm start (as documented on `EventRestart::Fallback`).
+            && !matches!(restart, EventRestart::Never | EventRestart::Fallback { .. })
             && self.solver.is_initialized()
             && self.solver.dims() == self.composition.dims()
             && finite(&self.x_plant)

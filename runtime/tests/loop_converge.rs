@@ -16,6 +16,11 @@ use loop_common::{limited_params, plain_params, settings};
 
 /// One point mass tracking `(1, -1)` with an auxiliary-variable input limit.
 fn single() -> (ClosedLoop, Handle) {
+    single_with(settings())
+}
+
+/// [`single`] with these settings.
+fn single_with(settings: Settings) -> (ClosedLoop, Handle) {
     let mut c = Composition::new();
     let a = c
         .add_agent(
@@ -29,7 +34,7 @@ fn single() -> (ClosedLoop, Handle) {
         AddOptions::default(),
     )
     .unwrap();
-    let mut sim = ClosedLoop::new(c, settings()).unwrap();
+    let mut sim = ClosedLoop::new(c, settings).unwrap();
     let plant = Plant::new(PointMass::plain(), &[0.0; 4]).unwrap();
     sim.add_plant(a, plant).unwrap();
     (sim, a)
@@ -376,4 +381,34 @@ fn set_param_at_checks_like_set_param() {
     c.remove(lim).unwrap();
     assert!(c.set_param_at(delta, &[0.05]).is_err());
     assert!(c.param_index(a, "nope").is_err());
+}
+
+/// A parameter event (a target step) restarts the solver cold under `Regrow`, and keeps the
+/// warm start under `Never` and under `Fallback`, whose rule looks at structural events only.
+#[test]
+fn parameter_events_restart_only_where_the_setting_says() {
+    use denmpc::solver::EventRestart;
+    for (restart, expected) in [
+        (EventRestart::Never, false),
+        (EventRestart::Regrow, true),
+        (EventRestart::Fallback { max_residual: 10.0 }, false),
+    ] {
+        let settings = Settings {
+            event_restart: restart,
+            ..settings()
+        };
+        let (mut sim, _) = single_with(settings);
+        sim.schedule(
+            1.0,
+            Event::SetParam {
+                target: "a".into(),
+                name: "x_des".into(),
+                values: vec![0.0, 0.0, 0.0, 0.0],
+            },
+        )
+        .unwrap();
+        sim.run(1.5).unwrap();
+        let restarted: Vec<bool> = sim.phase_log().iter().map(|p| p.restarted).collect();
+        assert_eq!(restarted, [expected], "{restart:?}");
+    }
 }
