@@ -565,8 +565,8 @@ fn horizon_start_solves_the_new_rows_over_the_horizon() {
 #[test]
 fn polish_removes_the_staying_rows_residual() {
     let (copy, ..) = add_far(strategy(EventStart::ZeroHorizon, false));
-    let (horizon, ..) = add_far(strategy(EventStart::default(), false));
-    let (info, old, adopted, map, allocs, f) = add_far(strategy(EventStart::default(), true));
+    let (horizon, ..) = add_far(strategy(EventStart::HORIZON, false));
+    let (info, old, adopted, map, allocs, f) = add_far(strategy(EventStart::HORIZON, true));
     let p = info.polish.expect("the polish ran");
     eprintln!(
         "whole ||F||: copy {:.3e}, horizon {:.3e} (staying rows {:.3e}), polished {:.3e} \
@@ -615,7 +615,7 @@ fn event_budget_stops_the_event_solves() {
     let (copy, _, copied, ..) = add_far(strategy(EventStart::ZeroHorizon, false));
     let (info, _, adopted, ..) = add_far(Settings {
         event_budget: Some(1e-12),
-        ..strategy(EventStart::default(), true)
+        ..strategy(EventStart::HORIZON, true)
     });
     let (h, p) = (info.horizon.unwrap(), info.polish.unwrap());
     assert!(h.budget_exhausted && h.iterations == 0, "{h:?}");
@@ -679,7 +679,7 @@ fn fallback_restarts_when_the_warm_start_leaves_a_large_residual() {
             event_restart: EventRestart::Fallback {
                 max_residual: threshold,
             },
-            ..strategy(EventStart::default(), true)
+            ..strategy(EventStart::HORIZON, true)
         });
         run.steps(60);
         let t0 = run.s.time_origin();

@@ -134,7 +134,7 @@ pub const STRATEGIES: [Strategy; 8] = [
         label: "warm-horizon",
         what: "warm start, the new agents' local problem over the horizon (EventStart::Horizon, 2 iterations), no polish",
         apply: |s| Settings {
-            event_start: EventStart::default(),
+            event_start: EventStart::HORIZON,
             event_polish: NO_POLISH,
             event_refine_iterations: 0,
             event_restart: EventRestart::Never,
@@ -142,11 +142,11 @@ pub const STRATEGIES: [Strategy; 8] = [
         },
     },
     Strategy {
-        label: "warm-default",
-        what: "the defaults: horizon start, then one polish iteration (6 GMRES) on the whole solution, within the event budget dt/4",
+        label: "warm-polish1",
+        what: "horizon start, then one polish iteration (6 GMRES, EventPolish::ONE) on the whole solution, within the event budget dt/4 (the defaults but for the polish, which is off by default)",
         apply: |s| Settings {
-            event_start: EventStart::default(),
-            event_polish: EventPolish::default(),
+            event_start: EventStart::HORIZON,
+            event_polish: EventPolish::ONE,
             event_budget: None,
             event_refine_iterations: 0,
             event_restart: EventRestart::Never,
@@ -155,10 +155,10 @@ pub const STRATEGIES: [Strategy; 8] = [
     },
     Strategy {
         label: "warm-fallback",
-        what: "the defaults, then a cold restart (Regrow) if the adopted ||F|| is above 10 (EventRestart::Fallback)",
+        what: "as warm-polish1, then a cold restart (Regrow) if the adopted ||F|| is above 10 (EventRestart::Fallback)",
         apply: |s| Settings {
-            event_start: EventStart::default(),
-            event_polish: EventPolish::default(),
+            event_start: EventStart::HORIZON,
+            event_polish: EventPolish::ONE,
             event_budget: None,
             event_refine_iterations: 0,
             event_restart: EventRestart::Fallback {
@@ -171,7 +171,7 @@ pub const STRATEGIES: [Strategy; 8] = [
         label: "warm-polish2-unbounded",
         what: "horizon start, then two polish iterations (10 GMRES each) without time budget",
         apply: |s| Settings {
-            event_start: EventStart::default(),
+            event_start: EventStart::HORIZON,
             event_polish: EventPolish {
                 iterations: 2,
                 kmax: 10,

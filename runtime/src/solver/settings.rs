@@ -35,10 +35,18 @@ pub enum EventStart {
     },
 }
 
+impl EventStart {
+    /// [`EventStart::Horizon`] with 2 Newton iterations: on runtime-formation's add-agent
+    /// event `||F||` after the event 10.8 instead of 54.9 and a 4 % lower closed-loop cost,
+    /// but on a head-on join of two unicycles it led the loop into a divergence (rolled back)
+    /// 1.6 s later, so it is opt-in.
+    pub const HORIZON: Self = Self::Horizon { iterations: 2 };
+}
+
 impl Default for EventStart {
-    /// [`EventStart::Horizon`] with 2 Newton iterations.
+    /// [`EventStart::ZeroHorizon`], the thesis's rule.
     fn default() -> Self {
-        Self::Horizon { iterations: 2 }
+        Self::ZeroHorizon
     }
 }
 
@@ -57,13 +65,25 @@ pub struct EventPolish {
     pub kmax: usize,
 }
 
+impl EventPolish {
+    /// No polish: the default of [`Settings`].
+    pub const OFF: Self = Self {
+        iterations: 0,
+        kmax: 6,
+    };
+    /// One Newton iteration with at most 6 GMRES iterations: lowers `||F||` right after an
+    /// agent joins (runtime-formation: 10.8 to 0.78), but on a head-on join of two unicycles
+    /// it led the loop into a divergence (rolled back) 1.8 s later, so it is opt-in.
+    pub const ONE: Self = Self {
+        iterations: 1,
+        kmax: 6,
+    };
+}
+
 impl Default for EventPolish {
-    /// One Newton iteration with at most 6 GMRES iterations.
+    /// [`EventPolish::ONE`].
     fn default() -> Self {
-        Self {
-            iterations: 1,
-            kmax: 6,
-        }
+        Self::ONE
     }
 }
 
@@ -158,9 +178,11 @@ pub struct Settings {
     /// (the zero-horizon solution is then far from the new agent's plan). `0` (default): off.
     pub event_refine_iterations: usize,
     /// How the new components' entries start after a structural event (default
-    /// [`EventStart::Horizon`]).
+    /// [`EventStart::ZeroHorizon`]; [`EventStart::HORIZON`] is the better start where it
+    /// is safe for the problem: check the closed loop).
     pub event_start: EventStart,
-    /// Newton-GMRES on the whole solution after the start (default one iteration).
+    /// Newton-GMRES on the whole solution after the start (default [`EventPolish::OFF`];
+    /// [`EventPolish::ONE`] lowers `||F||` after joins where it is safe for the problem).
     pub event_polish: EventPolish,
     /// Wall-time budget (seconds) of the horizon start and the polish of a structural event
     /// together: no Newton iteration starts that is predicted to end past it (from the
@@ -195,7 +217,7 @@ impl Default for Settings {
             max_interval: None,
             event_refine_iterations: 0,
             event_start: EventStart::default(),
-            event_polish: EventPolish::default(),
+            event_polish: EventPolish::OFF,
             event_budget: None,
             event_restart: EventRestart::Never,
         }
@@ -316,7 +338,7 @@ impl Settings {
             max_interval: None,
             event_refine_iterations: 0,
             event_start: EventStart::default(),
-            event_polish: EventPolish::default(),
+            event_polish: EventPolish::OFF,
             event_budget: None,
             event_restart: EventRestart::Never,
         }
