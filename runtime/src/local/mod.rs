@@ -757,13 +757,10 @@ impl LocalProblem {
         }
         f.aux_target.clear();
         f.aux_target.resize(d.nw(), f64::NAN);
-        let width_x = self.neighbours.iter().map(|n| n.x.len()).sum();
-        let width_w = self.neighbours.iter().map(|n| n.u.len()).sum::<usize>()
-            + self
-                .foreign
-                .iter()
-                .map(|r| r.eq.len() + r.aux.len())
-                .sum::<usize>();
+        let width_x = neighbour_states(&self.neighbours).map(|r| r.len()).sum();
+        let width_w = neighbour_stage(&self.neighbours, &self.foreign)
+            .map(|r| r.len())
+            .sum();
         self.states_cache.reset(SAMPLE_SLOTS, width_x);
         self.stage_cache.reset(SAMPLE_SLOTS, width_w);
         let mut s = self.w_scratch.borrow_mut();
@@ -781,7 +778,7 @@ impl LocalProblem {
     fn fill_states(&mut self, t: f64, x: &[f64]) {
         let f = &mut self.full;
         f.x[..self.nx].copy_from_slice(x);
-        let ranges = || self.neighbours.iter().map(|n| n.x.clone());
+        let ranges = || neighbour_states(&self.neighbours);
         if self.states_cache.load(t, ranges(), &mut f.x) {
             return;
         }
@@ -798,13 +795,7 @@ impl LocalProblem {
         for (&i, &v) in self.w_map.iter().zip(w) {
             f.w[i] = v;
         }
-        let ranges = || {
-            let foreign = self
-                .foreign
-                .iter()
-                .flat_map(|r| [r.eq.clone(), r.aux.clone()]);
-            self.neighbours.iter().map(|n| n.u.clone()).chain(foreign)
-        };
+        let ranges = || neighbour_stage(&self.neighbours, &self.foreign);
         if self.stage_cache.load(t, ranges(), &mut f.w) {
             return;
         }
@@ -818,6 +809,22 @@ impl LocalProblem {
         }
         self.stage_cache.store(t, ranges(), &f.w);
     }
+}
+
+/// Where the neighbours' states lie in the composition's `x`, in the order the states cache
+/// keeps them.
+fn neighbour_states(neighbours: &[Neighbour]) -> impl Iterator<Item = Range<usize>> + '_ {
+    neighbours.iter().map(|n| n.x.clone())
+}
+
+/// Where the neighbours' controls and the multipliers of the rows they own lie in the
+/// composition's `w`, in the order the stage cache keeps them.
+fn neighbour_stage<'a>(
+    neighbours: &'a [Neighbour],
+    foreign: &'a [ForeignRows],
+) -> impl Iterator<Item = Range<usize>> + 'a {
+    let rows = foreign.iter().flat_map(|r| [r.eq.clone(), r.aux.clone()]);
+    neighbours.iter().map(|n| n.u.clone()).chain(rows)
 }
 
 impl Ocp for LocalProblem {
