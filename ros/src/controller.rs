@@ -341,6 +341,11 @@ impl Controller {
         &self.status
     }
 
+    /// The solver (read only: its plan, residuals and horizon, for diagnosis).
+    pub fn solver(&self) -> &Solver {
+        &self.solver
+    }
+
     /// The robots' names and the joinable paths.
     pub fn roster(&self) -> &Arc<Roster> {
         &self.roster

@@ -12,7 +12,7 @@ use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::compose::{AddOptions, Composition};
 use denmpc::event::Event;
 use denmpc::sim::Plant;
-use denmpc::solver::Settings;
+use denmpc::solver::{EventPolish, EventRestart, EventStart, Settings};
 use denmpc_ros::command::{RequestSender, parse_command, requests};
 use denmpc_ros::estimator::quaternion_of_yaw;
 use denmpc_ros::measure::{MAX_VALUES, PoseInput};
@@ -70,6 +70,10 @@ fn settings() -> Settings {
 
 /// r1 in the problem, r2 joinable with its coupling to r1.
 fn problem() -> RobotProblem {
+    problem_with(settings())
+}
+
+fn problem_with(settings: Settings) -> RobotProblem {
     let mut c = Composition::new();
     c.add_agent(Box::new(Unicycle), AddOptions::named("r1"))
         .unwrap();
@@ -90,7 +94,7 @@ fn problem() -> RobotProblem {
     });
     RobotProblem::new(
         c,
-        settings(),
+        settings,
         vec![
             Robot::new("r1", mapping(), twist()),
             Robot::new("r2", mapping(), twist()),
@@ -154,7 +158,11 @@ impl FakeTransport {
 }
 
 fn setup() -> (Controller, Arc<Shared>, RequestSender, FakeTransport) {
-    let p = problem();
+    setup_with(settings())
+}
+
+fn setup_with(settings: Settings) -> (Controller, Arc<Shared>, RequestSender, FakeTransport) {
+    let p = problem_with(settings);
     // r2 faces r1 from 1.5 m beyond r1's target.
     let io = FakeTransport::new(
         &p,
@@ -256,6 +264,44 @@ fn a_user_composition_tracks_targets_and_a_robot_joins_with_its_coupling() {
     assert_eq!(shared.agent(1).command().unwrap().1, CommandMode::Inactive);
     assert_eq!(c.status().events_refused, 0);
     assert_eq!(allocs, 0, "allocations in 3500 updates without events");
+}
+
+/// The same head-on join with the horizon start and the polish (no time budget, so that the
+/// run is deterministic). Their plan, like the zero-horizon start's, sends r2 through r1's
+/// soft wall within the 1.5 s horizon and leaves `||F||` about 10 over the whole horizon;
+/// from there the continuation spikes to `||F||` 3e4 and is rolled back at step 1679 (the
+/// zero-horizon start survives it only with kmax 10: with kmax 20 it is rolled back too).
+/// The documented rule for such problems: `EventRestart::Fallback` restarts cold (the
+/// horizon regrows from zero) when the warm start leaves `||F||` above its threshold.
+#[test]
+fn a_head_on_join_with_the_horizon_start_goes_through_with_the_fallback() {
+    let (mut c, shared, tx, mut io) = setup_with(Settings {
+        event_start: EventStart::HORIZON,
+        event_polish: EventPolish::ONE,
+        event_budget: Some(f64::INFINITY),
+        event_restart: EventRestart::Fallback { max_residual: 1.0 },
+        ..settings()
+    });
+    let goal1 = [1.0, 0.0];
+    shared.agent(0).post_target([goal1[0], goal1[1], 0.0], 0.0);
+    io.step(&shared, 0, 0.01);
+    c.tick(1);
+    run(&mut c, &mut io, &shared, 1, 1500);
+    tx.send(parse_command(c.roster(), "add r2").unwrap())
+        .unwrap();
+    shared.agent(1).post_target([goal1[0], goal1[1], 0.0], 0.0);
+    let (_, closest) = run(&mut c, &mut io, &shared, 1501, 1);
+    let horizon = c.solver().horizon_length(15.01);
+    assert!(
+        horizon < 0.1,
+        "no cold restart at the join: T = {horizon} s"
+    );
+    // Past the steps where the warm starts were rolled back (1614 and 1679).
+    let (_, later) = run(&mut c, &mut io, &shared, 1502, 400);
+    let closest = closest.min(later);
+    eprintln!("closest approach {closest:.3} m");
+    assert!(closest > 0.4, "closest approach {closest} m (d_min 0.6)");
+    assert_eq!(c.status().active, 0b11);
 }
 
 #[test]
