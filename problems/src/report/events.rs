@@ -107,7 +107,7 @@ impl Strategy {
 }
 
 /// The strategies compared.
-pub const STRATEGIES: [Strategy; 8] = [
+pub const STRATEGIES: [Strategy; 9] = [
     Strategy {
         label: "warm-copy",
         what: "warm start, new entries' zero-horizon solution copied to every stage (the thesis's rule)",
@@ -164,6 +164,18 @@ pub const STRATEGIES: [Strategy; 8] = [
             event_restart: EventRestart::Fallback {
                 max_residual: FALLBACK_RESIDUAL,
             },
+            ..s
+        },
+    },
+    Strategy {
+        label: "warm-fallback1",
+        what: "as warm-fallback with the threshold 1",
+        apply: |s| Settings {
+            event_start: EventStart::HORIZON,
+            event_polish: EventPolish::ONE,
+            event_budget: None,
+            event_refine_iterations: 0,
+            event_restart: EventRestart::Fallback { max_residual: 1.0 },
             ..s
         },
     },

@@ -37,9 +37,12 @@ pub enum EventStart {
 
 impl EventStart {
     /// [`EventStart::Horizon`] with 2 Newton iterations: on runtime-formation's add-agent
-    /// event `||F||` after the event 10.8 instead of 54.9 and a 4 % lower closed-loop cost,
-    /// but on a head-on join of two unicycles it led the loop into a divergence (rolled back)
-    /// 1.6 s later, so it is opt-in.
+    /// event `||F||` after the event 10.8 instead of 54.9 and a 4 % lower closed-loop cost.
+    /// Opt-in: on a head-on join of two unicycles (a new agent heading into a steep coupling
+    /// cost) it leaves `||F||` 11 over the whole horizon and the loop is rolled back 1.1 s
+    /// later. That is the problem's, not the start's: the zero-horizon copy (`||F||` 15) is
+    /// rolled back too with `kmax` 20; a restart with a regrowing horizon goes through, which
+    /// [`EventRestart::Fallback`] does where the warm start leaves a large `||F||`.
     pub const HORIZON: Self = Self::Horizon { iterations: 2 };
 }
 
@@ -72,8 +75,9 @@ impl EventPolish {
         kmax: 6,
     };
     /// One Newton iteration with at most 6 GMRES iterations: lowers `||F||` right after an
-    /// agent joins (runtime-formation: 10.8 to 0.78), but on a head-on join of two unicycles
-    /// it led the loop into a divergence (rolled back) 1.8 s later, so it is opt-in.
+    /// agent joins (runtime-formation: 10.8 to 0.78). Opt-in: on a head-on join of two
+    /// unicycles it leaves `||F||` 10 and the loop is rolled back 1.8 s later (see
+    /// [`EventStart::HORIZON`]; [`EventRestart::Fallback`] is the remedy).
     pub const ONE: Self = Self {
         iterations: 1,
         kmax: 6,
