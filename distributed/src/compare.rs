@@ -43,8 +43,39 @@ fn plants(problem: &Problem) -> Result<Vec<Plant>, String> {
         .collect()
 }
 
+/// A parameter change of one agent's own component at a time (a target step), applied
+/// before the update of the first interval at or after `t`, in the central and in the
+/// distributed runs alike.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamStep {
+    /// Time [s].
+    pub t: f64,
+    /// The agent (its component's name).
+    pub agent: String,
+    /// The parameter.
+    pub param: &'static str,
+    /// Its new values.
+    pub values: Vec<f64>,
+}
+
+/// Whether `step` applies at the interval `[t, t + dt)` (first interval at or after its time).
+pub fn applies_at(step: &ParamStep, t: f64, dt: f64) -> bool {
+    step.t <= t + 1e-9 && step.t > t - dt + 1e-9
+}
+
 /// The central controller of `problem` for `duration` seconds.
 pub fn central(problem: &Problem, settings: Settings, duration: f64) -> Result<Run, String> {
+    central_with(problem, settings, duration, &[])
+}
+
+/// [`central`] with parameter changes (intervals with a change are not counted in
+/// [`Run::allocations`]: an event, like a membership change).
+pub fn central_with(
+    problem: &Problem,
+    settings: Settings,
+    duration: f64,
+    schedule: &[ParamStep],
+) -> Result<Run, String> {
     let mut c = problem.central().map_err(|e| e.to_string())?;
     let d = c.dims();
     let mut solver = Solver::new(d, settings).map_err(|e| e.to_string())?;
@@ -59,6 +90,13 @@ pub fn central(problem: &Problem, settings: Settings, duration: f64) -> Result<R
     let mut u = vec![0.0; d.nu];
     for k in 0..steps {
         let t = k as f64 * settings.dt;
+        let mut event = false;
+        for step in schedule.iter().filter(|s| applies_at(s, t, settings.dt)) {
+            let h = c.handle(&step.agent).map_err(|e| e.to_string())?;
+            c.set_param(h, step.param, &step.values)
+                .map_err(|e| e.to_string())?;
+            event = true;
+        }
         let a0 = allocations();
         let info = solver.update(&mut c, t, &x).map_err(|e| e.to_string())?;
         u.copy_from_slice(solver.control());
@@ -73,7 +111,7 @@ pub fn central(problem: &Problem, settings: Settings, duration: f64) -> Result<R
             at += nx;
             ut += nu;
         }
-        if k > 0 {
+        if k > 0 && !event {
             run.allocations += allocations() - a0;
         }
         run.update.push(info.elapsed);
@@ -95,6 +133,8 @@ pub struct Exchange {
     /// Couplings from rules within a radius instead of the problem's all pairs (then the
     /// agents start alone and join each other by the rules).
     pub rules: Option<Vec<CouplingRule>>,
+    /// Parameter changes of the agents' own components.
+    pub schedule: Vec<ParamStep>,
 }
 
 /// Every agent of `problem` on its own local problem and solver for `duration` seconds.
@@ -179,6 +219,22 @@ pub fn distributed(
             }
             agents[i].refresh(t);
         }
+        let mut event = false;
+        for step in exchange
+            .schedule
+            .iter()
+            .filter(|s| applies_at(s, t, settings.dt))
+        {
+            let i = names
+                .iter()
+                .position(|m| *m == step.agent)
+                .ok_or_else(|| format!("no agent {} for a parameter change", step.agent))?;
+            agents[i]
+                .local_mut()
+                .set_param(&step.agent, step.param, &step.values)
+                .map_err(|e| e.to_string())?;
+            event = true;
+        }
         for i in 0..n {
             let ti = t;
             if exchange.rules.is_some() {
@@ -200,7 +256,7 @@ pub fn distributed(
                 *r = p.clone();
             }
         }
-        if k > 0 && exchange.rules.is_none() {
+        if k > 0 && exchange.rules.is_none() && !event {
             run.allocations += allocations() - a0;
         }
         run.t.push(t);

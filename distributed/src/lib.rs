@@ -8,7 +8,11 @@
 //!   reference for comparisons;
 //! - [`jacobi`]: the exchange at a frozen time in one process (direct copies), compared with
 //!   the central solution round by round;
-//! - [`scenarios`]: the problems of the comparisons (runtime-formation, the scaling swarm).
+//! - [`scenarios`]: the problems of the comparisons (runtime-formation, formation-modular,
+//!   the scaling swarm);
+//! - [`compare`]: closed loops central and distributed (direct copies) side by side;
+//!   `threaded` (feature `zenoh`): the distributed one with an agent per thread, each with
+//!   its own zenoh session (what `denmpc distributed` runs).
 #![warn(missing_docs)]
 
 pub mod agent;
@@ -22,5 +26,7 @@ pub mod node;
 pub mod payload;
 pub mod problem;
 pub mod scenarios;
+#[cfg(feature = "zenoh")]
+pub mod threaded;
 #[cfg(feature = "zenoh")]
 pub mod transport;

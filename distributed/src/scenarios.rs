@@ -1,8 +1,12 @@
 //! The multi-agent problems the distributed runs are compared on, as [`Problem`]s.
 
+use denmpc::{Component, Settings};
 use denmpc_problems::models::Rhmy;
-use denmpc_problems::terms::{CollisionAvoidancePair, InputLimitsBarrier};
+use denmpc_problems::terms::{
+    CollisionAvoidancePair, FormationDistance, InputLimitsAuxiliary, InputLimitsBarrier,
+};
 
+use crate::compare::ParamStep;
 use crate::problem::{AgentSpec, CouplingSpec, Make, Problem, params};
 
 fn rhmy() -> Box<dyn denmpc::Component> {
@@ -13,6 +17,94 @@ fn barrier() -> Box<dyn denmpc::Component> {
 }
 fn ca() -> Box<dyn denmpc::Component> {
     Box::new(CollisionAvoidancePair)
+}
+fn formation_distance() -> Box<dyn denmpc::Component> {
+    Box::new(FormationDistance)
+}
+fn limits_auxiliary() -> Box<dyn denmpc::Component> {
+    Box::new(InputLimitsAuxiliary)
+}
+
+/// The solver settings of runtime-formation and the scaling swarm (those of the `scaling`
+/// benchmark: T = 3 s, N = 10, dt = 10 ms, kmax 6).
+pub fn formation_settings() -> Settings {
+    Settings {
+        zeta: 10.0,
+        alpha: 2.0,
+        dt: 0.01,
+        horizon: 3.0,
+        stages: 10,
+        fd_step: 1e-3,
+        rtol: 0.1,
+        kmax: 6,
+        ..Settings::default()
+    }
+}
+
+/// The settings of formation-modular (thesis (7.27)-(7.28): T = 1 s, N = 10, dt = 0.1 s,
+/// kmax 30, as the `denmpc` scenario).
+pub fn formation_modular_settings() -> Settings {
+    Settings {
+        zeta: 1.0,
+        alpha: 1.0,
+        dt: 0.1,
+        horizon: 1.0,
+        stages: 10,
+        fd_step: 1e-3,
+        rtol: 1e-8,
+        kmax: 30,
+        ..Settings::default()
+    }
+}
+
+/// formation-modular (thesis §7.5.1) as the `denmpc` scenario sets it up: agents `a` and `b`,
+/// RHMY parameter set (7.20) with Q_a = diag(1,1,2,1,0,0), Q_b = diag(0,0,2,1,0,0), R = 10 I,
+/// input limits by auxiliary variables (reward 1e-4), the formation distance coupling
+/// (q_d 10, d_des 1), starts (0, 0, 0) and (0, 1, 0); and its schedule: `a`'s target steps
+/// to (1, 0, 0) at 10 s.
+pub fn formation_modular() -> (Problem, Vec<ParamStep>) {
+    let rhmy_params = |q: &[f64]| {
+        let mut p = Rhmy::PARAMS_SET_7_20.to_vec();
+        let info = Rhmy.info();
+        for (name, v) in [("weight_x", q), ("weight_u", &[10.0; 4][..])] {
+            if let Some(pi) = info.param(name) {
+                p[pi.offset..pi.offset + pi.len].copy_from_slice(v);
+            }
+        }
+        p
+    };
+    let limits = params(limits_auxiliary, &[("limits_reward", &[1e-4])]);
+    let agent = |name: &str, q: &[f64], x0: [f64; 6]| AgentSpec {
+        name: name.to_owned(),
+        make: rhmy as Make,
+        params: rhmy_params(q),
+        x0: x0.to_vec(),
+        constraints: vec![(limits_auxiliary as Make, limits.clone())],
+    };
+    let problem = Problem {
+        agents: vec![
+            agent("a", &[1.0, 1.0, 2.0, 1.0, 0.0, 0.0], [0.0; 6]),
+            agent(
+                "b",
+                &[0.0, 0.0, 2.0, 1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+            ),
+        ],
+        couplings: vec![CouplingSpec {
+            make: formation_distance as Make,
+            i: "a".to_owned(),
+            j: "b".to_owned(),
+            params: params(formation_distance, &[]),
+            acting_on_i_only: false,
+        }],
+    };
+    let schedule = vec![ParamStep {
+        t: 10.0,
+        agent: "a".to_owned(),
+        param: "x_des",
+        values: vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    }];
+    (problem, schedule)
 }
 
 /// RHMY weights of runtime-formation (thesis (7.48)-(7.49)) and its common target (0, 0, 2).
