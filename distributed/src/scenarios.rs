@@ -73,7 +73,7 @@ pub fn formation_modular() -> (Problem, Vec<ParamStep>) {
         }
         p
     };
-    let limits = params(limits_auxiliary, &[("limits_reward", &[1e-4])]);
+    let limits = params(limits_auxiliary, &[("limits.reward", &[1e-4])]);
     let agent = |name: &str, q: &[f64], x0: [f64; 6]| AgentSpec {
         name: name.to_owned(),
         make: rhmy as Make,

@@ -196,8 +196,12 @@ pub fn over_zenoh(
     };
     for k in 0..steps {
         z.run.t.push(k as f64 * dt);
-        z.run.x.push(outs.iter().flat_map(|o| o.x[k].clone()).collect());
-        z.run.u.push(outs.iter().flat_map(|o| o.u[k].clone()).collect());
+        z.run
+            .x
+            .push(outs.iter().flat_map(|o| o.x[k].clone()).collect());
+        z.run
+            .u
+            .push(outs.iter().flat_map(|o| o.u[k].clone()).collect());
         for o in &outs {
             z.run.update.push(o.update[k]);
         }

@@ -1,6 +1,9 @@
 //! `denmpc`: list, run, check and benchmark the thesis's scenarios
-//! (its chapters 5 and 7). Argument parsing and printing only; the work is in
-//! `denmpc_problems::scenarios` and `denmpc_problems::report`.
+//! (its chapters 5 and 7), and run the multi-agent ones central and distributed side by side.
+//! Argument parsing and printing only; the work is in `denmpc_problems::scenarios`,
+//! `denmpc_problems::report` and (`denmpc distributed`) `denmpc_distributed`.
+
+mod distributed;
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -48,6 +51,33 @@ enum Command {
     /// benchmark targets (or of the one named). Build with --release for meaningful numbers.
     #[command(after_long_help = bench_help(), after_help = bench_help())]
     Bench(BenchArgs),
+    /// Runs a multi-agent problem central and distributed side by side: every agent on a
+    /// thread of its own with its own solver and zenoh session (loopback, through a router
+    /// session in the process). Prints the fixed-time equivalence (rounds of the exchange to
+    /// the central solution), the closed-loop checks (formation, cost, minimum distance,
+    /// allocations against the central run) and the update times; writes CSV files and SVG
+    /// plots of the difference. `N passed, M failed` last.
+    ///
+    /// The exit status is 0 when the runs completed and the files were written, whatever the
+    /// checks say.
+    #[command(after_long_help = distributed_help(), after_help = distributed_help())]
+    Distributed(DistributedArgs),
+}
+
+#[derive(clap::Args)]
+struct DistributedArgs {
+    /// runtime-formation, formation-modular or scaling (see below).
+    scenario: String,
+    /// Output directory [default: out/distributed-<scenario>].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Simulated duration in seconds [default: 30 for runtime-formation, 50 for
+    /// formation-modular, 5 for scaling].
+    #[arg(long, value_name = "S", value_parser = parse_duration, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// scaling only: the number of agents.
+    #[arg(long, value_name = "N", default_value_t = 8, value_parser = parse_agents)]
+    agents: usize,
 }
 
 #[derive(clap::Args)]
@@ -114,6 +144,23 @@ fn bench_help() -> String {
     s
 }
 
+fn distributed_help() -> String {
+    let mut s = String::from("Scenarios:\n");
+    for (name, what) in distributed::SCENARIOS {
+        s.push_str(&format!("  {name:<20} {what}\n"));
+    }
+    s
+}
+
+fn parse_agents(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 2 => Ok(n),
+        _ => Err(format!(
+            "`{s}` is not a number of agents (a whole number, at least 2)"
+        )),
+    }
+}
+
 fn parse_duration(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
     if v.is_finite() && v > 0.0 {
@@ -156,6 +203,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args).map(|()| true),
         Command::Check { scenarios } => check(&scenarios),
         Command::Bench(args) => bench(args),
+        Command::Distributed(args) => run_distributed(args).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -429,4 +477,36 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
         }
     }
     Ok(ok)
+}
+
+fn run_distributed(args: DistributedArgs) -> Result<(), String> {
+    let setup = distributed::setup(&args.scenario, args.agents).ok_or_else(|| {
+        format!(
+            "unknown scenario `{}`{} (one of: {})",
+            args.scenario,
+            did_you_mean(&args.scenario, distributed::SCENARIOS.iter().map(|s| s.0)),
+            distributed::SCENARIOS.map(|s| s.0).join(", ")
+        )
+    })?;
+    let dir = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("distributed-{}", setup.id)));
+    prepare_dir(&dir)?;
+    let duration = args.duration.unwrap_or(setup.duration);
+    let outcome = distributed::compare(&setup, duration, &dir)?;
+    print!("{}", outcome.text);
+    let failed = outcome.check.items.iter().filter(|i| !i.passed).count();
+    println!("files in {}:", dir.display());
+    for f in &outcome.files {
+        let name = f.file_name().map_or_else(
+            || f.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        println!("  {name}");
+    }
+    println!(
+        "{} passed, {failed} failed",
+        outcome.check.items.len() - failed
+    );
+    Ok(())
 }
