@@ -8,15 +8,26 @@
 //! Arguments `key=value`: `method` (aux | barrier | none), `f_max`, `reward`, `nu_min`,
 //! `weight` (barrier), `delta`, `n` (stages), `horizon`, `alpha`, `dt`, `zeta`, `kmax`, `h`,
 //! `rtol`, `plant` (euler | rk4), `substeps`, `duration`, `shooting` (multiple | single),
-//! `csv` (path: writes the record). Prints one line of `key=value` results.
+//! `csv` (path: writes the record), `reference` (1: the reference closed loop, solved to
+//! `||F|| <= ref_tol` at every step by Newton-GMRES, see below). Prints one line of
+//! `key=value` results; `bound_violation` is the force's largest excess over `f_max` over the
+//! run (0 if it held).
+//!
+//! The reference closed loop (`reference=1`) solves the optimality conditions at every
+//! measured state with `Solver::solve_at` (Newton-GMRES, GMRES to rtol 1e-12 with up to
+//! `ref_kmax` = 400 iterations, at most `ref_iterations` = 20 Newton iterations, to
+//! `ref_tol` = 1e-8) before the update applies the solution's first control: the closed loop
+//! of the exact optimum of the same problem, against which the continuation's cost is compared
+//! (BENCHMARKS.md, "Bounds without tuning").
 
 use std::collections::HashMap;
 use std::f64::consts::PI;
 
+use denmpc::Ocp;
 use denmpc::closed_loop::{ClosedLoop, StepStatus};
 use denmpc::compose::{AddOptions, Composition};
 use denmpc::sim::{Integrator, Plant};
-use denmpc::solver::{Settings, Shooting, Status};
+use denmpc::solver::{Settings, Shooting, Solver, Status};
 use denmpc_problems::models::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -116,9 +127,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .with_params(&agent_params)?
         .with_integrator(integrator)
         .with_substeps(num("substeps", 1.0) as usize)?;
+    let duration = num("duration", 5.0);
+    if text("reference", "0") == "1" {
+        return reference(c, settings, plant, &x0, duration, &q, rw, &args);
+    }
     let mut cl = ClosedLoop::new(c, settings)?;
     cl.add_plant(agent, plant)?;
-    let duration = num("duration", 5.0);
     let every = num("every", 0.0) as usize;
     let summary = if every > 0 {
         // Step by step, printing stage 0 and the horizon's extreme aux values.
@@ -152,17 +166,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let r = cl.record();
 
-    // Closed-loop cost: the stage cost of the agent's defaults along the run (rectangle rule).
-    let mut cost = 0.0;
-    let mut f_abs_max: f64 = 0.0;
-    for k in 0..r.len() {
-        let (Some(x), Some(u)) = (r.x_at(k), r.u_at(k)) else {
-            continue;
-        };
-        let l: f64 = (0..4).map(|i| q[i] * x[i] * x[i]).sum::<f64>() + rw * u[0] * u[0];
-        cost += dt * l;
-        f_abs_max = f_abs_max.max(u[0].abs());
-    }
+    let (cost, f_abs_max) = cost_and_peak(
+        (0..r.len()).filter_map(|k| Some((r.x_at(k)?, r.u_at(k)?))),
+        &q,
+        rw,
+        dt,
+    );
     let last = r.x_at(r.len() - 1).unwrap_or(&[f64::NAN; 4]).to_vec();
     let theta_wrapped = (last[1] + PI).rem_euclid(2.0 * PI) - PI;
     let max_iter = r
@@ -180,7 +189,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "method={method} kmax={} n={} dt={dt} zeta={} updates={} recoveries={} refused={} \
          max_iterations={max_iter} max_f_norm={:.3e} final_f_norm={:.3e} f_norm_last20%={:.3e} \
-         max_abs_force={f_abs_max:.2} cost={cost:.2} final_p={:.4} final_theta={:.4} \
+         max_abs_force={f_abs_max:.2} bound_violation={:.3e} cost={cost:.2} final_p={:.4} final_theta={:.4} \
          final_v={:.4} final_omega={:.4} swung_up={up} p50_us={:.1} gmres_dim={}",
         settings.kmax,
         settings.stages,
@@ -191,6 +200,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         summary.max_f_norm,
         summary.final_f_norm,
         f_tail,
+        violation(f_abs_max, &method, f_max),
         last[0],
         theta_wrapped,
         last[2],
@@ -212,5 +222,100 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(path) = args.get("csv") {
         std::fs::write(path, r.to_csv())?;
     }
+    Ok(())
+}
+
+/// Closed-loop cost (the stage cost with the run's weights along the record, rectangle rule) and
+/// the largest `|force|`.
+fn cost_and_peak<'a>(
+    steps: impl Iterator<Item = (&'a [f64], &'a [f64])>,
+    q: &[f64],
+    rw: f64,
+    dt: f64,
+) -> (f64, f64) {
+    let (mut cost, mut peak) = (0.0, 0.0f64);
+    for (x, u) in steps {
+        let l: f64 = (0..4).map(|i| q[i] * x[i] * x[i]).sum::<f64>() + rw * u[0] * u[0];
+        cost += dt * l;
+        peak = peak.max(u[0].abs());
+    }
+    (cost, peak)
+}
+
+/// The bound's largest violation in newtons (0 when it held; NaN without a bound).
+fn violation(peak: f64, method: &str, f_max: f64) -> f64 {
+    if method == "none" {
+        f64::NAN
+    } else {
+        (peak - f_max).max(0.0)
+    }
+}
+
+/// The reference closed loop: at every step the conditions are solved to `ref_tol` at the
+/// measured state, then the update applies the solution's first control.
+#[allow(clippy::too_many_arguments)]
+fn reference(
+    mut c: Composition,
+    settings: Settings,
+    mut plant: Plant,
+    x0: &[f64],
+    duration: f64,
+    q: &[f64],
+    rw: f64,
+    args: &HashMap<String, String>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let num = |k: &str, d: f64| -> f64 { args.get(k).map_or(d, |v| v.parse().expect(k)) };
+    let (iterations, kmax) = (
+        num("ref_iterations", 20.0) as usize,
+        num("ref_kmax", 400.0) as usize,
+    );
+    let tol = num("ref_tol", 1e-8);
+    let settings = Settings {
+        kmax: kmax.min(settings.stages * 4),
+        rtol: 1e-12,
+        ..settings
+    };
+    let mut solver = Solver::new(c.dims(), settings)?;
+    solver.initialize(&mut c, 0.0, x0)?;
+    let dt = settings.dt;
+    let steps = (duration / dt).ceil() as usize;
+    let (mut xs, mut us) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
+    let (mut f_worst, mut misses, mut newton_total) = (0.0f64, 0usize, 0usize);
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let x = plant.state().to_vec();
+        let (info, f) = solver
+            .solve_at(&mut c, t, &x, iterations, kmax, 1e-12, tol)
+            .ok_or("reference solve failed")?;
+        newton_total += info.iterations;
+        f_worst = f_worst.max(f);
+        if f > tol {
+            misses += 1;
+            if f > num("ref_show_above", 1e-6) && misses <= num("ref_show", 0.0) as usize {
+                println!(
+                    "  t={t:.3} f_norm={f:.3e} newton={} before={:.3e} reverted={}",
+                    info.iterations, info.residual_before, info.reverted
+                );
+            }
+        }
+        solver.update(&mut c, t, &x)?;
+        let u = solver.control().to_vec();
+        plant.step(t, &u, dt)?;
+        xs.push(x);
+        us.push(u);
+    }
+    let (cost, peak) = cost_and_peak(xs.iter().zip(&us).map(|(x, u)| (&x[..], &u[..])), q, rw, dt);
+    let last = plant.state().to_vec();
+    let theta = (last[1] + PI).rem_euclid(2.0 * PI) - PI;
+    let method = args.get("method").map_or("aux", |m| m.as_str());
+    let f_max = num("f_max", 80.0);
+    println!(
+        "reference=1 method={method} steps={steps} newton_iterations={newton_total} \
+         max_f_norm_solved={f_worst:.3e} steps_above_tol={misses} max_abs_force={peak:.2} \
+         bound_violation={:.3e} cost={cost:.2} final_p={:.4} final_theta={theta:.4} swung_up={}",
+        violation(peak, method, f_max),
+        last[0],
+        theta.abs() < 0.05 && last[0].abs() < 0.1,
+    );
     Ok(())
 }

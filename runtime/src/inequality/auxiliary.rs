@@ -36,28 +36,36 @@
 //! elimination of the two rows. The map is affine in `c`, so the solver's forward differences
 //! are exact for it at any step size; the non-smooth safeguards belong to the projection.
 //!
-//! Projection after every update (the method's feasible region, (4.129)): the slack is clipped,
-//! `nu <- max(nu, nu_min)` (default `nu_min = 1e-3`, set in the DSL), and the multiplier of an
-//! inequality is kept non-negative, `lambda_in <- max(lambda_in, 0)`. Without the clip the slack
-//! can cross zero and the method flips to the non-physical branch. A clip from a positive `nu`
-//! scales `lambda_in` by `nu / nu_min`, which keeps the product `nu lambda_in` and so the
-//! residual `2 nu lambda_in - r` of the slack row: the projection changes which point on the
-//! row the solver holds, not how far the row is from being met.
+//! Projection after every update (the method's feasible region, (4.129)): the multiplier of an
+//! inequality is kept non-negative, `lambda_in <- max(lambda_in, 0)`, and the slack is kept
+//! above a floor that follows the multiplier ([`Auxiliary::slack_floor`]):
 //!
-//! At a fixed point `2 nu lambda_in = r` with `nu >= nu_min`, so the multiplier the method can
-//! reach with both rows satisfied is at most `r / (2 nu_min)`; an active bound that needs more
-//! stays slightly violated (reported by [`crate::inequality::max_violation`]).
+//! ```text
+//! nu <- max(nu, max(min(nu_min, CENTRALITY r / (2 lambda_in)), SLACK_FLOOR))
+//! ```
+//!
+//! Without a floor the slack can cross zero and the method flips to the non-physical branch.
+//! `r / (2 lambda_in)` is the slack that meets the slack row at the current multiplier, so the
+//! floor never cuts off a solution: unlike a fixed clip `nu >= nu_min`, which capped the
+//! multiplier that could be reached with both rows met at `r / (2 nu_min)` (0.5 at the
+//! defaults), a bound can be pressed with any force. A clip to `nu_min` from a positive slack
+//! scales `lambda_in` by `nu / nu_min`, which keeps the product `nu lambda_in` and so the
+//! slack row's residual; a clip to the floor that follows the multiplier keeps the multiplier
+//! and leaves the slack row's residual at `-(1 - CENTRALITY) r`. The projection never moves
+//! that row far from being met, and projecting twice changes nothing.
+//! (An interior point method's centrality condition `s z >= gamma mu` is the same idea.)
 //!
 //! Parameters: `r > 0` finite, `nu_min > 0` finite.
 
 use super::{Method, saturate};
 
-/// Auxiliary-variable method with slack reward `r` and slack bound `nu_min`.
+/// Auxiliary-variable method with slack reward `r` and slack floor `nu_min` (while the
+/// multiplier is small, see [`Auxiliary::slack_floor`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Auxiliary {
     /// Slack reward `r` (the thesis's `r_nu`).
     pub r: f64,
-    /// Lower bound of the slack after each update.
+    /// Floor of the slack after each update while the multiplier is below `r / (2 nu_min)`.
     pub nu_min: f64,
 }
 
@@ -98,8 +106,8 @@ impl Method for Auxiliary {
         // whatever their step; nonlinear safeguards (clamps, exact square roots) inside it
         // made those differences wrong near an active bound, where nu is small. The
         // safeguards act in the projection after the update instead. The projection keeps the
-        // reference at nu >= nu_min > 0; `max` also maps a NaN slack there.
-        let nu_ref = nu.max(self.nu_min);
+        // reference at or above its floor (> 0); `max` also maps a NaN slack there.
+        let nu_ref = nu.max(self.slack_floor(lambda.max(0.0)));
         let d_nu = saturate(z_lambda - (c + nu_ref * nu_ref)) / (2.0 * nu_ref);
         let d_lambda = saturate(z_nu - (2.0 * nu_ref * lambda - self.r) - 2.0 * lambda * d_nu)
             / (2.0 * nu_ref);
@@ -122,14 +130,38 @@ impl Method for Auxiliary {
 
     fn row_project(&self, aux: &mut [f64]) {
         if let [n, l] = aux {
-            if n.is_nan() || *n < self.nu_min {
-                if *n > 0.0 {
-                    *l *= *n / self.nu_min;
-                }
-                *n = self.nu_min;
-            }
             *l = l.max(0.0);
+            let floor = self.slack_floor(*l);
+            // `!(>=)` also catches a NaN slack.
+            if !(*n >= floor) {
+                // At the floor nu_min, a clip from a positive slack keeps nu lambda_in and so
+                // the slack row's residual (the multiplier falls, the floor stays nu_min). At
+                // the floor that follows the multiplier, the multiplier is kept (the slack row's
+                // residual becomes -(1 - CENTRALITY) r). Either way a second projection changes
+                // nothing.
+                if floor == self.nu_min && *n > 0.0 {
+                    *l *= *n / floor;
+                }
+                *n = floor;
+            }
         }
+    }
+}
+
+impl Auxiliary {
+    /// The fraction of the slack row's solution `r / (2 lambda_in)` below which the projection
+    /// does not let the slack fall.
+    pub const CENTRALITY: f64 = 0.5;
+    /// Absolute lower bound of the slack (keeps the condensing's `1 / (2 nu)` finite).
+    pub const SLACK_FLOOR: f64 = 1e-12;
+
+    /// Lower bound of the slack at multiplier `lambda >= 0`: `nu_min` while the multiplier is
+    /// small, `CENTRALITY * r / (2 lambda)` (a fixed fraction of the slack that meets the slack
+    /// row at this multiplier) once that is smaller, never below [`Auxiliary::SLACK_FLOOR`].
+    pub fn slack_floor(&self, lambda: f64) -> f64 {
+        let central = Self::CENTRALITY * self.r / (2.0 * lambda);
+        // `min` with a NaN or infinite quotient (lambda = 0) gives nu_min.
+        self.nu_min.min(central).max(Self::SLACK_FLOOR)
     }
 }
 
@@ -203,14 +235,44 @@ mod tests {
         let mut aux = [0.4, 1.0];
         A.row_project(&mut aux);
         assert_eq!(aux, [0.4, 1.0]);
-        // A clip from a positive slack keeps nu * lambda_in, so the slack row's residual.
+        // A small multiplier: the floor is nu_min, and a clip from a positive slack keeps
+        // nu * lambda_in, so the slack row's residual.
         let mut aux = [2.5e-4, 8.0];
         A.row_project(&mut aux);
         assert_eq!(aux[0], 1e-3);
         assert!((aux[0] * aux[1] - 2.5e-4 * 8.0).abs() < 1e-18);
+        let again = aux;
+        A.row_project(&mut aux);
+        assert_eq!(aux, again, "idempotent");
         let mut aux = [f64::NAN, 1.0];
         A.row_project(&mut aux);
         assert_eq!(aux[0], 1e-3);
+        let mut aux = [f64::NAN, f64::NAN];
+        A.row_project(&mut aux);
+        assert_eq!(aux, [1e-3, 0.0]);
+    }
+
+    #[test]
+    fn slack_floor_follows_a_large_multiplier() {
+        // Above r / (2 nu_min) = 25 the floor is half the slack that meets the slack row, so
+        // the slack row can be met at any multiplier: r / (2 nu_min) is no longer a limit.
+        for lambda in [50.0, 1e3, 1e6] {
+            let floor = A.slack_floor(lambda);
+            let solving = A.r / (2.0 * lambda);
+            assert!((floor - Auxiliary::CENTRALITY * solving).abs() < 1e-15 * solving);
+            let mut aux = [-1.0, lambda];
+            A.row_project(&mut aux);
+            assert_eq!(aux, [floor, lambda]);
+            // The slack that meets the row is kept as it is.
+            let mut aux = [solving, lambda];
+            A.row_project(&mut aux);
+            assert_eq!(aux, [solving, lambda]);
+            let mut res = [0.0; 2];
+            A.row_stage(-solving * solving, &aux, &mut res);
+            assert!(res[0].abs() < 1e-15 && res[1].abs() < 1e-15, "{res:?}");
+        }
+        assert_eq!(A.slack_floor(0.0), A.nu_min);
+        assert_eq!(A.slack_floor(f64::INFINITY), Auxiliary::SLACK_FLOOR);
     }
 
     #[test]

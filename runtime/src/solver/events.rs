@@ -615,7 +615,16 @@ impl Solver {
                     states: &states,
                 };
                 let saved = self.work.u.clone();
-                let mut h = self.newton_solve(ocp, set, t, x0, iterations, HORIZON_KMAX, deadline);
+                let mut h = self.newton_solve(
+                    ocp,
+                    set,
+                    t,
+                    x0,
+                    iterations,
+                    HORIZON_KMAX,
+                    deadline,
+                    Accuracy::EVENT,
+                );
                 ocp.set_focus(None);
                 if h.iterations > 0 {
                     h.reverted = !self.keep_if_better(ocp, t, x0, &saved, f_norm_unrefined)?;
@@ -636,7 +645,8 @@ impl Solver {
                 };
                 let saved = self.work.u.clone();
                 let before = norm(&self.work.f0);
-                let mut p = self.newton_solve(ocp, set, t, x0, iterations, kmax, deadline);
+                let mut p =
+                    self.newton_solve(ocp, set, t, x0, iterations, kmax, deadline, Accuracy::EVENT);
                 if p.iterations > 0 {
                     p.reverted = !self.keep_if_better(ocp, t, x0, &saved, before)?;
                     let work = &mut self.work;
@@ -665,6 +675,92 @@ impl Solver {
             unknowns: rows.len(),
             aux: aux.len(),
         })
+    }
+
+    /// Solves the optimality conditions at time `t` and measured state `x0` (the next
+    /// update's) to `||F|| <= tol`: damped Newton-GMRES on every control and multiplier of
+    /// every stage, GMRES to the relative tolerance `rtol` or `kmax` iterations, the states and
+    /// costates condensed with the continuity met (`X = S(U, 0, x0, t)`), the aux variables in
+    /// closed form, at most `iterations` Newton iterations. Kept only if it lowers `||F||`.
+    /// Returns the iterations' record and the whole `||F||` after, `None` before
+    /// initialisation or on a non-finite result (the solution is then the one before).
+    ///
+    /// For reference runs and offline checks (the closed loop solved exactly at every step, to
+    /// compare the continuation against); it allocates and has no time budget, so it does not
+    /// belong in a control loop. Do not call it between [`Solver::prepare_events`] and
+    /// [`Solver::adopt_layout`] (it clears the carried continuity residual).
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_at<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        iterations: usize,
+        kmax: usize,
+        rtol: f64,
+        tol: f64,
+    ) -> Option<(NewtonInfo, f64)> {
+        if !self.clock.initialized || ocp.dims() != self.dims || x0.len() != self.dims.nx {
+            return None;
+        }
+        let d = self.layout;
+        self.event.g.fill(0.0);
+        self.event.saved = None;
+        self.recondense(ocp, t, x0);
+        let before = norm(&self.work.f0);
+        if !before.is_finite() {
+            return None;
+        }
+        let all: Vec<usize> = (0..d.nr).collect();
+        let all_aux: Vec<usize> = (d.nr..d.nw).collect();
+        let all_states: Vec<usize> = (0..d.nx).collect();
+        let set = Unknowns {
+            rows: &all,
+            aux: &all_aux,
+            states: &all_states,
+        };
+        let accuracy = Accuracy { rtol, tol };
+        // The local residual condenses the aux variables at the current reference, which a
+        // converged local solve moves; the whole `F` (aux rows included) decides, so the solve
+        // restarts from the new reference while it lowers the whole `||F||`.
+        let mut info: Option<NewtonInfo> = None;
+        let mut f_norm = before;
+        let mut left = iterations;
+        while left > 0 && f_norm > tol {
+            let saved = self.work.u.clone();
+            let mut round =
+                self.newton_solve(ocp, set, t, x0, left, kmax, Deadline(None), accuracy);
+            let kept = self.keep_if_better(ocp, t, x0, &saved, f_norm)?;
+            round.reverted = !kept;
+            left = left.saturating_sub(round.iterations.max(1));
+            info = Some(match info {
+                None => round,
+                Some(acc) => NewtonInfo {
+                    iterations: acc.iterations + round.iterations,
+                    gmres_iterations: acc.gmres_iterations + round.gmres_iterations,
+                    residual: round.residual,
+                    elapsed: acc.elapsed + round.elapsed,
+                    reverted: round.reverted,
+                    ..acc
+                },
+            });
+            if !kept {
+                break;
+            }
+            f_norm = norm(&self.work.f0);
+        }
+        let work = &mut self.work;
+        work.control.copy_from_slice(&work.u[..self.dims.nu]);
+        let info = info.unwrap_or(NewtonInfo {
+            iterations: 0,
+            gmres_iterations: 0,
+            residual_before: before,
+            residual: before,
+            budget_exhausted: false,
+            elapsed: Duration::ZERO,
+            reverted: false,
+        });
+        Some((info, norm(&work.f0)))
     }
 
     /// `X = S(U, G_kept, x0, t)` and `F` into the workspace (full evaluation).
@@ -735,6 +831,7 @@ impl Solver {
         iterations: usize,
         kmax: usize,
         deadline: Deadline,
+        accuracy: Accuracy,
     ) -> NewtonInfo {
         let start = Instant::now();
         let d = self.layout;
@@ -781,7 +878,7 @@ impl Solver {
         let kmax = dim.min(kmax).max(1);
         let mut gmres = Gmres::new(dim, kmax);
         let params = GmresParams {
-            rtol: HORIZON_RTOL,
+            rtol: accuracy.rtol,
             atol: 0.0,
             kmax,
             ..GmresParams::default()
@@ -793,7 +890,7 @@ impl Solver {
         let mut predicted = eval_time * (kmax as u32 + 1);
         let mut kept_aux = Vec::new();
         for _ in 0..iterations {
-            if !rn.is_finite() || rn == 0.0 {
+            if !rn.is_finite() || rn <= accuracy.tol {
                 break;
             }
             if deadline.passed_after(predicted) {
@@ -864,7 +961,17 @@ impl Solver {
             info.residual = rn;
             predicted = began.elapsed();
         }
-        if info.iterations > 0 {
+        // A converged local solve leaves the aux rows of the whole F at the condensing's
+        // second-order error; the solves to a tolerance take the condensed aux values over once
+        // more (the caller keeps the result only if the whole ||F|| falls).
+        let settled = accuracy.tol > 0.0 && rn.is_finite() && {
+            local.eval(ocp, &v, &mut r);
+            local.take_aux(ocp, &mut kept_aux) && finite(&local.u)
+        };
+        if settled {
+            accepted_u.copy_from_slice(&local.u);
+        }
+        if info.iterations > 0 || settled {
             self.work.u.copy_from_slice(&accepted_u);
         }
         info.elapsed = start.elapsed();
@@ -1037,6 +1144,22 @@ struct Warm {
 const HORIZON_KMAX: usize = 30;
 /// Relative GMRES tolerance of the horizon start's Newton steps.
 const HORIZON_RTOL: f64 = 1e-3;
+
+/// How far [`Solver::newton_solve`] solves: GMRES's relative tolerance per Newton iteration and
+/// the residual at which the iteration stops.
+#[derive(Clone, Copy, Debug)]
+struct Accuracy {
+    rtol: f64,
+    tol: f64,
+}
+
+impl Accuracy {
+    /// The event solves: a rough linear solve, Newton until no further decrease.
+    const EVENT: Self = Self {
+        rtol: HORIZON_RTOL,
+        tol: 0.0,
+    };
+}
 
 /// The unknowns of [`Solver::newton_solve`]: stage entries with their rows, condensed aux
 /// entries, condensed states.
