@@ -84,7 +84,7 @@ pub trait Ocp {
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]);
 
     /// Projects `w` back into the region where the inequality methods are valid after an
-    /// explicit update step (auxiliary slacks `nu >= nu_min`). No-op without such variables
+    /// explicit update step (auxiliary slacks above their floor). No-op without such variables
     /// (the solver calls it only when [`OcpDims::naux`] is not 0).
     fn project(&self, w: &mut [f64]);
 

@@ -581,7 +581,8 @@ impl Ocp for Composition {
         }
     }
 
-    /// `nu <- max(nu, nu_min)` (and whatever else a method projects) on every aux block.
+    /// Each method's projection (the auxiliary slack floor, `Auxiliary::slack_floor`) on every
+    /// aux block.
     fn project(&self, w: &mut [f64]) {
         if w.len() != self.dims.nw() {
             w.fill(f64::NAN);

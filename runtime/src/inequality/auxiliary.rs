@@ -65,7 +65,7 @@ use super::{Method, saturate};
 pub struct Auxiliary {
     /// Slack reward `r` (the thesis's `r_nu`).
     pub r: f64,
-    /// Floor of the slack after each update while the multiplier is below `r / (2 nu_min)`.
+    /// Floor of the slack after each update while the multiplier is at most `r / (4 nu_min)`.
     pub nu_min: f64,
 }
 
@@ -254,8 +254,8 @@ mod tests {
 
     #[test]
     fn slack_floor_follows_a_large_multiplier() {
-        // Above r / (2 nu_min) = 25 the floor is half the slack that meets the slack row, so
-        // the slack row can be met at any multiplier: r / (2 nu_min) is no longer a limit.
+        // Above r / (4 nu_min) = 12.5 the floor is half the slack that meets the slack row, so
+        // the slack row can be met at any multiplier: r / (2 nu_min) = 25 is no longer a limit.
         for lambda in [50.0, 1e3, 1e6] {
             let floor = A.slack_floor(lambda);
             let solving = A.r / (2.0 * lambda);

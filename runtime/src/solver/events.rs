@@ -1310,7 +1310,7 @@ struct Local<'a> {
 }
 
 impl Local<'_> {
-    /// Projects the new aux entries of `v` (slacks `nu >= nu_min`), then [`Local::eval_raw`].
+    /// Projects the new aux entries of `v` (slacks above their floor), then [`Local::eval_raw`].
     fn eval<O: Ocp + ?Sized>(&mut self, ocp: &mut O, v: &mut [f64], r: &mut [f64]) {
         let (nw, m) = (self.d.nw, self.idx.len());
         self.scatter(v);
