@@ -65,7 +65,8 @@ use super::{Method, saturate};
 pub struct Auxiliary {
     /// Slack reward `r` (the thesis's `r_nu`).
     pub r: f64,
-    /// Floor of the slack after each update while the multiplier is at most `r / (4 nu_min)`.
+    /// Floor of the slack after each update while the multiplier is at most
+    /// `CENTRALITY r / (2 nu_min)`.
     pub nu_min: f64,
 }
 
@@ -150,8 +151,9 @@ impl Method for Auxiliary {
 
 impl Auxiliary {
     /// The fraction of the slack row's solution `r / (2 lambda_in)` below which the projection
-    /// does not let the slack fall.
-    pub const CENTRALITY: f64 = 0.5;
+    /// does not let the slack fall. 0.5 let the slack shrink fast enough, on a start outside
+    /// the bound, to need a second rollback (problems/tests/infeasible_start.rs); 0.9 does not.
+    pub const CENTRALITY: f64 = 0.9;
     /// Absolute lower bound of the slack (keeps the condensing's `1 / (2 nu)` finite).
     pub const SLACK_FLOOR: f64 = 1e-12;
 
@@ -254,7 +256,7 @@ mod tests {
 
     #[test]
     fn slack_floor_follows_a_large_multiplier() {
-        // Above r / (4 nu_min) = 12.5 the floor is half the slack that meets the slack row, so
+        // Above 0.9 r / (2 nu_min) = 22.5 the floor is 0.9 of the slack that meets the slack row, so
         // the slack row can be met at any multiplier: r / (2 nu_min) = 25 is no longer a limit.
         for lambda in [50.0, 1e3, 1e6] {
             let floor = A.slack_floor(lambda);
