@@ -256,8 +256,8 @@ mod tests {
 
     #[test]
     fn slack_floor_follows_a_large_multiplier() {
-        // Above 0.9 r / (2 nu_min) = 22.5 the floor is 0.9 of the slack that meets the slack row, so
-        // the slack row can be met at any multiplier: r / (2 nu_min) = 25 is no longer a limit.
+        // Above 0.9 r / (2 nu_min) = 22.5 the floor is 0.9 of the slack that meets the slack
+        // row, so that row can be met at any multiplier: r / (2 nu_min) = 25 is no longer a limit.
         for lambda in [50.0, 1e3, 1e6] {
             let floor = A.slack_floor(lambda);
             let solving = A.r / (2.0 * lambda);
