@@ -133,8 +133,8 @@ impl Method for Auxiliary {
         if let [n, l] = aux {
             *l = l.max(0.0);
             let floor = self.slack_floor(*l);
-            // `!(>=)` also catches a NaN slack.
-            if !(*n >= floor) {
+            // `is_nan` catches a NaN slack (every comparison with it is false).
+            if n.is_nan() || *n < floor {
                 // At the floor nu_min, a clip from a positive slack keeps nu lambda_in and so
                 // the slack row's residual (the multiplier falls, the floor stays nu_min). At
                 // the floor that follows the multiplier, the multiplier is kept (the slack row's
