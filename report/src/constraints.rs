@@ -2,15 +2,119 @@
 //! closed loop, evaluated after the run at the recorded states and applied controls.
 //!
 //! The record holds no constraint values (the control update stays free of extra work), so
-//! they are recomputed here from the components that are still in the composition at the end
-//! of the run (a component removed by an event is gone with its object). Parameters are taken
-//! per step where the record tracks them ([`denmpc::closed_loop::ClosedLoop::track_param`],
-//! [`crate::track_constraint_params`]), the current values otherwise. Steps where an input is
-//! missing (its agent absent) are NaN.
+//! they are recomputed here from the components: those still in the composition at the end
+//! of the run and those an event removed ([`Record::retired`], kept with their objects), each
+//! over the steps it existed (the record's segments list the components of each layout).
+//! Parameters are taken per step where the record tracks them
+//! ([`denmpc::closed_loop::ClosedLoop::track_param`], [`crate::track_constraint_params`]), the
+//! current values (for a removed component: those at its removal) otherwise. Steps where the
+//! component did not exist or an input is missing are NaN.
 
 use denmpc::closed_loop::{ClosedLoop, Record};
-use denmpc::component::{Kind, Point};
+use denmpc::component::{Component, ComponentInfo, Kind, Point};
 use denmpc::compose::{Composition, Handle};
+
+/// A component of the run, live or removed by an event: what the report needs of it.
+pub(crate) struct View<'a> {
+    pub handle: Handle,
+    pub name: Option<&'a str>,
+    pub info: &'static ComponentInfo,
+    pub component: &'a dyn Component,
+    /// The agents of its sides (an agent's own side is itself).
+    pub sides: Vec<Handle>,
+    /// Its parameters at the end of the run, or at its removal.
+    pub params: &'a [f64],
+}
+
+impl View<'_> {
+    /// The component's parameters at every step: tracked ones per step (the record labels
+    /// them by the component's name, else its handle), the others at their last values.
+    pub fn params_over_time(&self, r: &Record) -> Vec<Vec<f64>> {
+        let prefix = self
+            .name
+            .map_or_else(|| self.handle.to_string(), str::to_owned);
+        tracked_params(r, self.info, self.params, &prefix)
+    }
+}
+
+/// Every component of the run: those of the composition in its order, then those removed
+/// by events in removal order.
+pub(crate) fn views(cl: &ClosedLoop) -> Vec<View<'_>> {
+    let c = cl.composition();
+    let mut out = Vec::new();
+    for &h in c.handles() {
+        let (Ok(info), Ok(component), Ok(params)) = (c.info(h), c.component(h), c.params(h)) else {
+            continue;
+        };
+        out.push(View {
+            handle: h,
+            name: c.name(h).ok().flatten(),
+            info,
+            component,
+            sides: side_agents(c, h),
+            params,
+        });
+    }
+    for r in cl.record().retired() {
+        let info = r.info();
+        let sides = if info.kind == Kind::Agent {
+            vec![r.handle]
+        } else {
+            r.agents.iter().flatten().copied().collect()
+        };
+        out.push(View {
+            handle: r.handle,
+            name: r.name.as_deref(),
+            info,
+            component: r.component.as_ref(),
+            sides,
+            params: &r.params,
+        });
+    }
+    out
+}
+
+/// Whether component `h` existed at each step (in the segments that list it).
+pub(crate) fn existed(r: &Record, h: Handle) -> Vec<bool> {
+    let mut out = vec![false; r.len()];
+    let segments = r.segments();
+    for (i, s) in segments.iter().enumerate() {
+        if !s.components.contains(&h) {
+            continue;
+        }
+        let end = segments.get(i + 1).map_or(r.len(), |n| n.first_step);
+        for e in out.iter_mut().take(end).skip(s.first_step) {
+            *e = true;
+        }
+    }
+    out
+}
+
+/// How the record names agent `h`: the name of its layout in the record, else its handle.
+pub(crate) fn agent_label(r: &Record, h: Handle) -> String {
+    r.segments()
+        .iter()
+        .flat_map(|s| &s.agents)
+        .find(|a| a.handle == h)
+        .map_or_else(|| h.to_string(), |a| a.name.clone())
+}
+
+/// How reports name a component: its given name, else its type and the agents it is on
+/// (`InputLimits on uav1`, `CollisionAvoidance uav1-uav2`).
+pub(crate) fn view_label(r: &Record, v: &View<'_>) -> String {
+    if let Some(n) = v.name {
+        return n.to_owned();
+    }
+    if v.info.kind == Kind::Agent {
+        return format!("{} {}", v.info.name, v.handle);
+    }
+    let agents: Vec<String> = v.sides.iter().map(|&a| agent_label(r, a)).collect();
+    match agents.as_slice() {
+        [] => format!("{} {}", v.info.name, v.handle),
+        [a] => format!("{} on {a}", v.info.name),
+        many => format!("{} {}", v.info.name, many.join("-")),
+    }
+}
 
 /// The values of one constraint block over the run.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,26 +150,6 @@ pub(crate) fn label(c: &Composition, h: Handle) -> String {
     }
 }
 
-/// How reports name component `h`: its given name, else its type and the agents it is on
-/// (`InputLimits on uav1`, `CollisionAvoidance uav1-uav2`).
-pub(crate) fn component_label(c: &Composition, h: Handle) -> String {
-    match (c.name(h), c.info(h)) {
-        (Ok(Some(n)), _) => n.to_owned(),
-        (_, Ok(info)) => {
-            let agents: Vec<String> = match c.attached(h) {
-                Ok(a) => a.into_iter().flatten().map(|a| label(c, a)).collect(),
-                Err(_) => Vec::new(),
-            };
-            match agents.as_slice() {
-                [] => format!("{} {h}", info.name),
-                [a] => format!("{} on {a}", info.name),
-                many => format!("{} {}", info.name, many.join("-")),
-            }
-        }
-        _ => h.to_string(),
-    }
-}
-
 /// The agents bound to the sides of component `h` (an agent's own side is itself).
 pub(crate) fn side_agents(c: &Composition, h: Handle) -> Vec<Handle> {
     match (c.kind(h), c.attached(h)) {
@@ -78,12 +162,22 @@ pub(crate) fn side_agents(c: &Composition, h: Handle) -> Vec<Handle> {
 /// A component's parameter vector at every step: tracked parameters per step, the current
 /// values for the rest.
 pub(crate) fn params_over_time(cl: &ClosedLoop, h: Handle) -> Vec<Vec<f64>> {
-    let (c, r) = (cl.composition(), cl.record());
+    let c = cl.composition();
     let (Ok(info), Ok(now)) = (c.info(h), c.params(h)) else {
         return Vec::new();
     };
+    tracked_params(cl.record(), info, now, &label(c, h))
+}
+
+/// The parameter vector of a component labelled `prefix` in the record at every step:
+/// its tracked parameters per step, `now` for the rest.
+pub(crate) fn tracked_params(
+    r: &Record,
+    info: &ComponentInfo,
+    now: &[f64],
+    prefix: &str,
+) -> Vec<Vec<f64>> {
     let mut rows = vec![now.to_vec(); r.len()];
-    let prefix = label(c, h);
     for p in info.params {
         let tracked = format!("{prefix}.{}", p.name);
         for k in 0..p.len {
@@ -120,34 +214,37 @@ pub(crate) fn side_series(
     ]
 }
 
-/// Every constraint block of every live component of `cl`, evaluated at every recorded step.
+/// Every constraint block of every component of `cl` (live, then removed by events),
+/// evaluated at every recorded step it existed (NaN at the others).
 pub fn values(cl: &ClosedLoop) -> Vec<BlockValues> {
-    let (c, r) = (cl.composition(), cl.record());
+    let r = cl.record();
     let mut out = Vec::new();
-    for &h in c.handles() {
-        let (Ok(info), Ok(component)) = (c.info(h), c.component(h)) else {
-            continue;
-        };
+    for v in views(cl) {
+        let (info, component) = (v.info, v.component);
         if info.n_in == 0 && info.n_eq == 0 {
             continue;
         }
-        let agents = side_agents(c, h);
-        if agents.len() != info.sides.len() {
+        if v.sides.len() != info.sides.len() {
             continue;
         }
         let inputs: Vec<[Vec<Vec<f64>>; 2]> = info
             .sides
             .iter()
-            .zip(&agents)
-            .map(|(s, &a)| side_series(r, &label(c, a), s.states, s.controls))
+            .zip(&v.sides)
+            .map(|(s, &a)| side_series(r, &agent_label(r, a), s.states, s.controls))
             .collect();
-        let params = params_over_time(cl, h);
+        let name = view_label(r, &v);
+        let params = v.params_over_time(r);
+        let existed = existed(r, v.handle);
         let mut ceq_rows = vec![vec![f64::NAN; r.len()]; info.n_eq];
         let mut cin_rows = vec![vec![f64::NAN; r.len()]; info.n_in];
         let mut ceq = vec![0.0; info.n_eq];
         let mut cin = vec![0.0; info.n_in];
         let mut buf: Vec<[Vec<f64>; 2]> = vec![[Vec::new(), Vec::new()]; 2];
         for k in 0..r.len() {
+            if !existed[k] {
+                continue;
+            }
             for (s, side) in inputs.iter().enumerate() {
                 for v in 0..2 {
                     buf[s][v].clear();
@@ -173,7 +270,6 @@ pub fn values(cl: &ClosedLoop) -> Vec<BlockValues> {
                 row[k] = v;
             }
         }
-        let name = component_label(c, h);
         for b in info.inequalities {
             out.push(BlockValues {
                 component: name.clone(),

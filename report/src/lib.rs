@@ -35,6 +35,13 @@
 //!   with a p5-p95 band, and the sampling time `t_c = dt` as reference;
 //! - `<label>-summary.txt`: [`RunStats`] and the [`Diagnosis`].
 //!
+//! Components that events add or remove are reported for the steps they existed: the
+//! tracking of [`track_targets`] and [`track_constraint_params`] extends to agents and
+//! constraints added later (their targets drawn from their first step), and the constraint
+//! values of a removed component are recomputed from the record's
+//! [`denmpc::closed_loop::Record::retired`] (NaN after its removal in the CSV, its line ending
+//! in the plot; the diagnosis counts its violations).
+//!
 //! Time figures mark the run's events with vertical lines. [`figure`] holds the drawing
 //! primitives, for figures of one's own (e.g. derived series).
 

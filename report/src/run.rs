@@ -6,7 +6,7 @@ use denmpc::closed_loop::{ClosedLoop, LoopError, Record, StepStatus};
 use denmpc::component::Kind;
 use denmpc::solver::Status;
 
-use crate::constraints::{self, BlockValues, label, params_over_time, side_agents};
+use crate::constraints::{self, BlockValues, agent_label};
 use crate::diagnose::{Diagnosis, Thresholds};
 use crate::figure::{
     Band, Colour, EventMark, Figure, HLine, Line, Marker, Panel, Shape, Stroke, render_svg,
@@ -37,47 +37,43 @@ pub struct Target {
 pub const TARGET_CONVENTION: [(&str, bool, &str); 2] =
     [("x_des", false, "weight_x"), ("u_des", true, "weight_u")];
 
-/// Tracks, for every agent of `cl`, the parameters of [`TARGET_CONVENTION`] that it has with
-/// one entry per state (control), so that reports draw targets that follow their changes;
-/// call before the loop starts. Returns how many were tracked.
+/// Tracks, for every agent of `cl` and every agent an event adds later, the parameters of
+/// [`TARGET_CONVENTION`] that it has with one entry per state (control), so that reports
+/// draw targets that follow their changes, from the step the agent exists; call before the
+/// loop starts. Returns how many were tracked now.
 pub fn track_targets(cl: &mut ClosedLoop) -> Result<usize, LoopError> {
-    let c = cl.composition();
-    let mut todo = Vec::new();
-    for h in c.agents() {
-        let Ok(info) = c.info(h) else { continue };
-        for (param, controls, _) in TARGET_CONVENTION {
-            let n = if controls {
-                info.sides[0].controls.len()
-            } else {
-                info.sides[0].states.len()
-            };
-            if info.param(param).is_some_and(|p| p.len == n) {
-                todo.push((h, param));
-            }
+    cl.track_params_by(|c, h| {
+        let Ok(info) = c.info(h) else {
+            return Vec::new();
+        };
+        if info.kind != Kind::Agent {
+            return Vec::new();
         }
-    }
-    for (h, param) in &todo {
-        cl.track_param(*h, param)?;
-    }
-    Ok(todo.len())
+        TARGET_CONVENTION
+            .iter()
+            .filter(|(param, controls, _)| {
+                let side = &info.sides[0];
+                let n = if *controls {
+                    side.controls.len()
+                } else {
+                    side.states.len()
+                };
+                info.param(param).is_some_and(|p| p.len == n)
+            })
+            .map(|(param, _, _)| *param)
+            .collect()
+    })
 }
 
-/// Tracks every parameter of every component with constraint blocks, so that the reported
-/// constraint values use the parameters of each step (an obstacle moved by an event); call
-/// before the loop starts. Returns how many were tracked.
+/// Tracks every parameter of every component with constraint blocks (now and added by
+/// events later), so that the reported constraint values use the parameters of each step
+/// (an obstacle moved by an event); call before the loop starts. Returns how many were
+/// tracked now.
 pub fn track_constraint_params(cl: &mut ClosedLoop) -> Result<usize, LoopError> {
-    let c = cl.composition();
-    let mut todo = Vec::new();
-    for &h in c.handles() {
-        let Ok(info) = c.info(h) else { continue };
-        if info.n_in + info.n_eq > 0 {
-            todo.extend(info.params.iter().map(|p| (h, p.name)));
-        }
-    }
-    for (h, param) in &todo {
-        cl.track_param(*h, param)?;
-    }
-    Ok(todo.len())
+    cl.track_params_by(|c, h| match c.info(h) {
+        Ok(info) if info.n_in + info.n_eq > 0 => info.params.iter().map(|p| p.name).collect(),
+        _ => Vec::new(),
+    })
 }
 
 /// A limit given by the user.
@@ -262,21 +258,18 @@ impl<'a> Report<'a> {
 
     /// Limits per agent: `(agent, name, control, bound)`, derived and given.
     pub fn limits(&self) -> Vec<(String, String, bool, Bound)> {
-        let c = self.cl.composition();
         let r = self.record();
         let mut out: Vec<(String, String, bool, Bound)> = Vec::new();
         if self.derive_limits {
-            for &h in c.handles() {
-                let (Ok(info), Ok(component)) = (c.info(h), c.component(h)) else {
-                    continue;
-                };
+            for v in constraints::views(self.cl) {
+                let (info, component) = (v.info, v.component);
                 if info.n_in == 0 || info.kind == Kind::Coupling {
                     continue;
                 }
-                let Some(&agent) = side_agents(c, h).first() else {
+                let Some(&agent) = v.sides.first() else {
                     continue;
                 };
-                let name = label(c, agent);
+                let name = agent_label(r, agent);
                 let side = &info.sides[0];
                 // The operating point: the first step with every input recorded.
                 let xs: Vec<Vec<f64>> = side
@@ -299,10 +292,10 @@ impl<'a> Report<'a> {
                         .map(|v| k.and_then(|k| v.get(k).copied()).unwrap_or(0.0))
                         .collect()
                 };
-                let params = params_over_time(self.cl, h);
+                let params = v.params_over_time(r);
                 let p = match k.and_then(|k| params.get(k)) {
                     Some(p) => p.clone(),
-                    None => c.params(h).map(<[f64]>::to_vec).unwrap_or_default(),
+                    None => v.params.to_vec(),
                 };
                 for (input, bound) in limits::derive(component, &p, &at(&xs), &at(&us)) {
                     let (n, control) = match input {

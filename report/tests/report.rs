@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use denmpc::Settings;
-use denmpc::closed_loop::ClosedLoop;
+use denmpc::closed_loop::{ClosedLoop, LoopEvent};
 use denmpc::compose::{AddOptions, Composition};
 use denmpc::event::Event;
 use denmpc::sim::Plant;
@@ -32,6 +32,15 @@ denmpc_macros::constraint! {
         control ax, ay;
         param a_max = 0.8;
         inequality limits: controls * controls <= sq(a_max), barrier(weight = 1e-3);
+    }
+}
+
+denmpc_macros::constraint! {
+    /// x <= x_max: a wall the puck starts behind (violated from the first step).
+    pub struct Wall {
+        state x;
+        param x_max = -1.0;
+        inequality wall: x - x_max <= 0, barrier(weight = 1e-3);
     }
 }
 
@@ -427,5 +436,167 @@ fn units_of_the_wrong_length_are_refused() {
     assert_eq!(
         e.to_string(),
         "inconsistent component description of `cart` (HalfUnits): side `own` has 1 state units for 2 states (give one per name, or none)"
+    );
+}
+
+/// The values of `series` at the first step at or after each time of `at`.
+fn sample(t: &[f64], series: &[f64], at: &[f64]) -> Vec<f64> {
+    at.iter()
+        .map(|&a| series[t.iter().position(|&s| s >= a - 1e-9).unwrap()])
+        .collect()
+}
+
+#[test]
+fn targets_of_agents_added_by_events_are_drawn_from_their_first_step() {
+    let mut c = Composition::new();
+    let puck = c
+        .add_agent(Box::new(Puck), AddOptions::named("puck"))
+        .unwrap();
+    let mut cl = ClosedLoop::new(c, settings()).unwrap();
+    cl.add_plant(puck, Plant::new(Box::new(Puck), &[0.0; 4]).unwrap())
+        .unwrap();
+    cl.schedule(
+        1.0,
+        LoopEvent::AddAgent {
+            component: Box::new(Puck),
+            options: AddOptions::named("puck2"),
+            plant: Plant::new(Box::new(Puck), &[0.5, 0.0, 0.0, 0.0]).unwrap(),
+        },
+    )
+    .unwrap();
+    for (t, x) in [(1.0, 1.0), (2.0, 1.5)] {
+        cl.schedule(
+            t,
+            Event::SetParam {
+                target: "puck2".into(),
+                name: "x_des".into(),
+                values: vec![x, -1.0, 0.0, 0.0],
+            },
+        )
+        .unwrap();
+    }
+    assert_eq!(track_targets(&mut cl).unwrap(), 2, "puck's x_des and u_des");
+    cl.run(3.0).unwrap();
+    assert!(cl.event_log().iter().all(|e| e.result.is_ok()));
+
+    let figs = Report::new(&cl).label("join").figures();
+    let states = figure(&figs, "join puck2 states");
+    let target = |name: &str| {
+        states.panels[0]
+            .lines
+            .iter()
+            .find(|l| l.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("no `{name}` in puck2's states"))
+    };
+    let x = target("x target");
+    assert_eq!(x.stroke, Stroke::Dashed);
+    let v = sample(&x.x, &x.y, &[0.5, 1.0, 1.5, 2.5]);
+    assert!(v[0].is_nan(), "no target before puck2 exists: {v:?}");
+    assert_eq!(&v[1..], [1.0, 1.0, 1.5], "the target from the add on");
+    let y = target("y target");
+    assert_eq!(sample(&y.x, &y.y, &[1.5])[0], -1.0);
+
+    // The record and its CSV have puck2's target from the step it was added.
+    let r = cl.record();
+    let k_add = r.segments()[1].first_step;
+    let x_des = r.param("puck2.x_des", 0).expect("puck2.x_des tracked");
+    assert!(x_des[..k_add].iter().all(|v| v.is_nan()));
+    assert!(x_des[k_add..].iter().all(|v| v.is_finite()));
+    assert!(
+        r.to_csv()
+            .lines()
+            .next()
+            .unwrap()
+            .contains("puck2.x_des[0]")
+    );
+    // The path shows puck2's target positions.
+    let path = figure(&figs, "join xy path");
+    let targets: Vec<(f64, f64)> = path.panels[0]
+        .markers
+        .iter()
+        .filter(|m| m.name == "puck2 target")
+        .map(|m| m.at)
+        .collect();
+    assert_eq!(targets, [(1.0, -1.0), (1.5, -1.0)]);
+}
+
+#[test]
+fn constraint_values_of_removed_components_are_kept_while_they_existed() {
+    let mut c = Composition::new();
+    let puck = c
+        .add_agent(Box::new(Puck), AddOptions::named("puck"))
+        .unwrap();
+    c.add_constraint(Box::new(Wall), puck, AddOptions::named("wall"))
+        .unwrap();
+    let puck2 = c
+        .add_agent(Box::new(Puck), AddOptions::named("puck2"))
+        .unwrap();
+    c.add_constraint(Box::new(AccelBox), puck2, AddOptions::named("box2"))
+        .unwrap();
+    c.set_param(puck2, "x_des", &[1.0, 0.0, 0.0, 0.0]).unwrap();
+    let mut cl = ClosedLoop::new(c, settings()).unwrap();
+    cl.add_plant(puck, Plant::new(Box::new(Puck), &[0.0; 4]).unwrap())
+        .unwrap();
+    cl.add_plant(puck2, Plant::new(Box::new(Puck), &[0.0; 4]).unwrap())
+        .unwrap();
+    // The wall alone at 0.5 s; puck2, with its box, at 1 s.
+    for (t, target) in [(0.5, "wall"), (1.0, "puck2")] {
+        cl.schedule(
+            t,
+            Event::Remove {
+                target: target.into(),
+            },
+        )
+        .unwrap();
+    }
+    track_constraint_params(&mut cl).unwrap();
+    cl.run(2.0).unwrap();
+    assert!(cl.event_log().iter().all(|e| e.result.is_ok()));
+
+    let report = Report::new(&cl).label("leave");
+    let blocks = report.constraint_values();
+    let block = |component: &str| {
+        blocks
+            .iter()
+            .find(|b| b.component == component)
+            .unwrap_or_else(|| panic!("no values of `{component}`"))
+    };
+    let t = cl.record().time();
+    let existed_until = |rows: &[Vec<f64>], until: f64| {
+        for row in rows {
+            for (k, v) in row.iter().enumerate() {
+                if t[k] < until - 1e-9 {
+                    assert!(v.is_finite(), "t = {}: {v}", t[k]);
+                } else {
+                    assert!(v.is_nan(), "t = {}: {v} after the removal", t[k]);
+                }
+            }
+        }
+    };
+    let wall = block("wall");
+    // x(0) = 0 behind x_max = -1: violated by exactly 1 at the first step.
+    assert_eq!(wall.rows[0][0], 1.0);
+    existed_until(&wall.rows, 0.5);
+    let box2 = block("box2");
+    assert_eq!(box2.rows.len(), 2);
+    existed_until(&box2.rows, 1.0);
+
+    // The CSV keeps the columns, NaN after the removal.
+    let csv = &report.csv_files()[1].1;
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "wall.wall[0]").unwrap();
+    let cell = |line: usize| csv.lines().nth(line + 1).unwrap().split(',').nth(col);
+    assert_eq!(cell(0), Some("1"));
+    assert_eq!(cell(t.len() - 1), Some("NaN"));
+    // The constraints plot has the removed components' panels, their lines ending there.
+    let figs = report.figures();
+    let cons = figure(&figs, "leave constraints");
+    let panels: Vec<&str> = cons.panels.iter().map(|p| p.y_label.as_str()).collect();
+    assert_eq!(panels, ["wall: c", "box2: c"]);
+    // The diagnosis finds the removed wall's violation.
+    let text = report.diagnosis().to_string();
+    assert!(
+        text.contains("inequality `wall` of `wall` is violated by up to 1.000e0"),
+        "{text}"
     );
 }

@@ -44,7 +44,9 @@ use std::time::{Duration, Instant};
 
 use crate::alloc_counter::allocations;
 use crate::component::Component;
-use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex, Who};
+use crate::compose::{
+    AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex, Retired, Who,
+};
 use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
 use crate::num::Num;
 use crate::ocp::Ocp;
@@ -321,6 +323,10 @@ impl StepContext<'_> {
 /// The per-step hook.
 pub type StepHook = Box<dyn FnMut(&mut StepContext<'_>)>;
 
+/// A rule of [`ClosedLoop::track_params_by`]: the names of the parameters of component `h`
+/// to track.
+pub type TrackRule = Box<dyn FnMut(&Composition, Handle) -> Vec<&'static str>>;
+
 /// An agent's place in the global vectors during a [`Segment`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct AgentLayout {
@@ -353,6 +359,13 @@ pub struct Segment {
     pub nu: usize,
     /// The agents.
     pub agents: Vec<AgentLayout>,
+    /// Every component of the layout (agents, constraints, couplings), in composition order:
+    /// a component exists during the segments that list it.
+    pub components: Vec<Handle>,
+    /// Number of tracked parameters recorded in this segment: the first ones in
+    /// [`Record::tracked`] order (a rule of [`ClosedLoop::track_params_by`] tracks the
+    /// parameters of a component added by an event from its first segment on).
+    pub tracked: usize,
 }
 
 struct Tracked {
@@ -368,7 +381,9 @@ pub struct Record {
     /// buffers instead of growing, and so copying, the whole history).
     x: Vec<Vec<f64>>,
     u: Vec<Vec<f64>>,
-    params: Vec<f64>,
+    /// Tracked parameters, one buffer per segment, rows of `param_widths` entries.
+    params: Vec<Vec<f64>>,
+    param_widths: Vec<usize>,
     f_norm: Vec<f64>,
     g_norm: Vec<f64>,
     gmres_iterations: Vec<u32>,
@@ -379,7 +394,8 @@ pub struct Record {
     events: Vec<u32>,
     segments: Vec<Segment>,
     tracked: Vec<Tracked>,
-    param_width: usize,
+    /// Components that events removed, with their objects (their history stays evaluable).
+    retired: Vec<Retired>,
 }
 
 impl fmt::Debug for Record {
@@ -410,7 +426,9 @@ impl Record {
             x.reserve(steps * nx);
             u.reserve(steps * nu);
         }
-        self.params.reserve(steps * self.param_width);
+        if let (Some(p), Some(w)) = (self.params.last_mut(), self.param_widths.last()) {
+            p.reserve(steps * w);
+        }
         self.f_norm.reserve(steps);
         self.g_norm.reserve(steps);
         self.gmres_iterations.reserve(steps);
@@ -461,7 +479,8 @@ impl Record {
     pub fn segments(&self) -> &[Segment] {
         &self.segments
     }
-    /// Labels (`"agent.param"`) and lengths of the tracked parameters, in order.
+    /// Labels (`"agent.param"`) and lengths of the tracked parameters, in order (a label
+    /// appears twice if a component of that name was removed and another added).
     pub fn tracked(&self) -> impl Iterator<Item = (&str, usize)> + '_ {
         self.tracked
             .iter()
@@ -490,10 +509,19 @@ impl Record {
         self.u.get(i)?.get(k * s.nu..(k + 1) * s.nu)
     }
 
-    /// The tracked parameters at `step`, in [`ClosedLoop::track_param`] order, flattened.
+    /// The tracked parameters at `step`, in [`Record::tracked`] order, flattened: the
+    /// [`Segment::tracked`] first ones (those tracked by then); NaN for those of removed
+    /// components.
     pub fn params_at(&self, step: usize) -> Option<&[f64]> {
-        let w = self.param_width;
-        (step < self.len()).then(|| &self.params[step * w..(step + 1) * w])
+        let (i, _, k) = self.offsets(step)?;
+        let w = *self.param_widths.get(i)?;
+        self.params.get(i)?.get(k * w..(k + 1) * w)
+    }
+
+    /// The components that events removed, in removal order, with their objects and last
+    /// parameter values: the segments that list a handle are the steps it existed.
+    pub fn retired(&self) -> &[Retired] {
+        &self.retired
     }
 
     /// Names of every agent that appeared, in order of appearance.
@@ -549,22 +577,35 @@ impl Record {
         self.series(agent, control, true)
     }
 
-    /// Entry `k` of a tracked parameter (label `"agent.param"`) over time; NaN after its
-    /// component was removed.
+    /// Entry `k` of a tracked parameter (label `"agent.param"`) over time; NaN while its
+    /// component did not exist (before it was added, after it was removed). Components of
+    /// the same name one after the other are one series.
     pub fn param(&self, label: &str, k: usize) -> Option<Vec<f64>> {
+        let mut found = false;
+        let mut out = vec![f64::NAN; self.len()];
         let mut off = 0;
-        for tr in &self.tracked {
+        for (j, tr) in self.tracked.iter().enumerate() {
             if tr.label == label && k < tr.index.len() {
-                let w = self.param_width;
-                return Some(
-                    (0..self.len())
-                        .map(|s| self.params[s * w + off + k])
-                        .collect(),
-                );
+                found = true;
+                for (i, s) in self.segments.iter().enumerate() {
+                    let (Some(flat), Some(&w)) = (self.params.get(i), self.param_widths.get(i))
+                    else {
+                        continue;
+                    };
+                    if j >= s.tracked || w == 0 {
+                        continue;
+                    }
+                    for (row, v) in flat.chunks_exact(w).enumerate() {
+                        let at = &mut out[s.first_step + row];
+                        if at.is_nan() {
+                            *at = v[off + k];
+                        }
+                    }
+                }
             }
             off += tr.index.len();
         }
-        None
+        found.then_some(out)
     }
 
     /// The whole record as CSV: `t`, every agent's states and controls (`agent.name`),
@@ -589,7 +630,12 @@ impl Record {
                 }
             }
         }
+        let mut labels: Vec<&str> = Vec::new();
         for tr in &self.tracked {
+            if labels.contains(&tr.label.as_str()) {
+                continue;
+            }
+            labels.push(&tr.label);
             for k in 0..tr.index.len() {
                 let v = self.param(&tr.label, k).unwrap_or_default();
                 cols.push((format!("{}[{k}]", tr.label), v));
@@ -725,6 +771,8 @@ pub struct ClosedLoop {
     /// A layout change the solver has not adopted yet (waiting for a finite measurement).
     pending: Option<LayoutMap>,
     hook: Option<StepHook>,
+    /// Applied to every component added by an event (in the event phase).
+    track_rules: Vec<TrackRule>,
     /// Measured plant states, global layout.
     x_plant: Vec<f64>,
     /// What the solver receives (after the hook).
@@ -772,6 +820,7 @@ impl ClosedLoop {
             backlog: VecDeque::new(),
             pending: None,
             hook: None,
+            track_rules: Vec::new(),
             x_plant: Vec::new(),
             x_meas: Vec::new(),
             u: Vec::new(),
@@ -861,13 +910,49 @@ impl ClosedLoop {
         }
         let h = self.composition.resolve(&component.into())?;
         let index = self.composition.param_index(h, name)?;
-        let label = format!("{}.{name}", self.label(h));
-        if self.record.tracked.iter().any(|t| t.index == index) {
-            return Ok(());
-        }
-        self.record.param_width += index.len();
-        self.record.tracked.push(Tracked { index, label });
+        self.track_index(index);
         Ok(())
+    }
+
+    /// Tracks the parameters `rule` names, of every component now (as
+    /// [`ClosedLoop::track_param`]) and of every component an event adds later, from the
+    /// step it is added (before starting). Unknown names are skipped. Returns how many
+    /// parameters it tracked now.
+    ///
+    /// The rule runs in the event phase (it may allocate), never in a control update.
+    pub fn track_params_by(
+        &mut self,
+        rule: impl FnMut(&Composition, Handle) -> Vec<&'static str> + 'static,
+    ) -> Result<usize, LoopError> {
+        if self.started {
+            return Err(LoopError::AlreadyStarted);
+        }
+        let mut rule: TrackRule = Box::new(rule);
+        let before = self.record.tracked.len();
+        let handles = self.composition.handles().to_vec();
+        self.apply_rule(&mut rule, &handles);
+        self.track_rules.push(rule);
+        Ok(self.record.tracked.len() - before)
+    }
+
+    /// Tracks the parameters `rule` names of each of `handles`.
+    fn apply_rule(&mut self, rule: &mut TrackRule, handles: &[Handle]) {
+        for &h in handles {
+            for name in rule(&self.composition, h) {
+                if let Ok(index) = self.composition.param_index(h, name) {
+                    self.track_index(index);
+                }
+            }
+        }
+    }
+
+    /// Tracks a resolved parameter, once.
+    fn track_index(&mut self, index: ParamIndex) {
+        if self.record.tracked.iter().any(|t| t.index == index) {
+            return;
+        }
+        let label = format!("{}.{}", self.label(index.handle()), index.name());
+        self.record.tracked.push(Tracked { index, label });
     }
 
     /// Resolves a parameter for [`StepContext::set_param`].
@@ -1031,12 +1116,12 @@ impl ClosedLoop {
             x.extend_from_slice(&self.x_plant);
             u.extend_from_slice(&self.u);
         }
-        for tr in &r.tracked {
-            match self.composition.param_at(tr.index) {
-                Ok(v) => r.params.extend_from_slice(v),
-                Err(_) => r
-                    .params
-                    .extend(core::iter::repeat_n(f64::NAN, tr.index.len())),
+        if let Some(params) = r.params.last_mut() {
+            for tr in &r.tracked {
+                match self.composition.param_at(tr.index) {
+                    Ok(v) => params.extend_from_slice(v),
+                    Err(_) => params.extend(core::iter::repeat_n(f64::NAN, tr.index.len())),
+                }
             }
         }
         r.f_norm.push(f_norm);
@@ -1215,7 +1300,8 @@ impl ClosedLoop {
                     })
             }
             LoopEvent::Ocp(e) => {
-                let applied = self.composition.apply(e)?;
+                let (applied, retired) = self.composition.apply_retiring(e)?;
+                self.record.retired.extend(retired);
                 self.absorb(applied, map);
                 Ok(())
             }
@@ -1303,21 +1389,51 @@ impl ClosedLoop {
         self.x_plant.resize(d.nx, 0.0);
         self.x_meas.resize(d.nx, 0.0);
         self.u.resize(d.nu, 0.0);
-        let r = &mut self.record;
         // A segment replaced within the same step (several structural phases) is dropped.
-        if r.segments.last().is_some_and(|s| s.first_step == step) {
+        if self
+            .record
+            .segments
+            .last()
+            .is_some_and(|s| s.first_step == step)
+        {
+            let r = &mut self.record;
             r.segments.pop();
             r.x.pop();
             r.u.pop();
+            r.params.pop();
+            r.param_widths.pop();
         }
+        // The tracking rules on the components added since the last segment.
+        let components = self.composition.handles().to_vec();
+        let added: Vec<Handle> = match self.record.segments.last() {
+            Some(last) => components
+                .iter()
+                .copied()
+                .filter(|h| !last.components.contains(h))
+                .collect(),
+            None => Vec::new(),
+        };
+        if !added.is_empty() {
+            let mut rules = std::mem::take(&mut self.track_rules);
+            for rule in &mut rules {
+                self.apply_rule(rule, &added);
+            }
+            self.track_rules = rules;
+        }
+        let r = &mut self.record;
         r.segments.push(Segment {
             first_step: step,
             nx: d.nx,
             nu: d.nu,
             agents,
+            components,
+            tracked: r.tracked.len(),
         });
         r.x.push(Vec::new());
         r.u.push(Vec::new());
+        r.params.push(Vec::new());
+        r.param_widths
+            .push(r.tracked.iter().map(|t| t.index.len()).sum());
     }
 
     /// A fresh solver for the current layout, cold-initialised at `t` if the measurement

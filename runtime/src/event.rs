@@ -16,7 +16,7 @@ use std::fmt;
 use std::sync::mpsc;
 
 use crate::component::Component;
-use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap};
+use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, Retired};
 
 /// A component named by handle or by its user-chosen name.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
@@ -158,6 +158,15 @@ impl Composition {
 
     /// Applies one event. On error the composition is unchanged.
     pub fn apply(&mut self, event: Event) -> Result<Applied, ComposeError> {
+        self.apply_retiring(event).map(|(applied, _)| applied)
+    }
+
+    /// [`Composition::apply`], handing back the components a removal took out
+    /// ([`Composition::retire`]; empty for every other event).
+    pub fn apply_retiring(
+        &mut self,
+        event: Event,
+    ) -> Result<(Applied, Vec<Retired>), ComposeError> {
         let before = self.snapshot();
         let (added, removed) = match event {
             Event::AddAgent { component, options } => {
@@ -188,7 +197,14 @@ impl Composition {
             }
             Event::Remove { target } => {
                 let h = self.resolve(&target)?;
-                (None, self.remove(h)?)
+                let retired = self.retire(h)?;
+                let removed = retired.iter().map(|r| r.handle).collect();
+                let applied = Applied {
+                    layout_map: Some(LayoutMap::between(&before, &self.snapshot())),
+                    added: None,
+                    removed,
+                };
+                return Ok((applied, retired));
             }
             Event::SetParam {
                 target,
@@ -197,18 +213,20 @@ impl Composition {
             } => {
                 let h = self.resolve(&target)?;
                 self.set_param(h, &name, &values)?;
-                return Ok(Applied {
+                let applied = Applied {
                     layout_map: None,
                     added: None,
                     removed: Vec::new(),
-                });
+                };
+                return Ok((applied, Vec::new()));
             }
         };
-        Ok(Applied {
+        let applied = Applied {
             layout_map: Some(LayoutMap::between(&before, &self.snapshot())),
             added,
             removed,
-        })
+        };
+        Ok((applied, Vec::new()))
     }
 }
 

@@ -97,6 +97,39 @@ impl ParamIndex {
     }
 }
 
+/// A component removed from a composition ([`Composition::retire`]): the object and what it
+/// was, so that its history can be evaluated after it is gone.
+pub struct Retired {
+    /// Its handle (never reissued).
+    pub handle: Handle,
+    /// Its user-chosen name, if any.
+    pub name: Option<String>,
+    /// The agents it was attached to, as [`Composition::attached`].
+    pub agents: [Option<Handle>; 2],
+    /// Its parameter vector when it was removed.
+    pub params: Vec<f64>,
+    /// The component.
+    pub component: Box<dyn Component>,
+}
+
+impl Retired {
+    /// The component's description.
+    pub fn info(&self) -> &'static ComponentInfo {
+        self.component.info()
+    }
+}
+
+impl fmt::Debug for Retired {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Retired")
+            .field("handle", &self.handle)
+            .field("component", &self.info().name)
+            .field("name", &self.name)
+            .field("agents", &self.agents)
+            .finish_non_exhaustive()
+    }
+}
+
 /// Options when adding a component.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct AddOptions {
@@ -936,6 +969,13 @@ impl Composition {
     /// Removes a component; removing an agent also removes its constraints and couplings.
     /// Returns every removed handle (the given one first).
     pub fn remove(&mut self, h: Handle) -> Result<Vec<Handle>, ComposeError> {
+        Ok(self.retire(h)?.into_iter().map(|r| r.handle).collect())
+    }
+
+    /// [`Composition::remove`], handing back the removed components (the given one first)
+    /// with their names, attached agents and last parameter values, so that their history
+    /// can still be evaluated (a closed loop keeps them in its record).
+    pub fn retire(&mut self, h: Handle) -> Result<Vec<Retired>, ComposeError> {
         self.entry(h)?;
         let mut removed = vec![h];
         removed.extend(
@@ -944,9 +984,18 @@ impl Composition {
                 .copied()
                 .filter(|&c| self.entry(c).is_ok_and(|e| e.agents.contains(&Some(h)))),
         );
+        let mut retired = Vec::with_capacity(removed.len());
         for &r in &removed {
             let slot = &mut self.slots[r.index as usize];
-            slot.entry = None;
+            if let Some(e) = slot.entry.take() {
+                retired.push(Retired {
+                    handle: r,
+                    name: e.name,
+                    agents: e.agents,
+                    params: self.params[e.layout.params].to_vec(),
+                    component: e.component,
+                });
+            }
             // A slot whose generation would wrap is retired, so no handle is ever reissued.
             if let Some(g) = slot.generation.checked_add(1) {
                 slot.generation = g;
@@ -955,7 +1004,7 @@ impl Composition {
         }
         self.order.retain(|c| !removed.contains(c));
         self.relayout();
-        Ok(removed)
+        Ok(retired)
     }
 
     /// The component lists of a focus: every component that writes a focus entry (an agent
