@@ -84,6 +84,16 @@ fn no_allocation_in_10000_closed_loop_updates_outside_events() {
         let _ = ctx.set_param(target, &[0.5 * c - 0.5, 0.5 * s, 0.0, 0.0]);
     });
     sim.track_param(a1, "x_des").unwrap();
+    // Every agent's target, a3's from its join: the rule runs in the event phase.
+    let rule = |c: &denmpc::Composition, h| match c.kind(h) {
+        Ok(denmpc::Kind::Agent) => vec!["x_des"],
+        _ => Vec::new(),
+    };
+    assert_eq!(
+        sim.track_params_by(rule).unwrap(),
+        1,
+        "a2's (a1's is tracked)"
+    );
 
     let summary = sim.run(100.0).unwrap();
     let r = sim.record();
@@ -116,5 +126,22 @@ fn no_allocation_in_10000_closed_loop_updates_outside_events() {
         x[9999],
         xd[9999]
     );
+    // a3's target is recorded while a3 exists; a3 and its components are kept as retired.
+    let a3 = r
+        .param("a3.x_des", 0)
+        .expect("a3's target tracked at its join");
+    assert!(a3[..3000].iter().chain(&a3[7000..]).all(|v| v.is_nan()));
+    assert!(a3[3000..7000].iter().all(|v| *v == 0.5), "{}", a3[3000]);
+    assert_eq!(r.params_at(0).unwrap().len(), 8, "a1's and a2's x_des");
+    assert_eq!(r.params_at(3000).unwrap().len(), 12, "and a3's");
+    let retired: Vec<&str> = r
+        .retired()
+        .iter()
+        .filter_map(|c| c.name.as_deref())
+        .collect();
+    assert_eq!(retired, ["a3", "lim3", "d31", "d23"]);
+    let segment_of = |k: usize| r.segments().iter().rfind(|s| s.first_step <= k).unwrap();
+    assert!(segment_of(5000).components.contains(&r.retired()[0].handle));
+    assert!(!segment_of(8000).components.contains(&r.retired()[0].handle));
     eprintln!("{summary:#?}");
 }
