@@ -243,13 +243,19 @@ impl<'a> Report<'a> {
         controls: bool,
         k: usize,
     ) -> Option<Vec<f64>> {
-        let c = self.cl.composition();
         let t = targets
             .iter()
             .find(|t| t.agent == agent && t.controls == controls)?;
-        if let (Some(w), Ok(h)) = (&t.weight, c.handle(agent))
-            && let Ok(w) = c.param(h, w)
-            && w.get(k) == Some(&0.0)
+        // The weight of the agent (still in the composition, or removed by an event).
+        let r = self.record();
+        let views = constraints::views(self.cl);
+        let view = views
+            .iter()
+            .find(|v| v.info.kind == Kind::Agent && agent_label(r, v.handle) == agent);
+        if let (Some(w), Some(v)) = (&t.weight, view)
+            && let Some(p) = v.info.param(w)
+            && k < p.len
+            && v.params.get(p.offset + k) == Some(&0.0)
         {
             return None;
         }

@@ -550,6 +550,7 @@ fn constraint_values_of_removed_components_are_kept_while_they_existed() {
         .unwrap();
     }
     track_constraint_params(&mut cl).unwrap();
+    track_targets(&mut cl).unwrap();
     cl.run(2.0).unwrap();
     assert!(cl.event_log().iter().all(|e| e.result.is_ok()));
 
@@ -593,6 +594,15 @@ fn constraint_values_of_removed_components_are_kept_while_they_existed() {
     let cons = figure(&figs, "leave constraints");
     let panels: Vec<&str> = cons.panels.iter().map(|p| p.y_label.as_str()).collect();
     assert_eq!(panels, ["wall: c", "box2: c"]);
+    // The removed puck2's targets: drawn while it existed, its zero-weight ones not at all.
+    let states = figure(&figs, "leave puck2 states");
+    let names: Vec<&str> = states
+        .panels
+        .iter()
+        .flat_map(|p| &p.lines)
+        .filter_map(|l| l.name.as_deref())
+        .collect();
+    assert_eq!(names, ["x", "x target", "y", "y target", "vx", "vy"]);
     // The diagnosis finds the removed wall's violation.
     let text = report.diagnosis().to_string();
     assert!(
