@@ -37,6 +37,8 @@ use crate::robot::{RobotProblem, Roster};
 use crate::shared::{CommandMode, Shared, Status};
 use crate::stamp::Stamp;
 
+#[macro_use]
+mod messages;
 pub mod ros1;
 #[cfg(feature = "ros2")]
 pub mod ros2;

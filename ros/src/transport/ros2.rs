@@ -6,8 +6,6 @@
 use roslibrust::hiroz::Builder;
 use roslibrust::hiroz::context::{ZContext, ZContextBuilder};
 
-use super::{Backend, RawPose};
-use crate::estimator::quaternion_of_yaw;
 use crate::msg::ros2::builtin_interfaces::Time;
 use crate::msg::ros2::{geometry_msgs, nav_msgs, std_msgs};
 use crate::stamp::Stamp;
@@ -73,27 +71,6 @@ fn stamp_out(s: Stamp) -> Time {
     }
 }
 
-fn raw(h: &std_msgs::Header, p: &geometry_msgs::Pose) -> RawPose {
-    let (q, o) = (&p.position, &p.orientation);
-    RawPose {
-        stamp: stamp_in(&h.stamp),
-        position: [q.x, q.y, q.z],
-        orientation: [o.x, o.y, o.z, o.w],
-    }
-}
-
-fn pose(position: [f64; 3], yaw: f64) -> geometry_msgs::Pose {
-    let [x, y, z, w] = quaternion_of_yaw(yaw);
-    geometry_msgs::Pose {
-        position: geometry_msgs::Point {
-            x: position[0],
-            y: position[1],
-            z: position[2],
-        },
-        orientation: geometry_msgs::Quaternion { x, y, z, w },
-    }
-}
-
 fn header(stamp: Stamp, frame: &str) -> std_msgs::Header {
     std_msgs::Header {
         stamp: stamp_out(stamp),
@@ -101,87 +78,12 @@ fn header(stamp: Stamp, frame: &str) -> std_msgs::Header {
     }
 }
 
-fn vector(x: f64, y: f64, z: f64) -> geometry_msgs::Vector3 {
-    geometry_msgs::Vector3 { x, y, z }
-}
-
-impl Backend for Ros2 {
-    type PoseStamped = geometry_msgs::PoseStamped;
-    type Odometry = nav_msgs::Odometry;
-    type Twist = geometry_msgs::Twist;
-    type Bool = std_msgs::Bool;
-    type Float32 = std_msgs::Float32;
-    type Text = std_msgs::String;
-
-    fn pose_in(m: &Self::PoseStamped) -> RawPose {
-        raw(&m.header, &m.pose)
-    }
-
-    fn odometry_in(m: &Self::Odometry) -> (RawPose, [f64; 6]) {
-        (raw(&m.header, &m.pose.pose), Self::twist_in(&m.twist.twist))
-    }
-
-    fn twist_in(m: &Self::Twist) -> [f64; 6] {
-        let (l, a) = (&m.linear, &m.angular);
-        [l.x, l.y, l.z, a.x, a.y, a.z]
-    }
-
-    fn bool_in(m: &Self::Bool) -> bool {
-        m.data
-    }
-
-    fn text_in(m: &Self::Text) -> String {
-        m.data.clone()
-    }
-
-    fn pose_out(stamp: Stamp, frame: &str, position: [f64; 3], yaw: f64) -> Self::PoseStamped {
-        geometry_msgs::PoseStamped {
-            header: header(stamp, frame),
-            pose: pose(position, yaw),
-        }
-    }
-
-    fn odometry_out(
-        stamp: Stamp,
-        frame: &str,
-        child: &str,
-        position: [f64; 3],
-        yaw: f64,
-        twist: [f64; 6],
-    ) -> Self::Odometry {
-        nav_msgs::Odometry {
-            header: header(stamp, frame),
-            child_frame_id: child.to_owned(),
-            pose: geometry_msgs::PoseWithCovariance {
-                pose: pose(position, yaw),
-                covariance: [0.0; 36],
-            },
-            twist: geometry_msgs::TwistWithCovariance {
-                twist: Self::twist_out(twist),
-                covariance: [0.0; 36],
-            },
-        }
-    }
-
-    fn twist_out(u: [f64; 6]) -> Self::Twist {
-        geometry_msgs::Twist {
-            linear: vector(u[0], u[1], u[2]),
-            angular: vector(u[3], u[4], u[5]),
-        }
-    }
-
-    fn float32_out(v: f32) -> Self::Float32 {
-        std_msgs::Float32 { data: v }
-    }
-
-    fn text_out(s: String) -> Self::Text {
-        std_msgs::String { data: s }
-    }
-}
+impl_backend!(Ros2, geometry_msgs, nav_msgs, std_msgs);
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::transport::Backend;
     use roslibrust::RosMessageType;
 
     fn hex(h: &[u8; 32]) -> String {
