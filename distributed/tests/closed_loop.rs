@@ -3,7 +3,6 @@
 //! settles where the central one does, costs about the same, keeps the same distances, and
 //! no agent allocates in an interval.
 
-use denmpc::Settings;
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc_distributed::compare::{Exchange, central, cost, distributed, final_gap, min_distance};
 use denmpc_distributed::scenarios::runtime_formation;
@@ -11,19 +10,8 @@ use denmpc_distributed::scenarios::runtime_formation;
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
-fn settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
+/// runtime-formation's solver settings (also the swarm's).
+use denmpc_distributed::scenarios::formation_settings as settings;
 
 /// Pairwise distances and distances to the common target (0, 0) at the end of a run.
 fn shape(r: &denmpc_distributed::compare::Run) -> Vec<f64> {

@@ -1,7 +1,6 @@
 //! Agents on local problems in the real-time loop: no allocation per control interval
 //! (update, publication, receiving the neighbours' predictions), and the formation forms.
 
-use denmpc::Settings;
 use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::sim::Plant;
 use denmpc_distributed::agent::Agent;
@@ -10,20 +9,8 @@ use denmpc_distributed::scenarios::runtime_formation;
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
-/// runtime-formation's solver settings.
-fn settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
+/// runtime-formation's solver settings (also the swarm's).
+use denmpc_distributed::scenarios::formation_settings as settings;
 
 #[test]
 fn agents_step_exchange_and_plants_without_allocating() {

@@ -1,7 +1,6 @@
 //! Membership: a join adds the rules' couplings with a warm start, a silent neighbour is
 //! flagged stale and then held where it was last predicted, a leave removes it.
 
-use denmpc::Settings;
 use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::local::LocalProblem;
 use denmpc::sim::Plant;
@@ -13,19 +12,8 @@ use denmpc_distributed::scenarios::{collision_avoidance, formation_agent};
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
-fn settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
+/// runtime-formation's solver settings (also the swarm's).
+use denmpc_distributed::scenarios::formation_settings as settings;
 
 fn ca_rule() -> CouplingRule {
     let c = collision_avoidance("a", "b");

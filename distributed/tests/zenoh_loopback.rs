@@ -6,7 +6,6 @@
 use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
-use denmpc::Settings;
 use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::local::LocalProblem;
 use denmpc::sim::Plant;
@@ -21,19 +20,8 @@ use zenoh::Wait;
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
-fn settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
+/// runtime-formation's solver settings (also the swarm's).
+use denmpc_distributed::scenarios::formation_settings as settings;
 
 fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0")

@@ -16,8 +16,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
+use denmpc::ComponentInfo;
 use denmpc::sim::Plant;
-use denmpc::{ComponentInfo, Settings};
 use denmpc_distributed::agent::Agent;
 use denmpc_distributed::membership::{CouplingRule, Staleness};
 use denmpc_distributed::node::Node;
@@ -104,20 +104,8 @@ enum Command {
     },
 }
 
-/// runtime-formation's solver settings.
-fn settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
+/// runtime-formation's solver settings (also the swarm's).
+use denmpc_distributed::scenarios::formation_settings as settings;
 
 fn scenario(name: &str) -> Result<Problem, String> {
     if name == "runtime-formation" {

@@ -11,7 +11,6 @@
 //! The per-agent time is measured with the agents stepping one after another in one thread
 //! (the cost of an agent on a core of its own); messages are counted, not sent.
 
-use denmpc::Settings;
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc::local::Relaxation;
 use denmpc_distributed::compare::{
@@ -26,19 +25,8 @@ use denmpc_distributed::scenarios::{collision_avoidance, runtime_formation, swar
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
-fn settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
+/// runtime-formation's solver settings (also the swarm's).
+use denmpc_distributed::scenarios::formation_settings as settings;
 
 fn p99(v: &[std::time::Duration]) -> f64 {
     let mut s: Vec<f64> = v.iter().map(|d| d.as_secs_f64() * 1e6).collect();
