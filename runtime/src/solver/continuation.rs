@@ -630,8 +630,21 @@ impl Solver {
                 return Err(InitError::NonFiniteGuess);
             }
         }
+        self.reinitialize_or_restore(ocp, t0, x0, guess, t0)
+    }
+
+    /// [`Solver::reinitialize_with`] at `t` with the horizon grown since `t0`, adopted with the
+    /// clock restarted at `t0`; when it yields a non-finite residual the solution is restored.
+    pub(super) fn reinitialize_or_restore<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        guess: InitialGuess<'_>,
+        t0: f64,
+    ) -> Result<InitInfo, InitError> {
         self.work.backup();
-        match self.reinitialize_with(ocp, t0, x0, guess, 0.0) {
+        match self.reinitialize_with(ocp, t, x0, guess, t - t0) {
             Some((info, f_norm)) => {
                 self.f_norm = f_norm;
                 self.clock = Clock {

@@ -29,7 +29,7 @@ use std::time::{Duration, Instant};
 
 use super::condensing::{Grid, Layout, condense, condense_states, residuals};
 use super::continuation::{Clock, InitError, Solver, UpdateError, Work, norm};
-use super::gmres::{Gmres, GmresParams, GmresStatus};
+use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
 use super::init::{InitInfo, InitialGuess, Newton};
 use super::settings::{EventPolish, EventRestart, EventStart, Shooting};
 use crate::compose::LayoutMap;
@@ -236,22 +236,7 @@ impl Solver {
         }
         self.check_input(ocp.dims(), t, x0)?;
         let t0 = self.clock.t0;
-        self.work.backup();
-        match self.reinitialize_with(ocp, t, x0, InitialGuess::Ocp, t - t0) {
-            Some((info, f_norm)) => {
-                self.f_norm = f_norm;
-                self.clock = Clock {
-                    initialized: true,
-                    t0,
-                    t_prev: None,
-                };
-                Ok(info)
-            }
-            None => {
-                self.work.restore();
-                Err(InitError::NonFiniteResidual)
-            }
-        }
+        self.reinitialize_or_restore(ocp, t, x0, InitialGuess::Ocp, t0)
     }
 
     /// Saves `F` and `G` of the held solution at `(t, x0)` in the current layout, for
@@ -899,26 +884,10 @@ impl Solver {
             }
             let began = Instant::now();
             let rn_start = rn;
-            for (bi, ri) in b.iter_mut().zip(&r) {
-                *bi = -ri;
-            }
-            dv.fill(0.0);
-            let scale = v.iter().fold(1.0f64, |a, x| a.max(x.abs()));
-            let h = f64::EPSILON.sqrt() * scale;
-            let mut op = |dir: &[f64], out: &mut [f64]| {
-                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(dir) {
-                    *p = vi + h * di;
-                }
-                local.eval(ocp, &vt, out);
-                for (o, ri) in out.iter_mut().zip(&r) {
-                    *o = (*o - ri) / h;
-                }
-            };
-            match gmres.solve(&mut op, &b, &mut dv, &params) {
-                Ok(g) if g.status != GmresStatus::NonFinite => {
-                    info.gmres_iterations += g.iterations
-                }
-                _ => break,
+            let eval = |vt: &[f64], out: &mut [f64]| local.eval(ocp, vt, out);
+            match newton_direction(&mut gmres, &params, &v, &r, &mut b, &mut dv, &mut vt, eval) {
+                Some(g) => info.gmres_iterations += g.iterations,
+                None => break,
             }
             let mut accepted = false;
             let mut alpha = 1.0;
@@ -1037,26 +1006,12 @@ impl Solver {
             if !rn.is_finite() || rn == 0.0 {
                 break;
             }
-            for (bi, ri) in b.iter_mut().zip(&r) {
-                *bi = -ri;
-            }
-            dv.fill(0.0);
-            // Forward differences along unit directions (the GMRES basis), without the
-            // projection: the Jacobian of the smooth residual.
-            let scale = v.iter().fold(1.0f64, |a, x| a.max(x.abs()));
-            let h = f64::EPSILON.sqrt() * scale;
-            let mut op = |dir: &[f64], out: &mut [f64]| {
-                for ((p, vi), di) in vt.iter_mut().zip(&v).zip(dir) {
-                    *p = vi + h * di;
-                }
-                local.eval_raw(ocp, &vt, out);
-                for (o, ri) in out.iter_mut().zip(&r) {
-                    *o = (*o - ri) / h;
-                }
-            };
-            match gmres.solve(&mut op, &b, &mut dv, &params) {
-                Ok(i) if i.status != GmresStatus::NonFinite => {}
-                _ => break,
+            // Without the projection: the Jacobian of the smooth residual.
+            let eval = |vt: &[f64], out: &mut [f64]| local.eval_raw(ocp, vt, out);
+            if newton_direction(&mut gmres, &params, &v, &r, &mut b, &mut dv, &mut vt, eval)
+                .is_none()
+            {
+                break;
             }
             let mut accepted = false;
             let mut alpha = 1.0;
@@ -1357,5 +1312,40 @@ impl Local<'_> {
                 r[l * m + i] = fl[k];
             }
         }
+    }
+}
+
+/// Solves `J dv = -r` by GMRES from `dv = 0`, `J` applied as forward differences of `eval` at
+/// `v` (residual `r`) along the GMRES basis, step `sqrt(eps) max(1, |v|_inf)`. `b` and `vt` are
+/// scratch of `v`'s length. `None` when GMRES fails or meets a non-finite value.
+#[allow(clippy::too_many_arguments)]
+fn newton_direction(
+    gmres: &mut Gmres,
+    params: &GmresParams,
+    v: &[f64],
+    r: &[f64],
+    b: &mut [f64],
+    dv: &mut [f64],
+    vt: &mut [f64],
+    mut eval: impl FnMut(&[f64], &mut [f64]),
+) -> Option<GmresInfo> {
+    for (bi, ri) in b.iter_mut().zip(r) {
+        *bi = -ri;
+    }
+    dv.fill(0.0);
+    let scale = v.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+    let h = f64::EPSILON.sqrt() * scale;
+    let mut op = |dir: &[f64], out: &mut [f64]| {
+        for ((p, vi), di) in vt.iter_mut().zip(v).zip(dir) {
+            *p = vi + h * di;
+        }
+        eval(vt, out);
+        for (o, ri) in out.iter_mut().zip(r) {
+            *o = (*o - ri) / h;
+        }
+    };
+    match gmres.solve(&mut op, b, dv, params) {
+        Ok(g) if g.status != GmresStatus::NonFinite => Some(g),
+        _ => None,
     }
 }
