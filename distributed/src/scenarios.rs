@@ -1,6 +1,6 @@
 //! The multi-agent problems the distributed runs are compared on, as [`Problem`]s.
 
-use denmpc::{Component, Settings};
+use denmpc::Component;
 use denmpc_problems::models::Rhmy;
 use denmpc_problems::terms::{
     CollisionAvoidancePair, FormationDistance, InputLimitsAuxiliary, InputLimitsBarrier,
@@ -25,37 +25,12 @@ fn limits_auxiliary() -> Box<dyn denmpc::Component> {
     Box::new(InputLimitsAuxiliary)
 }
 
+/// The settings of formation-modular (T = 1 s, N = 10, dt = 0.1 s, kmax 30, as the `denmpc`
+/// scenario).
+pub use denmpc_problems::scenarios::formation_modular_settings;
 /// The solver settings of runtime-formation and the scaling swarm (those of the `scaling`
 /// benchmark: T = 3 s, N = 10, dt = 10 ms, kmax 6).
-pub fn formation_settings() -> Settings {
-    Settings {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-        ..Settings::default()
-    }
-}
-
-/// The settings of formation-modular (thesis (7.27)-(7.28): T = 1 s, N = 10, dt = 0.1 s,
-/// kmax 30, as the `denmpc` scenario).
-pub fn formation_modular_settings() -> Settings {
-    Settings {
-        zeta: 1.0,
-        alpha: 1.0,
-        dt: 0.1,
-        horizon: 1.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 1e-8,
-        kmax: 30,
-        ..Settings::default()
-    }
-}
+pub use denmpc_problems::scenarios::runtime_formation_settings as formation_settings;
 
 /// formation-modular (thesis §7.5.1) as the `denmpc` scenario sets it up: agents `a` and `b`,
 /// RHMY parameter set (7.20) with Q_a = diag(1,1,2,1,0,0), Q_b = diag(0,0,2,1,0,0), R = 10 I,

@@ -71,19 +71,9 @@ fn agree_at_random_points(fixed: &mut impl Ocp, modular: &mut impl Ocp) {
     }
 }
 
-/// Thesis §7.5.1 settings: zeta 1, alpha 1, dt 0.1, T 1, N 10, h 1e-3, rtol 1e-8, kmax 30.
+/// formation-modular's settings (zeta 1, alpha 1, dt 0.1, T 1, N 10, h 1e-3, rtol 1e-8, kmax 30).
 fn settings() -> Settings {
-    Settings {
-        zeta: 1.0,
-        alpha: 1.0,
-        dt: 0.1,
-        horizon: 1.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 1e-8,
-        kmax: 30,
-        ..Settings::default()
-    }
+    denmpc_problems::scenarios::formation_modular_settings()
 }
 
 /// Closed loop with the prediction model as plant (explicit Euler at the controller rate).

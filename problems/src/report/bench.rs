@@ -34,8 +34,9 @@ use super::stats::{Timing, loglog_slope, median};
 use super::summary::{RunStats, human_us, trim_float};
 use crate::fixed::{CooperativeFixed, FormationFixed};
 use crate::models::Rhmy;
-use crate::scenarios::common::{Options, Tuning, add_agent, add_constraint, add_coupling, plant};
+use crate::scenarios::common::{Options, add_agent, add_constraint, add_coupling, plant};
 use crate::scenarios::{Scenario, ScenarioError};
+use crate::scenarios::{formation_modular_settings, runtime_formation_settings};
 use crate::terms::{CollisionAvoidancePair, InputLimitsAuxiliary, InputLimitsBarrier};
 
 /// The benchmark targets that are not scenarios: `(name, what it measures)`.
@@ -295,21 +296,6 @@ pub fn scenario(scenario: &Scenario, repeat: usize) -> Result<BenchReport, Scena
 
 // ---- formation: fixed vs modular --------------------------------------------------------------
 
-/// Thesis §7.5.1 settings: zeta 1, alpha 1, dt 0.1, T 1, N 10, h 1e-3, rtol 1e-8, kmax 30.
-fn formation_settings() -> Settings {
-    Settings {
-        zeta: 1.0,
-        alpha: 1.0,
-        dt: 0.1,
-        horizon: 1.0,
-        stages: 10,
-        fd_step: 1e-3,
-        rtol: 1e-8,
-        kmax: 30,
-        ..Settings::default()
-    }
-}
-
 /// The §7.5.1 problem: 2 × RHMY (7.20), Q1 = diag(1,1,2,1,0,0), Q2 = diag(0,0,2,1,0,0),
 /// R = 10 I, auxiliary-variable input limits with reward r = 1e-4, formation coupling q_d 10,
 /// d_des 1 (the defaults of [`crate::terms::FormationDistance`]).
@@ -560,7 +546,7 @@ pub fn fixed_vs_modular(repeat: usize) -> Result<BenchReport, String> {
     x0[FormationFixed::X_B + 1] = 1.0; // agent b starts at y = 1
     let case = Comparison {
         name: "formation-fixed-vs-modular",
-        settings: formation_settings(),
+        settings: formation_modular_settings(),
         x0,
         duration: FORMATION_DURATION,
         step: Some(Step {
@@ -627,21 +613,6 @@ pub fn cooperative_fixed_vs_modular(repeat: usize) -> Result<BenchReport, String
 
 // ---- scaling -------------------------------------------------------------------------------
 
-/// The runtime-formation settings: N 10, T 3, h 1e-3, zeta 10, dt 0.01, kmax 6, alpha 2,
-/// rtol 0.1.
-pub(super) fn formation_tuning() -> Tuning {
-    Tuning {
-        zeta: 10.0,
-        alpha: 2.0,
-        dt: 0.01,
-        horizon: 3.0,
-        stages: 10,
-        h: 1e-3,
-        rtol: 0.1,
-        kmax: 6,
-    }
-}
-
 /// Runtime-formation weights: Q = diag(2,2,8,3,10.5,10.5), R = diag(5.5,5.5,3,3.1), target
 /// (0, 0, 2).
 const SWARM_Q: [f64; 6] = [2.0, 2.0, 8.0, 3.0, 10.5, 10.5];
@@ -701,7 +672,7 @@ fn full_updates(cl: &ClosedLoop, kmax: usize) -> (f64, usize) {
 
 /// The solver settings of the scaling benchmark (runtime-formation's).
 pub fn scaling_settings() -> Settings {
-    formation_tuning().settings(&Options::default())
+    runtime_formation_settings()
 }
 
 /// The agent counts of the scaling benchmark.
@@ -713,7 +684,7 @@ pub const SCALING_SIZES: [usize; 6] = [1, 2, 4, 8, 16, 32];
 /// iterations up to 16 agents), and with rtol 0, so that every update runs all kmax
 /// iterations and the sizes are compared at equal work per coupling (runs of at most 2 s).
 pub fn scaling(sizes: &[usize], repeat: usize, duration: f64) -> Result<BenchReport, String> {
-    let base = formation_tuning().settings(&Options::default());
+    let base = runtime_formation_settings();
     let full = Settings { rtol: 0.0, ..base };
     let mut report = BenchReport::default();
     for (suffix, settings, duration) in [("", base, duration), (",rtol=0", full, duration.min(2.0))]
@@ -1035,7 +1006,7 @@ const REFINE: usize = 5;
 /// of the cold restart.
 pub fn event_cost(repeat: usize) -> Result<BenchReport, String> {
     let repeat = repeat.max(1);
-    let base = formation_tuning().settings(&Options::default());
+    let base = runtime_formation_settings();
     let refined = Settings {
         event_refine_iterations: REFINE,
         ..base

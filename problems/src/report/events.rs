@@ -27,12 +27,12 @@ use denmpc_report::constraints;
 use denmpc_report::cost::closed_loop_cost;
 
 use super::bench::{
-    BenchReport, BenchRow, PAIR_STARTS, THIRD_START, Value, event_loop, formation_tuning, progress,
-    rhmy_overrides, round3, swarm, swarm_of,
+    BenchReport, BenchRow, PAIR_STARTS, THIRD_START, Value, event_loop, progress, rhmy_overrides,
+    round3, swarm, swarm_of,
 };
 use super::stats::Timing;
 use crate::models::Rhmy;
-use crate::scenarios::common::{Options, distance, params};
+use crate::scenarios::common::{distance, params};
 use crate::terms::{CollisionAvoidancePair, FormationDistance, InputLimitsBarrier};
 
 /// The window after the event over which the closed loop is measured (s).
@@ -513,7 +513,7 @@ pub fn run_one(problem: &Problem, kind: EventKind, settings: Settings) -> Result
 /// phase time is their median; the closed loops are identical), one for the swarm (its runs
 /// take seconds each). `only` restricts to one problem label.
 pub fn event_strategies(repeat: usize, only: Option<&str>) -> Result<BenchReport, String> {
-    let base = formation_tuning().settings(&Options::default());
+    let base = crate::scenarios::runtime_formation_settings();
     let mut report = BenchReport::default();
     for problem in PROBLEMS
         .iter()

@@ -14,7 +14,7 @@ use denmpc::closed_loop::{LoopEvent, Record};
 use denmpc::compose::{AddOptions, Composition};
 use denmpc::event::Event;
 use denmpc::sim::Plant;
-use denmpc::{Ocp, Solver};
+use denmpc::{Ocp, Settings, Solver};
 
 use super::common::{
     Options, Tuning, add_constraint, argmin, check_input_limits, closed_loop, derived_plot,
@@ -60,6 +60,11 @@ const MODULAR_TUNING: Tuning = Tuning {
     rtol: 1e-8,
     kmax: 30,
 };
+/// formation-modular's solver settings (multiple shooting): zeta 1, alpha 1, dt 0.1 s, T 1 s,
+/// N 10, h 1e-3, GMRES rtol 1e-8 and at most 30 iterations.
+pub fn formation_modular_settings() -> Settings {
+    MODULAR_TUNING.settings(&Options::default())
+}
 /// The thesis does not say; the second agent, which tracks no xy position, follows slowly
 /// (R = 10 I): 40 s after the step.
 const MODULAR_DURATION: f64 = 50.0;
@@ -269,6 +274,11 @@ const RUNTIME_TUNING: Tuning = Tuning {
     rtol: 0.1,
     kmax: 6,
 };
+/// runtime-formation's solver settings (multiple shooting), also those of the scaling swarm:
+/// zeta 10, alpha 2, dt 10 ms, T 3 s, N 10, h 1e-3, GMRES rtol 0.1 and at most 6 iterations.
+pub fn runtime_formation_settings() -> Settings {
+    RUNTIME_TUNING.settings(&Options::default())
+}
 /// UAV 3 and its couplings join at t1 and leave at t2 (§7.5.3).
 const T_ADD: f64 = 8.0;
 const T_REMOVE: f64 = 44.0;

@@ -19,6 +19,7 @@ mod pose;
 mod sensor;
 
 pub use common::{Options, Series};
+pub use formation::{formation_modular_settings, runtime_formation_settings};
 
 /// One thesis scenario.
 pub struct Scenario {

@@ -311,17 +311,7 @@ fn formation(title: &'static str, names: &[String]) -> Result<RobotScenario, Sce
     Ok(RobotScenario {
         id: "formation",
         title,
-        settings: Settings {
-            zeta: 10.0,
-            alpha: 2.0,
-            dt: 0.01,
-            horizon: 3.0,
-            stages: 10,
-            fd_step: 1e-3,
-            rtol: 0.1,
-            kmax: 6,
-            ..Settings::default()
-        },
+        settings: denmpc_problems::scenarios::runtime_formation_settings(),
         agents,
         couplings: vec![template(
             "collision_avoidance",
