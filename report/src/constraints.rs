@@ -142,14 +142,6 @@ impl BlockValues {
     }
 }
 
-/// How the record names agent `h`: its given name, else its handle (as the record does).
-pub(crate) fn label(c: &Composition, h: Handle) -> String {
-    match c.name(h) {
-        Ok(Some(n)) => n.to_owned(),
-        _ => h.to_string(),
-    }
-}
-
 /// The agents bound to the sides of component `h` (an agent's own side is itself).
 pub(crate) fn side_agents(c: &Composition, h: Handle) -> Vec<Handle> {
     match (c.kind(h), c.attached(h)) {
@@ -157,16 +149,6 @@ pub(crate) fn side_agents(c: &Composition, h: Handle) -> Vec<Handle> {
         (_, Ok(a)) => a.into_iter().flatten().collect(),
         _ => Vec::new(),
     }
-}
-
-/// A component's parameter vector at every step: tracked parameters per step, the current
-/// values for the rest.
-pub(crate) fn params_over_time(cl: &ClosedLoop, h: Handle) -> Vec<Vec<f64>> {
-    let c = cl.composition();
-    let (Ok(info), Ok(now)) = (c.info(h), c.params(h)) else {
-        return Vec::new();
-    };
-    tracked_params(cl.record(), info, now, &label(c, h))
 }
 
 /// The parameter vector of a component labelled `prefix` in the record at every step:
@@ -214,6 +196,48 @@ pub(crate) fn side_series(
     ]
 }
 
+/// Walks the recorded steps at which `v` existed: `visit(k, Some(point))` with its recorded
+/// inputs and its parameters at step `k`, `visit(k, None)` where one of its inputs is missing
+/// or not finite. Nothing when its sides do not match its agents.
+pub(crate) fn walk_points(
+    r: &Record,
+    v: &View<'_>,
+    mut visit: impl FnMut(usize, Option<&Point<'_>>),
+) {
+    if v.sides.len() != v.info.sides.len() {
+        return;
+    }
+    let inputs: Vec<[Vec<Vec<f64>>; 2]> = v
+        .info
+        .sides
+        .iter()
+        .zip(&v.sides)
+        .map(|(s, &a)| side_series(r, &agent_label(r, a), s.states, s.controls))
+        .collect();
+    let params = v.params_over_time(r);
+    let existed = existed(r, v.handle);
+    let mut buf: Vec<[Vec<f64>; 2]> = vec![[Vec::new(), Vec::new()]; 2];
+    for k in (0..r.len()).filter(|&k| existed[k]) {
+        for (s, side) in inputs.iter().enumerate() {
+            for v in 0..2 {
+                buf[s][v].clear();
+                buf[s][v].extend(side[v].iter().map(|series| series[k]));
+            }
+        }
+        if buf.iter().flatten().flatten().any(|v| !v.is_finite()) {
+            visit(k, None);
+            continue;
+        }
+        let at = Point {
+            t: r.time()[k],
+            x: [&buf[0][0], &buf[1][0]],
+            u: [&buf[0][1], &buf[1][1]],
+            p: &params[k],
+        };
+        visit(k, Some(&at));
+    }
+}
+
 /// Every constraint block of every component of `cl` (live, then removed by events),
 /// evaluated at every recorded step it existed (NaN at the others).
 pub fn values(cl: &ClosedLoop) -> Vec<BlockValues> {
@@ -221,55 +245,26 @@ pub fn values(cl: &ClosedLoop) -> Vec<BlockValues> {
     let mut out = Vec::new();
     for v in views(cl) {
         let (info, component) = (v.info, v.component);
-        if info.n_in == 0 && info.n_eq == 0 {
+        if info.n_in == 0 && info.n_eq == 0 || v.sides.len() != info.sides.len() {
             continue;
         }
-        if v.sides.len() != info.sides.len() {
-            continue;
-        }
-        let inputs: Vec<[Vec<Vec<f64>>; 2]> = info
-            .sides
-            .iter()
-            .zip(&v.sides)
-            .map(|(s, &a)| side_series(r, &agent_label(r, a), s.states, s.controls))
-            .collect();
         let name = view_label(r, &v);
-        let params = v.params_over_time(r);
-        let existed = existed(r, v.handle);
         let mut ceq_rows = vec![vec![f64::NAN; r.len()]; info.n_eq];
         let mut cin_rows = vec![vec![f64::NAN; r.len()]; info.n_in];
         let mut ceq = vec![0.0; info.n_eq];
         let mut cin = vec![0.0; info.n_in];
-        let mut buf: Vec<[Vec<f64>; 2]> = vec![[Vec::new(), Vec::new()]; 2];
-        for k in 0..r.len() {
-            if !existed[k] {
-                continue;
-            }
-            for (s, side) in inputs.iter().enumerate() {
-                for v in 0..2 {
-                    buf[s][v].clear();
-                    buf[s][v].extend(side[v].iter().map(|series| series[k]));
-                }
-            }
-            if buf.iter().flatten().flatten().any(|v| !v.is_finite()) {
-                continue;
-            }
-            let at = Point {
-                t: r.time()[k],
-                x: [&buf[0][0], &buf[1][0]],
-                u: [&buf[0][1], &buf[1][1]],
-                p: &params[k],
-            };
+        walk_points(r, &v, |k, at| {
+            let Some(at) = at else { return };
             ceq.fill(f64::NAN);
             cin.fill(f64::NAN);
-            component.residuals(&at, &mut ceq, &mut cin);
+            component.residuals(at, &mut ceq, &mut cin);
             for (row, &v) in ceq_rows.iter_mut().zip(&ceq) {
                 row[k] = v;
             }
             for (row, &v) in cin_rows.iter_mut().zip(&cin) {
                 row[k] = v;
             }
-        }
+        });
         for b in info.inequalities {
             out.push(BlockValues {
                 component: name.clone(),

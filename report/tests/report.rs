@@ -610,3 +610,56 @@ fn constraint_values_of_removed_components_are_kept_while_they_existed() {
         "{text}"
     );
 }
+
+/// puck to (2, 0) and puck2 to (1, 0), both from the origin; puck2 removed at `remove_at`
+/// (if any); 2 s.
+fn two_pucks(remove_at: Option<f64>) -> ClosedLoop {
+    let mut c = Composition::new();
+    let mut add = |name: &str, x: f64| {
+        let h = c
+            .add_agent(Box::new(Puck), AddOptions::named(name))
+            .unwrap();
+        c.set_param(h, "x_des", &[x, 0.0, 0.0, 0.0]).unwrap();
+        h
+    };
+    let (puck, puck2) = (add("puck", 2.0), add("puck2", 1.0));
+    let mut cl = ClosedLoop::new(c, settings()).unwrap();
+    for h in [puck, puck2] {
+        cl.add_plant(h, Plant::new(Box::new(Puck), &[0.0; 4]).unwrap())
+            .unwrap();
+    }
+    if let Some(t) = remove_at {
+        let remove = Event::Remove {
+            target: "puck2".into(),
+        };
+        cl.schedule(t, remove).unwrap();
+    }
+    cl.run(2.0).unwrap();
+    assert!(cl.event_log().iter().all(|e| e.result.is_ok()));
+    cl
+}
+
+#[test]
+fn the_closed_loop_cost_counts_removed_agents_while_they_existed() {
+    let (kept, removed) = (two_pucks(None), two_pucks(Some(1.0)));
+    let k_remove = removed.record().segments()[1].first_step;
+    let (all, partial) = (
+        denmpc_report::cost::stage_costs(&kept),
+        denmpc_report::cost::stage_costs(&removed),
+    );
+    assert_eq!(all.len(), partial.len());
+    // Up to the removal both runs are the same closed loop, so are their costs (puck2's
+    // included); after it, puck2's share is gone.
+    assert_eq!(all[..k_remove], partial[..k_remove]);
+    assert!(partial.iter().all(|c| c.is_finite()), "{partial:?}");
+    let after = |c: &[f64]| c[k_remove..].iter().sum::<f64>();
+    assert!(
+        after(&partial) < after(&all),
+        "{} !< {}",
+        after(&partial),
+        after(&all)
+    );
+    let cost = denmpc_report::cost::closed_loop_cost;
+    assert_eq!(cost(&kept, 0, k_remove), cost(&removed, 0, k_remove));
+    assert!(cost(&removed, 0, k_remove) > 0.0);
+}
