@@ -8,7 +8,9 @@
 //! Arguments `key=value`: `method` (aux | barrier | none), `f_max`, `reward`, `nu_min`,
 //! `weight` (barrier), `delta`, `n` (stages), `horizon`, `alpha`, `dt`, `zeta`, `kmax`, `h`,
 //! `rtol`, `plant` (euler | rk4), `substeps`, `duration`, `shooting` (multiple | single),
-//! `csv` (path: writes the record), `reference` (1: the reference closed loop, solved to
+//! `csv` (path: writes the record), `reward_end` (with `method=aux`: the reward decays from
+//! `reward` to `reward_end` with time constant `reward_tau`, the horizon unless given,
+//! [`RewardSchedule`]), `reference` (1: the reference closed loop, solved to
 //! `||F|| <= ref_tol` at every step by Newton-GMRES, see below). Prints one line of
 //! `key=value` results; `bound_violation` is the force's largest excess over `f_max` over the
 //! run (0 if it held).
@@ -25,7 +27,8 @@ use std::f64::consts::PI;
 
 use denmpc::Ocp;
 use denmpc::closed_loop::{ClosedLoop, StepStatus};
-use denmpc::compose::{AddOptions, Composition};
+use denmpc::compose::{AddOptions, Composition, ParamIndex};
+use denmpc::inequality::RewardSchedule;
 use denmpc::sim::{Integrator, Plant};
 use denmpc::solver::{Settings, Shooting, Solver, Status};
 use denmpc_problems::models::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
@@ -44,6 +47,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let f_max = num("f_max", 80.0);
     let method = text("method", "aux");
     let mut c = Composition::new();
+    // The reward schedule (`reward_end` given): from `reward` to `reward_end`.
+    let mut schedule: Option<(RewardSchedule, ParamIndex)> = None;
     let list = |k: &str, d: &[f64]| -> Vec<f64> {
         args.get(k).map_or(d.to_vec(), |v| {
             v.split(',').map(|e| e.parse().expect(k)).collect()
@@ -75,11 +80,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if let Some(r) = args.get("nu_min") {
                 p[ForceLimitAuxiliary::P_FORCE_LIMIT_NU_MIN.start] = r.parse()?;
             }
-            c.add_constraint(
+            let bound = c.add_constraint(
                 Box::new(ForceLimitAuxiliary),
                 agent,
-                AddOptions::default().with_params(p),
+                AddOptions::default().with_params(p.clone()),
             )?;
+            if let Some(end) = args.get("reward_end") {
+                let start = p[ForceLimitAuxiliary::P_FORCE_LIMIT_REWARD.start];
+                let tau = num("reward_tau", num("horizon", 0.8));
+                let s = RewardSchedule {
+                    start,
+                    end: end.parse()?,
+                    time_constant: tau,
+                    t0: 0.0,
+                };
+                s.validate()?;
+                schedule = Some((s, c.param_index(bound, "force_limit.reward")?));
+            }
         }
         "barrier" => {
             let mut p = ForceLimitBarrier::DEFAULT_PARAMS.to_vec();
@@ -129,9 +146,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .with_substeps(num("substeps", 1.0) as usize)?;
     let duration = num("duration", 5.0);
     if text("reference", "0") == "1" {
-        return reference(c, settings, plant, &x0, duration, &q, rw, &args);
+        return reference(c, settings, plant, &x0, duration, &q, rw, schedule, &args);
     }
     let mut cl = ClosedLoop::new(c, settings)?;
+    if let Some((s, index)) = schedule {
+        cl.set_hook(move |ctx| {
+            // Valid by construction (validated schedule, resolved index).
+            let _ = s.apply(ctx, index);
+        });
+    }
     cl.add_plant(agent, plant)?;
     let every = num("every", 0.0) as usize;
     let summary = if every > 0 {
@@ -262,6 +285,7 @@ fn reference(
     duration: f64,
     q: &[f64],
     rw: f64,
+    schedule: Option<(RewardSchedule, ParamIndex)>,
     args: &HashMap<String, String>,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let num = |k: &str, d: f64| -> f64 { args.get(k).map_or(d, |v| v.parse().expect(k)) };
@@ -284,6 +308,9 @@ fn reference(
     for k in 0..steps {
         let t = k as f64 * dt;
         let x = plant.state().to_vec();
+        if let Some((s, index)) = schedule {
+            c.set_param_at(index, &[s.at(t)])?;
+        }
         let (info, f) = solver
             .solve_at(&mut c, t, &x, iterations, kmax, 1e-12, tol)
             .ok_or("reference solve failed")?;

@@ -167,6 +167,83 @@ impl Auxiliary {
     }
 }
 
+/// A reward that decays over a closed loop from a large start value, at which the
+/// continuation follows a pressed bound easily but the slack's margin keeps the solution off
+/// the bound, towards a small end value, at which the bound is reached:
+///
+/// ```text
+/// r(t) = end + (start - end) exp(-(t - t_0) / time_constant)
+/// ```
+///
+/// Like an interior point method's barrier parameter, but along the closed loop: each update
+/// sees the reward as a constant parameter, set before it (by a step hook through
+/// `StepContext::set_param`, see [`RewardSchedule::apply`]). The solver's time derivative does
+/// not include the reward's rate: the slack row `2 nu lambda_in - r` then lags by
+/// `-dr/dt / zeta`, a fraction `1 / (zeta time_constant)` of the decaying part of the reward
+/// (below 1 % whenever `time_constant > 100 / zeta`), which the row's own decay at the rate
+/// `zeta` removes once the reward has settled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RewardSchedule {
+    /// The reward at `t_0`.
+    pub start: f64,
+    /// The reward the schedule tends to.
+    pub end: f64,
+    /// Time constant of the decay.
+    pub time_constant: f64,
+    /// Start time `t_0` (the reward is `start` before it).
+    pub t0: f64,
+}
+
+impl RewardSchedule {
+    /// The schedule from `start` to `end` with the documented rule for the time constant: the
+    /// horizon length `horizon` (the time over which the solution's first part is replaced).
+    pub fn over_horizon(start: f64, end: f64, horizon: f64) -> Self {
+        Self {
+            start,
+            end,
+            time_constant: horizon,
+            t0: 0.0,
+        }
+    }
+
+    /// Checks the values: rewards finite and `> 0`, `start >= end`, time constant finite and
+    /// `> 0`, `t0` finite; the message names the offending value.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        for r in [self.start, self.end] {
+            if !(r.is_finite() && r > 0.0) {
+                return Err("reward schedule: start and end rewards must be finite and > 0");
+            }
+        }
+        if self.start < self.end {
+            return Err("reward schedule: start reward must be at least the end reward");
+        }
+        if !(self.time_constant.is_finite() && self.time_constant > 0.0) {
+            return Err("reward schedule: time constant must be finite and > 0");
+        }
+        if !self.t0.is_finite() {
+            return Err("reward schedule: start time t0 must be finite");
+        }
+        Ok(())
+    }
+
+    /// The reward at time `t` (`start` before `t0`).
+    pub fn at(&self, t: f64) -> f64 {
+        let elapsed = (t - self.t0).max(0.0);
+        self.end + (self.start - self.end) * (-elapsed / self.time_constant).exp()
+    }
+
+    /// Sets the reward parameter `reward` (resolved once with `ClosedLoop::param_index`) to
+    /// its value at the step's time; call it from the closed loop's step hook. Allocation-free.
+    pub fn apply(
+        &self,
+        ctx: &mut crate::closed_loop::StepContext<'_>,
+        reward: crate::compose::ParamIndex,
+    ) -> Result<(), crate::compose::ComposeError> {
+        let r = self.at(ctx.t);
+        ctx.set_param(reward, &[r])
+    }
+}
+
 fn pair(aux: &[f64]) -> [f64; 2] {
     match aux {
         [nu, lambda] => [*nu, *lambda],

@@ -1,0 +1,149 @@
+//! A double integrator driven from rest at `p = 3` to rest at the origin with `|a| <= 1` by
+//! auxiliary variables: the optimum brakes and accelerates at the bound for most of the first
+//! seconds (unconstrained it asks for about 5). The second problem of BENCHMARKS.md, "Bounds
+//! without tuning".
+//!
+//! ```text
+//! cargo run --release -p denmpc-problems --example bounded_double_integrator -- reward=1 reward_end=1e-3
+//! ```
+//!
+//! Arguments `key=value`: `reward` (the DSL's default 1e-3 unless given), `reward_end` (the
+//! reward decays from `reward` to it, [`RewardSchedule`], time constant `reward_tau`, the
+//! horizon unless given), `a_max` (1), `horizon` (1), `n` (20), `dt` (0.01), `zeta` (1 / dt),
+//! `kmax` (5), `duration` (8), `reference` (1: `Solver::solve_at` to `||F|| <= 1e-8` before
+//! every update, as in the swing-up example). Prints one line of `key=value` results.
+
+use std::collections::HashMap;
+
+use denmpc::Ocp;
+use denmpc::closed_loop::ClosedLoop;
+use denmpc::compose::{AddOptions, Composition};
+use denmpc::inequality::RewardSchedule;
+use denmpc::sim::Plant;
+use denmpc::solver::{Settings, Solver};
+
+denmpc_macros::agent! {
+    /// Position and speed, driven by the acceleration `a`.
+    pub struct DoubleIntegrator {
+        state p, v;
+        control a;
+        stage_cost = 10 * sq(p) + 1 * sq(v) + 0.1 * sq(a);
+        final_cost = 10 * sq(p) + 1 * sq(v);
+        dynamics { p = v, v = a }
+    }
+}
+
+denmpc_macros::constraint! {
+    /// |a| <= a_max by auxiliary variables, the DSL's default reward and nu_min.
+    pub struct AccelerationBound {
+        control a;
+        param a_max = 1;
+        inequality bound: sq(a) <= sq(a_max), auxiliary();
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: HashMap<String, String> = std::env::args()
+        .skip(1)
+        .filter_map(|a| {
+            a.split_once('=')
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+        })
+        .collect();
+    let num = |k: &str, d: f64| -> f64 { args.get(k).map_or(d, |v| v.parse().expect(k)) };
+    let a_max = num("a_max", 1.0);
+    let mut c = Composition::new();
+    let agent = c.add_agent(Box::new(DoubleIntegrator), AddOptions::named("di"))?;
+    let mut p = AccelerationBound::DEFAULT_PARAMS.to_vec();
+    p[AccelerationBound::P_A_MAX.start] = a_max;
+    let start = num("reward", p[AccelerationBound::P_BOUND_REWARD.start]);
+    p[AccelerationBound::P_BOUND_REWARD.start] = start;
+    let bound = c.add_constraint(
+        Box::new(AccelerationBound),
+        agent,
+        AddOptions::default().with_params(p),
+    )?;
+    let dt = num("dt", 0.01);
+    let settings = Settings {
+        zeta: num("zeta", 1.0 / dt),
+        horizon: num("horizon", 1.0),
+        stages: num("n", 20.0) as usize,
+        kmax: num("kmax", 5.0) as usize,
+        dt,
+        ..Settings::default()
+    };
+    let schedule = match args.get("reward_end") {
+        Some(end) => {
+            let s = RewardSchedule {
+                start,
+                end: end.parse()?,
+                time_constant: num("reward_tau", settings.horizon),
+                t0: 0.0,
+            };
+            s.validate()?;
+            Some((s, c.param_index(bound, "bound.reward")?))
+        }
+        None => None,
+    };
+    let x0 = [3.0, 0.0];
+    let duration = num("duration", 8.0);
+    let steps = (duration / dt).ceil() as usize;
+    let mut plant = Plant::new(Box::new(DoubleIntegrator), &x0)?;
+    let (mut xs, mut us) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
+    let mut line = String::new();
+    if num("reference", 0.0) == 1.0 {
+        let mut solver = Solver::new(c.dims(), settings)?;
+        solver.initialize(&mut c, 0.0, &x0)?;
+        let (mut misses, mut worst) = (0usize, 0.0f64);
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let x = plant.state().to_vec();
+            if let Some((s, index)) = schedule {
+                c.set_param_at(index, &[s.at(t)])?;
+            }
+            let (_, f) = solver
+                .solve_at(&mut c, t, &x, 20, 4 * settings.stages, 1e-12, 1e-8)
+                .ok_or("reference solve failed")?;
+            worst = worst.max(f);
+            misses += usize::from(f > 1e-8);
+            solver.update(&mut c, t, &x)?;
+            let u = solver.control().to_vec();
+            plant.step(t, &u, dt)?;
+            xs.push(x);
+            us.push(u);
+        }
+        line += &format!("reference=1 steps_above_tol={misses} max_f_norm_solved={worst:.3e} ");
+    } else {
+        let mut cl = ClosedLoop::new(c, settings)?;
+        cl.add_plant(agent, plant)?;
+        if let Some((s, index)) = schedule {
+            cl.set_hook(move |ctx| {
+                // Valid by construction (validated schedule, resolved index).
+                let _ = s.apply(ctx, index);
+            });
+        }
+        let summary = cl.run(duration)?;
+        let r = cl.record();
+        for k in 0..r.len() {
+            xs.extend(r.x_at(k).map(<[f64]>::to_vec));
+            us.extend(r.u_at(k).map(<[f64]>::to_vec));
+        }
+        line += &format!(
+            "recoveries={} max_f_norm={:.3e} final_f_norm={:.3e} ",
+            summary.recoveries, summary.max_f_norm, summary.final_f_norm
+        );
+    }
+    let (mut cost, mut peak) = (0.0, 0.0f64);
+    for (x, u) in xs.iter().zip(&us) {
+        cost += dt * (10.0 * x[0] * x[0] + x[1] * x[1] + 0.1 * u[0] * u[0]);
+        peak = peak.max(u[0].abs());
+    }
+    let last = xs.last().map_or([f64::NAN; 2], |x| [x[0], x[1]]);
+    println!(
+        "{line}max_abs_a={peak:.4} bound_violation={:.3e} cost={cost:.4} final_p={:.4} final_v={:.4}",
+        (peak - a_max).max(0.0),
+        last[0],
+        last[1]
+    );
+    Ok(())
+}
