@@ -403,6 +403,70 @@ mod tests {
     }
 
     #[test]
+    fn reward_schedule_decays_from_start_to_end() {
+        let s = RewardSchedule {
+            start: 10.0,
+            end: 1e-3,
+            time_constant: 2.0,
+            t0: 1.0,
+        };
+        assert!(s.validate().is_ok());
+        assert_eq!(s.at(-5.0), 10.0, "start value before t0");
+        assert_eq!(s.at(1.0), 10.0);
+        let one_tau = 1e-3 + (10.0 - 1e-3) * (-1.0f64).exp();
+        assert!((s.at(3.0) - one_tau).abs() < 1e-12);
+        assert!((s.at(1e3) - 1e-3).abs() < 1e-15);
+        let mut last = f64::INFINITY;
+        for k in 0..100 {
+            let r = s.at(k as f64 * 0.1);
+            assert!(r <= last && r >= s.end, "monotone towards the end value");
+            last = r;
+        }
+        assert_eq!(
+            RewardSchedule::over_horizon(3.0, 0.1, 0.8),
+            RewardSchedule {
+                start: 3.0,
+                end: 0.1,
+                time_constant: 0.8,
+                t0: 0.0
+            }
+        );
+    }
+
+    #[test]
+    fn invalid_reward_schedules_are_named() {
+        let ok = RewardSchedule::over_horizon(1.0, 1e-3, 1.0);
+        let bad = [
+            (RewardSchedule { end: 0.0, ..ok }, "end"),
+            (
+                RewardSchedule {
+                    start: f64::NAN,
+                    ..ok
+                },
+                "start",
+            ),
+            (RewardSchedule { start: 1e-4, ..ok }, "at least"),
+            (
+                RewardSchedule {
+                    time_constant: 0.0,
+                    ..ok
+                },
+                "time constant",
+            ),
+            (
+                RewardSchedule {
+                    t0: f64::INFINITY,
+                    ..ok
+                },
+                "t0",
+            ),
+        ];
+        for (s, word) in bad {
+            assert!(s.validate().unwrap_err().contains(word), "{s:?}");
+        }
+    }
+
+    #[test]
     fn invalid_parameters_are_named() {
         assert!(
             Auxiliary {
