@@ -13,8 +13,6 @@
 //! `kmax` (5), `duration` (8), `reference` (1: `Solver::solve_at` to `||F|| <= 1e-8` before
 //! every update, as in the swing-up example). Prints one line of `key=value` results.
 
-use std::collections::HashMap;
-
 use denmpc::Ocp;
 use denmpc::closed_loop::ClosedLoop;
 use denmpc::compose::{AddOptions, Composition};
@@ -22,34 +20,15 @@ use denmpc::inequality::RewardSchedule;
 use denmpc::sim::Plant;
 use denmpc::solver::{Settings, Solver};
 
-denmpc_macros::agent! {
-    /// Position and speed, driven by the acceleration `a`.
-    pub struct DoubleIntegrator {
-        state p, v;
-        control a;
-        stage_cost = 10 * sq(p) + 1 * sq(v) + 0.1 * sq(a);
-        final_cost = 10 * sq(p) + 1 * sq(v);
-        dynamics { p = v, v = a }
-    }
-}
+#[path = "../tests/support/bounded_double_integrator.rs"]
+mod model;
+use model::{AccelerationBound, DoubleIntegrator};
 
-denmpc_macros::constraint! {
-    /// |a| <= a_max by auxiliary variables, the DSL's default reward and nu_min.
-    pub struct AccelerationBound {
-        control a;
-        param a_max = 1;
-        inequality bound: sq(a) <= sq(a_max), auxiliary();
-    }
-}
+#[path = "support/key_value.rs"]
+mod key_value;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: HashMap<String, String> = std::env::args()
-        .skip(1)
-        .filter_map(|a| {
-            a.split_once('=')
-                .map(|(k, v)| (k.to_string(), v.to_string()))
-        })
-        .collect();
+    let args = key_value::args();
     let num = |k: &str, d: f64| -> f64 { args.get(k).map_or(d, |v| v.parse().expect(k)) };
     let a_max = num("a_max", 1.0);
     let mut c = Composition::new();

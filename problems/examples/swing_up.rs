@@ -33,14 +33,11 @@ use denmpc::sim::{Integrator, Plant};
 use denmpc::solver::{Settings, Shooting, Solver, Status};
 use denmpc_problems::models::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
 
+#[path = "support/key_value.rs"]
+mod key_value;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: HashMap<String, String> = std::env::args()
-        .skip(1)
-        .filter_map(|a| {
-            a.split_once('=')
-                .map(|(k, v)| (k.to_string(), v.to_string()))
-        })
-        .collect();
+    let args = key_value::args();
     let num = |k: &str, d: f64| -> f64 { args.get(k).map_or(d, |v| v.parse().expect(k)) };
     let text = |k: &str, d: &str| -> String { args.get(k).cloned().unwrap_or_else(|| d.into()) };
 

@@ -12,25 +12,9 @@ use denmpc::inequality::RewardSchedule;
 use denmpc::sim::Plant;
 use denmpc::solver::Settings;
 
-denmpc_macros::agent! {
-    /// Position and speed from rest at 3 to rest at 0: unconstrained, the optimum asks for an
-    /// acceleration of about 5.
-    pub struct DoubleIntegrator {
-        state p, v;
-        control a;
-        stage_cost = 10 * sq(p) + 1 * sq(v) + 0.1 * sq(a);
-        final_cost = 10 * sq(p) + 1 * sq(v);
-        dynamics { p = v, v = a }
-    }
-}
-
-denmpc_macros::constraint! {
-    /// |a| <= 1 by auxiliary variables with the DSL's default options.
-    pub struct UnitBound {
-        control a;
-        inequality bound: sq(a) <= 1, auxiliary();
-    }
-}
+#[path = "support/bounded_double_integrator.rs"]
+mod model;
+use model::{AccelerationBound, DoubleIntegrator};
 
 const HORIZON: f64 = 1.0;
 const START_REWARD: f64 = 10.0;
@@ -46,10 +30,14 @@ fn run(start: f64, schedule: Option<RewardSchedule>) -> Run {
     let a = c
         .add_agent(Box::new(DoubleIntegrator), AddOptions::named("di"))
         .unwrap();
-    let mut p = UnitBound::DEFAULT_PARAMS.to_vec();
-    p[UnitBound::P_BOUND_REWARD.start] = start;
+    let mut p = AccelerationBound::DEFAULT_PARAMS.to_vec();
+    p[AccelerationBound::P_BOUND_REWARD.start] = start;
     let bound = c
-        .add_constraint(Box::new(UnitBound), a, AddOptions::default().with_params(p))
+        .add_constraint(
+            Box::new(AccelerationBound),
+            a,
+            AddOptions::default().with_params(p),
+        )
         .unwrap();
     let s = Settings {
         zeta: 100.0,
@@ -89,7 +77,7 @@ fn run(start: f64, schedule: Option<RewardSchedule>) -> Run {
 
 #[test]
 fn reward_schedule_reaches_the_bound_without_violating_it() {
-    let default_reward = UnitBound::DEFAULT_PARAMS[UnitBound::P_BOUND_REWARD.start];
+    let default_reward = AccelerationBound::DEFAULT_PARAMS[AccelerationBound::P_BOUND_REWARD.start];
     let schedule = RewardSchedule::over_horizon(START_REWARD, default_reward, HORIZON);
     schedule.validate().unwrap();
     let scheduled = run(START_REWARD, Some(schedule));
