@@ -167,6 +167,83 @@ impl Auxiliary {
     }
 }
 
+/// A reward that decays over a closed loop from a large start value, at which the
+/// continuation follows a pressed bound easily but the slack's margin keeps the solution off
+/// the bound, towards a small end value, at which the bound is reached:
+///
+/// ```text
+/// r(t) = end + (start - end) exp(-(t - t_0) / time_constant)
+/// ```
+///
+/// Like an interior point method's barrier parameter, but along the closed loop: each update
+/// sees the reward as a constant parameter, set before it (by a step hook through
+/// `StepContext::set_param`, see [`RewardSchedule::apply`]). The solver's time derivative does
+/// not include the reward's rate: the slack row `2 nu lambda_in - r` then lags by
+/// `-dr/dt / zeta`, a fraction `1 / (zeta time_constant)` of the decaying part of the reward
+/// (below 1 % whenever `time_constant > 100 / zeta`), which the row's own decay at the rate
+/// `zeta` removes once the reward has settled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RewardSchedule {
+    /// The reward at `t_0`.
+    pub start: f64,
+    /// The reward the schedule tends to.
+    pub end: f64,
+    /// Time constant of the decay.
+    pub time_constant: f64,
+    /// Start time `t_0` (the reward is `start` before it).
+    pub t0: f64,
+}
+
+impl RewardSchedule {
+    /// The schedule from `start` to `end` with the documented rule for the time constant: the
+    /// horizon length `horizon` (the time over which the solution's first part is replaced).
+    pub fn over_horizon(start: f64, end: f64, horizon: f64) -> Self {
+        Self {
+            start,
+            end,
+            time_constant: horizon,
+            t0: 0.0,
+        }
+    }
+
+    /// Checks the values: rewards finite and `> 0`, `start >= end`, time constant finite and
+    /// `> 0`, `t0` finite; the message names the offending value.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        for r in [self.start, self.end] {
+            if !(r.is_finite() && r > 0.0) {
+                return Err("reward schedule: start and end rewards must be finite and > 0");
+            }
+        }
+        if self.start < self.end {
+            return Err("reward schedule: start reward must be at least the end reward");
+        }
+        if !(self.time_constant.is_finite() && self.time_constant > 0.0) {
+            return Err("reward schedule: time constant must be finite and > 0");
+        }
+        if !self.t0.is_finite() {
+            return Err("reward schedule: start time t0 must be finite");
+        }
+        Ok(())
+    }
+
+    /// The reward at time `t` (`start` before `t0`).
+    pub fn at(&self, t: f64) -> f64 {
+        let elapsed = (t - self.t0).max(0.0);
+        self.end + (self.start - self.end) * (-elapsed / self.time_constant).exp()
+    }
+
+    /// Sets the reward parameter `reward` (resolved once with `ClosedLoop::param_index`) to
+    /// its value at the step's time; call it from the closed loop's step hook. Allocation-free.
+    pub fn apply(
+        &self,
+        ctx: &mut crate::closed_loop::StepContext<'_>,
+        reward: crate::compose::ParamIndex,
+    ) -> Result<(), crate::compose::ComposeError> {
+        let r = self.at(ctx.t);
+        ctx.set_param(reward, &[r])
+    }
+}
+
 fn pair(aux: &[f64]) -> [f64; 2] {
     match aux {
         [nu, lambda] => [*nu, *lambda],
@@ -322,6 +399,70 @@ mod tests {
                 assert!(A.row_condense(c, &aux, &z, &mut out).is_finite());
                 assert!(out.iter().all(|a| a.is_finite()), "c={c} z={z:?} {out:?}");
             }
+        }
+    }
+
+    #[test]
+    fn reward_schedule_decays_from_start_to_end() {
+        let s = RewardSchedule {
+            start: 10.0,
+            end: 1e-3,
+            time_constant: 2.0,
+            t0: 1.0,
+        };
+        assert!(s.validate().is_ok());
+        assert_eq!(s.at(-5.0), 10.0, "start value before t0");
+        assert_eq!(s.at(1.0), 10.0);
+        let one_tau = 1e-3 + (10.0 - 1e-3) * (-1.0f64).exp();
+        assert!((s.at(3.0) - one_tau).abs() < 1e-12);
+        assert!((s.at(1e3) - 1e-3).abs() < 1e-15);
+        let mut last = f64::INFINITY;
+        for k in 0..100 {
+            let r = s.at(k as f64 * 0.1);
+            assert!(r <= last && r >= s.end, "monotone towards the end value");
+            last = r;
+        }
+        assert_eq!(
+            RewardSchedule::over_horizon(3.0, 0.1, 0.8),
+            RewardSchedule {
+                start: 3.0,
+                end: 0.1,
+                time_constant: 0.8,
+                t0: 0.0
+            }
+        );
+    }
+
+    #[test]
+    fn invalid_reward_schedules_are_named() {
+        let ok = RewardSchedule::over_horizon(1.0, 1e-3, 1.0);
+        let bad = [
+            (RewardSchedule { end: 0.0, ..ok }, "end"),
+            (
+                RewardSchedule {
+                    start: f64::NAN,
+                    ..ok
+                },
+                "start",
+            ),
+            (RewardSchedule { start: 1e-4, ..ok }, "at least"),
+            (
+                RewardSchedule {
+                    time_constant: 0.0,
+                    ..ok
+                },
+                "time constant",
+            ),
+            (
+                RewardSchedule {
+                    t0: f64::INFINITY,
+                    ..ok
+                },
+                "t0",
+            ),
+        ];
+        for (s, word) in bad {
+            assert!(s.validate().unwrap_err().contains(word), "{s:?}");
         }
     }
 
