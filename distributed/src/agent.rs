@@ -48,6 +48,15 @@ fn position(info: &ComponentInfo, x: &[f64]) -> Option<[f64; 3]> {
     Some([at("x")?, at("y")?, at("z")?])
 }
 
+/// Whether `key` is [`denmpc::local::coupling_key`]`(component, i, j)`, without building it.
+fn is_coupling_key(key: &str, component: &str, i: &str, j: &str) -> bool {
+    key.strip_prefix(component)
+        .and_then(|r| r.strip_prefix('/'))
+        .and_then(|r| r.strip_prefix(i))
+        .and_then(|r| r.strip_prefix('/'))
+        == Some(j)
+}
+
 fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     a.iter()
         .zip(&b)
@@ -66,6 +75,10 @@ pub struct Agent {
     agent_type: &'static str,
     info: &'static ComponentInfo,
     rules: Vec<CouplingRule>,
+    /// Per rule the coupling's type name (its key's first part), looked up once.
+    rule_types: Vec<&'static str>,
+    /// Neighbours no coupling binds are parked ([`LocalProblem::park_neighbour`]).
+    park_uncoupled: bool,
     staleness: Staleness,
     tracked: Vec<Tracked>,
     nb_x: Vec<f64>,
@@ -104,6 +117,8 @@ impl Agent {
             agent_type: info.name,
             info,
             rules: Vec::new(),
+            rule_types: Vec::new(),
+            park_uncoupled: true,
             staleness: Staleness::default(),
             tracked,
             nb_x: Vec::new(),
@@ -159,7 +174,24 @@ impl Agent {
 
     /// The coupling rules applied by [`Agent::join`].
     pub fn set_rules(&mut self, rules: Vec<CouplingRule>) {
+        self.rule_types = rules.iter().map(|r| (r.coupling)().info().name).collect();
         self.rules = rules;
+    }
+
+    /// Whether a neighbour left without couplings by the rules (joined beyond every radius,
+    /// or whose last coupling [`Agent::apply_radius`] removed) is parked: its placeholder
+    /// out of the local problem, its prediction kept (default true). With false every
+    /// neighbour stays in the problem (the comparison in the benchmark).
+    pub fn set_park_uncoupled(&mut self, park: bool) {
+        self.park_uncoupled = park;
+    }
+
+    /// Parks neighbour `name` if that is on and no coupling binds it (an event).
+    fn park_if_uncoupled(&mut self, name: &str) -> Result<(), String> {
+        if self.park_uncoupled && !self.local.is_coupled_with(name) && !self.local.is_parked(name) {
+            self.local.park_neighbour(name).map_err(|e| e.to_string())?;
+        }
+        Ok(())
     }
 
     /// The staleness thresholds of [`Agent::refresh`].
@@ -229,6 +261,7 @@ impl Agent {
                 }
             }
         }
+        self.park_if_uncoupled(name)?;
         let map = before.map_to(&self.local.snapshot());
         let adopt = self
             .solver
@@ -319,9 +352,10 @@ impl Agent {
     }
 
     /// Adds and removes couplings of radius rules whose neighbour crossed the radius
-    /// (measured between the own state `x` and the neighbour's prediction at `t`); an event
-    /// when something changes (then it allocates), otherwise free. Returns the number of
-    /// couplings changed.
+    /// (measured between the own state `x` and the neighbour's prediction at `t`), parks a
+    /// neighbour whose last coupling went and puts it back with its first new one
+    /// ([`Agent::set_park_uncoupled`]); an event when something changes (then it
+    /// allocates), otherwise free (no allocation). Returns the number of couplings changed.
     pub fn apply_radius(&mut self, t: f64, x: &[f64]) -> Result<usize, String> {
         if self.rules.iter().all(|r| r.radius.is_none()) {
             return Ok(0);
@@ -329,9 +363,10 @@ impl Agent {
         let Some(me_pos) = position(self.info, x) else {
             return Ok(0);
         };
-        let mut changes: Vec<(usize, String, String, bool)> = Vec::new();
-        let me_name = self.local.name().to_owned();
-        for n in &self.tracked {
+        // (rule, tracked neighbour, add); allocates only on the first change.
+        let mut changes: Vec<(usize, usize, bool)> = Vec::new();
+        let me_name = self.local.name();
+        for (k, n) in self.tracked.iter().enumerate() {
             let Some(p) = self.local.prediction(&n.name) else {
                 continue;
             };
@@ -342,7 +377,7 @@ impl Agent {
             };
             let d = distance(me_pos, pos);
             let me = Member {
-                name: &me_name,
+                name: me_name,
                 agent_type: self.agent_type,
             };
             let other = Member {
@@ -356,11 +391,18 @@ impl Agent {
                 let Some((i, j)) = rule.sides(me, other) else {
                     continue;
                 };
-                let key =
-                    denmpc::local::coupling_key((rule.coupling)().info().name, i.name, j.name);
-                let exists = self.local.couplings().any(|c| c == key);
+                // Side j's problem leaves such a coupling out (`add_coupling` gives None):
+                // it never exists there, and wanting it is no change.
+                if rule.acting_on_i_only && j.name == me_name {
+                    continue;
+                }
+                let ty = self.rule_types[r];
+                let exists = self
+                    .local
+                    .couplings()
+                    .any(|c| is_coupling_key(c, ty, i.name, j.name));
                 if rule.wanted(d, exists) != exists {
-                    changes.push((r, i.name.to_owned(), j.name.to_owned(), !exists));
+                    changes.push((r, k, !exists));
                 }
             }
         }
@@ -371,14 +413,27 @@ impl Agent {
             .prepare_events(&mut self.local, t, x)
             .map_err(|e| e.to_string())?;
         let before = self.local.snapshot();
-        for (r, i, j, add) in &changes {
-            let rule = &self.rules[*r];
-            if *add {
+        let me_name = self.local.name().to_owned();
+        for &(r, k, add) in &changes {
+            let rule = &self.rules[r];
+            let n = &self.tracked[k];
+            let me = Member {
+                name: &me_name,
+                agent_type: self.agent_type,
+            };
+            let other = Member {
+                name: &n.name,
+                agent_type: n.agent_type,
+            };
+            let Some((i, j)) = rule.sides(me, other) else {
+                continue;
+            };
+            if add {
                 self.local
                     .add_coupling(
                         (rule.coupling)(),
-                        i,
-                        j,
+                        i.name,
+                        j.name,
                         CouplingOptions {
                             key: None,
                             params: Some(rule.params.clone()),
@@ -387,10 +442,16 @@ impl Agent {
                     )
                     .map_err(|e| e.to_string())?;
             } else {
-                let key = denmpc::local::coupling_key((rule.coupling)().info().name, i, j);
+                let key = denmpc::local::coupling_key(self.rule_types[r], i.name, j.name);
                 self.local
                     .remove_coupling(&key)
                     .map_err(|e| e.to_string())?;
+            }
+        }
+        for &(_, k, add) in &changes {
+            if !add {
+                let name = self.tracked[k].name.clone();
+                self.park_if_uncoupled(&name)?;
             }
         }
         let map = before.map_to(&self.local.snapshot());

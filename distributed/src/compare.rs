@@ -27,8 +27,17 @@ pub struct Run {
     pub u: Vec<Vec<f64>>,
     /// Update wall times: central, one per interval; distributed, one per agent and interval.
     pub update: Vec<Duration>,
-    /// Allocations inside the intervals (after the first).
+    /// Allocations inside the intervals (after the first) without an event (a parameter
+    /// change, a coupling added or removed by a radius rule).
     pub allocations: u64,
+    /// Distributed with radius rules: coupling changes by the rules (events) over the run.
+    pub radius_events: usize,
+    /// Distributed: per agent at the end, couplings and neighbours with a placeholder in
+    /// its local problem (not parked).
+    pub structure: Vec<(usize, usize)>,
+    /// Distributed: per interval, the neighbours with a placeholder summed over the agents'
+    /// local problems (after the interval's radius rules).
+    pub placed: Vec<usize>,
 }
 
 fn plants(problem: &Problem) -> Result<Vec<Plant>, String> {
@@ -135,6 +144,9 @@ pub struct Exchange {
     pub rules: Option<Vec<CouplingRule>>,
     /// Parameter changes of the agents' own components.
     pub schedule: Vec<ParamStep>,
+    /// With `rules`: keep every neighbour in the local problems, also those no coupling
+    /// binds (without it they are parked, [`Agent::set_park_uncoupled`]).
+    pub keep_uncoupled: bool,
 }
 
 /// Every agent of `problem` on its own local problem and solver for `duration` seconds.
@@ -162,6 +174,7 @@ pub fn distributed(
         agent.initialize(0.0, &a.x0).map_err(|e| e.to_string())?;
         if let Some(rules) = &exchange.rules {
             agent.set_rules(rules.clone());
+            agent.set_park_uncoupled(!exchange.keep_uncoupled);
         }
         agents.push(agent);
     }
@@ -238,8 +251,9 @@ pub fn distributed(
         for i in 0..n {
             let ti = t;
             if exchange.rules.is_some() {
-                let xi = x[i].clone();
-                agents[i].apply_radius(ti, &xi)?;
+                let changed = agents[i].apply_radius(ti, &x[i])?;
+                run.radius_events += changed;
+                event |= changed > 0;
             }
             let info = agents[i].step(ti, &x[i]).map_err(|e| e.to_string())?;
             run.update.push(info.elapsed);
@@ -256,14 +270,20 @@ pub fn distributed(
                 *r = p.clone();
             }
         }
-        if k > 0 && exchange.rules.is_none() && !event {
+        if k > 0 && !event {
             run.allocations += allocations() - a0;
         }
         run.t.push(t);
         run.x.push(x.concat());
         run.u
             .push(agents.iter().flat_map(|a| a.control().to_vec()).collect());
+        run.placed
+            .push(agents.iter().map(|a| a.local().placed_neighbours()).sum());
     }
+    run.structure = agents
+        .iter()
+        .map(|a| (a.local().couplings().count(), a.local().placed_neighbours()))
+        .collect();
     Ok(run)
 }
 

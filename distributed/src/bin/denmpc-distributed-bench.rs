@@ -1,9 +1,10 @@
 //! `denmpc-distributed-bench`: the figures of distributed DENMPC, measured in one process
 //! (build with `--release`):
 //!
-//! - `scale`: per-agent update time of the distributed swarm (all pairs, and couplings within
-//!   a radius) beside the central update time of the same swarm, n = 4 .. 64; payload bytes
-//!   and messages per second; closed-loop cost and minimum distance of both;
+//! - `scale`: per-agent update time of the distributed swarm (all pairs; couplings within a
+//!   radius with every neighbour in the local problems, and with the uncoupled ones parked)
+//!   beside the central update time of the same swarm, n = 4 .. 64; payload bytes and
+//!   messages per second; closed-loop cost and minimum distance;
 //! - `effects`: runtime-formation distributed with predictions delayed by one interval
 //!   (10 ms) and with one agent's clock 5 ms ahead, against the central run;
 //! - `equivalence`: rounds of the fixed-time exchange to 1e-6 of the central solution.
@@ -39,9 +40,11 @@ fn p99(v: &[std::time::Duration]) -> f64 {
 fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
     let s = settings();
     println!(
-        "| n | couplings | central mean µs | agent mean µs (all pairs) | agent p99 µs | central / agent | agent mean µs (radius {radius} m) | couplings per agent (radius, end) | bytes per message | messages/s received per agent | cost central | cost distributed | min distance central | min distance distributed | allocations |"
+        "| n | couplings | central mean µs | agent mean µs (all pairs) | agent p99 µs (all pairs) | central / agent (all pairs) | agent mean µs (radius {radius} m, every neighbour placed) | agent mean µs (radius {radius} m, uncoupled parked) | agent p99 µs (parked) | central / agent (parked) | couplings per agent (parked, end) | placed neighbours per agent (parked, end) | radius events (parked) | bytes per message | messages/s received per agent | cost central | cost all pairs | cost parked | min distance central | min distance all pairs | min distance parked | allocations (central / all pairs / placed / parked) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for &n in sizes {
         let p = swarm(n);
         let c = central(&p, s, duration)?;
@@ -54,15 +57,20 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
             radius: Some(radius),
             acting_on_i_only: false,
         }];
-        let r = distributed(
-            &p,
-            s,
-            duration,
-            &Exchange {
-                rules: Some(rules),
-                ..Exchange::default()
-            },
-        )?;
+        let radius_run = |keep_uncoupled: bool| {
+            distributed(
+                &p,
+                s,
+                duration,
+                &Exchange {
+                    rules: Some(rules.clone()),
+                    keep_uncoupled,
+                    ..Exchange::default()
+                },
+            )
+        };
+        let placed = radius_run(true)?;
+        let r = radius_run(false)?;
         // One agent's payload: every agent publishes one per interval to n - 1 receivers.
         let lp = p
             .local(&p.agents[0].name, s.stages)
@@ -76,41 +84,33 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
             &lp.new_publication(s.stages),
             &mut bytes,
         );
-        let (cm, am) = (mean_us(&c.update), mean_us(&d.update));
-        let per_agent_radius = {
-            // Couplings in the local problems at the end are not kept by `Run`; estimate
-            // from the final positions.
-            let x = r.x.last().cloned().unwrap_or_default();
-            let mut k = 0usize;
-            for i in 0..n {
-                for j in 0..n {
-                    if i != j {
-                        let dd: f64 = (0..3)
-                            .map(|q| (x[6 * i + q] - x[6 * j + q]).powi(2))
-                            .sum::<f64>()
-                            .sqrt();
-                        if dd <= 1.1 * radius {
-                            k += 1;
-                        }
-                    }
-                }
-            }
-            k as f64 / n as f64
+        let (cm, am, rm) = (mean_us(&c.update), mean_us(&d.update), mean_us(&r.update));
+        let per_agent = |f: fn(&(usize, usize)) -> usize| {
+            r.structure.iter().map(f).sum::<usize>() as f64 / n as f64
         };
         println!(
-            "| {n} | {} | {cm:.1} | {am:.1} | {:.1} | {:.2} | {:.1} | {per_agent_radius:.1} | {} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {} / {} |",
+            "| {n} | {} | {cm:.1} | {am:.1} | {:.1} | {:.2} | {:.1} | {rm:.1} | {:.1} | {:.2} | {:.1} | {:.1} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {} / {} / {} / {} |",
             n * (n - 1) / 2,
             p99(&d.update),
             cm / am,
-            mean_us(&r.update),
+            mean_us(&placed.update),
+            p99(&r.update),
+            cm / rm,
+            per_agent(|s| s.0),
+            per_agent(|s| s.1),
+            r.radius_events,
             bytes.len(),
             (n - 1) * 100,
             cost(&p, &c, s.dt)?,
             cost(&p, &d, s.dt)?,
+            cost(&p, &r, s.dt)?,
             min_distance(&p, &c),
             min_distance(&p, &d),
+            min_distance(&p, &r),
             c.allocations,
             d.allocations,
+            placed.allocations,
+            r.allocations,
         );
     }
     Ok(())

@@ -26,6 +26,13 @@
 //!
 //! The solver and its condensing see an ordinary [`Ocp`] of `i`'s size.
 //!
+//! **Parked neighbours.** A neighbour no coupling binds (beyond every coupling radius) adds
+//! nothing to `i`'s rows but would still be sampled and called at every stage;
+//! [`LocalProblem::park_neighbour`] takes its placeholder out of the composition and keeps
+//! its prediction (still written by the exchange, in the same join order), and adding a
+//! coupling with it puts the placeholder back, so the per-stage work follows the couplings,
+//! not the swarm.
+//!
 //! **Multipliers of coupling rows** (equality rows, inequality rows by auxiliary variables) have
 //! one owner, side `i` of the coupling as written: the owner has the rows and their
 //! multipliers and slacks among its unknowns and publishes them
@@ -67,6 +74,8 @@ pub enum LocalError {
     UnknownAgent(String),
     /// A neighbour of this name exists already (or it is the own agent's name).
     DuplicateAgent(String),
+    /// A neighbour still bound by a coupling cannot be parked.
+    Coupled(String),
     /// A coupling must involve the own agent and one neighbour.
     NotLocal {
         /// Side `i` as given.
@@ -91,6 +100,7 @@ impl fmt::Display for LocalError {
             Self::Compose(e) => write!(f, "{e}"),
             Self::UnknownAgent(n) => write!(f, "no agent `{n}` in the local problem"),
             Self::DuplicateAgent(n) => write!(f, "agent `{n}` is already in the local problem"),
+            Self::Coupled(n) => write!(f, "neighbour `{n}` is still coupled: not parked"),
             Self::NotLocal { i, j } => write!(
                 f,
                 "coupling ({i}, {j}) must join the own agent and one neighbour"
@@ -137,7 +147,9 @@ pub fn constraint_key(component: &str, agent: &str) -> String {
 struct Neighbour {
     name: String,
     info: &'static ComponentInfo,
-    handle: Handle,
+    /// The placeholder in the composition; `None` while parked
+    /// ([`LocalProblem::park_neighbour`]): no coupling with it, nothing sampled or called.
+    handle: Option<Handle>,
     prediction: Prediction,
     /// The placeholder's states in the composition's `x` and controls in its `w`.
     x: Range<usize>,
@@ -429,7 +441,7 @@ impl LocalProblem {
         self.neighbours.push(Neighbour {
             name: name.to_owned(),
             info: agent,
-            handle,
+            handle: Some(handle),
             prediction,
             x: 0..0,
             u: 0..0,
@@ -448,11 +460,64 @@ impl LocalProblem {
         let k = self
             .neighbour_index(name)
             .ok_or_else(|| LocalError::UnknownAgent(name.to_owned()))?;
-        self.inner.remove(self.neighbours[k].handle)?;
+        if let Some(h) = self.neighbours[k].handle {
+            self.inner.remove(h)?;
+        }
         self.neighbours.remove(k);
         self.couplings.retain(|c| c.neighbour != name);
         self.replan();
         Ok(())
+    }
+
+    /// Takes neighbour `name`'s placeholder out of the composition while no coupling binds
+    /// it (a neighbour beyond every coupling radius): its prediction is kept and still
+    /// written by the exchange ([`LocalProblem::prediction_at_mut`], join order unchanged),
+    /// but no longer sampled nor called at any stage. [`LocalProblem::add_coupling`] puts
+    /// the placeholder back. Allocates (an event); parking a parked neighbour is a no-op.
+    pub fn park_neighbour(&mut self, name: &str) -> Result<(), LocalError> {
+        let k = self
+            .neighbour_index(name)
+            .ok_or_else(|| LocalError::UnknownAgent(name.to_owned()))?;
+        let Some(h) = self.neighbours[k].handle else {
+            return Ok(());
+        };
+        if self.couplings.iter().any(|c| c.neighbour == name) {
+            return Err(LocalError::Coupled(name.to_owned()));
+        }
+        self.inner.remove(h)?;
+        self.neighbours[k].handle = None;
+        self.replan();
+        Ok(())
+    }
+
+    /// Whether neighbour `name` is parked ([`LocalProblem::park_neighbour`]).
+    pub fn is_parked(&self, name: &str) -> bool {
+        self.neighbour_index(name)
+            .is_some_and(|k| self.neighbours[k].handle.is_none())
+    }
+
+    /// How many neighbours have a placeholder in the composition (are not parked).
+    pub fn placed_neighbours(&self) -> usize {
+        self.neighbours
+            .iter()
+            .filter(|n| n.handle.is_some())
+            .count()
+    }
+
+    /// Whether a coupling with neighbour `name` is in the problem (no allocation).
+    pub fn is_coupled_with(&self, name: &str) -> bool {
+        self.couplings.iter().any(|c| c.neighbour == name)
+    }
+
+    /// Puts parked neighbour `k`'s placeholder back into the composition (the caller
+    /// replans).
+    fn place(&mut self, k: usize) -> Result<Handle, LocalError> {
+        let n = &self.neighbours[k];
+        let h = self
+            .inner
+            .add_agent(Box::new(placeholder(n.info)), AddOptions::named(&n.name))?;
+        self.neighbours[k].handle = Some(h);
+        Ok(h)
     }
 
     /// Adds a coupling over the ordered pair `(i, j)` as the central problem has it: one of
@@ -490,7 +555,10 @@ impl LocalProblem {
             return Ok(None);
         }
         let key = options.key.unwrap_or_else(|| coupling_key(info.name, i, j));
-        let nb = self.neighbours[k].handle;
+        let nb = match self.neighbours[k].handle {
+            Some(h) => h,
+            None => self.place(k)?,
+        };
         let (hi, hj) = if owned {
             (self.own, nb)
         } else {
@@ -549,7 +617,7 @@ impl LocalProblem {
     /// coupling key), as [`Composition::set_param`].
     pub fn set_param(&mut self, component: &str, param: &str, v: &[f64]) -> Result<(), LocalError> {
         let h = self.inner.handle(component)?;
-        if self.neighbours.iter().any(|n| n.handle == h) {
+        if self.neighbours.iter().any(|n| n.handle == Some(h)) {
             return Err(LocalError::UnknownAgent(component.to_owned()));
         }
         self.inner.set_param(h, param, v)?;
@@ -651,7 +719,7 @@ impl LocalProblem {
         self.nx = own.x.len();
         self.nu = own.u.len();
         for n in &mut self.neighbours {
-            let l = c.layout(n.handle).unwrap_or_default();
+            let l = n.handle.and_then(|h| c.layout(h).ok()).unwrap_or_default();
             n.x = l.x;
             n.u = l.u;
         }
@@ -782,7 +850,7 @@ impl LocalProblem {
         if self.states_cache.load(t, ranges(), &mut f.x) {
             return;
         }
-        for n in &self.neighbours {
+        for n in placed(&self.neighbours) {
             n.prediction.sample_states(t, &mut f.x[n.x.clone()]);
         }
         self.states_cache.store(t, ranges(), &f.x);
@@ -799,7 +867,7 @@ impl LocalProblem {
         if self.stage_cache.load(t, ranges(), &mut f.w) {
             return;
         }
-        for n in &self.neighbours {
+        for n in placed(&self.neighbours) {
             n.prediction.sample_controls(t, &mut f.w[n.u.clone()]);
         }
         for r in &self.foreign {
@@ -814,7 +882,12 @@ impl LocalProblem {
 /// Where the neighbours' states lie in the composition's `x`, in the order the states cache
 /// keeps them.
 fn neighbour_states(neighbours: &[Neighbour]) -> impl Iterator<Item = Range<usize>> + '_ {
-    neighbours.iter().map(|n| n.x.clone())
+    placed(neighbours).map(|n| n.x.clone())
+}
+
+/// The neighbours with a placeholder (not parked): the only ones sampled.
+fn placed(neighbours: &[Neighbour]) -> impl Iterator<Item = &Neighbour> {
+    neighbours.iter().filter(|n| n.handle.is_some())
 }
 
 /// Where the neighbours' controls and the multipliers of the rows they own lie in the
@@ -824,7 +897,7 @@ fn neighbour_stage<'a>(
     foreign: &'a [ForeignRows],
 ) -> impl Iterator<Item = Range<usize>> + 'a {
     let rows = foreign.iter().flat_map(|r| [r.eq.clone(), r.aux.clone()]);
-    neighbours.iter().map(|n| n.u.clone()).chain(rows)
+    placed(neighbours).map(|n| n.u.clone()).chain(rows)
 }
 
 impl Ocp for LocalProblem {
