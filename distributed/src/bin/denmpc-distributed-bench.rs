@@ -40,10 +40,10 @@ fn p99(v: &[std::time::Duration]) -> f64 {
 fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
     let s = settings();
     println!(
-        "| n | couplings | central mean µs | agent mean µs (all pairs) | agent p99 µs (all pairs) | central / agent (all pairs) | agent mean µs (radius {radius} m, every neighbour placed) | agent mean µs (radius {radius} m, uncoupled parked) | agent p99 µs (parked) | central / agent (parked) | couplings per agent (parked, end) | placed neighbours per agent (parked, end) | radius events (parked) | bytes per message | messages/s received per agent | cost central | cost all pairs | cost parked | min distance central | min distance all pairs | min distance parked | allocations (central / all pairs / placed / parked) |"
+        "| n | couplings | central mean µs | agent mean µs (all pairs) | agent p99 µs (all pairs) | central / agent (all pairs) | agent mean µs (radius {radius} m, every neighbour placed) | agent mean µs (radius {radius} m, uncoupled parked) | agent p99 µs (parked) | central / agent (parked) | couplings per agent (parked, end) | placed neighbours per agent (parked, end) | radius events (parked) | max state gap parked vs placed | bytes per message | messages/s received per agent | cost central | cost all pairs | cost parked | min distance central | min distance all pairs | min distance parked | allocations (central / all pairs / placed / parked) |"
     );
     println!(
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for &n in sizes {
         let p = swarm(n);
@@ -88,8 +88,15 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
         let per_agent = |f: fn(&(usize, usize)) -> usize| {
             r.structure.iter().map(f).sum::<usize>() as f64 / n as f64
         };
+        // Parking leaves out only what no coupling reads: the closed loops should agree.
+        let gap = r
+            .x
+            .iter()
+            .zip(&placed.x)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
+            .fold(0.0f64, f64::max);
         println!(
-            "| {n} | {} | {cm:.1} | {am:.1} | {:.1} | {:.2} | {:.1} | {rm:.1} | {:.1} | {:.2} | {:.1} | {:.1} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {} / {} / {} / {} |",
+            "| {n} | {} | {cm:.1} | {am:.1} | {:.1} | {:.2} | {:.1} | {rm:.1} | {:.1} | {:.2} | {:.1} | {:.1} | {} | {gap:.1e} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {} / {} / {} / {} |",
             n * (n - 1) / 2,
             p99(&d.update),
             cm / am,
