@@ -7,6 +7,7 @@ use denmpc_problems::terms::{
 };
 
 use crate::compare::ParamStep;
+use crate::membership::CouplingRule;
 use crate::problem::{AgentSpec, CouplingSpec, Make, Problem, params};
 
 fn rhmy() -> Box<dyn denmpc::Component> {
@@ -137,6 +138,19 @@ pub fn collision_avoidance(i: &str, j: &str) -> CouplingSpec {
             ca,
             &[("d_min", &[1.5]), ("kappa_h", &[4.0]), ("kappa_a", &[2.0])],
         ),
+        acting_on_i_only: false,
+    }
+}
+
+/// The rule of [`collision_avoidance`] between every pair of agents (within `radius`, if
+/// given).
+pub fn collision_avoidance_rule(radius: Option<f64>) -> CouplingRule {
+    let c = collision_avoidance("a", "b");
+    CouplingRule {
+        coupling: c.make,
+        params: c.params,
+        types: None,
+        radius,
         acting_on_i_only: false,
     }
 }

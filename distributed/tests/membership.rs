@@ -7,7 +7,7 @@ use denmpc::sim::Plant;
 use denmpc_distributed::agent::Agent;
 use denmpc_distributed::membership::{CouplingRule, Freshness, Member, Staleness};
 use denmpc_distributed::problem::Make;
-use denmpc_distributed::scenarios::{collision_avoidance, formation_agent};
+use denmpc_distributed::scenarios::{collision_avoidance_rule, formation_agent};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -16,14 +16,7 @@ static ALLOC: CountingAllocator = CountingAllocator;
 use denmpc_distributed::scenarios::formation_settings as settings;
 
 fn ca_rule() -> CouplingRule {
-    let c = collision_avoidance("a", "b");
-    CouplingRule {
-        coupling: c.make,
-        params: c.params,
-        types: None,
-        radius: None,
-        acting_on_i_only: false,
-    }
+    collision_avoidance_rule(None)
 }
 
 struct Sim {

@@ -5,9 +5,10 @@
 
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc_distributed::compare::{Exchange, ParamStep, Run, distributed, min_distance};
-use denmpc_distributed::membership::CouplingRule;
 use denmpc_distributed::problem::Problem;
-use denmpc_distributed::scenarios::{collision_avoidance, formation_agent};
+use denmpc_distributed::scenarios::{
+    collision_avoidance, collision_avoidance_rule, formation_agent,
+};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -38,14 +39,7 @@ fn scenario() -> (Problem, Vec<ParamStep>) {
 
 fn run(keep_uncoupled: bool) -> Run {
     let (problem, schedule) = scenario();
-    let ca = collision_avoidance("a", "b");
-    let rules = vec![CouplingRule {
-        coupling: ca.make,
-        params: ca.params,
-        types: None,
-        radius: Some(RADIUS),
-        acting_on_i_only: false,
-    }];
+    let rules = vec![collision_avoidance_rule(Some(RADIUS))];
     let exchange = Exchange {
         rules: Some(rules),
         schedule,
@@ -124,4 +118,61 @@ fn a_neighbour_beyond_the_radius_is_parked_and_placed_again_on_return() {
     );
     assert_eq!(parked.allocations, 0, "allocations outside events (parked)");
     assert_eq!(kept.allocations, 0, "allocations outside events (kept)");
+}
+
+#[test]
+fn parking_refuses_a_coupled_neighbour_keeps_its_prediction_and_a_coupling_places_it() {
+    use denmpc::Ocp;
+    use denmpc::local::{CouplingOptions, LocalError};
+    let problem = denmpc_distributed::scenarios::runtime_formation();
+    let s = settings();
+    let mut lp = problem.local("uav1", s.stages).unwrap();
+    let dims = lp.dims();
+    let components = lp.composition().len();
+    assert_eq!(lp.placed_neighbours(), 2);
+    assert_eq!(
+        lp.park_neighbour("uav2"),
+        Err(LocalError::Coupled("uav2".to_owned()))
+    );
+    assert!(matches!(
+        lp.park_neighbour("uav9"),
+        Err(LocalError::UnknownAgent(_))
+    ));
+    let key = lp
+        .couplings()
+        .find(|k| k.ends_with("/uav1/uav2"))
+        .unwrap()
+        .to_owned();
+    lp.remove_coupling(&key).unwrap();
+    lp.park_neighbour("uav2").unwrap();
+    lp.park_neighbour("uav2").unwrap();
+    assert!(lp.is_parked("uav2") && !lp.is_parked("uav3"));
+    assert_eq!(lp.placed_neighbours(), 1);
+    // Placeholder and coupling gone, the own rows unchanged in size.
+    assert_eq!(lp.composition().len(), components - 2);
+    assert_eq!(lp.dims(), dims);
+    // Still a neighbour in join order, its prediction received.
+    assert_eq!(lp.neighbour_name(0), Some("uav2"));
+    let mut from = lp.prediction("uav2").unwrap().clone();
+    let (x, _, _) = from.buffers_mut();
+    x.fill(0.5);
+    from.commit(0.1, 0.3);
+    lp.prediction_at_mut(0).unwrap().receive(&from).unwrap();
+    assert_eq!(lp.prediction("uav2").unwrap().stamp(), 0.1);
+    // A coupling with it places it back.
+    let ca = collision_avoidance("uav1", "uav2");
+    lp.add_coupling(
+        (ca.make)(),
+        "uav1",
+        "uav2",
+        CouplingOptions {
+            params: Some(ca.params),
+            ..CouplingOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(!lp.is_parked("uav2"));
+    assert_eq!(lp.placed_neighbours(), 2);
+    assert_eq!(lp.composition().len(), components);
+    assert_eq!(lp.prediction("uav2").unwrap().states()[0], 0.5);
 }

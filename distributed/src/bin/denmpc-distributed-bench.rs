@@ -19,9 +19,8 @@ use denmpc_distributed::compare::{
 };
 use denmpc_distributed::fixed_time::Grid;
 use denmpc_distributed::jacobi::{Start, equivalence};
-use denmpc_distributed::membership::CouplingRule;
 use denmpc_distributed::payload::encode;
-use denmpc_distributed::scenarios::{collision_avoidance, runtime_formation, swarm};
+use denmpc_distributed::scenarios::{collision_avoidance_rule, runtime_formation, swarm};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -49,14 +48,7 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
         let p = swarm(n);
         let c = central(&p, s, duration)?;
         let d = distributed(&p, s, duration, &Exchange::default())?;
-        let ca = collision_avoidance("a", "b");
-        let rules = vec![CouplingRule {
-            coupling: ca.make,
-            params: ca.params,
-            types: None,
-            radius: Some(radius),
-            acting_on_i_only: false,
-        }];
+        let rules = vec![collision_avoidance_rule(Some(radius))];
         let radius_run = |keep_uncoupled: bool| {
             distributed(
                 &p,
@@ -89,12 +81,11 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
             r.structure.iter().map(f).sum::<usize>() as f64 / n as f64
         };
         // Parking leaves out only what no coupling reads: the closed loops should agree.
-        let gap = r
-            .x
-            .iter()
-            .zip(&placed.x)
-            .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
-            .fold(0.0f64, f64::max);
+        let gap =
+            r.x.iter()
+                .zip(&placed.x)
+                .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
+                .fold(0.0f64, f64::max);
         println!(
             "| {n} | {} | {cm:.1} | {am:.1} | {:.1} | {:.2} | {:.1} | {rm:.1} | {:.1} | {:.2} | {:.1} | {:.1} | {} | {gap:.1e} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {} / {} / {} / {} |",
             n * (n - 1) / 2,
