@@ -335,7 +335,8 @@ impl LocalProblem {
         self.own
     }
 
-    /// Names of the neighbours, in the order they joined.
+    /// Names of the neighbours, in the order they joined (parked ones included: the
+    /// exchange writes their predictions by this order).
     pub fn neighbours(&self) -> impl Iterator<Item = &str> {
         self.neighbours.iter().map(|n| n.name.as_str())
     }
