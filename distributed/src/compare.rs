@@ -27,6 +27,8 @@ pub struct Run {
     pub u: Vec<Vec<f64>>,
     /// Update wall times: central, one per interval; distributed, one per agent and interval.
     pub update: Vec<Duration>,
+    /// GMRES iterations of each update, in the order of `update`.
+    pub gmres_iterations: Vec<usize>,
     /// Allocations inside the intervals (after the first) without an event (a parameter
     /// change, a coupling added or removed by a radius rule).
     pub allocations: u64,
@@ -96,6 +98,7 @@ pub fn central_with(
     let steps = (duration / settings.dt).round() as usize;
     let mut run = Run::default();
     run.update.reserve(steps);
+    run.gmres_iterations.reserve(steps);
     let mut u = vec![0.0; d.nu];
     for k in 0..steps {
         let t = k as f64 * settings.dt;
@@ -124,6 +127,7 @@ pub fn central_with(
             run.allocations += allocations() - a0;
         }
         run.update.push(info.elapsed);
+        run.gmres_iterations.push(info.gmres_iterations);
         run.t.push(t);
         run.x.push(x.clone());
         run.u.push(u.clone());
@@ -212,6 +216,7 @@ pub fn distributed(
     let steps = (duration / settings.dt).round() as usize;
     let mut run = Run::default();
     run.update.reserve(steps * n);
+    run.gmres_iterations.reserve(steps * n);
     let offset = |i: usize| exchange.clock_offset.get(i).copied().unwrap_or(0.0);
     for k in 0..steps {
         let t = k as f64 * settings.dt;
@@ -257,6 +262,7 @@ pub fn distributed(
             }
             let info = agents[i].step(ti, &x[i]).map_err(|e| e.to_string())?;
             run.update.push(info.elapsed);
+            run.gmres_iterations.push(info.gmres_iterations);
             plants[i]
                 .step(t, agents[i].control(), settings.dt)
                 .map_err(|e| e.to_string())?;

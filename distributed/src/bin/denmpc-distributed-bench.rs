@@ -5,6 +5,8 @@
 //!   radius with every neighbour in the local problems, and with the uncoupled ones parked)
 //!   beside the central update time of the same swarm, n = 4 .. 64; payload bytes and
 //!   messages per second; closed-loop cost and minimum distance;
+//! - `allpairs`: central and all-pairs only, with GMRES iterations per update (and the
+//!   closed-loop states written to a file, to compare builds);
 //! - `effects`: runtime-formation distributed with predictions delayed by one interval
 //!   (10 ms) and with one agent's clock 5 ms ahead, against the central run;
 //! - `equivalence`: rounds of the fixed-time exchange to 1e-6 of the central solution.
@@ -110,6 +112,46 @@ fn scale(sizes: &[usize], duration: f64, radius: f64) -> Result<(), String> {
             placed.allocations,
             r.allocations,
         );
+    }
+    Ok(())
+}
+
+/// Central and all-pairs distributed only (the `scale` table's first columns, quicker to
+/// profile and to compare builds): update times, GMRES iterations per update, and with
+/// `states` the all-pairs closed-loop states, one interval a line at full precision, written to
+/// `<states>-<n>.txt` (to compare two builds' closed loops).
+fn all_pairs(sizes: &[usize], duration: f64, states: Option<&str>) -> Result<(), String> {
+    let s = settings();
+    println!(
+        "| n | central mean µs | agent mean µs (all pairs) | central / agent | GMRES iterations per update (central / agent) | cost central | cost all pairs | allocations (central / all pairs) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mean = |v: &[usize]| v.iter().sum::<usize>() as f64 / v.len().max(1) as f64;
+    for &n in sizes {
+        let p = swarm(n);
+        let c = central(&p, s, duration)?;
+        let d = distributed(&p, s, duration, &Exchange::default())?;
+        let (cm, am) = (mean_us(&c.update), mean_us(&d.update));
+        println!(
+            "| {n} | {cm:.1} | {am:.1} | {:.2} | {:.2} / {:.2} | {:.4} | {:.4} | {} / {} |",
+            cm / am,
+            mean(&c.gmres_iterations),
+            mean(&d.gmres_iterations),
+            cost(&p, &c, s.dt)?,
+            cost(&p, &d, s.dt)?,
+            c.allocations,
+            d.allocations,
+        );
+        if let Some(stem) = states {
+            let text: String =
+                d.x.iter()
+                    .map(|x| {
+                        let line: Vec<String> = x.iter().map(|v| format!("{v:e}")).collect();
+                        line.join(" ") + "\n"
+                    })
+                    .collect();
+            std::fs::write(format!("{stem}-{n}.txt"), text).map_err(|e| e.to_string())?;
+        }
     }
     Ok(())
 }
@@ -223,13 +265,14 @@ fn main() -> std::process::ExitCode {
     };
     let r = match what {
         "scale" => scale(&sizes, duration, 2.5),
+        "allpairs" => all_pairs(&sizes, duration, args.get(3).map(String::as_str)),
         "effects" => effects(30.0),
         "equivalence" => equivalences(),
         "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
             .and_then(|()| effects(30.0))
             .and_then(|()| equivalences()),
         other => Err(format!(
-            "unknown target {other}: scale [seconds] [n,n,..], effects, equivalence, all"
+            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, equivalence, all"
         )),
     };
     match r {
