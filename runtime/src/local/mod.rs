@@ -50,6 +50,7 @@
 mod prediction;
 mod sample_cache;
 
+use prediction::{GridKey, GridPosition};
 pub use prediction::{Prediction, PredictionError, Relaxation, Section};
 use sample_cache::SampleCache;
 
@@ -63,7 +64,7 @@ use crate::component::{
     Binding, Component, ComponentInfo, Gradient, Kind, Multipliers, Point, StageArgs,
 };
 use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, LayoutSnapshot};
-use crate::ocp::{Ocp, OcpDims};
+use crate::ocp::{Focus, Ocp, OcpDims};
 
 /// Why a structural operation of a [`LocalProblem`] was refused. The problem is unchanged.
 #[derive(Clone, Debug, PartialEq)]
@@ -835,6 +836,14 @@ impl LocalProblem {
         let mut s = self.w_scratch.borrow_mut();
         s.clear();
         s.resize(d.nw(), 0.0);
+        drop(s);
+        // Only the own entries are read back: the inner composition evaluates only the
+        // components that write them (not the placeholders' zero dynamics and empty stages).
+        let own_states: Vec<usize> = (0..self.nx).collect();
+        self.inner.set_focus(Some(Focus {
+            w: &self.w_map,
+            x: &own_states,
+        }));
     }
 
     /// Whether the local vectors have the announced lengths.
@@ -851,8 +860,10 @@ impl LocalProblem {
         if self.states_cache.load(t, ranges(), &mut f.x) {
             return;
         }
+        let mut grid = SharedGrid::default();
         for n in placed(&self.neighbours) {
-            n.prediction.sample_states(t, &mut f.x[n.x.clone()]);
+            let at = grid.locate(&n.prediction, t);
+            n.prediction.sample_states_at(at, &mut f.x[n.x.clone()]);
         }
         self.states_cache.store(t, ranges(), &f.x);
     }
@@ -868,15 +879,40 @@ impl LocalProblem {
         if self.stage_cache.load(t, ranges(), &mut f.w) {
             return;
         }
+        let mut grid = SharedGrid::default();
         for n in placed(&self.neighbours) {
-            n.prediction.sample_controls(t, &mut f.w[n.u.clone()]);
+            let at = grid.locate(&n.prediction, t);
+            n.prediction.sample_controls_at(at, &mut f.w[n.u.clone()]);
         }
         for r in &self.foreign {
             let p = &self.neighbours[r.neighbour].prediction;
-            p.sample_multipliers(t, r.column, &mut f.w[r.eq.clone()]);
-            p.sample_multipliers(t, r.column + r.eq.len(), &mut f.w[r.aux.clone()]);
+            let at = grid.locate(p, t);
+            p.sample_multipliers_at(at, r.column, &mut f.w[r.eq.clone()]);
+            p.sample_multipliers_at(at, r.column + r.eq.len(), &mut f.w[r.aux.clone()]);
         }
         self.stage_cache.store(t, ranges(), &f.w);
+    }
+}
+
+/// The last grid a time was located on: the neighbours' predictions are usually made at the
+/// same instant with the same interval, so one position serves them all (bit for bit the one
+/// each would compute).
+#[derive(Default)]
+struct SharedGrid {
+    last: Option<(GridKey, GridPosition)>,
+}
+
+impl SharedGrid {
+    fn locate(&mut self, p: &Prediction, t: f64) -> GridPosition {
+        let key = p.grid_key();
+        match self.last {
+            Some((k, at)) if k == key => at,
+            _ => {
+                let at = p.locate(t);
+                self.last = Some((key, at));
+                at
+            }
+        }
     }
 }
 

@@ -380,27 +380,54 @@ impl Prediction {
     /// Writes `out.len().min(nx)` entries.
     #[inline]
     pub fn sample_states(&self, t: f64, out: &mut [f64]) {
-        let (l, frac) = position(self.stamp, self.dtau, self.stages, t);
-        for (k, o) in out.iter_mut().enumerate().take(self.nx) {
-            *o = self.node_value(l, frac, k);
-        }
+        self.sample_states_at(self.locate(t), out);
     }
 
     /// Stage index whose piecewise-constant controls and multipliers hold at `t` (the last
     /// stage beyond the horizon), or `None` without stages.
     #[inline]
     pub fn stage_at(&self, t: f64) -> Option<usize> {
-        if self.stages == 0 {
-            return None;
-        }
-        let (l, _) = position(self.stamp, self.dtau, self.stages, t);
-        Some(l.min(self.stages - 1))
+        self.locate(t).stage(self.stages)
     }
 
     /// Controls at `t`, piecewise constant (zeros without stages).
     #[inline]
     pub fn sample_controls(&self, t: f64, out: &mut [f64]) {
-        match self.stage_at(t) {
+        self.sample_controls_at(self.locate(t), out);
+    }
+
+    /// Columns `offset..offset + out.len()` of the multipliers at `t`, piecewise constant.
+    #[inline]
+    pub fn sample_multipliers(&self, t: f64, offset: usize, out: &mut [f64]) {
+        self.sample_multipliers_at(self.locate(t), offset, out);
+    }
+
+    /// Where `t` falls on this prediction's grid (what the samplers compute first).
+    #[inline]
+    pub(crate) fn locate(&self, t: f64) -> GridPosition {
+        let (node, frac) = position(self.stamp, self.dtau, self.stages, t);
+        GridPosition { node, frac }
+    }
+
+    /// The grid [`Prediction::locate`] reads, bit for bit: predictions with equal keys place
+    /// every time at the same [`GridPosition`].
+    #[inline]
+    pub(crate) fn grid_key(&self) -> GridKey {
+        (self.stamp.to_bits(), self.dtau.to_bits(), self.stages)
+    }
+
+    /// [`Prediction::sample_states`] at a located time.
+    #[inline]
+    pub(crate) fn sample_states_at(&self, at: GridPosition, out: &mut [f64]) {
+        for (k, o) in out.iter_mut().enumerate().take(self.nx) {
+            *o = self.node_value(at.node, at.frac, k);
+        }
+    }
+
+    /// [`Prediction::sample_controls`] at a located time.
+    #[inline]
+    pub(crate) fn sample_controls_at(&self, at: GridPosition, out: &mut [f64]) {
+        match at.stage(self.stages) {
             Some(s) => {
                 for (o, v) in out.iter_mut().zip(&self.u[s * self.nu..(s + 1) * self.nu]) {
                     *o = *v;
@@ -410,10 +437,10 @@ impl Prediction {
         }
     }
 
-    /// Columns `offset..offset + out.len()` of the multipliers at `t`, piecewise constant.
+    /// [`Prediction::sample_multipliers`] at a located time.
     #[inline]
-    pub fn sample_multipliers(&self, t: f64, offset: usize, out: &mut [f64]) {
-        match self.stage_at(t) {
+    pub(crate) fn sample_multipliers_at(&self, at: GridPosition, offset: usize, out: &mut [f64]) {
+        match at.stage(self.stages) {
             Some(s) => {
                 let row = &self.m[s * self.nm..(s + 1) * self.nm];
                 for (o, v) in out.iter_mut().zip(row.iter().skip(offset)) {
@@ -424,6 +451,25 @@ impl Prediction {
         }
     }
 }
+
+/// A time's place on a prediction's grid: node `node` and the fraction towards the next.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct GridPosition {
+    node: usize,
+    frac: f64,
+}
+
+impl GridPosition {
+    /// The stage whose piecewise-constant values hold here (the last beyond the horizon), or
+    /// `None` without stages.
+    #[inline]
+    fn stage(self, stages: usize) -> Option<usize> {
+        (stages > 0).then(|| self.node.min(stages - 1))
+    }
+}
+
+/// Stamp and interval bits and stage count of a prediction's grid ([`Prediction::grid_key`]).
+pub(crate) type GridKey = (u64, u64, usize);
 
 fn check_grid(stamp: f64, dtau: f64) -> Result<(), PredictionError> {
     if !stamp.is_finite() {
