@@ -24,6 +24,12 @@
 //! 4. calls the composition and returns `i`'s rows; the neighbours' rows (their gradients,
 //!    the rows they own) are discarded.
 //!
+//! The composition is *focused* on `i`'s entries ([`Ocp::set_focus`]): it calls only the
+//! components that write them (the own agent, its constraints, its couplings), never the
+//! placeholders, whose zero dynamics and empty stages nobody reads. The neighbours on one
+//! grid (predictions made at the same instant with the same interval, as in a synchronous
+//! swarm) share one located position per sampled time.
+//!
 //! The solver and its condensing see an ordinary [`Ocp`] of `i`'s size.
 //!
 //! **Parked neighbours.** A neighbour no coupling binds (beyond every coupling radius) adds
@@ -827,12 +833,12 @@ impl LocalProblem {
         }
         f.aux_target.clear();
         f.aux_target.resize(d.nw(), f64::NAN);
-        let width_x = neighbour_states(&self.neighbours).map(|r| r.len()).sum();
-        let width_w = neighbour_stage(&self.neighbours, &self.foreign)
-            .map(|r| r.len())
-            .sum();
-        self.states_cache.reset(SAMPLE_SLOTS, width_x);
-        self.stage_cache.reset(SAMPLE_SLOTS, width_w);
+        self.states_cache
+            .reset(SAMPLE_SLOTS, neighbour_states(&self.neighbours));
+        self.stage_cache.reset(
+            SAMPLE_SLOTS,
+            neighbour_stage(&self.neighbours, &self.foreign),
+        );
         let mut s = self.w_scratch.borrow_mut();
         s.clear();
         s.resize(d.nw(), 0.0);
@@ -856,8 +862,7 @@ impl LocalProblem {
     fn fill_states(&mut self, t: f64, x: &[f64]) {
         let f = &mut self.full;
         f.x[..self.nx].copy_from_slice(x);
-        let ranges = || neighbour_states(&self.neighbours);
-        if self.states_cache.load(t, ranges(), &mut f.x) {
+        if self.states_cache.load(t, &mut f.x) {
             return;
         }
         let mut grid = SharedGrid::default();
@@ -865,7 +870,7 @@ impl LocalProblem {
             let at = grid.locate(&n.prediction, t);
             n.prediction.sample_states_at(at, &mut f.x[n.x.clone()]);
         }
-        self.states_cache.store(t, ranges(), &f.x);
+        self.states_cache.store(t, &f.x);
     }
 
     /// Local `w` into the composition's `w`; the neighbours' controls and the multipliers of
@@ -875,8 +880,7 @@ impl LocalProblem {
         for (&i, &v) in self.w_map.iter().zip(w) {
             f.w[i] = v;
         }
-        let ranges = || neighbour_stage(&self.neighbours, &self.foreign);
-        if self.stage_cache.load(t, ranges(), &mut f.w) {
+        if self.stage_cache.load(t, &mut f.w) {
             return;
         }
         let mut grid = SharedGrid::default();
@@ -890,7 +894,7 @@ impl LocalProblem {
             p.sample_multipliers_at(at, r.column, &mut f.w[r.eq.clone()]);
             p.sample_multipliers_at(at, r.column + r.eq.len(), &mut f.w[r.aux.clone()]);
         }
-        self.stage_cache.store(t, ranges(), &f.w);
+        self.stage_cache.store(t, &f.w);
     }
 }
 
@@ -1073,7 +1077,7 @@ impl Ocp for LocalProblem {
 /// The component standing for a neighbour in a local problem: the agent type's state and
 /// control names (so that couplings bind to it as to the agent), and nothing else: no
 /// parameters, no constraints, zero dynamics, no cost. Its entries are overwritten with the
-/// neighbour's prediction before every call, and its rows are discarded.
+/// neighbour's prediction before every call; the local problem's focus leaves it uncalled.
 pub fn placeholder(agent: &'static ComponentInfo) -> impl Component {
     Placeholder {
         info: placeholder_info(agent),
@@ -1154,6 +1158,42 @@ impl Component for Placeholder {
                 true
             }
             None => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Prediction, SharedGrid};
+
+    fn line(stamp: f64, dtau: f64, slope: f64) -> Prediction {
+        let mut p = Prediction::new(1, 1, 4, vec![]);
+        let x: Vec<f64> = (0..5).map(|l| slope * l as f64).collect();
+        p.set(stamp, dtau, &x, &[1.0, 2.0, 3.0, 4.0], &[]).unwrap();
+        p
+    }
+
+    #[test]
+    fn a_shared_grid_samples_as_each_prediction_alone() {
+        // Two on one grid, one on another, then the first grid again.
+        let ps = [
+            line(1.0, 0.25, 1.0),
+            line(1.0, 0.25, 2.0),
+            line(1.1, 0.3, 3.0),
+            line(1.0, 0.25, 4.0),
+        ];
+        for t in [0.5, 1.0, 1.3, 1.55, 1.75, 2.2, 9.0] {
+            let mut grid = SharedGrid::default();
+            for p in &ps {
+                let at = grid.locate(p, t);
+                let (mut shared, mut alone) = ([0.0], [0.0]);
+                p.sample_states_at(at, &mut shared);
+                p.sample_states(t, &mut alone);
+                assert_eq!(shared[0].to_bits(), alone[0].to_bits(), "t {t}");
+                p.sample_controls_at(at, &mut shared);
+                p.sample_controls(t, &mut alone);
+                assert_eq!(shared, alone, "t {t}");
+            }
         }
     }
 }

@@ -12,6 +12,11 @@ use core::ops::Range;
 /// Slots of sampled values, one time each, replaced round robin.
 #[derive(Debug, Default)]
 pub(super) struct SampleCache {
+    /// Where the kept values lie in the vectors loaded into and stored from, adjacent
+    /// ranges merged (set by [`SampleCache::reset`], so the control loop walks a slice).
+    runs: Vec<Range<usize>>,
+    /// The largest end of `runs`: the shortest vector they fit.
+    end: usize,
     width: usize,
     /// The time of each slot (NaN: empty; compared bit for bit).
     times: Vec<f64>,
@@ -21,13 +26,16 @@ pub(super) struct SampleCache {
 }
 
 impl SampleCache {
-    /// `slots` empty slots of `width` values (allocates: setup and events only).
-    pub(super) fn reset(&mut self, slots: usize, width: usize) {
-        self.width = width;
+    /// `slots` empty slots of the values in `ranges` (allocates: setup and events only).
+    pub(super) fn reset(&mut self, slots: usize, ranges: impl Iterator<Item = Range<usize>>) {
+        self.runs.clear();
+        self.runs.extend(coalesced(ranges));
+        self.width = self.runs.iter().map(|r| r.len()).sum();
+        self.end = self.runs.iter().map(|r| r.end).max().unwrap_or(0);
         self.times.clear();
         self.times.resize(slots, f64::NAN);
         self.values.clear();
-        self.values.resize(slots * width, 0.0);
+        self.values.resize(slots * self.width, 0.0);
         self.next = 0;
     }
 
@@ -36,48 +44,36 @@ impl SampleCache {
         self.times.fill(f64::NAN);
     }
 
-    /// Copies the values kept for time `t` into `ranges` of `out`, in order; false (nothing
-    /// written) if `t` is not kept.
-    pub(super) fn load(
-        &self,
-        t: f64,
-        ranges: impl Iterator<Item = Range<usize>>,
-        out: &mut [f64],
-    ) -> bool {
+    /// Copies the values kept for time `t` into the ranges of `out`; false (nothing written)
+    /// if `t` is not kept or `out` is shorter than the ranges.
+    pub(super) fn load(&self, t: f64, out: &mut [f64]) -> bool {
+        if self.end > out.len() {
+            return false;
+        }
         let Some(k) = self.times.iter().position(|s| s.to_bits() == t.to_bits()) else {
             return false;
         };
         let mut at = k * self.width;
-        for r in coalesced(ranges) {
+        for r in &self.runs {
             let n = r.len();
-            out[r].copy_from_slice(&self.values[at..at + n]);
+            out[r.clone()].copy_from_slice(&self.values[at..at + n]);
             at += n;
         }
         true
     }
 
-    /// Keeps the values in `ranges` of `from` for time `t`, in the next slot.
-    pub(super) fn store(
-        &mut self,
-        t: f64,
-        ranges: impl Iterator<Item = Range<usize>>,
-        from: &[f64],
-    ) {
-        if self.times.is_empty() || t.is_nan() {
+    /// Keeps the values in the ranges of `from` for time `t`, in the next slot (nothing if
+    /// `from` is shorter than the ranges).
+    pub(super) fn store(&mut self, t: f64, from: &[f64]) {
+        if self.times.is_empty() || t.is_nan() || self.end > from.len() {
             return;
         }
         let k = self.next;
         self.next = (k + 1) % self.times.len();
         let mut at = k * self.width;
-        let end = at + self.width;
-        for r in coalesced(ranges) {
+        for r in &self.runs {
             let n = r.len();
-            if at + n > end {
-                // The layout changed without a reset: keep nothing rather than a wrong block.
-                self.times[k] = f64::NAN;
-                return;
-            }
-            self.values[at..at + n].copy_from_slice(&from[r]);
+            self.values[at..at + n].copy_from_slice(&from[r.clone()]);
             at += n;
         }
         self.times[k] = t;
@@ -105,20 +101,21 @@ mod tests {
     #[test]
     fn keeps_values_per_time_and_forgets_on_clear() {
         let mut c = SampleCache::default();
-        c.reset(2, 3);
+        c.reset(2, [0..1, 3..5].into_iter());
         let from = [1.0, 2.0, 3.0, 4.0, 5.0];
-        c.store(0.5, [0..1, 3..5].into_iter(), &from);
+        c.store(0.5, &from);
         let mut out = [0.0; 5];
-        assert!(!c.load(0.25, [0..1, 3..5].into_iter(), &mut out));
-        assert!(c.load(0.5, [1..2, 2..4].into_iter(), &mut out));
-        assert_eq!(out, [0.0, 1.0, 4.0, 5.0, 0.0]);
+        assert!(!c.load(0.25, &mut out));
+        assert!(c.load(0.5, &mut out));
+        assert_eq!(out, [1.0, 0.0, 0.0, 4.0, 5.0]);
         // Round robin: two more times evict 0.5.
-        c.store(0.75, core::iter::once(0..3), &from);
-        c.store(1.0, core::iter::once(0..3), &from);
-        assert!(!c.load(0.5, core::iter::once(0..3), &mut out));
-        assert!(c.load(1.0, core::iter::once(0..3), &mut out));
+        c.store(0.75, &from);
+        c.store(1.0, &[6.0, 0.0, 0.0, 7.0, 8.0]);
+        assert!(!c.load(0.5, &mut out));
+        assert!(c.load(1.0, &mut out));
+        assert_eq!(out, [6.0, 0.0, 0.0, 7.0, 8.0]);
         c.clear();
-        assert!(!c.load(1.0, core::iter::once(0..3), &mut out));
+        assert!(!c.load(1.0, &mut out));
     }
 
     #[test]
@@ -129,10 +126,14 @@ mod tests {
     }
 
     #[test]
-    fn a_block_wider_than_reset_is_not_kept() {
+    fn vectors_shorter_than_the_ranges_are_neither_kept_nor_written() {
         let mut c = SampleCache::default();
-        c.reset(1, 2);
-        c.store(0.0, core::iter::once(0..3), &[1.0, 2.0, 3.0]);
-        assert!(!c.load(0.0, core::iter::once(0..2), &mut [0.0; 3]));
+        c.reset(1, core::iter::once(0..3));
+        c.store(0.0, &[1.0, 2.0]);
+        assert!(!c.load(0.0, &mut [0.0; 3]));
+        c.store(0.0, &[1.0, 2.0, 3.0]);
+        let mut short = [9.0; 2];
+        assert!(!c.load(0.0, &mut short));
+        assert_eq!(short, [9.0; 2]);
     }
 }
