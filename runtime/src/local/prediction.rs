@@ -419,8 +419,19 @@ impl Prediction {
     /// [`Prediction::sample_states`] at a located time.
     #[inline]
     pub(crate) fn sample_states_at(&self, at: GridPosition, out: &mut [f64]) {
-        for (k, o) in out.iter_mut().enumerate().take(self.nx) {
-            *o = self.node_value(at.node, at.frac, k);
+        // Node slices and one pass each (the per-entry `node_value` indexes and branches per
+        // value: this runs for every neighbour at every sampled time).
+        let nx = self.nx;
+        let n = out.len().min(nx);
+        let Some(a) = self.x.get(at.node * nx..at.node * nx + n) else {
+            return;
+        };
+        if at.frac == 0.0 {
+            out[..n].copy_from_slice(a);
+        } else if let Some(b) = self.x.get((at.node + 1) * nx..(at.node + 1) * nx + n) {
+            for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
+                *o = a + at.frac * (b - a);
+            }
         }
     }
 
