@@ -192,6 +192,19 @@ fn exchange_converges_to_the_central_solution_with_an_auxiliary_coupling() {
     converges("auxiliary coupling", &p, PREVIOUS, AUXILIARY_RELAXATION, 20);
 }
 
+/// The 4-agent all-pairs swarm: plain Jacobi needs 29 rounds cold and 22 from the previous
+/// interval; relaxing the states by 0.9 brings both within 20 (measured 18 and 17).
+#[test]
+fn relaxed_exchange_converges_within_20_rounds_swarm_of_4() {
+    let p = swarm(4);
+    let theta = Relaxation {
+        states: 0.9,
+        multipliers: 1.0,
+    };
+    converges("swarm of 4", &p, Start::Cold, theta, 20);
+    converges("swarm of 4", &p, PREVIOUS, theta, 20);
+}
+
 /// The 32-agent all-pairs swarm of the scaling benchmark: the central solution is a fixed
 /// point of the exchange (started from it, one round of 32 local solves returns it). The
 /// exchange does not converge to it from a cold start or from the previous interval (see
