@@ -84,7 +84,7 @@ impl Function {
         self.returns = Some(value);
         self
     }
-    fn roots(&self) -> Vec<Id> {
+    pub(crate) fn roots(&self) -> Vec<Id> {
         self.outputs
             .iter()
             .flat_map(|o| o.values.iter().copied())

@@ -12,7 +12,9 @@
 //!    derivatives, safe derivatives at non-smooth points.
 //! 4. [`emit`]: scheduling (dead-code elimination, shared temporaries across all outputs of a
 //!    function) and emission of straight-line Rust, with operation counts.
-//! 5. [`eval`]: a reference interpreter, generic over the number type, for tests and oracles.
+//! 5. [`share`]: values one function computes and another evaluated at the same inputs reads
+//!    back instead of recomputing them (an agent's dynamics and its stage kernel).
+//! 6. [`eval`]: a reference interpreter, generic over the number type, for tests and oracles.
 //!
 //! Architecture invariant: this crate knows nothing of the DSL syntax; it is driven through
 //! [`Graph`] by `denmpc-dsl` (and by tests). Nothing here is linked into a controller.
@@ -38,7 +40,9 @@ pub mod diff;
 pub mod emit;
 pub mod eval;
 pub mod graph;
+pub mod share;
 
 pub use emit::{EmitError, Function, OpCounts, Output, pretty};
 pub use eval::Number;
 pub use graph::{Func, Graph, Id, Node, Var, VectorId};
+pub use share::Shared;
