@@ -51,6 +51,9 @@ impl CartPole {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 2;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 18] = [
         1.0,
@@ -401,6 +404,63 @@ impl CartPole {
         dvdx[2] += 2.0 * (p[11] * (x[2] - p[15]));
         dvdx[3] += 2.0 * (p[12] * (x[3] - p[16]));
     }
+    /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_caching(
+        _t: f64,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        p: &[f64; 18],
+        out: &mut [f64; 4],
+        cache: &mut [f64; 2],
+    ) {
+        let t0 = x[1].sin();
+        let t1 = x[1].cos();
+        let t2 = (u[0] - p[1] * p[3] * t0 * t1 + p[1] * p[2] * t0 * x[3].powi(2))
+            / (p[0] + p[1] * t0.powi(2));
+        out[0] = x[2];
+        out[1] = x[3];
+        out[2] = t2;
+        out[3] = (p[3] * t0 - t1 * t2) / p[2];
+        cache[0] = t0;
+        cache[1] = t1;
+    }
+    /// stage_gradient with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_cached(
+        _t: f64,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        p: &[f64; 18],
+        lambda: &[f64; 4],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        cache: &[f64; 2],
+        dhdx: &mut [f64; 4],
+        dhdu: &mut [f64; 1],
+    ) {
+        let t0 = p[1] * p[3];
+        let t1 = p[1] * p[2];
+        let t2 = x[3].powi(2);
+        let t3 = lambda[3] / p[2];
+        let t4 = t0 * cache[0];
+        let t5 = t1 * cache[0];
+        let t6 = p[0] + p[1] * cache[0].powi(2);
+        let t7 = (u[0] - t4 * cache[1] + t5 * t2) / t6;
+        let t8 = lambda[2] - cache[1] * t3;
+        let t9 = t8 / t6;
+        dhdx[0] += 2.0 * (p[4] * (x[0] - p[13]));
+        dhdx[1]
+            += 2.0 * (p[5] * (x[1] - p[14])) + cache[0] * (t7 * t3 + t4 * t9)
+                + cache[1]
+                    * (p[3] * t3 - 2.0 * (p[1] * (t7 * t8 / t6) * cache[0])
+                        + t1 * (t2 * t9) - t0 * (cache[1] * t9));
+        dhdx[2] += 2.0 * (p[6] * (x[2] - p[15])) + lambda[0];
+        dhdx[3] += 2.0 * (p[7] * (x[3] - p[16])) + lambda[1] + 2.0 * (t5 * t9 * x[3]);
+        dhdu[0] += 2.0 * (p[8] * (u[0] - p[17])) + t9;
+    }
 }
 impl ::denmpc::component::Component for CartPole {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -557,6 +617,62 @@ impl ::denmpc::component::Component for CartPole {
         };
         run().is_some()
     }
+    fn stage_cache_len(&self) -> usize {
+        2
+    }
+    fn stage_bound_cached(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+        cache: &[f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<18>(a.params, b.params())?;
+            let x0 = arr::<4>(x, b.own_states())?;
+            let u0 = arr::<1>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            CartPole::stage_gradient_cached(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<4>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr::<2>(cache, 0)?,
+                arr_mut::<4>(a.dhdx, b.own_states())?,
+                arr_mut::<1>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound_caching(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            CartPole::dynamics_caching(
+                t,
+                arr::<4>(x, b.own_states())?,
+                arr::<1>(w, b.own_controls())?,
+                arr::<18>(params, b.params())?,
+                arr_mut::<4>(dx, b.own_states())?,
+                arr_mut::<2>(cache, 0)?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
     fn final_gradient_bound(
         &self,
         b: &::denmpc::component::Binding,
@@ -652,6 +768,9 @@ impl ForceLimitAuxiliary {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 1;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 3] = [80.0, 0.001, 0.001];
     /// Static description for the runtime.
@@ -1075,6 +1194,9 @@ impl ForceLimitBarrier {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 1;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 3] = [80.0, 0.001, 0.001];
     /// Static description for the runtime.

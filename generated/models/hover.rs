@@ -78,6 +78,9 @@ impl Hmy {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 2;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 32] = [
         -0.6,
@@ -478,6 +481,65 @@ impl Hmy {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 8], _p: &[f64; 32], _dvdx: &mut [f64; 8]) {}
+    /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_caching(
+        _t: f64,
+        x: &[f64; 8],
+        u: &[f64; 4],
+        p: &[f64; 32],
+        out: &mut [f64; 8],
+        cache: &mut [f64; 2],
+    ) {
+        let t0 = x[3].cos();
+        let t1 = x[3].sin();
+        out[0] = x[4] * t0 - x[5] * t1;
+        out[1] = x[4] * t1 + x[5] * t0;
+        out[2] = x[6];
+        out[3] = x[7];
+        out[4] = p[0] * x[4] + p[1] * u[0];
+        out[5] = p[2] * x[5] + p[3] * u[1];
+        out[6] = p[4] * x[6] + p[5] * u[2];
+        out[7] = p[6] * x[7] + p[7] * u[3];
+        cache[0] = t0;
+        cache[1] = t1;
+    }
+    /// stage_gradient with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_cached(
+        _t: f64,
+        x: &[f64; 8],
+        u: &[f64; 4],
+        p: &[f64; 32],
+        lambda: &[f64; 8],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        cache: &[f64; 2],
+        dhdx: &mut [f64; 8],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdx[0] += 2.0 * (p[8] * (x[0] - p[20]));
+        dhdx[1] += 2.0 * (p[9] * (x[1] - p[21]));
+        dhdx[2] += 2.0 * (p[10] * (x[2] - p[22]));
+        dhdx[3]
+            += 2.0 * (p[11] * (x[3] - p[23]))
+                + cache[0] * (x[4] * lambda[1] - x[5] * lambda[0])
+                - cache[1] * (x[5] * lambda[1] + x[4] * lambda[0]);
+        dhdx[4]
+            += 2.0 * (p[12] * (x[4] - p[24])) + p[0] * lambda[4] + cache[1] * lambda[1]
+                + cache[0] * lambda[0];
+        dhdx[5]
+            += 2.0 * (p[13] * (x[5] - p[25])) + p[2] * lambda[5] + cache[0] * lambda[1]
+                - cache[1] * lambda[0];
+        dhdx[6] += 2.0 * (p[14] * (x[6] - p[26])) + lambda[2] + p[4] * lambda[6];
+        dhdx[7] += 2.0 * (p[15] * (x[7] - p[27])) + lambda[3] + p[6] * lambda[7];
+        dhdu[0] += 2.0 * (p[16] * (u[0] - p[28])) + p[1] * lambda[4];
+        dhdu[1] += 2.0 * (p[17] * (u[1] - p[29])) + p[3] * lambda[5];
+        dhdu[2] += 2.0 * (p[18] * (u[2] - p[30])) + p[5] * lambda[6];
+        dhdu[3] += 2.0 * (p[19] * (u[3] - p[31])) + p[7] * lambda[7];
+    }
 }
 impl ::denmpc::component::Component for Hmy {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -629,6 +691,62 @@ impl ::denmpc::component::Component for Hmy {
                 arr::<4>(w, b.own_controls())?,
                 arr::<32>(params, b.params())?,
                 arr_mut::<8>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn stage_cache_len(&self) -> usize {
+        2
+    }
+    fn stage_bound_cached(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+        cache: &[f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<32>(a.params, b.params())?;
+            let x0 = arr::<8>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            Hmy::stage_gradient_cached(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<8>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr::<2>(cache, 0)?,
+                arr_mut::<8>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound_caching(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            Hmy::dynamics_caching(
+                t,
+                arr::<8>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<32>(params, b.params())?,
+                arr_mut::<8>(dx, b.own_states())?,
+                arr_mut::<2>(cache, 0)?,
             );
             ::core::option::Option::Some(())
         };
@@ -855,6 +973,9 @@ impl Rhmy {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 2;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 27] = [
         -0.5092,
@@ -1229,6 +1350,61 @@ impl Rhmy {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 6], _p: &[f64; 27], _dvdx: &mut [f64; 6]) {}
+    /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_caching(
+        _t: f64,
+        x: &[f64; 6],
+        u: &[f64; 4],
+        p: &[f64; 27],
+        out: &mut [f64; 6],
+        cache: &mut [f64; 2],
+    ) {
+        let t0 = x[3].cos();
+        let t1 = x[3].sin();
+        out[0] = x[4] * t0 - x[5] * t1;
+        out[1] = x[4] * t1 + x[5] * t0;
+        out[2] = p[4] * u[2];
+        out[3] = p[5] * x[3] + p[6] * u[3];
+        out[4] = p[0] * x[4] + p[1] * u[0];
+        out[5] = p[2] * x[5] + p[3] * u[1];
+        cache[0] = t0;
+        cache[1] = t1;
+    }
+    /// stage_gradient with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_cached(
+        _t: f64,
+        x: &[f64; 6],
+        u: &[f64; 4],
+        p: &[f64; 27],
+        lambda: &[f64; 6],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        cache: &[f64; 2],
+        dhdx: &mut [f64; 6],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdx[0] += 2.0 * (p[7] * (x[0] - p[17]));
+        dhdx[1] += 2.0 * (p[8] * (x[1] - p[18]));
+        dhdx[2] += 2.0 * (p[9] * (x[2] - p[19]));
+        dhdx[3]
+            += 2.0 * (p[10] * (x[3] - p[20])) + p[5] * lambda[3]
+                + cache[0] * (x[4] * lambda[1] - x[5] * lambda[0])
+                - cache[1] * (x[5] * lambda[1] + x[4] * lambda[0]);
+        dhdx[4]
+            += 2.0 * (p[11] * (x[4] - p[21])) + p[0] * lambda[4] + cache[1] * lambda[1]
+                + cache[0] * lambda[0];
+        dhdx[5]
+            += 2.0 * (p[12] * (x[5] - p[22])) + p[2] * lambda[5] + cache[0] * lambda[1]
+                - cache[1] * lambda[0];
+        dhdu[0] += 2.0 * (p[13] * (u[0] - p[23])) + p[1] * lambda[4];
+        dhdu[1] += 2.0 * (p[14] * (u[1] - p[24])) + p[3] * lambda[5];
+        dhdu[2] += 2.0 * (p[15] * (u[2] - p[25])) + p[4] * lambda[2];
+        dhdu[3] += 2.0 * (p[16] * (u[3] - p[26])) + p[6] * lambda[3];
+    }
 }
 impl ::denmpc::component::Component for Rhmy {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1385,6 +1561,62 @@ impl ::denmpc::component::Component for Rhmy {
         };
         run().is_some()
     }
+    fn stage_cache_len(&self) -> usize {
+        2
+    }
+    fn stage_bound_cached(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+        cache: &[f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<27>(a.params, b.params())?;
+            let x0 = arr::<6>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            Rhmy::stage_gradient_cached(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<6>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr::<2>(cache, 0)?,
+                arr_mut::<6>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound_caching(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            Rhmy::dynamics_caching(
+                t,
+                arr::<6>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<27>(params, b.params())?,
+                arr_mut::<6>(dx, b.own_states())?,
+                arr_mut::<2>(cache, 0)?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
     fn final_gradient_bound(
         &self,
         b: &::denmpc::component::Binding,
@@ -1515,6 +1747,9 @@ impl Rhmdv {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 28] = [
         -0.5092,
@@ -2229,6 +2464,9 @@ impl Hmdv {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 34] = [
         -0.6,

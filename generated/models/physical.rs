@@ -84,6 +84,9 @@ impl PhysicalEuler {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 6;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 37] = [
         9.81,
@@ -596,6 +599,114 @@ impl PhysicalEuler {
         _p: &[f64; 37],
         _dvdx: &mut [f64; 12],
     ) {}
+    /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_caching(
+        _t: f64,
+        x: &[f64; 12],
+        u: &[f64; 4],
+        p: &[f64; 37],
+        out: &mut [f64; 12],
+        cache: &mut [f64; 6],
+    ) {
+        let t0 = u[0] / p[1];
+        let t1 = x[6].cos();
+        let t2 = x[8].cos();
+        let t3 = x[7].sin();
+        let t4 = x[6].sin();
+        let t5 = x[8].sin();
+        let t6 = x[7].cos();
+        let t7 = x[11] * t1 + x[10] * t4;
+        out[0] = x[3];
+        out[1] = x[4];
+        out[2] = x[5];
+        out[3] = t0 * (t1 * t2 * t3 + t4 * t5);
+        out[4] = t0 * (t1 * t3 * t5 - t2 * t4);
+        out[5] = t0 * t6 * t1 - p[0];
+        out[6] = x[9] + t7 * (t3 / t6);
+        out[7] = x[10] * t1 - x[11] * t4;
+        out[8] = t7 / t6;
+        out[9] = (u[1] + x[10] * x[11] * (p[3] - p[4])) / p[2];
+        out[10] = (u[2] + x[9] * x[11] * (p[4] - p[2])) / p[3];
+        out[11] = (u[3] + x[9] * x[10] * (p[2] - p[3])) / p[4];
+        cache[0] = t1;
+        cache[1] = t2;
+        cache[2] = t3;
+        cache[3] = t4;
+        cache[4] = t5;
+        cache[5] = t6;
+    }
+    /// stage_gradient with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_cached(
+        _t: f64,
+        x: &[f64; 12],
+        u: &[f64; 4],
+        p: &[f64; 37],
+        lambda: &[f64; 12],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        cache: &[f64; 6],
+        dhdx: &mut [f64; 12],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = u[0] / p[1];
+        let t1 = lambda[11] / p[4];
+        let t2 = (p[2] - p[3]) * t1;
+        let t3 = lambda[10] / p[3];
+        let t4 = (p[4] - p[2]) * t3;
+        let t5 = lambda[9] / p[2];
+        let t6 = (p[3] - p[4]) * t5;
+        let t7 = t0 * lambda[4];
+        let t8 = t0 * lambda[3];
+        let t9 = cache[0] * cache[1];
+        let t10 = cache[0] * cache[2];
+        let t11 = x[11] * cache[0] + x[10] * cache[3];
+        let t12 = cache[2] / cache[5];
+        let t13 = lambda[8] / cache[5] + t12 * lambda[6];
+        let t14 = t11 * lambda[6];
+        let t15 = cache[0] * lambda[5];
+        let t16 = t7 * cache[4];
+        let t17 = t8 * cache[2];
+        dhdx[0] += 2.0 * (p[5] * (x[0] - p[21]));
+        dhdx[1] += 2.0 * (p[6] * (x[1] - p[22]));
+        dhdx[2] += 2.0 * (p[7] * (x[2] - p[23]));
+        dhdx[3] += 2.0 * (p[8] * (x[3] - p[24])) + lambda[0];
+        dhdx[4] += 2.0 * (p[9] * (x[4] - p[25])) + lambda[1];
+        dhdx[5] += 2.0 * (p[10] * (x[5] - p[26])) + lambda[2];
+        dhdx[6]
+            += 2.0 * (p[11] * (x[6] - p[27]))
+                + cache[0]
+                    * (x[10] * t13 - x[11] * lambda[7] - t7 * cache[1] + t8 * cache[4])
+                - cache[3]
+                    * (x[10] * lambda[7] + x[11] * t13 + t0 * cache[5] * lambda[5]
+                        + t16 * cache[2] + t17 * cache[1]);
+        dhdx[7]
+            += 2.0 * (p[12] * (x[7] - p[28]))
+                - cache[2]
+                    * (t15 * t0
+                        - (t11 / cache[5] * lambda[8] / cache[5] + t14 * t12 / cache[5]))
+                + cache[5] * (t14 / cache[5] + t16 * cache[0] + t9 * t8);
+        dhdx[8]
+            += 2.0 * (p[13] * (x[8] - p[29])) + cache[1] * (t10 * t7 + t8 * cache[3])
+                - cache[4] * (t17 * cache[0] - t7 * cache[3]);
+        dhdx[9] += 2.0 * (p[14] * (x[9] - p[30])) + t2 * x[10] + t4 * x[11] + lambda[6];
+        dhdx[10]
+            += 2.0 * (p[15] * (x[10] - p[31])) + t2 * x[9] + t6 * x[11]
+                + cache[0] * lambda[7] + cache[3] * t13;
+        dhdx[11]
+            += 2.0 * (p[16] * (x[11] - p[32])) + t4 * x[9] + t6 * x[10]
+                - cache[3] * lambda[7] + cache[0] * t13;
+        dhdu[0]
+            += 2.0 * (p[17] * (u[0] - p[33]))
+                + (t15 * cache[5] + (t10 * cache[4] - cache[1] * cache[3]) * lambda[4]
+                    + (t9 * cache[2] + cache[3] * cache[4]) * lambda[3]) / p[1];
+        dhdu[1] += 2.0 * (p[18] * (u[1] - p[34])) + t5;
+        dhdu[2] += 2.0 * (p[19] * (u[2] - p[35])) + t3;
+        dhdu[3] += 2.0 * (p[20] * (u[3] - p[36])) + t1;
+    }
 }
 impl ::denmpc::component::Component for PhysicalEuler {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -747,6 +858,62 @@ impl ::denmpc::component::Component for PhysicalEuler {
                 arr::<4>(w, b.own_controls())?,
                 arr::<37>(params, b.params())?,
                 arr_mut::<12>(dx, b.own_states())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn stage_cache_len(&self) -> usize {
+        6
+    }
+    fn stage_bound_cached(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+        cache: &[f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            let p = arr::<37>(a.params, b.params())?;
+            let x0 = arr::<12>(x, b.own_states())?;
+            let u0 = arr::<4>(w, b.own_controls())?;
+            let weight = [0.0; 0];
+            PhysicalEuler::stage_gradient_cached(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<12>(a.lambda_next, b.own_states())?,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                arr::<6>(cache, 0)?,
+                arr_mut::<12>(a.dhdx, b.own_states())?,
+                arr_mut::<4>(a.residual, b.own_controls())?,
+            );
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn dynamics_bound_caching(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            PhysicalEuler::dynamics_caching(
+                t,
+                arr::<12>(x, b.own_states())?,
+                arr::<4>(w, b.own_controls())?,
+                arr::<37>(params, b.params())?,
+                arr_mut::<12>(dx, b.own_states())?,
+                arr_mut::<6>(cache, 0)?,
             );
             ::core::option::Option::Some(())
         };
@@ -913,6 +1080,9 @@ impl PhysicalQuat {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 39] = [
         9.81,

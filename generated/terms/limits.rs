@@ -32,6 +32,9 @@ impl InputLimitsBarrier {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 4;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 2] = [0.001, 0.001];
     /// Static description for the runtime.
@@ -480,6 +483,9 @@ impl InputLimitsAuxiliary {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 4;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 2] = [0.001, 0.001];
     /// Static description for the runtime.
@@ -928,6 +934,9 @@ impl InputLimitsSigmoid {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 4;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 2] = [1.0, 10.0];
     /// Static description for the runtime.

@@ -58,6 +58,9 @@ impl EndEffectorTracking {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 22] = [
         0.0,
@@ -708,6 +711,9 @@ impl HeadingToObject {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 3] = [0.0, 0.0, 0.0];
     /// Static description for the runtime.

@@ -35,6 +35,9 @@ impl ObstacleAvoidance {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 6] = [0.0, 0.0, 1.0, 1.0, 3.0, 6.0];
     /// Static description for the runtime.
@@ -483,6 +486,9 @@ impl MinDistance {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 7] = [0.0, 0.0, 1.0, 1.0, 1.5, 0.001, 3.0];
     /// Static description for the runtime.
@@ -927,6 +933,9 @@ impl MaxDistance {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 7] = [0.0, 0.0, 1.0, 2.0, 1.5, 0.0001, 3.0];
     /// Static description for the runtime.
@@ -1380,6 +1389,9 @@ impl SensorCone {
     pub const NEQ: usize = 0;
     /// Number of inequality rows.
     pub const NIN: usize = 0;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
     /// Default parameter vector.
     pub const DEFAULT_PARAMS: [f64; 9] = [0.0, 0.0, 1.0, 0.17, 0.5, 0.5, 0.4, 0.01, 2.0];
     /// Static description for the runtime.

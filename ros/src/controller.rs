@@ -279,7 +279,7 @@ impl Controller {
             joinable,
         } = problem;
         let solver =
-            Solver::new(composition.dims(), settings).map_err(|e| ProblemError(e.to_string()))?;
+            Solver::for_ocp(&composition, settings).map_err(|e| ProblemError(e.to_string()))?;
         let n = robots.len();
         let robots: Vec<RobotSpec> = robots
             .into_iter()
@@ -728,7 +728,7 @@ impl Controller {
     }
 
     fn rebuild_solver(&mut self) {
-        match Solver::new(self.composition.dims(), self.settings) {
+        match Solver::for_ocp(&self.composition, self.settings) {
             Ok(s) => self.solver = s,
             Err(e) => self.log(format!("solver settings refused: {e}")),
         }

@@ -805,7 +805,7 @@ impl ClosedLoop {
     /// [`Settings::dt`], the start time 0, the fallback [`Fallback::KeepLast`]. Attach a plant
     /// to every agent ([`ClosedLoop::add_plant`]) before starting.
     pub fn new(composition: Composition, settings: Settings) -> Result<Self, LoopError> {
-        let solver = Solver::new(composition.dims(), settings).map_err(LoopError::Settings)?;
+        let solver = Solver::for_ocp(&composition, settings).map_err(LoopError::Settings)?;
         Ok(Self {
             composition,
             solver,
@@ -1439,7 +1439,7 @@ impl ClosedLoop {
     /// A fresh solver for the current layout, cold-initialised at `t` if the measurement
     /// allows; returns whether it is initialised.
     fn rebuild(&mut self, t: f64) -> bool {
-        if let Ok(s) = Solver::new(self.composition.dims(), self.settings) {
+        if let Ok(s) = Solver::for_ocp(&self.composition, self.settings) {
             self.solver = s;
         }
         self.solver
@@ -1451,7 +1451,7 @@ impl ClosedLoop {
     /// adoption) from the current measurement.
     fn resync(&mut self, t: f64) {
         if self.solver.dims() != self.composition.dims()
-            && let Ok(s) = Solver::new(self.composition.dims(), self.settings)
+            && let Ok(s) = Solver::for_ocp(&self.composition, self.settings)
         {
             self.solver = s;
         }

@@ -399,6 +399,38 @@ pub trait Component: Send + Sync {
         false
     }
 
+    /// Number of values [`Component::dynamics_bound_caching`] stores for
+    /// [`Component::stage_bound_cached`] (the DSL counts the elementary-function calls the
+    /// two kernels share); 0: the cached pair is the plain one.
+    fn stage_cache_len(&self) -> usize {
+        0
+    }
+
+    /// [`Component::dynamics_bound`], also storing into `cache` (length
+    /// [`Component::stage_cache_len`]) the values its stage kernel needs at this point.
+    #[allow(clippy::too_many_arguments)]
+    fn dynamics_bound_caching(
+        &self,
+        b: &Binding,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) -> bool {
+        let _ = cache;
+        self.dynamics_bound(b, t, x, w, params, dx)
+    }
+
+    /// [`Component::stage_bound`] reading the values [`Component::dynamics_bound_caching`]
+    /// stored into `cache`. Only valid at the `(t, x, u, params)` of that call: the caller
+    /// guarantees it ([`crate::Ocp::stage_cached`]).
+    fn stage_bound_cached(&self, b: &Binding, a: &mut StageArgs<'_>, cache: &[f64]) -> bool {
+        let _ = cache;
+        self.stage_bound(b, a)
+    }
+
     /// `dV/dx` at binding `b` added into the global `lambda`.
     fn final_gradient_bound(
         &self,

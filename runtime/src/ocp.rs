@@ -79,6 +79,48 @@ pub trait Ocp {
         residual: &mut [f64],
     );
 
+    /// Values per stage that [`Ocp::dynamics_caching`] leaves for [`Ocp::stage_cached`] (the
+    /// elementary-function calls an agent's dynamics and stage kernel share). 0: the cached
+    /// pair is the plain one. It changes only when an event is applied.
+    fn stage_cache_len(&self) -> usize {
+        0
+    }
+
+    /// [`Ocp::dynamics`], also storing into `cache` (length [`Ocp::stage_cache_len`]) the values
+    /// [`Ocp::stage_cached`] reads at the same point.
+    fn dynamics_caching(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) {
+        let _ = cache;
+        self.dynamics(t, x, w, dx);
+    }
+
+    /// [`Ocp::stage`] reading the values of `cache` instead of computing them. The caller
+    /// guarantees that [`Ocp::dynamics_caching`] filled `cache` at the same `t`, `x` and `u`
+    /// part of `w`, with no call that changes the problem (events, [`Ocp::set_focus`]) in
+    /// between; the sweeps of the solver do so by construction (each stage's buffer is filled
+    /// and read within one sweep).
+    #[allow(clippy::too_many_arguments)]
+    fn stage_cached(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: &[f64],
+    ) {
+        let _ = cache;
+        self.stage(t, x, w, aux_target, lambda_next, dhdx, residual);
+    }
+
     /// Sets the `aux` part of `w` in closed form from its `u` part at `(t, x)` (start values of
     /// auxiliary variables, the solver's initialisation). No-op without such variables.
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]);

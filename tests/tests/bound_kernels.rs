@@ -241,3 +241,123 @@ fn components_without_a_final_cost_say_so() {
     assert!(Scrambled.has_final_gradient());
     assert!(Rhmy.has_bound_kernels());
 }
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|e| e.to_bits()).collect()
+}
+
+/// The stage kernels reading the values the caching dynamics stored at the same point give
+/// exactly the plain kernels' numbers (the same operations on the same values), with and
+/// without an aux target, and after a removal moves every agent's cache range.
+fn cached_kernels_match_bitwise(c: &mut Composition, seed: u64) {
+    let d = c.dims();
+    let nc = c.stage_cache_len();
+    assert!(nc > 0, "the test agents share sines and cosines");
+    let mut rng = Rng(seed);
+    for _ in 0..50 {
+        let t = rng.next();
+        let x = rng.vec(d.nx);
+        let mut w = rng.vec(d.nw());
+        for v in &mut w[d.nu + d.neq..] {
+            *v = v.abs() + 0.1;
+        }
+        let lam = rng.vec(d.nx);
+        let target = rng.vec(d.nw());
+        let mut cache = vec![f64::NAN; nc];
+        let (mut a, mut b) = (vec![0.0; d.nx], vec![0.0; d.nx]);
+        c.dynamics(t, &x, &w, &mut a);
+        c.dynamics_caching(t, &x, &w, &mut b, &mut cache);
+        assert_eq!(bits(&a), bits(&b), "caching dynamics");
+        assert!(cache.iter().all(|v| v.is_finite()), "every range filled");
+        for aux_target in [None, Some(&target[..])] {
+            let (mut ra, mut rb) = (vec![0.0; d.nw()], vec![0.0; d.nw()]);
+            c.stage(t, &x, &w, aux_target, &lam, &mut a, &mut ra);
+            c.stage_cached(t, &x, &w, aux_target, &lam, &mut b, &mut rb, &cache);
+            assert_eq!(bits(&a), bits(&b), "cached stage dH/dx");
+            assert_eq!(bits(&ra), bits(&rb), "cached stage F");
+        }
+    }
+}
+
+#[test]
+fn cached_stage_kernels_are_bit_identical() {
+    assert_eq!(PhysicalEuler.stage_cache_len(), PhysicalEuler::STAGE_CACHE);
+    const { assert!(PhysicalEuler::STAGE_CACHE > 0) };
+    let (mut c, h) = compose(true);
+    cached_kernels_match_bitwise(&mut c, 0x1234_5678_9abc_def1);
+    let rhmdv = AGENTS.iter().position(|(n, _)| *n == "rhmdv").unwrap();
+    let before = c.stage_cache_len();
+    c.remove(h[rhmdv]).unwrap();
+    assert_eq!(c.stage_cache_len(), before - Rhmdv.stage_cache_len());
+    cached_kernels_match_bitwise(&mut c, 0x0fed_cba9_8765_4321);
+}
+
+/// Where the cache cannot be trusted (a focus evaluates only some agents' dynamics; a buffer
+/// of another length) the caching dynamics store nothing and the cached stage is the plain
+/// one; hand-written components (the generic path) have no cache.
+#[test]
+fn the_cache_falls_back_where_it_could_be_stale() {
+    let (mut c, _) = compose(true);
+    let d = c.dims();
+    let nc = c.stage_cache_len();
+    let (x, w, lam) = (vec![0.3; d.nx], vec![0.2; d.nw()], vec![0.1; d.nx]);
+    let (mut a, mut b) = (vec![0.0; d.nx], vec![0.0; d.nx]);
+    let (mut ra, mut rb) = (vec![0.0; d.nw()], vec![0.0; d.nw()]);
+    let wrong = vec![0.0; nc + 1];
+    let mut cache = vec![f64::NAN; nc];
+    c.dynamics_caching(0.0, &x, &w, &mut a, &mut cache[..nc - 1]);
+    assert!(
+        cache.iter().all(|v| v.is_nan()),
+        "short buffer: nothing stored"
+    );
+    c.stage(0.0, &x, &w, None, &lam, &mut a, &mut ra);
+    c.stage_cached(0.0, &x, &w, None, &lam, &mut b, &mut rb, &wrong);
+    assert_eq!((bits(&a), bits(&ra)), (bits(&b), bits(&rb)), "wrong length");
+    let focus_w: Vec<usize> = (0..d.nu).collect();
+    let focus_x: Vec<usize> = (0..d.nx).collect();
+    c.set_focus(Some(denmpc::Focus {
+        w: &focus_w,
+        x: &focus_x,
+    }));
+    c.dynamics_caching(0.0, &x, &w, &mut a, &mut cache);
+    assert!(cache.iter().all(|v| v.is_nan()), "focus: nothing stored");
+    c.set_focus(None);
+    let (generic, _) = compose(false);
+    assert_eq!(generic.stage_cache_len(), 0);
+}
+
+/// A solver with the sweep cache (`Solver::for_ocp`) runs exactly the updates of one without
+/// (`Solver::new`, uncached kernels), under both shooting methods.
+#[test]
+fn the_sweep_cache_leaves_the_updates_bit_identical() {
+    use denmpc::{Settings, Shooting, Solver};
+    for shooting in [Shooting::Multiple, Shooting::Single] {
+        let mut c = Composition::new();
+        let pe = c
+            .add_agent(b::<PhysicalEuler>(), AddOptions::named("pe"))
+            .unwrap();
+        c.add_constraint(b::<ObstacleAvoidance>(), pe, AddOptions::default())
+            .unwrap();
+        let settings = Settings {
+            shooting,
+            ..Settings::default()
+        };
+        let mut cached = Solver::for_ocp(&c, settings).unwrap();
+        let mut plain = Solver::new(c.dims(), settings).unwrap();
+        let mut x = vec![0.0; c.dims().nx];
+        x[..3].copy_from_slice(&[0.5, -0.3, 0.2]);
+        x[6..9].copy_from_slice(&[0.1, -0.2, 0.3]);
+        cached.initialize(&mut c, 0.0, &x).unwrap();
+        plain.initialize(&mut c, 0.0, &x).unwrap();
+        for k in 1..=20 {
+            let t = k as f64 * settings.dt;
+            let a = cached.update(&mut c, t, &x).unwrap();
+            let b = plain.update(&mut c, t, &x).unwrap();
+            assert_eq!(a.gmres_iterations, b.gmres_iterations);
+            assert_eq!(bits(cached.stage_vectors()), bits(plain.stage_vectors()));
+            assert_eq!(bits(cached.states()), bits(plain.states()));
+            assert_eq!(cached.f_norm().to_bits(), plain.f_norm().to_bits());
+            x[0] += 0.01;
+        }
+    }
+}

@@ -70,9 +70,21 @@ fn weighted_rows(
     g.sum(&terms)
 }
 
-/// Builds every function of the component. Returns (atomic functions, fused kernels, whether
-/// `dV/dx` is not identically zero).
-fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>, bool) {
+/// Every function of a component ([`functions`]).
+struct Functions {
+    /// The atomic functions of Table 7.1.
+    atomic: Vec<Function>,
+    /// The fused kernels of the runtime.
+    fused: Vec<Function>,
+    /// Whether `dV/dx` is not identically zero.
+    has_final_gradient: bool,
+    /// Values an agent's `dynamics_caching` stores for its `stage_gradient_cached` (0: none
+    /// shared, neither is emitted).
+    stage_cache: usize,
+}
+
+/// Builds every function of the component.
+fn functions(model: &mut Model) -> Functions {
     let n_eq = model.n_eq();
     let n_in = model.n_in();
     let kind = model.kind;
@@ -303,7 +315,37 @@ fn functions(model: &mut Model) -> (Vec<Function>, Vec<Function>, bool) {
         fg = fg.accumulate(format!("dvdx{}", side_suffix(kind, k)), dx);
     }
     fused.push(fg);
-    (atomic, fused, has_final_gradient)
+    // The solver evaluates an agent's stage kernel at the point of its dynamics: the calls
+    // both make are computed once, in the dynamics, and read back.
+    let mut stage_cache = 0;
+    let dynamics = atomic.iter().find(|f| f.name == "dynamics");
+    let kernel = fused.iter().find(|f| f.name == "stage_gradient");
+    if let (Some(d), Some(k)) = (dynamics, kernel)
+        && let Some(shared) = g.share(d, k, "cache")
+    {
+        stage_cache = shared.len;
+        let mut producer = shared.producer;
+        producer.name = "dynamics_caching".into();
+        producer.doc = vec![
+            "Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point."
+                .into(),
+        ];
+        let mut consumer = shared.consumer;
+        consumer.name = "stage_gradient_cached".into();
+        consumer.doc = vec![
+            "stage_gradient with the calls it shares with the dynamics read from `cache`, \
+             which dynamics_caching filled at the same (t, x, u, p)."
+                .into(),
+        ];
+        fused.push(producer);
+        fused.push(consumer);
+    }
+    Functions {
+        atomic,
+        fused,
+        has_final_gradient,
+        stage_cache,
+    }
 }
 
 /// Slice-to-array conversions of a trait method, as one `let .. else` (the runtime checks the
@@ -370,7 +412,7 @@ fn const_ident(prefix: &str, name: &str) -> Option<proc_macro2::Ident> {
 /// Operation counts of every function `expand` generates for `model` (the atomic functions of
 /// Table 7.1, then the fused kernels), by name, in emission order.
 pub fn op_counts(mut model: Model) -> Vec<(String, denmpc_codegen::OpCounts)> {
-    let (atomic, fused, _) = functions(&mut model);
+    let Functions { atomic, fused, .. } = functions(&mut model);
     atomic
         .iter()
         .chain(&fused)
@@ -380,7 +422,12 @@ pub fn op_counts(mut model: Model) -> Vec<(String, denmpc_codegen::OpCounts)> {
 
 /// Expands a checked model into items.
 pub fn expand(mut model: Model) -> TokenStream {
-    let (atomic, fused, has_final_gradient) = functions(&mut model);
+    let Functions {
+        atomic,
+        fused,
+        has_final_gradient,
+        stage_cache,
+    } = functions(&mut model);
     let g = &model.graph;
     let mut fns = TokenStream::new();
     for f in atomic.iter().chain(&fused) {
@@ -655,7 +702,8 @@ pub fn expand(mut model: Model) -> TokenStream {
         quote!(#bind Self::final_cost(at.t, #(#args),*))
     };
 
-    let bound = bound_kernels(name, model.kind, &side_dims, np, n_eq, n_in);
+    let bound = bound_kernels(name, model.kind, &side_dims, np, n_eq, n_in, stage_cache);
+    let stage_cache_l = lit(stage_cache);
     let fixed = fixed_kind_impl(name, model.kind, &side_dims, np, n_eq, n_in);
 
     let type_doc = docs(doc);
@@ -673,6 +721,9 @@ pub fn expand(mut model: Model) -> TokenStream {
             pub const NEQ: usize = #n_eq_l;
             /// Number of inequality rows.
             pub const NIN: usize = #n_in_l;
+            /// Number of values the dynamics leave for the stage kernel at the same point
+            /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+            pub const STAGE_CACHE: usize = #stage_cache_l;
             /// Default parameter vector.
             pub const DEFAULT_PARAMS: [f64; #np_l] = [#(#defaults),*];
             /// Static description for the runtime.
@@ -902,7 +953,9 @@ impl stage::Offsets for BindingOffsets {
 /// component ([`stage`], the one emitter of both), with the offsets read from the composition's
 /// `Binding` instead of constants. Agents read and write their own consecutive slices in place;
 /// constraints and couplings gather each side into arrays and scatter-add their gradients, in
-/// the fixed composition's order of operations (so the two give the same numbers).
+/// the fixed composition's order of operations (so the two give the same numbers). With a
+/// `stage_cache`, also the cached pair (`dynamics_bound_caching`, `stage_bound_cached`).
+#[allow(clippy::too_many_arguments)]
 fn bound_kernels(
     name: &proc_macro2::Ident,
     kind: Kind,
@@ -910,8 +963,9 @@ fn bound_kernels(
     np: usize,
     n_eq: usize,
     n_in: usize,
+    stage_cache: usize,
 ) -> TokenStream {
-    use stage::{Buffers, Rows, Site, Size, StageBuffers};
+    use stage::{Buffers, Cache, Rows, Site, Size, StageBuffers};
     let agent = kind == Kind::Agent;
     let site = Site {
         path: quote!(#name),
@@ -949,10 +1003,64 @@ fn bound_kernels(
         w: quote!(w),
         params: quote!(params),
     };
-    let stage = stage::stage(&site, &BindingOffsets, &stage_buffers, &stage_outputs);
+    let stage = stage::stage(&site, &BindingOffsets, &stage_buffers, &stage_outputs, None);
     let final_gradient = stage::final_gradient(&site, &BindingOffsets, &buffers, &quote!(lambda));
+    let cache = Cache {
+        buffer: quote!(cache),
+        len: stage_cache,
+    };
+    let cached = if agent && stage_cache > 0 {
+        let stage = stage::stage(
+            &site,
+            &BindingOffsets,
+            &stage_buffers,
+            &stage_outputs,
+            Some(&cache),
+        );
+        let dynamics = stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx), Some(&cache));
+        let len = lit(stage_cache);
+        quote! {
+            fn stage_cache_len(&self) -> usize {
+                #len
+            }
+            fn stage_bound_cached(
+                &self,
+                b: &::denmpc::component::Binding,
+                a: &mut ::denmpc::component::StageArgs<'_>,
+                cache: &[f64],
+            ) -> bool {
+                use ::denmpc::fixed::{arr, arr_mut};
+                let mut run = || -> ::core::option::Option<()> {
+                    let (x, w) = (a.x, a.w);
+                    #naux
+                    #stage
+                    ::core::option::Option::Some(())
+                };
+                run().is_some()
+            }
+            fn dynamics_bound_caching(
+                &self,
+                b: &::denmpc::component::Binding,
+                t: f64,
+                x: &[f64],
+                w: &[f64],
+                params: &[f64],
+                dx: &mut [f64],
+                cache: &mut [f64],
+            ) -> bool {
+                use ::denmpc::fixed::{arr, arr_mut};
+                let mut run = || -> ::core::option::Option<()> {
+                    #dynamics
+                    ::core::option::Option::Some(())
+                };
+                run().is_some()
+            }
+        }
+    } else {
+        TokenStream::new()
+    };
     let dynamics = if agent {
-        let dynamics = stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx));
+        let dynamics = stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx), None);
         quote! {
             fn dynamics_bound(
                 &self,
@@ -993,6 +1101,7 @@ fn bound_kernels(
             run().is_some()
         }
         #dynamics
+        #cached
         fn final_gradient_bound(
             &self,
             b: &::denmpc::component::Binding,

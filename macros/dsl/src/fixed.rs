@@ -698,11 +698,11 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                     aux: aux.clone(),
                     sides: Vec::new(),
                 };
-                let dx = stage::dynamics(&site, &offsets, &buffers, &quote!(dx));
+                let dx = stage::dynamics(&site, &offsets, &buffers, &quote!(dx), None);
                 dynamics.extend(respan(dx, span));
                 let fg = stage::final_gradient(&site, &offsets, &buffers, &quote!(lambda));
                 final_costate.extend(respan(quote!({ #fg }), span));
-                let st = stage::stage(&site, &offsets, &buffers, &stage_outputs);
+                let st = stage::stage(&site, &offsets, &buffers, &stage_outputs, None);
                 stage.extend(respan(quote!({ #st }), span));
                 let (inputs, _) = stage::residual_inputs(&site, &offsets, &buffers);
                 init_aux.extend(respan(
@@ -772,7 +772,7 @@ fn emit(def: &FixedDef, entries: &[&Entry], labels: &[String]) -> TokenStream {
                 };
                 let fg = stage::final_gradient(&site, &offsets, &buffers, &quote!(lambda));
                 final_costate.extend(respan(quote!({ #fg }), span));
-                let st = stage::stage(&site, &offsets, &buffers, &stage_outputs);
+                let st = stage::stage(&site, &offsets, &buffers, &stage_outputs, None);
                 stage.extend(respan(quote!({ #st }), span));
                 let (inputs, _) = stage::residual_inputs(&site, &offsets, &buffers);
                 init_aux.extend(respan(

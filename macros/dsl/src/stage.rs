@@ -163,9 +163,35 @@ pub(crate) fn residual_inputs(
     (code, args)
 }
 
+/// The values an agent's dynamics left for its stage kernel: the buffer's name in the emitted
+/// code and the number of values (`STAGE_CACHE` of the component).
+pub(crate) struct Cache {
+    pub buffer: TokenStream,
+    pub len: usize,
+}
+
+impl Cache {
+    /// The kernel argument, with its trailing comma.
+    fn arg(&self, mutable: bool) -> TokenStream {
+        let (buffer, len) = (&self.buffer, Literal::usize_unsuffixed(self.len));
+        if mutable {
+            quote!(arr_mut::<#len>(#buffer, 0)?,)
+        } else {
+            quote!(arr::<#len>(#buffer, 0)?,)
+        }
+    }
+}
+
 /// One stage of one component: its residual rows, the handling of its inequality rows, and its
-/// share of `dH/dx` (into `dhdx`) and `dH/du` (into the residual's control rows).
-pub(crate) fn stage(s: &Site, o: &dyn Offsets, b: &Buffers, sb: &StageBuffers) -> TokenStream {
+/// share of `dH/dx` (into `dhdx`) and `dH/du` (into the residual's control rows). With `cache`
+/// (agents only) the stage kernel reads the values the dynamics at the same point stored.
+pub(crate) fn stage(
+    s: &Site,
+    o: &dyn Offsets,
+    b: &Buffers,
+    sb: &StageBuffers,
+    cache: Option<&Cache>,
+) -> TokenStream {
     let path = &s.path;
     let (neq_arg, neq, nin) = (s.neq.arg(), s.neq.len(), s.nin.len());
     let (t, w, residual, aux_target) = (&b.t, &b.w, &sb.residual, &sb.aux_target);
@@ -203,12 +229,17 @@ pub(crate) fn stage(s: &Site, o: &dyn Offsets, b: &Buffers, sb: &StageBuffers) -
     if s.agent {
         let (nx, nu) = (s.sides[0].0.arg(), s.sides[0].1.arg());
         let (ox, ou) = (o.own_states(), o.own_controls());
+        let (kernel, cached) = match cache {
+            Some(c) => (quote!(stage_gradient_cached), Some(c.arg(false))),
+            None => (quote!(stage_gradient), None),
+        };
         code.extend(quote! {
-            #path::stage_gradient(
+            #path::#kernel(
                 #t, #(#args,)* p,
                 arr::<#nx>(#lambda_next, #ox)?,
                 arr::<#neq_arg>(#w, #eq)?,
                 &weight,
+                #cached
                 arr_mut::<#nx>(#dhdx, #ox)?,
                 arr_mut::<#nu>(#residual, #ou)?,
             );
@@ -239,18 +270,29 @@ pub(crate) fn stage(s: &Site, o: &dyn Offsets, b: &Buffers, sb: &StageBuffers) -
     code
 }
 
-/// An agent's dynamics into `dx`.
-pub(crate) fn dynamics(s: &Site, o: &dyn Offsets, b: &Buffers, dx: &TokenStream) -> TokenStream {
+/// An agent's dynamics into `dx`; with `cache`, also the values its stage kernel reuses.
+pub(crate) fn dynamics(
+    s: &Site,
+    o: &dyn Offsets,
+    b: &Buffers,
+    dx: &TokenStream,
+    cache: Option<&Cache>,
+) -> TokenStream {
     let (path, t, x, w, params) = (&s.path, &b.t, &b.x, &b.w, &b.params);
     let (nx, nu, np) = (s.sides[0].0.arg(), s.sides[0].1.arg(), s.np.arg());
     let (ox, ou, op) = (o.own_states(), o.own_controls(), o.params());
+    let (kernel, cached) = match cache {
+        Some(c) => (quote!(dynamics_caching), Some(c.arg(true))),
+        None => (quote!(dynamics), None),
+    };
     quote! {
-        #path::dynamics(
+        #path::#kernel(
             #t,
             arr::<#nx>(#x, #ox)?,
             arr::<#nu>(#w, #ou)?,
             arr::<#np>(#params, #op)?,
             arr_mut::<#nx>(#dx, #ox)?,
+            #cached
         );
     }
 }

@@ -401,7 +401,7 @@ fn comparison_run<O: Ocp>(
 ) -> Result<(u64, Vec<f64>), String> {
     let (settings, x0, duration) = case;
     let d = ocp.dims();
-    let mut solver = Solver::new(d, *settings).map_err(|e| e.to_string())?;
+    let mut solver = Solver::for_ocp(&*ocp, *settings).map_err(|e| e.to_string())?;
     let mut x = x0.to_vec();
     solver
         .initialize(ocp, 0.0, &x)

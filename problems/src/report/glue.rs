@@ -45,6 +45,8 @@ enum Call {
         t: f64,
         x: Range<usize>,
         w: Range<usize>,
+        /// Through [`Ocp::dynamics_caching`] (replayed into a scratch cache).
+        caching: bool,
     },
     Stage {
         t: f64,
@@ -52,6 +54,8 @@ enum Call {
         w: Range<usize>,
         aux_target: Option<Range<usize>>,
         lambda_next: Range<usize>,
+        /// The values [`Ocp::stage_cached`] read, if it was that call.
+        cache: Option<Range<usize>>,
     },
     Final {
         t: f64,
@@ -92,9 +96,40 @@ impl Ocp for Recorder<'_> {
     }
 
     fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
-        let (x_r, w_r) = (self.log.push(x), self.log.push(w));
-        self.log.calls.push(Call::Dynamics { t, x: x_r, w: w_r });
+        self.log_dynamics(t, x, w, false);
         self.ocp.dynamics(t, x, w, dx);
+    }
+
+    fn stage_cache_len(&self) -> usize {
+        self.ocp.stage_cache_len()
+    }
+
+    fn dynamics_caching(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) {
+        self.log_dynamics(t, x, w, true);
+        self.ocp.dynamics_caching(t, x, w, dx, cache);
+    }
+
+    fn stage_cached(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: &[f64],
+    ) {
+        self.log_stage(t, x, w, aux_target, lambda_next, Some(cache));
+        self.ocp
+            .stage_cached(t, x, w, aux_target, lambda_next, dhdx, residual, cache);
     }
 
     fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
@@ -113,17 +148,7 @@ impl Ocp for Recorder<'_> {
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
-        let x_r = self.log.push(x);
-        let w_r = self.log.push(w);
-        let a_r = aux_target.map(|z| self.log.push(z));
-        let l_r = self.log.push(lambda_next);
-        self.log.calls.push(Call::Stage {
-            t,
-            x: x_r,
-            w: w_r,
-            aux_target: a_r,
-            lambda_next: l_r,
-        });
+        self.log_stage(t, x, w, aux_target, lambda_next, None);
         self.ocp
             .stage(t, x, w, aux_target, lambda_next, dhdx, residual);
     }
@@ -143,17 +168,51 @@ impl Ocp for Recorder<'_> {
     }
 }
 
+impl Recorder<'_> {
+    fn log_dynamics(&mut self, t: f64, x: &[f64], w: &[f64], caching: bool) {
+        let (x, w) = (self.log.push(x), self.log.push(w));
+        self.log.calls.push(Call::Dynamics { t, x, w, caching });
+    }
+
+    fn log_stage(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        cache: Option<&[f64]>,
+    ) {
+        let x = self.log.push(x);
+        let w = self.log.push(w);
+        let aux_target = aux_target.map(|z| self.log.push(z));
+        let lambda_next = self.log.push(lambda_next);
+        let cache = cache.map(|c| self.log.push(c));
+        self.log.calls.push(Call::Stage {
+            t,
+            x,
+            w,
+            aux_target,
+            lambda_next,
+            cache,
+        });
+    }
+}
+
 /// Output buffers of the replays.
 struct Outputs {
     a: Vec<f64>,
     b: Vec<f64>,
+    /// The caching dynamics' values (their stage calls replay the logged ones).
+    cache: Vec<f64>,
 }
 
 impl Outputs {
-    fn new(d: OcpDims) -> Self {
+    fn new(d: OcpDims, cache: usize) -> Self {
         Self {
             a: vec![0.0; d.nx],
             b: vec![0.0; d.nw()],
+            cache: vec![0.0; cache],
         }
     }
 }
@@ -179,8 +238,13 @@ fn ocp_pass(ocp: &mut Composition, log: &Log, out: &mut Outputs) -> Duration {
     let start = Instant::now();
     for c in &log.calls {
         match c {
-            Call::Dynamics { t, x, w } => {
-                ocp.dynamics(*t, &d[x.clone()], &d[w.clone()], &mut out.a);
+            Call::Dynamics { t, x, w, caching } => {
+                let (x, w) = (&d[x.clone()], &d[w.clone()]);
+                if *caching {
+                    ocp.dynamics_caching(*t, x, w, &mut out.a, &mut out.cache);
+                } else {
+                    ocp.dynamics(*t, x, w, &mut out.a);
+                }
             }
             Call::Stage {
                 t,
@@ -188,15 +252,19 @@ fn ocp_pass(ocp: &mut Composition, log: &Log, out: &mut Outputs) -> Duration {
                 w,
                 aux_target,
                 lambda_next,
-            } => ocp.stage(
-                *t,
-                &d[x.clone()],
-                &d[w.clone()],
-                aux_target.clone().map(|r| &d[r]),
-                &d[lambda_next.clone()],
-                &mut out.a,
-                &mut out.b,
-            ),
+                cache,
+            } => {
+                let (x, w) = (&d[x.clone()], &d[w.clone()]);
+                let aux_target = aux_target.clone().map(|r| &d[r]);
+                let lambda_next = &d[lambda_next.clone()];
+                let (a, b) = (&mut out.a, &mut out.b);
+                match cache {
+                    Some(c) => {
+                        ocp.stage_cached(*t, x, w, aux_target, lambda_next, a, b, &d[c.clone()])
+                    }
+                    None => ocp.stage(*t, x, w, aux_target, lambda_next, a, b),
+                }
+            }
             Call::Final { t, x } => ocp.final_costate(*t, &d[x.clone()], &mut out.a),
         }
     }
@@ -212,8 +280,13 @@ fn kernel_pass(ocp: &mut Composition, log: &Log, out: &mut Outputs) -> Duration 
     let start = Instant::now();
     for c in &log.calls {
         match c {
-            Call::Dynamics { t, x, w } => {
-                k.dynamics(*t, &d[x.clone()], &d[w.clone()], &mut out.a);
+            Call::Dynamics { t, x, w, caching } => {
+                let (x, w) = (&d[x.clone()], &d[w.clone()]);
+                if *caching {
+                    k.dynamics_caching(*t, x, w, &mut out.a, &mut out.cache);
+                } else {
+                    k.dynamics(*t, x, w, &mut out.a);
+                }
             }
             Call::Stage {
                 t,
@@ -221,15 +294,19 @@ fn kernel_pass(ocp: &mut Composition, log: &Log, out: &mut Outputs) -> Duration 
                 w,
                 aux_target,
                 lambda_next,
-            } => k.stage(
-                *t,
-                &d[x.clone()],
-                &d[w.clone()],
-                aux_target.clone().map(|r| &d[r]),
-                &d[lambda_next.clone()],
-                &mut out.a,
-                &mut out.b,
-            ),
+                cache,
+            } => {
+                let (x, w) = (&d[x.clone()], &d[w.clone()]);
+                let aux_target = aux_target.clone().map(|r| &d[r]);
+                let lambda_next = &d[lambda_next.clone()];
+                let (a, b) = (&mut out.a, &mut out.b);
+                match cache {
+                    Some(c) => {
+                        k.stage_cached(*t, x, w, aux_target, lambda_next, a, b, &d[c.clone()])
+                    }
+                    None => k.stage(*t, x, w, aux_target, lambda_next, a, b),
+                }
+            }
             Call::Final { t, x } => k.final_costate(*t, &d[x.clone()], &mut out.a),
         }
     }
@@ -325,7 +402,7 @@ fn measure(scenario: &str, run: &str, s: Sample, reps: usize) -> Result<Measured
     let kernel_calls = n_dyn * per.dynamics + n_stage * per.stage + n_final * per.final_costate;
 
     // Side by side, interleaved.
-    let mut out = Outputs::new(dims);
+    let mut out = Outputs::new(dims, composition.stage_cache_len());
     let (mut tu, mut to, mut tk) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..reps {
         let mut s = snapshot.clone();

@@ -8,7 +8,7 @@
 //! calls. Nothing here is used by the solvers.
 
 use super::Composition;
-use super::stage::{generic_dynamics, generic_final_gradient, generic_stage};
+use super::stage::generic_final_gradient;
 use crate::component::StageArgs;
 
 /// Kernel calls one composed function makes (one stage, or the terminal node).
@@ -46,17 +46,36 @@ impl Kernels<'_> {
 
     /// The agents' dynamics kernels into `dx` (lengths as for [`crate::Ocp::dynamics`]).
     pub fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        self.dynamics_into(t, x, w, dx, None);
+    }
+
+    /// The agents' caching dynamics kernels, as [`crate::Ocp::dynamics_caching`] calls them
+    /// (`cache` of [`crate::Ocp::stage_cache_len`]).
+    pub fn dynamics_caching(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) {
+        self.dynamics_into(t, x, w, dx, Some(cache));
+    }
+
+    fn dynamics_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        mut cache: Option<&mut [f64]>,
+    ) {
         let c = &*self.c;
         for &i in &c.active_agents {
             let Some(e) = c.slots[i].entry.as_ref() else {
                 continue;
             };
-            if e.bound {
-                e.component
-                    .dynamics_bound(&e.binding, t, x, w, &c.params, dx);
-            } else {
-                generic_dynamics(e, t, x, w, &c.params, dx);
-            }
+            e.dynamics_kernel(t, x, w, &c.params, dx, cache.as_deref_mut());
         }
     }
 
@@ -72,6 +91,47 @@ impl Kernels<'_> {
         lambda_next: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
+    ) {
+        self.stage_into(t, x, w, aux_target, lambda_next, dhdx, residual, None);
+    }
+
+    /// Every component's stage kernel reading `cache`, as [`crate::Ocp::stage_cached`] calls
+    /// them.
+    #[allow(clippy::too_many_arguments)]
+    pub fn stage_cached(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: &[f64],
+    ) {
+        self.stage_into(
+            t,
+            x,
+            w,
+            aux_target,
+            lambda_next,
+            dhdx,
+            residual,
+            Some(cache),
+        );
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn stage_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
         let Composition {
             slots,
@@ -94,11 +154,7 @@ impl Kernels<'_> {
             let Some(e) = slots[i].entry.as_ref() else {
                 continue;
             };
-            if e.bound {
-                e.component.stage_bound(&e.binding, &mut a);
-            } else {
-                generic_stage(e, &mut a, scratch);
-            }
+            e.stage_kernel(&mut a, scratch, cache);
         }
     }
 

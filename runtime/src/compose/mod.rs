@@ -198,6 +198,10 @@ struct Entry {
     blocks: Vec<BlockPlan>,
     /// The component has bound kernels ([`Component::has_bound_kernels`]).
     bound: bool,
+    /// Values its dynamics leave for its stage kernel ([`Component::stage_cache_len`]; bound
+    /// agents only, else 0), and where they sit in a stage's cache (set by every relayout).
+    stage_cache_len: usize,
+    stage_cache: Range<usize>,
     /// The component has a final-cost gradient ([`Component::has_final_gradient`]).
     has_final_gradient: bool,
     /// Agents: the controls [`Ocp::initial_guess`] starts from, if set by
@@ -306,6 +310,8 @@ pub struct Composition {
     focus: Option<FocusLists>,
     params: Vec<f64>,
     dims: OcpDims,
+    /// Length of one stage's cache ([`crate::Ocp::stage_cache_len`]): the agents' ranges tile it.
+    stage_cache_len: usize,
     scratch: Scratch,
 }
 
@@ -921,6 +927,11 @@ impl Composition {
             component.has_bound_kernels(),
             component.has_final_gradient(),
         );
+        let stage_cache_len = if bound && info.kind == Kind::Agent {
+            component.stage_cache_len()
+        } else {
+            0
+        };
         let entry = Entry {
             component,
             info,
@@ -937,6 +948,8 @@ impl Composition {
             binding,
             blocks: Vec::with_capacity(info.inequalities.len()),
             bound,
+            stage_cache_len,
+            stage_cache: 0..0,
             has_final_gradient,
             initial_controls: None,
         };
@@ -1064,9 +1077,11 @@ impl Composition {
             .extend(self.order.iter().map(|h| h.index as usize));
         let slots = &mut self.slots;
 
-        let (mut nx, mut nu) = (0, 0);
+        let (mut nx, mut nu, mut nc) = (0, 0, 0);
         for &i in &self.active {
             let Some(e) = live(slots, i) else { continue };
+            e.stage_cache = nc..nc + e.stage_cache_len;
+            nc += e.stage_cache_len;
             if e.kind() == Kind::Agent {
                 let side = &e.info.sides[0];
                 e.layout.x = nx..nx + side.states.len();
@@ -1144,6 +1159,7 @@ impl Composition {
         }
         self.params = params;
         self.dims = OcpDims { nx, nu, neq, naux };
+        self.stage_cache_len = nc;
         let entry = |i: &usize| slots[*i].entry.as_ref();
         // Refilled in place: no allocation once the capacity has grown to the largest set.
         self.active_agents.clear();

@@ -124,6 +124,51 @@ fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, 
 // stay out of line so that the composed functions' loops over bound kernels stay small: when
 // inlined, their scratch set-up was hoisted into every call (~100 instructions per call).
 
+impl Entry {
+    /// The agent's dynamics into its slice of `dx`: the bound kernel (with `cache`, the
+    /// caching one into the agent's range of it) or the slice interface. False if a buffer
+    /// did not fit.
+    pub(super) fn dynamics_kernel(
+        &self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        params: &[f64],
+        dx: &mut [f64],
+        cache: Option<&mut [f64]>,
+    ) -> bool {
+        if !self.bound {
+            generic_dynamics(self, t, x, w, params, dx);
+            return true;
+        }
+        let b = &self.binding;
+        match cache.and_then(|c| c.get_mut(self.stage_cache.clone())) {
+            Some(c) if !c.is_empty() => self
+                .component
+                .dynamics_bound_caching(b, t, x, w, params, dx, c),
+            _ => self.component.dynamics_bound(b, t, x, w, params, dx),
+        }
+    }
+
+    /// The component's part of a stage: the bound kernel (with `cache`, the cached one
+    /// reading the agent's range of it) or the slice interface. False if a buffer did not fit.
+    pub(super) fn stage_kernel(
+        &self,
+        a: &mut StageArgs<'_>,
+        scratch: &mut Scratch,
+        cache: Option<&[f64]>,
+    ) -> bool {
+        if !self.bound {
+            generic_stage(self, a, scratch);
+            return true;
+        }
+        match cache.and_then(|c| c.get(self.stage_cache.clone())) {
+            Some(c) if !c.is_empty() => self.component.stage_bound_cached(&self.binding, a, c),
+            _ => self.component.stage_bound(&self.binding, a),
+        }
+    }
+}
+
 /// An agent's dynamics through the per-call slice interface (its range of `dx` zeroed first,
 /// in case a hand-written kernel leaves entries unwritten).
 #[inline(never)]
@@ -405,13 +450,24 @@ impl Composition {
     }
 }
 
-impl Ocp for Composition {
-    fn dims(&self) -> OcpDims {
-        self.dims
+impl Composition {
+    /// Whether a cache of `len` values per stage can be filled and read: it has the
+    /// composition's length, and no focus is set (a focus evaluates only some agents'
+    /// dynamics, which would leave the others' ranges stale).
+    fn cache_usable(&self, len: usize) -> bool {
+        self.stage_cache_len > 0 && len == self.stage_cache_len && self.focus.is_none()
     }
 
-    /// `dx = f(x, u)`: each agent's dynamics into its slice of `dx`.
-    fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+    /// [`Ocp::dynamics`]; with `cache` (usable) the bound agents store their values into their
+    /// ranges of it (NaN if a kernel did not fit).
+    fn dynamics_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        mut cache: Option<&mut [f64]>,
+    ) {
         if !self.fits(x, Some(w)) || dx.len() != self.dims.nx {
             dx.fill(f64::NAN);
             return;
@@ -426,17 +482,124 @@ impl Ocp for Composition {
             let Some(e) = self.slots[i].entry.as_ref() else {
                 continue;
             };
-            if e.bound {
-                fitted &= e
-                    .component
-                    .dynamics_bound(&e.binding, t, x, w, &self.params, dx);
-            } else {
-                generic_dynamics(e, t, x, w, &self.params, dx);
-            }
+            fitted &= e.dynamics_kernel(t, x, w, &self.params, dx, cache.as_deref_mut());
         }
         if !fitted {
             dx.fill(f64::NAN);
+            if let Some(c) = cache {
+                c.fill(f64::NAN);
+            }
         }
+    }
+
+    /// [`Ocp::stage`]; with `cache` (usable, [`Composition::cache_usable`]) the bound agents
+    /// read their ranges of it.
+    #[allow(clippy::too_many_arguments)]
+    fn stage_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: Option<&[f64]>,
+    ) {
+        let d = self.dims;
+        if !self.fits(x, Some(w))
+            || aux_target.is_some_and(|z| z.len() != d.nw())
+            || lambda_next.len() != d.nx
+            || dhdx.len() != d.nx
+            || residual.len() != d.nw()
+        {
+            dhdx.fill(f64::NAN);
+            residual.fill(f64::NAN);
+            return;
+        }
+        dhdx.fill(0.0);
+        residual.fill(0.0);
+        let Self {
+            slots,
+            active,
+            focus,
+            params,
+            scratch,
+            ..
+        } = self;
+        let list = match focus {
+            Some(f) => &f.stage,
+            None => active,
+        };
+        let mut a = StageArgs {
+            t,
+            x,
+            w,
+            aux_target,
+            lambda_next,
+            params,
+            dhdx,
+            residual,
+        };
+        let mut fitted = true;
+        for &i in list.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            fitted &= e.stage_kernel(&mut a, scratch, cache);
+        }
+        if !fitted {
+            a.dhdx.fill(f64::NAN);
+            a.residual.fill(f64::NAN);
+        }
+    }
+}
+
+impl Ocp for Composition {
+    fn dims(&self) -> OcpDims {
+        self.dims
+    }
+
+    /// `dx = f(x, u)`: each agent's dynamics into its slice of `dx`.
+    fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        self.dynamics_into(t, x, w, dx, None);
+    }
+
+    /// The agents' ranges of `cache` tile it (lengths of [`Component::stage_cache_len`]).
+    fn stage_cache_len(&self) -> usize {
+        self.stage_cache_len
+    }
+
+    /// [`Ocp::dynamics`] with each agent's cached values into its range of `cache`; as
+    /// [`Ocp::dynamics`] (nothing stored) under a focus or with a cache of another length, and
+    /// [`Ocp::stage_cached`] then falls back alike.
+    fn dynamics_caching(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) {
+        let usable = self.cache_usable(cache.len());
+        self.dynamics_into(t, x, w, dx, usable.then_some(cache));
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn stage_cached(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: &[f64],
+    ) {
+        let usable = self.cache_usable(cache.len());
+        let cache = usable.then_some(cache);
+        self.stage_into(t, x, w, aux_target, lambda_next, dhdx, residual, cache);
     }
 
     /// `lambda_N = sum_c dV_c/dx`, side gradients scattered into the agents' slices.
@@ -490,56 +653,7 @@ impl Ocp for Composition {
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
-        let d = self.dims;
-        if !self.fits(x, Some(w))
-            || aux_target.is_some_and(|z| z.len() != d.nw())
-            || lambda_next.len() != d.nx
-            || dhdx.len() != d.nx
-            || residual.len() != d.nw()
-        {
-            dhdx.fill(f64::NAN);
-            residual.fill(f64::NAN);
-            return;
-        }
-        dhdx.fill(0.0);
-        residual.fill(0.0);
-        let Self {
-            slots,
-            active,
-            focus,
-            params,
-            scratch,
-            ..
-        } = self;
-        let list = match focus {
-            Some(f) => &f.stage,
-            None => active,
-        };
-        let mut a = StageArgs {
-            t,
-            x,
-            w,
-            aux_target,
-            lambda_next,
-            params,
-            dhdx,
-            residual,
-        };
-        let mut fitted = true;
-        for &i in list.iter() {
-            let Some(e) = slots[i].entry.as_ref() else {
-                continue;
-            };
-            if e.bound {
-                fitted &= e.component.stage_bound(&e.binding, &mut a);
-            } else {
-                generic_stage(e, &mut a, scratch);
-            }
-        }
-        if !fitted {
-            a.dhdx.fill(f64::NAN);
-            a.residual.fill(f64::NAN);
-        }
+        self.stage_into(t, x, w, aux_target, lambda_next, dhdx, residual, None);
     }
 
     /// Closed-form start values of every aux block from the residuals at `(t, x, u)`.

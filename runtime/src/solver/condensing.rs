@@ -64,6 +64,73 @@ impl Grid {
     }
 }
 
+/// The values the dynamics of one stage leave for its stage kernel ([`Ocp::dynamics_caching`],
+/// [`Ocp::stage_cached`]): `N` stages of [`Ocp::stage_cache_len`] each, filled and read within
+/// one sweep, so a stage kernel always reads what the dynamics at its own point stored.
+pub(crate) struct SweepCache<'a> {
+    buffer: &'a mut [f64],
+    per_stage: usize,
+}
+
+impl<'a> SweepCache<'a> {
+    /// `buffer` (the solver's, sized at layout time) for `n` stages of `ocp`; too short (a
+    /// solver made for another problem, or none reserved) or empty, the sweeps call the
+    /// uncached kernels.
+    pub(crate) fn new<O: Ocp + ?Sized>(ocp: &O, n: usize, buffer: &'a mut [f64]) -> Self {
+        let per_stage = ocp.stage_cache_len();
+        let per_stage = if buffer.len() >= n * per_stage {
+            per_stage
+        } else {
+            0
+        };
+        Self { buffer, per_stage }
+    }
+
+    /// Stage `l`'s values, `None` without a cache.
+    fn stage(&mut self, l: usize) -> Option<&mut [f64]> {
+        let k = self.per_stage;
+        (k > 0)
+            .then(|| self.buffer.get_mut(l * k..(l + 1) * k))
+            .flatten()
+    }
+
+    /// `dx = f` at stage `l`, storing its values.
+    fn dynamics<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        l: usize,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+    ) {
+        match self.stage(l) {
+            Some(c) => ocp.dynamics_caching(t, x, w, dx, c),
+            None => ocp.dynamics(t, x, w, dx),
+        }
+    }
+
+    /// The stage kernel at stage `l`, reading the values its dynamics stored.
+    #[allow(clippy::too_many_arguments)]
+    fn stage_kernel<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        l: usize,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        match self.stage(l) {
+            Some(c) => ocp.stage_cached(t, x, w, aux_target, lambda_next, dhdx, residual, c),
+            None => ocp.stage(t, x, w, aux_target, lambda_next, dhdx, residual),
+        }
+    }
+}
+
 /// Condensing map `X = S(U, Z, x_0, t)` and, as its by-product, `F(U, X, x_0, t)`.
 ///
 /// Forward sweep `x_{l+1} = x_l + dtau f(x_l, u_l) + Z_x,l+1`; backward sweep
@@ -77,6 +144,7 @@ impl Grid {
 /// those values. `z_aux = None`: the aux variables are those of `u`, `F_l` their rows.
 ///
 /// Lengths: `u`, `f`, `z_aux`: `N nw`; `z`, `x`: `2 N nx`; `x0`, `scratch`: `nx`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn condense<O: Ocp + ?Sized>(
     ocp: &mut O,
     d: Layout,
@@ -88,10 +156,12 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
     x: &mut [f64],
     f: &mut [f64],
     scratch: &mut [f64],
+    cache: &mut [f64],
 ) {
     let (nx, nw, n) = (d.nx, d.nw, d.n);
     let half = n * nx;
     let dtau = grid.dtau;
+    let mut cache = SweepCache::new(ocp, n, cache);
     let (xs, lams) = x.split_at_mut(half);
     let (zx, zl) = match z {
         Some(z) => {
@@ -111,7 +181,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
             let Some(next) = next_iter.next() else {
                 break;
             };
-            ocp.dynamics(grid.tau(l), prev, w, next);
+            cache.dynamics(ocp, l, grid.tau(l), prev, w, next);
             match zx_iter.as_mut().and_then(Iterator::next) {
                 Some(zl) => {
                     for ((ni, p), zi) in next.iter_mut().zip(prev).zip(zl) {
@@ -157,7 +227,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
             x_iter.next().unwrap_or(x0)
         };
         let zal = za_iter.as_mut().and_then(Iterator::next);
-        ocp.stage(grid.tau(l), xl, w, zal, lam_next, scratch, fl);
+        cache.stage_kernel(ocp, l, grid.tau(l), xl, w, zal, lam_next, scratch, fl);
         if l >= 1 {
             let Some(lam) = lam_iter.next() else {
                 break;
@@ -187,6 +257,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
 /// dH/dx(x_l, w_l, lambda_{l+1})`, `lambda_N - dV/dx(x_N)`. Same cost as one [`condense`].
 ///
 /// Lengths: `u`, `f`: `N nw`; `x`, `g`: `2 N nx`; `x0`, `scratch`: `nx`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn residuals<O: Ocp + ?Sized>(
     ocp: &mut O,
     d: Layout,
@@ -197,8 +268,10 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
     f: &mut [f64],
     g: &mut [f64],
     scratch: &mut [f64],
+    cache: &mut [f64],
 ) {
     let (nx, nw, n) = (d.nx, d.nw, d.n);
+    let mut cache = SweepCache::new(ocp, n, cache);
     let half = n * nx;
     let (xs, lams) = x.split_at(half);
     let (gx, gl) = g.split_at_mut(half);
@@ -211,12 +284,12 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
         };
         let next = &xs[l * nx..(l + 1) * nx];
         let gxl = &mut gx[l * nx..(l + 1) * nx];
-        ocp.dynamics(tau, prev, w, gxl);
+        cache.dynamics(ocp, l, tau, prev, w, gxl);
         for ((g, n), p) in gxl.iter_mut().zip(next).zip(prev) {
             *g = n - p - grid.dtau * *g;
         }
         let lam_next = &lams[l * nx..(l + 1) * nx];
-        ocp.stage(tau, prev, w, None, lam_next, scratch, fl);
+        cache.stage_kernel(ocp, l, tau, prev, w, None, lam_next, scratch, fl);
         if l >= 1 {
             let lam = &lams[(l - 1) * nx..l * nx];
             let gll = &mut gl[(l - 1) * nx..l * nx];
@@ -239,7 +312,8 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
 /// depends on them, as for the agent-local dynamics of a composition; with a focus on them
 /// ([`Ocp::set_focus`]) only what they and the focus rows depend on is evaluated.
 ///
-/// Lengths as [`condense`], `states` entries below `nx`; `dx` (scratch): `nx`.
+/// Lengths as [`condense`], `states` entries below `nx`; `dx` (scratch): `nx`. Uncached
+/// kernels: under a focus only some agents' dynamics run ([`Ocp::set_focus`]).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn condense_states<O: Ocp + ?Sized>(
     ocp: &mut O,

@@ -340,6 +340,9 @@ pub(super) struct Work {
     pub(super) x0p: Vec<f64>,
     pub(super) xdot: Vec<f64>,
     pub(super) scratch: Vec<f64>,
+    /// The values each stage's dynamics leave for its stage kernel within one sweep
+    /// (`N` [`Ocp::stage_cache_len`]; empty: uncached kernels), see [`Solver::for_ocp`].
+    pub(super) cache: Vec<f64>,
 }
 
 impl Work {
@@ -367,6 +370,7 @@ impl Work {
             x0p: v(d.nx),
             xdot: v(d.nx),
             scratch: v(d.nx),
+            cache: Vec::new(),
         }
     }
 
@@ -547,6 +551,24 @@ impl Solver {
             layout,
             f_norm: f64::NAN,
         })
+    }
+
+    /// [`Solver::new`] for `ocp`, with the buffer in which each stage's dynamics leave the
+    /// values its stage kernel shares with them ([`Ocp::stage_cache_len`]: the sines and
+    /// cosines of a generated agent) for the same sweep, so that the stage kernels do not
+    /// compute them again. [`Solver::adopt_layout`] resizes it; a solver from [`Solver::new`]
+    /// has none and calls the uncached kernels (the same results).
+    pub fn for_ocp<O: Ocp + ?Sized>(ocp: &O, settings: Settings) -> Result<Self, SettingsError> {
+        let mut solver = Self::new(ocp.dims(), settings)?;
+        solver.fit_stage_cache(ocp);
+        Ok(solver)
+    }
+
+    /// Sizes the sweep cache for `ocp` (allocates when its length changes).
+    pub(super) fn fit_stage_cache<O: Ocp + ?Sized>(&mut self, ocp: &O) {
+        let len = self.layout.n * ocp.stage_cache_len();
+        self.work.cache.clear();
+        self.work.cache.resize(len, 0.0);
     }
 
     /// The checks of every entry point on `(dims of the OCP, t, x0)`, in the order dims,
@@ -734,6 +756,7 @@ impl Solver {
             &mut work.x,
             &mut work.f0,
             &mut work.scratch,
+            &mut work.cache,
         );
         work.control.copy_from_slice(&work.u[..self.dims.nu]);
         let f_norm = norm(&work.f0);
@@ -911,6 +934,7 @@ impl Solver {
                 &mut w.f0,
                 &mut w.z,
                 &mut w.scratch,
+                &mut w.cache,
             );
         } else {
             condense(
@@ -924,6 +948,7 @@ impl Solver {
                 &mut w.x,
                 &mut w.f0,
                 &mut w.scratch,
+                &mut w.cache,
             );
         }
         let mut step = self.check_entry(Step {
@@ -946,6 +971,7 @@ impl Solver {
             xs,
             x0p,
             scratch,
+            cache,
             ..
         } = &mut self.work;
         let condensed = d.nr < d.nw;
@@ -957,7 +983,7 @@ impl Solver {
         }
         let zx = multiple.then_some(&z[..]);
         let za = condensed.then_some(&za[..]);
-        condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch);
+        condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch, cache);
         for ((bl, f), p) in b
             .chunks_exact_mut(d.nr)
             .zip(f0.chunks_exact(d.nw))
@@ -971,10 +997,10 @@ impl Solver {
         let mut op = |v: &[f64], out: &mut [f64]| {
             displace(d, u, h, v, us);
             if condensed {
-                condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch);
+                condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch, cache);
                 gather_difference(d, fs, fp, out);
             } else {
-                condense(ocp, d, grid_p, us, zx, za, x0p, xs, out, scratch);
+                condense(ocp, d, grid_p, us, zx, za, x0p, xs, out, scratch, cache);
                 for (o, p) in out.iter_mut().zip(fp.iter()) {
                     *o -= p;
                 }
@@ -993,7 +1019,7 @@ impl Solver {
         if multiple || condensed {
             // S(U + h Udot, Z', x_0', t'): X <- X + (dt/h) (S - X) and the aux rate.
             displace(d, u, h, ur, us);
-            condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch);
+            condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch, cache);
             if multiple {
                 let r = dt / h;
                 for (xi, si) in x.iter_mut().zip(xs.iter()) {

@@ -271,7 +271,18 @@ impl Solver {
         let (d, w, g) = (self.layout, &mut self.work, &mut self.event.g);
         match self.settings.shooting {
             Shooting::Multiple => {
-                residuals(ocp, d, grid, &w.u, &w.x, x0, &mut w.fs, g, &mut w.scratch);
+                residuals(
+                    ocp,
+                    d,
+                    grid,
+                    &w.u,
+                    &w.x,
+                    x0,
+                    &mut w.fs,
+                    g,
+                    &mut w.scratch,
+                    &mut w.cache,
+                );
             }
             Shooting::Single => {
                 condense(
@@ -285,6 +296,7 @@ impl Solver {
                     &mut w.xs,
                     &mut w.fs,
                     &mut w.scratch,
+                    &mut w.cache,
                 );
                 g.fill(0.0);
             }
@@ -437,6 +449,7 @@ impl Solver {
         let prepared = self.event.saved.filter(|s| s.t == t && s.dims == map.old);
         let resized = map.old != map.new;
         let before = self.carry(map);
+        self.fit_stage_cache(ocp);
         if prepared.is_none() {
             self.event.g.fill(0.0);
         }
@@ -782,6 +795,7 @@ impl Solver {
             &mut work.x,
             &mut work.f0,
             &mut work.scratch,
+            &mut work.cache,
         );
     }
 
@@ -1351,6 +1365,8 @@ impl Local<'_> {
             &mut self.x,
             &mut self.f,
             &mut self.scratch,
+            // Uncached: an event solve, not worth a buffer per local problem.
+            &mut [],
         );
         for (l, fl) in self.f.chunks_exact(nw).enumerate() {
             for (i, &k) in self.idx.iter().enumerate() {
