@@ -120,10 +120,6 @@ fn for_blocks(e: &Entry, mut f: impl FnMut(&'static str, Handler, Range<usize>, 
     }
 }
 
-// The generic paths below serve components without bound kernels (hand-written ones). They
-// stay out of line so that the composed functions' loops over bound kernels stay small: when
-// inlined, their scratch set-up was hoisted into every call (~100 instructions per call).
-
 impl Entry {
     /// The agent's dynamics into its slice of `dx`: the bound kernel (with `cache`, the
     /// caching one into the agent's range of it) or the slice interface. False if a buffer
@@ -142,12 +138,15 @@ impl Entry {
             return true;
         }
         let b = &self.binding;
-        match cache.and_then(|c| c.get_mut(self.stage_cache.clone())) {
-            Some(c) if !c.is_empty() => self
+        // The length first: most entries have no cache, and this runs per entry and call.
+        if self.stage_cache_len > 0
+            && let Some(c) = cache.and_then(|c| c.get_mut(self.stage_cache.clone()))
+        {
+            return self
                 .component
-                .dynamics_bound_caching(b, t, x, w, params, dx, c),
-            _ => self.component.dynamics_bound(b, t, x, w, params, dx),
+                .dynamics_bound_caching(b, t, x, w, params, dx, c);
         }
+        self.component.dynamics_bound(b, t, x, w, params, dx)
     }
 
     /// The component's part of a stage: the bound kernel (with `cache`, the cached one
@@ -162,12 +161,18 @@ impl Entry {
             generic_stage(self, a, scratch);
             return true;
         }
-        match cache.and_then(|c| c.get(self.stage_cache.clone())) {
-            Some(c) if !c.is_empty() => self.component.stage_bound_cached(&self.binding, a, c),
-            _ => self.component.stage_bound(&self.binding, a),
+        if self.stage_cache_len > 0
+            && let Some(c) = cache.and_then(|c| c.get(self.stage_cache.clone()))
+        {
+            return self.component.stage_bound_cached(&self.binding, a, c);
         }
+        self.component.stage_bound(&self.binding, a)
     }
 }
+
+// The generic paths below serve components without bound kernels (hand-written ones). They
+// stay out of line so that the composed functions' loops over bound kernels stay small: when
+// inlined, their scratch set-up was hoisted into every call (~100 instructions per call).
 
 /// An agent's dynamics through the per-call slice interface (its range of `dx` zeroed first,
 /// in case a hand-written kernel leaves entries unwritten).
@@ -460,6 +465,7 @@ impl Composition {
 
     /// [`Ocp::dynamics`]; with `cache` (usable) the bound agents store their values into their
     /// ranges of it (NaN if a kernel did not fit).
+    #[inline(always)]
     fn dynamics_into(
         &mut self,
         t: f64,
@@ -494,6 +500,7 @@ impl Composition {
 
     /// [`Ocp::stage`]; with `cache` (usable, [`Composition::cache_usable`]) the bound agents
     /// read their ranges of it.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn stage_into(
         &mut self,

@@ -87,6 +87,7 @@ impl<'a> SweepCache<'a> {
     }
 
     /// Stage `l`'s values, `None` without a cache.
+    #[inline(always)]
     fn stage(&mut self, l: usize) -> Option<&mut [f64]> {
         let k = self.per_stage;
         (k > 0)
@@ -94,7 +95,8 @@ impl<'a> SweepCache<'a> {
             .flatten()
     }
 
-    /// `dx = f` at stage `l`, storing its values.
+    /// `dx = f` at stage `l`, storing its values (inlined, as the plain call it replaces).
+    #[inline(always)]
     fn dynamics<O: Ocp + ?Sized>(
         &mut self,
         ocp: &mut O,
@@ -111,6 +113,7 @@ impl<'a> SweepCache<'a> {
     }
 
     /// The stage kernel at stage `l`, reading the values its dynamics stored.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn stage_kernel<O: Ocp + ?Sized>(
         &mut self,
