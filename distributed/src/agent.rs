@@ -48,15 +48,6 @@ fn position(info: &ComponentInfo, x: &[f64]) -> Option<[f64; 3]> {
     Some([at("x")?, at("y")?, at("z")?])
 }
 
-/// Whether `key` is [`denmpc::local::coupling_key`]`(component, i, j)`, without building it.
-fn is_coupling_key(key: &str, component: &str, i: &str, j: &str) -> bool {
-    key.strip_prefix(component)
-        .and_then(|r| r.strip_prefix('/'))
-        .and_then(|r| r.strip_prefix(i))
-        .and_then(|r| r.strip_prefix('/'))
-        == Some(j)
-}
-
 fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     a.iter()
         .zip(&b)
@@ -400,7 +391,7 @@ impl Agent {
                 let exists = self
                     .local
                     .couplings()
-                    .any(|c| is_coupling_key(c, ty, i.name, j.name));
+                    .any(|c| denmpc::local::is_coupling_key(c, ty, i.name, j.name));
                 if rule.wanted(d, exists) != exists {
                     changes.push((r, k, !exists));
                 }

@@ -146,6 +146,16 @@ pub fn coupling_key(component: &str, i: &str, j: &str) -> String {
     format!("{component}/{i}/{j}")
 }
 
+/// Whether `key` is [`coupling_key`]`(component, i, j)`, without building it (no allocation:
+/// for checks that run every control interval).
+pub fn is_coupling_key(key: &str, component: &str, i: &str, j: &str) -> bool {
+    key.strip_prefix(component)
+        .and_then(|r| r.strip_prefix('/'))
+        .and_then(|r| r.strip_prefix(i))
+        .and_then(|r| r.strip_prefix('/'))
+        == Some(j)
+}
+
 /// The default key of a constraint of type `component` on `agent`.
 pub fn constraint_key(component: &str, agent: &str) -> String {
     format!("{component}/{agent}")
@@ -1164,7 +1174,22 @@ impl Component for Placeholder {
 
 #[cfg(test)]
 mod tests {
-    use super::{Prediction, SharedGrid};
+    use super::{Prediction, SharedGrid, coupling_key, is_coupling_key};
+
+    #[test]
+    fn coupling_keys_are_recognised_without_being_built() {
+        let key = coupling_key("CollisionAvoidance", "uav1", "uav2");
+        assert!(is_coupling_key(&key, "CollisionAvoidance", "uav1", "uav2"));
+        for (c, i, j) in [
+            ("CollisionAvoidance", "uav2", "uav1"),
+            ("CollisionAvoidance", "uav1", "uav"),
+            ("CollisionAvoidance", "uav", "1/uav2"),
+            ("Collision", "Avoidance", "uav1/uav2"),
+            ("FormationDistance", "uav1", "uav2"),
+        ] {
+            assert!(!is_coupling_key(&key, c, i, j), "{c} {i} {j}");
+        }
+    }
 
     fn line(stamp: f64, dtau: f64, slope: f64) -> Prediction {
         let mut p = Prediction::new(1, 1, 4, vec![]);
