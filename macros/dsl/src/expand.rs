@@ -1003,31 +1003,16 @@ fn bound_kernels(
         w: quote!(w),
         params: quote!(params),
     };
-    let stage = stage::stage(&site, &BindingOffsets, &stage_buffers, &stage_outputs, None);
     let final_gradient = stage::final_gradient(&site, &BindingOffsets, &buffers, &quote!(lambda));
-    let cache = Cache {
-        buffer: quote!(cache),
-        len: stage_cache,
-    };
-    let cached = if agent && stage_cache > 0 {
-        let stage = stage::stage(
-            &site,
-            &BindingOffsets,
-            &stage_buffers,
-            &stage_outputs,
-            Some(&cache),
-        );
-        let dynamics = stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx), Some(&cache));
-        let len = lit(stage_cache);
+    // The bound methods' shape, plain and cached alike: the slices read as arrays inside a
+    // closure that yields None where one does not fit. `cache_param` ends with its comma.
+    let stage_method = |method: TokenStream, cache_param: TokenStream, stage: TokenStream| {
         quote! {
-            fn stage_cache_len(&self) -> usize {
-                #len
-            }
-            fn stage_bound_cached(
+            fn #method(
                 &self,
                 b: &::denmpc::component::Binding,
                 a: &mut ::denmpc::component::StageArgs<'_>,
-                cache: &[f64],
+                #cache_param
             ) -> bool {
                 use ::denmpc::fixed::{arr, arr_mut};
                 let mut run = || -> ::core::option::Option<()> {
@@ -1038,7 +1023,11 @@ fn bound_kernels(
                 };
                 run().is_some()
             }
-            fn dynamics_bound_caching(
+        }
+    };
+    let dynamics_method = |method: TokenStream, cache_param: TokenStream, dynamics: TokenStream| {
+        quote! {
+            fn #method(
                 &self,
                 b: &::denmpc::component::Binding,
                 t: f64,
@@ -1046,7 +1035,7 @@ fn bound_kernels(
                 w: &[f64],
                 params: &[f64],
                 dx: &mut [f64],
-                cache: &mut [f64],
+                #cache_param
             ) -> bool {
                 use ::denmpc::fixed::{arr, arr_mut};
                 let mut run = || -> ::core::option::Option<()> {
@@ -1056,29 +1045,49 @@ fn bound_kernels(
                 run().is_some()
             }
         }
+    };
+    let stage = stage_method(
+        quote!(stage_bound),
+        TokenStream::new(),
+        stage::stage(&site, &BindingOffsets, &stage_buffers, &stage_outputs, None),
+    );
+    let cache = Cache {
+        buffer: quote!(cache),
+        len: stage_cache,
+    };
+    let cached = if agent && stage_cache > 0 {
+        let len = lit(stage_cache);
+        let stage_len = quote! {
+            fn stage_cache_len(&self) -> usize {
+                #len
+            }
+        };
+        let stage = stage_method(
+            quote!(stage_bound_cached),
+            quote!(cache: &[f64],),
+            stage::stage(
+                &site,
+                &BindingOffsets,
+                &stage_buffers,
+                &stage_outputs,
+                Some(&cache),
+            ),
+        );
+        let dynamics = dynamics_method(
+            quote!(dynamics_bound_caching),
+            quote!(cache: &mut [f64],),
+            stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx), Some(&cache)),
+        );
+        quote!(#stage_len #stage #dynamics)
     } else {
         TokenStream::new()
     };
     let dynamics = if agent {
-        let dynamics = stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx), None);
-        quote! {
-            fn dynamics_bound(
-                &self,
-                b: &::denmpc::component::Binding,
-                t: f64,
-                x: &[f64],
-                w: &[f64],
-                params: &[f64],
-                dx: &mut [f64],
-            ) -> bool {
-                use ::denmpc::fixed::{arr, arr_mut};
-                let mut run = || -> ::core::option::Option<()> {
-                    #dynamics
-                    ::core::option::Option::Some(())
-                };
-                run().is_some()
-            }
-        }
+        dynamics_method(
+            quote!(dynamics_bound),
+            TokenStream::new(),
+            stage::dynamics(&site, &BindingOffsets, &buffers, &quote!(dx), None),
+        )
     } else {
         TokenStream::new()
     };
@@ -1086,20 +1095,7 @@ fn bound_kernels(
         fn has_bound_kernels(&self) -> bool {
             true
         }
-        fn stage_bound(
-            &self,
-            b: &::denmpc::component::Binding,
-            a: &mut ::denmpc::component::StageArgs<'_>,
-        ) -> bool {
-            use ::denmpc::fixed::{arr, arr_mut};
-            let mut run = || -> ::core::option::Option<()> {
-                let (x, w) = (a.x, a.w);
-                #naux
-                #stage
-                ::core::option::Option::Some(())
-            };
-            run().is_some()
-        }
+        #stage
         #dynamics
         #cached
         fn final_gradient_bound(
