@@ -1,7 +1,8 @@
-//! `denmpc distributed`: a multi-agent problem central and distributed side by side. The
-//! distributed run has every agent on a thread of its own with its own solver and zenoh
-//! session ([`denmpc_distributed::threaded`]); the central run solves the same problem on one
-//! solver with the same plants. Prints the fixed-time equivalence (rounds of the exchange at a
+//! `denmpc distributed`: a multi-agent problem central and distributed side by side. With the
+//! `zenoh` feature the distributed run has every agent on a thread of its own with its own
+//! solver and zenoh session (`denmpc_distributed::threaded`), checked against the same
+//! exchange by direct copies; without it, the run by direct copies is the distributed run. The
+//! central run solves the same problem on one solver with the same plants. Prints the fixed-time equivalence (rounds of the exchange at a
 //! frozen time), the closed-loop checks and the update times; writes the difference of the
 //! trajectories as CSV and SVG.
 
@@ -20,7 +21,8 @@ use denmpc_distributed::problem::Problem;
 use denmpc_distributed::scenarios::{
     formation_modular, formation_modular_settings, formation_settings, runtime_formation, swarm,
 };
-use denmpc_distributed::threaded::{Options, over_zenoh};
+#[cfg(feature = "zenoh")]
+use denmpc_distributed::threaded::{Options, ZenohRun, over_zenoh};
 use denmpc_problems::scenarios::Check;
 use denmpc_report::figure::{Figure, Line, Panel, render_svg};
 
@@ -48,6 +50,7 @@ const DISTANCE_MARGIN: f64 = 0.05;
 const EQUIVALENCE_TOL: f64 = 1e-6;
 const EQUIVALENCE_ROUNDS: usize = 20;
 /// The zenoh run and the in-process exchange (direct copies) agree to this [m].
+#[cfg(feature = "zenoh")]
 const TRANSPORT_TOL: f64 = 1e-9;
 
 /// One comparison set up.
@@ -153,6 +156,7 @@ fn shape(p: &Problem, schedule: &[ParamStep], r: &Run) -> Vec<f64> {
 }
 
 /// Largest state difference between two runs over the whole run.
+#[cfg(feature = "zenoh")]
 fn max_difference(a: &Run, b: &Run) -> f64 {
     a.x.iter()
         .zip(&b.x)
@@ -160,7 +164,7 @@ fn max_difference(a: &Run, b: &Run) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The fixed-time equivalence of §6.1 for the problem at its start (for formation-modular
+/// The fixed-time equivalence for the problem at its start (for formation-modular
 /// right after its target step): time, measurements and horizon frozen; the exchange from
 /// the central solution one interval of 0.1 s earlier (`Previous`), and for the swarm, whose
 /// plain exchange does not converge at 8 agents and more, also started at the central solution
@@ -256,10 +260,10 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
         s.settings.horizon
     );
 
-    // §6.1
+    // Fixed time.
     let _ = writeln!(
         w,
-        "fixed-time equivalence (spec §6.1: time and measurements frozen, R rounds of the exchange):"
+        "fixed-time equivalence (time and measurements frozen, R rounds of the exchange):"
     );
     let fixed = fixed_time(s)?;
     for f in &fixed {
@@ -290,10 +294,14 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
         );
     }
 
-    // §6.2
+    // Closed loop.
     let c = central_with(p, s.settings, duration, &s.schedule)?;
-    let options = Options::loopback()?;
-    let z = over_zenoh(p, s.settings, duration, &s.schedule, &options)?;
+    #[cfg(feature = "zenoh")]
+    let zenoh = {
+        let options = Options::loopback()?;
+        let z = over_zenoh(p, s.settings, duration, &s.schedule, &options)?;
+        (z, options)
+    };
     let copies = distributed(
         p,
         s.settings,
@@ -303,7 +311,10 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
             ..Exchange::default()
         },
     )?;
-    let d = &z.run;
+    #[cfg(feature = "zenoh")]
+    let d = &zenoh.0.run;
+    #[cfg(not(feature = "zenoh"))]
+    let d = &copies;
     let (sc, sd) = (shape(p, &s.schedule, &c), shape(p, &s.schedule, d));
     let formation_gap = sc
         .iter()
@@ -312,10 +323,14 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
         .fold(0.0, f64::max);
     let (jc, jd) = (cost(p, &c, s.settings.dt)?, cost(p, d, s.settings.dt)?);
     let (mc, md) = (min_distance(p, &c), min_distance(p, d));
-    let transport = max_difference(d, &copies);
     let _ = writeln!(
         w,
-        "closed loop (spec §6.2: one exchange per interval, agents on threads over zenoh, vs central):"
+        "closed loop (one exchange per interval, {}, vs central):",
+        if cfg!(feature = "zenoh") {
+            "agents on threads over zenoh"
+        } else {
+            "predictions exchanged by direct copies (built without the `zenoh` feature)"
+        }
     );
     let _ = writeln!(
         w,
@@ -329,23 +344,6 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
     let _ = writeln!(
         w,
         "  minimum distance between agents: central {mc:.4} m, distributed {md:.4} m"
-    );
-    let _ = writeln!(
-        w,
-        "  zenoh run vs the same exchange by direct copies: largest state difference {transport:.3e}"
-    );
-    let _ = writeln!(
-        w,
-        "  exchange: {} predictions sent, {} accepted, {} bytes each, {} late (deadline {:?}), {} rejected, {} membership events; set-up {:.2} s, intervals {:.2} s wall",
-        z.sent,
-        z.accepted,
-        z.bytes_per_message,
-        z.missed,
-        options.deadline,
-        z.rejected,
-        z.membership_events,
-        z.setup.as_secs_f64(),
-        z.wall.as_secs_f64()
     );
     check.at_most(
         "final formation vs central [m]",
@@ -364,8 +362,84 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
     );
     check.at_most(
         "allocations per update, every agent and central",
-        (z.run.allocations + c.allocations) as f64,
+        (d.allocations + c.allocations) as f64,
         0.0,
+    );
+    #[cfg(feature = "zenoh")]
+    zenoh_checks(
+        w,
+        &mut check,
+        &zenoh.0,
+        &zenoh.1,
+        max_difference(d, &copies),
+    );
+    #[cfg(not(feature = "zenoh"))]
+    let _ = writeln!(
+        w,
+        "  (the run over zenoh sessions needs the `zenoh` feature: cargo run --release -p denmpc-cli --features zenoh -- distributed {})",
+        s.id
+    );
+
+    // Update times.
+    let (cm, am) = (mean_us(&c.update), mean_us(&d.update));
+    let _ = writeln!(
+        w,
+        "update times (wall, this machine; build with --release):"
+    );
+    let _ = writeln!(
+        w,
+        "  central: mean {cm:.1} µs, p99 {:.1} µs",
+        p99_us(&c.update)
+    );
+    #[cfg(feature = "zenoh")]
+    let _ = writeln!(
+        w,
+        "  per agent: mean {am:.1} µs, p99 {:.1} µs, slowest agent's mean {:.1} µs (agents on {} threads sharing this machine's cores)",
+        p99_us(&d.update),
+        zenoh.0.agent_mean_us.iter().copied().fold(0.0, f64::max),
+        n
+    );
+    #[cfg(not(feature = "zenoh"))]
+    let _ = writeln!(
+        w,
+        "  per agent: mean {am:.1} µs, p99 {:.1} µs (agents one after another on one thread)",
+        p99_us(&d.update),
+    );
+    let _ = writeln!(w, "  central / per agent (means): {:.2}", cm / am);
+
+    let files = write_files(s, dir, &c, d, &fixed)?;
+    let verdict = if check.passed() { "PASSED" } else { "FAILED" };
+    let _ = writeln!(w, "check: {verdict}");
+    let _ = write!(w, "{check}");
+    Ok(Outcome { text, check, files })
+}
+
+/// The zenoh run's own figures and checks: the transport (identical to the direct copies), the
+/// exchange's counts.
+#[cfg(feature = "zenoh")]
+fn zenoh_checks(
+    w: &mut String,
+    check: &mut Check,
+    z: &ZenohRun,
+    options: &Options,
+    transport: f64,
+) {
+    let _ = writeln!(
+        w,
+        "  zenoh run vs the same exchange by direct copies: largest state difference {transport:.3e}"
+    );
+    let _ = writeln!(
+        w,
+        "  exchange: {} predictions sent, {} accepted, {} bytes each, {} late (deadline {:?}), {} rejected, {} membership events; set-up {:.2} s, intervals {:.2} s wall",
+        z.sent,
+        z.accepted,
+        z.bytes_per_message,
+        z.missed,
+        options.deadline,
+        z.rejected,
+        z.membership_events,
+        z.setup.as_secs_f64(),
+        z.wall.as_secs_f64()
     );
     check.at_most(
         "predictions late or rejected",
@@ -377,32 +451,6 @@ pub fn compare(s: &Setup, duration: f64, dir: &Path) -> Result<Outcome, String> 
         transport,
         TRANSPORT_TOL,
     );
-
-    // Update times.
-    let (cm, am) = (mean_us(&c.update), mean_us(&d.update));
-    let slowest = z.agent_mean_us.iter().copied().fold(0.0, f64::max);
-    let _ = writeln!(
-        w,
-        "update times (wall, this machine; build with --release):"
-    );
-    let _ = writeln!(
-        w,
-        "  central: mean {cm:.1} µs, p99 {:.1} µs",
-        p99_us(&c.update)
-    );
-    let _ = writeln!(
-        w,
-        "  per agent: mean {am:.1} µs, p99 {:.1} µs, slowest agent's mean {slowest:.1} µs (agents on {} threads sharing this machine's cores)",
-        p99_us(&d.update),
-        n
-    );
-    let _ = writeln!(w, "  central / per agent (means): {:.2}", cm / am);
-
-    let files = write_files(s, dir, &c, d, &fixed)?;
-    let verdict = if check.passed() { "PASSED" } else { "FAILED" };
-    let _ = writeln!(w, "check: {verdict}");
-    let _ = write!(w, "{check}");
-    Ok(Outcome { text, check, files })
 }
 
 fn write(dir: &Path, name: String, contents: &str, files: &mut Vec<PathBuf>) -> Result<(), String> {

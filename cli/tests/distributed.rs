@@ -1,5 +1,6 @@
 //! `denmpc distributed` as a user runs it: runtime-formation central and distributed (agents
-//! on threads over zenoh) for a short run; the checks pass and the files are written.
+//! on threads over zenoh with the `zenoh` feature, by direct copies without it); the checks
+//! pass and the files are written. `.ci/run` runs it with the feature as well.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -32,15 +33,19 @@ fn distributed_runtime_formation_passes_its_checks_and_writes_the_difference() {
     ]);
     eprintln!("{out}{err}");
     assert!(ok, "exit status: {err}");
-    for item in [
+    let mut items = vec![
         "fixed-time equivalence from the central solution 0.1 s earlier",
         "final formation vs central",
         "closed-loop cost vs central",
         "minimum distance",
         "allocations per update",
-        "predictions late or rejected",
-        "zenoh run vs direct copies",
-    ] {
+    ];
+    if cfg!(feature = "zenoh") {
+        items.extend(["predictions late or rejected", "zenoh run vs direct copies"]);
+    } else {
+        assert!(out.contains("needs the `zenoh` feature"), "{out}");
+    }
+    for item in items {
         // The check's lines, after `check:`.
         let line = out
             .lines()

@@ -6,7 +6,7 @@
 //! reverse-mode differentiation).
 //!
 //! Architecture invariant: structurally equal nodes are one node. Every node goes through
-//! [`Graph::intern`], which looks it up in a memo table first; common-subexpression elimination
+//! `Graph::intern`, which looks it up in a memo table first; common-subexpression elimination
 //! is therefore a property of the graph, not a pass.
 
 use std::collections::HashMap;

@@ -5,7 +5,7 @@ use denmpc::local::{CouplingOptions, LocalProblem, Prediction};
 use denmpc::solver::{AdoptInfo, InitError};
 use denmpc::{ComponentInfo, Ocp, Settings, Solver, UpdateError, UpdateInfo};
 
-use crate::membership::{CouplingRule, Freshness, Member, Staleness};
+use crate::membership::{CouplingRule, Freshness, Member, RuleError, Staleness};
 
 /// What the agent tracks of one neighbour besides its prediction.
 #[derive(Clone, Debug)]
@@ -35,25 +35,6 @@ pub struct FreshnessCount {
     pub stale: usize,
     /// Neighbours held stationary.
     pub held: usize,
-}
-
-fn position(info: &ComponentInfo, x: &[f64]) -> Option<[f64; 3]> {
-    let states = info.sides.first()?.states;
-    let at = |n: &str| {
-        states
-            .iter()
-            .position(|s| *s == n)
-            .and_then(|k| x.get(k).copied())
-    };
-    Some([at("x")?, at("y")?, at("z")?])
-}
-
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a.iter()
-        .zip(&b)
-        .map(|(p, q)| (p - q) * (p - q))
-        .sum::<f64>()
-        .sqrt()
 }
 
 /// An agent's controller (spec: one control interval = read the neighbours' latest
@@ -163,10 +144,17 @@ impl Agent {
         Ok(info)
     }
 
-    /// The coupling rules applied by [`Agent::join`].
-    pub fn set_rules(&mut self, rules: Vec<CouplingRule>) {
+    /// The coupling rules applied by [`Agent::join`] and [`Agent::apply_radius`]. Refused
+    /// (the rules unchanged) if a radius rule that applies to this agent's type cannot
+    /// measure its position ([`CouplingRule::check`]); a joining neighbour's type is checked
+    /// at its join.
+    pub fn set_rules(&mut self, rules: Vec<CouplingRule>) -> Result<(), RuleError> {
+        for rule in &rules {
+            rule.check(self.info)?;
+        }
         self.rule_types = rules.iter().map(|r| (r.coupling)().info().name).collect();
         self.rules = rules;
+        Ok(())
     }
 
     /// Whether a neighbour left without couplings by the rules (joined beyond every radius,
@@ -204,13 +192,6 @@ impl Agent {
         x_neighbour: &[f64],
     ) -> Result<MembershipChange, String> {
         let nu = info.sides.first().map_or(0, |s| s.controls.len());
-        self.solver
-            .prepare_events(&mut self.local, t, x)
-            .map_err(|e| e.to_string())?;
-        let before = self.local.snapshot();
-        self.local
-            .add_neighbour(name, info, stages, x_neighbour, &vec![0.0; nu])
-            .map_err(|e| e.to_string())?;
         let me_name = self.local.name().to_owned();
         let me = Member {
             name: &me_name,
@@ -220,15 +201,27 @@ impl Agent {
             name,
             agent_type: info.name,
         };
-        let near = match (position(self.info, x), position(info, x_neighbour)) {
-            (Some(a), Some(b)) => distance(a, b),
-            _ => 0.0,
-        };
+        // A radius rule that binds this pair but cannot measure the neighbour's position
+        // refuses the join (before anything changes) rather than coupling at any distance.
+        for rule in self.rules.iter().filter(|r| r.sides(me, other).is_some()) {
+            rule.check(info).map_err(|e| format!("{name}: {e}"))?;
+        }
+        self.solver
+            .prepare_events(&mut self.local, t, x)
+            .map_err(|e| e.to_string())?;
+        let before = self.local.snapshot();
+        self.local
+            .add_neighbour(name, info, stages, x_neighbour, &vec![0.0; nu])
+            .map_err(|e| e.to_string())?;
         let mut added = Vec::new();
         for rule in &self.rules {
             let Some((i, j)) = rule.sides(me, other) else {
                 continue;
             };
+            // Checked above: every radius rule measures both positions.
+            let near = rule
+                .distance(self.info, x, info, x_neighbour)
+                .unwrap_or(f64::INFINITY);
             if !rule.wanted(near, false) {
                 continue;
             }
@@ -351,9 +344,6 @@ impl Agent {
         if self.rules.iter().all(|r| r.radius.is_none()) {
             return Ok(0);
         }
-        let Some(me_pos) = position(self.info, x) else {
-            return Ok(0);
-        };
         // (rule, tracked neighbour, add); allocates only on the first change.
         let mut changes: Vec<(usize, usize, bool)> = Vec::new();
         let me_name = self.local.name();
@@ -363,10 +353,6 @@ impl Agent {
             };
             self.nb_x.resize(p.nx(), 0.0);
             p.sample_states(t, &mut self.nb_x);
-            let Some(pos) = position(n.info, &self.nb_x) else {
-                continue;
-            };
-            let d = distance(me_pos, pos);
             let me = Member {
                 name: me_name,
                 agent_type: self.agent_type,
@@ -379,6 +365,10 @@ impl Agent {
                 if rule.radius.is_none() {
                     continue;
                 }
+                // Both types were checked (set_rules, join): the distance exists.
+                let Some(d) = rule.distance(self.info, x, n.info, &self.nb_x) else {
+                    continue;
+                };
                 let Some((i, j)) = rule.sides(me, other) else {
                     continue;
                 };

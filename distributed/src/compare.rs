@@ -1,5 +1,5 @@
 //! Closed loops of one problem run central and distributed side by side, in one process
-//! (spec §6.2 and the scale figures): the same plants (each agent's own model, explicit
+//! (the closed-loop comparison and the scale figures): the same plants (each agent's own model, explicit
 //! Euler at the control rate), the same solver settings; the distributed agents step in
 //! lock step, each reading its neighbours' latest predictions (optionally delayed by whole
 //! intervals, or stamped by a clock that runs ahead), a Jacobi exchange with a lag of one
@@ -59,7 +59,7 @@ fn plants(problem: &Problem) -> Result<Vec<Plant>, String> {
 /// distributed runs alike.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamStep {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// The agent (its component's name).
     pub agent: String,
@@ -141,7 +141,7 @@ pub struct Exchange {
     /// Every prediction reaches the others this many intervals after it was made (0: at the
     /// next interval, the lag of a Jacobi exchange).
     pub delay: usize,
-    /// Per agent: how far its clock runs ahead [s] (its stamps are late by this).
+    /// Per agent: how far its clock runs ahead \[s\] (its stamps are late by this).
     pub clock_offset: Vec<f64>,
     /// Couplings from rules within a radius instead of the problem's all pairs (then the
     /// agents start alone and join each other by the rules).
@@ -177,7 +177,7 @@ pub fn distributed(
         let mut agent = Agent::new(local, settings)?;
         agent.initialize(0.0, &a.x0).map_err(|e| e.to_string())?;
         if let Some(rules) = &exchange.rules {
-            agent.set_rules(rules.clone());
+            agent.set_rules(rules.clone()).map_err(|e| e.to_string())?;
             agent.set_park_uncoupled(!exchange.keep_uncoupled);
         }
         agents.push(agent);
@@ -335,7 +335,7 @@ pub fn min_distance(problem: &Problem, run: &Run) -> f64 {
     m
 }
 
-/// Largest difference of any agent's final position between two runs [m].
+/// Largest difference of any agent's final position between two runs \[m\].
 pub fn final_gap(problem: &Problem, a: &Run, b: &Run) -> f64 {
     let (Some(xa), Some(xb)) = (a.x.last(), b.x.last()) else {
         return f64::INFINITY;

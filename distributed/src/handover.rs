@@ -10,91 +10,16 @@
 //!   [`Prediction`] if a new one is there; a read that overlaps a write is simply retried at
 //!   the next interval (the loop never waits).
 //!
-//! [`SeqSlice`] is the sequence lock of the robot interface with a length chosen at run time
-//! (a prediction's size depends on the sender's horizon and the couplings): every word an
-//! `AtomicU64`, `f64`s as bit patterns, a torn read detected by the sequence, no `unsafe`.
+//! [`SeqSlice`] is the runtime's sequence lock (`denmpc::seqlock`, the robot interface's too)
+//! with a length chosen at run time: a prediction's size depends on the sender's horizon and
+//! the couplings.
 
-use core::hint::spin_loop;
-use core::sync::atomic::{AtomicU64, Ordering, fence};
 use std::sync::Arc;
 
 use denmpc::local::Prediction;
+pub use denmpc::seqlock::SeqSlice;
 
 use crate::payload::{Limits, PayloadError, parse};
-
-/// A sequence lock over a run-time number of words (see the module documentation).
-#[derive(Debug)]
-pub struct SeqSlice {
-    seq: AtomicU64,
-    words: Box<[AtomicU64]>,
-}
-
-impl SeqSlice {
-    /// `n` zero words, version 0.
-    pub fn new(n: usize) -> Self {
-        Self {
-            seq: AtomicU64::new(0),
-            words: (0..n).map(|_| AtomicU64::new(0)).collect(),
-        }
-    }
-
-    /// Number of words.
-    pub fn len(&self) -> usize {
-        self.words.len()
-    }
-
-    /// Whether it has no words.
-    pub fn is_empty(&self) -> bool {
-        self.words.is_empty()
-    }
-
-    /// Stores the values of `values` (at most [`SeqSlice::len`] of them, the rest keep
-    /// their words) as the latest value; returns its version. Writers exclude each other by
-    /// a compare-exchange and never wait for readers.
-    pub fn write(&self, values: impl Iterator<Item = f64>) -> u64 {
-        let mut s = self.seq.load(Ordering::Relaxed);
-        loop {
-            if s & 1 == 1 {
-                spin_loop();
-                s = self.seq.load(Ordering::Relaxed);
-                continue;
-            }
-            match self
-                .seq
-                .compare_exchange_weak(s, s + 1, Ordering::Acquire, Ordering::Relaxed)
-            {
-                Ok(_) => break,
-                Err(now) => s = now,
-            }
-        }
-        fence(Ordering::Release);
-        for (w, v) in self.words.iter().zip(values) {
-            w.store(v.to_bits(), Ordering::Relaxed);
-        }
-        self.seq.store(s + 2, Ordering::Release);
-        (s + 2) / 2
-    }
-
-    /// One attempt to read a consistent value into `out` (`min(len)` words): its version, or
-    /// `None` if a write was in progress or overlapped (then `out` holds garbage).
-    pub fn try_read(&self, out: &mut [f64]) -> Option<u64> {
-        let s1 = self.seq.load(Ordering::Acquire);
-        if s1 & 1 == 1 {
-            return None;
-        }
-        for (o, w) in out.iter_mut().zip(self.words.iter()) {
-            *o = f64::from_bits(w.load(Ordering::Relaxed));
-        }
-        fence(Ordering::Acquire);
-        let s2 = self.seq.load(Ordering::Relaxed);
-        (s1 == s2).then_some(s1 / 2)
-    }
-
-    /// Number of completed writes.
-    pub fn version(&self) -> u64 {
-        self.seq.load(Ordering::Acquire) / 2
-    }
-}
 
 /// Words of a prediction in a [`SeqSlice`]: stamp, interval, states, controls, multipliers.
 fn words_of(p: &Prediction) -> usize {
@@ -158,6 +83,17 @@ impl Inbox {
             },
             mailbox,
         )
+    }
+
+    /// Takes over the replay state (the last accepted epoch and sequence) and the counters of
+    /// `replaced`, the inbox of the same sender this one replaces when the local problem
+    /// changed shape: a payload older than one already accepted stays rejected across the
+    /// change. Another sender's inbox is ignored.
+    pub fn succeed(&mut self, replaced: &Inbox) {
+        if replaced.name == self.name {
+            self.last = replaced.last;
+            self.stats = replaced.stats.clone();
+        }
     }
 
     /// The sender's name.

@@ -3,6 +3,15 @@
 //! its neighbours' (by direct copy, no network), round after round (a Jacobi iteration).
 //! Compared with the central solution of the same problem, it shows that the fixed point of
 //! the exchange is the central solution and how many rounds reach it.
+//!
+//! A round is a fixed-point map `p -> G(p)` on the stacked predictions `p` (every agent's
+//! published states, controls and owned multipliers): the receivers hold `p`, every agent
+//! solves, and `G(p)` is what they would publish. Plain Jacobi takes `p_{k+1} = G(p_k)`;
+//! [`Exchange::Relaxed`] blends at the receivers; [`Exchange::Anderson`] extrapolates from the
+//! last few rounds (Anderson acceleration, below).
+
+use std::collections::VecDeque;
+use std::fmt;
 
 use denmpc::compose::Composition;
 use denmpc::local::{LocalProblem, Prediction, Relaxation};
@@ -33,6 +42,8 @@ struct Member {
     neighbours: Vec<usize>,
     /// Rounds done.
     rounds: usize,
+    /// Anderson history of its publications ([`Exchange::Anderson`]).
+    history: History,
 }
 
 /// The central problem solved at the frozen grid.
@@ -117,6 +128,306 @@ pub struct RoundInfo {
     pub newton_steps: usize,
 }
 
+/// How the predictions of one round become the predictions the next round reads.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Exchange {
+    /// Every receiver blends the new prediction with the one it held
+    /// ([`Prediction::receive_relaxed`]; [`Relaxation::NONE`]: plain Jacobi).
+    Relaxed(Relaxation),
+    /// Every sender publishes an Anderson-accelerated prediction instead of its raw solution;
+    /// the receivers take it as it is.
+    Anderson(Anderson),
+    /// Gauss-Seidel: the agents solve one after another in their join order, each reading
+    /// the newest predictions (of this round for the agents before it), blended as in
+    /// [`Exchange::Relaxed`]. Over a network a round is a chain of `n` solves and messages
+    /// instead of one parallel step.
+    Sequential(Relaxation),
+}
+
+impl From<Relaxation> for Exchange {
+    fn from(theta: Relaxation) -> Self {
+        Self::Relaxed(theta)
+    }
+}
+
+impl fmt::Display for Exchange {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Relaxed(t) if *t == Relaxation::NONE => write!(f, "plain"),
+            Self::Relaxed(t) => write!(f, "relaxed {}, {}", t.states, t.multipliers),
+            Self::Sequential(t) if *t == Relaxation::NONE => write!(f, "Gauss-Seidel"),
+            Self::Sequential(t) => {
+                write!(f, "Gauss-Seidel, relaxed {}, {}", t.states, t.multipliers)
+            }
+            Self::Anderson(a) => {
+                let scope = match a.scope {
+                    AndersonScope::PerAgent => "per agent",
+                    AndersonScope::Global => "global",
+                };
+                write!(f, "Anderson {scope}, m {}", a.memory)?;
+                if a.mixing != Relaxation::NONE {
+                    write!(f, ", mixing {}, {}", a.mixing.states, a.mixing.multipliers)?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Anderson acceleration (type II) of the exchange's fixed-point map `p -> G(p)`.
+///
+/// With the residual `f_k = G(p_k) - p_k` and the differences of the last `memory` rounds,
+/// `dF_i = f_{i+1} - f_i` and `dP_i = p_{i+1} - p_i`, the next prediction is
+/// `p_{k+1} = p_k - dP gamma + B (f_k - dF gamma)` with `gamma` minimising
+/// `||f_k - dF gamma||`: the combination of the recent rounds whose linearised residual is
+/// smallest (on a linear map, a Krylov method over the rounds), followed by a step of the
+/// mixing `B` (diagonal: `mixing.states` on states and controls, `mixing.multipliers` on
+/// multipliers; [`Relaxation::NONE`]: `p_{k+1} = G(p_k) - dG gamma`). With a mixing below 1
+/// it accelerates the relaxed exchange (the remedy where the plain one diverges). `gamma`
+/// solves the normal equations `(dF^T dF) gamma = dF^T f_k`, a `memory x memory` system.
+///
+/// Over a network: [`AndersonScope::PerAgent`] runs it on every sender's own part of `p`
+/// with its own history and needs nothing beyond the plain exchange;
+/// [`AndersonScope::Global`] sums the agents' Gram matrices `dF_j^T dF_j` and vectors
+/// `dF_j^T f_j` (an all-reduce of `memory (memory + 1)` numbers per round) and every agent
+/// applies the same `gamma`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Anderson {
+    /// Rounds of history kept (the columns of `dF`, `dP`).
+    pub memory: usize,
+    /// Whose residuals the least-squares problem spans.
+    pub scope: AndersonScope,
+    /// Safeguard: when `||f_k|| > restart ||f_{k-1}||` the history is dropped and the round
+    /// takes the mixing step `p_k + B f_k` alone.
+    pub restart: f64,
+    /// The mixing `B`.
+    pub mixing: Relaxation,
+}
+
+impl Anderson {
+    /// Per-agent Anderson of memory `memory`, no mixing, restarted when the residual grows.
+    pub const fn per_agent(memory: usize) -> Self {
+        Self {
+            memory,
+            scope: AndersonScope::PerAgent,
+            restart: 1.0,
+            mixing: Relaxation::NONE,
+        }
+    }
+
+    /// Global Anderson of memory `memory`, no mixing, restarted when the residual grows.
+    pub const fn global(memory: usize) -> Self {
+        Self {
+            memory,
+            scope: AndersonScope::Global,
+            restart: 1.0,
+            mixing: Relaxation::NONE,
+        }
+    }
+
+    /// The same with mixing `mixing`.
+    pub const fn mixed(self, mixing: Relaxation) -> Self {
+        Self { mixing, ..self }
+    }
+}
+
+/// Which residuals one Anderson least-squares problem spans.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AndersonScope {
+    /// Every agent its own prediction.
+    PerAgent,
+    /// The stacked predictions of all agents.
+    Global,
+}
+
+/// One sender's Anderson history over its publication vector (states, controls, then
+/// multipliers, in the publication's order).
+#[derive(Clone, Debug, Default)]
+struct History {
+    /// `p_k`: what the receivers hold of this sender (empty before its first publication).
+    sent: Vec<f64>,
+    /// Entries of `sent` that are states and controls (the multipliers follow).
+    states: usize,
+    /// `f_k` of this round, `p` and `f` of the previous one.
+    f: Vec<f64>,
+    p_prev: Vec<f64>,
+    f_prev: Vec<f64>,
+    /// Whether `p_prev`, `f_prev` hold a round.
+    has_prev: bool,
+    /// Columns `dF_i`, `dP_i`, oldest first.
+    df: VecDeque<Vec<f64>>,
+    dp: VecDeque<Vec<f64>>,
+}
+
+impl History {
+    /// Takes `f_k = G(p_k) - p_k` from the publication `G(p_k)`; false if there is no `p_k`
+    /// yet (the first publication is sent as it is).
+    fn observe(&mut self, publication: &Prediction) -> bool {
+        let parts = [
+            publication.states(),
+            publication.controls(),
+            publication.multipliers(),
+        ];
+        let len: usize = parts.iter().map(|v| v.len()).sum();
+        if self.sent.len() != len {
+            self.sent_as(publication);
+            return false;
+        }
+        self.f.clear();
+        for v in parts {
+            self.f.extend_from_slice(v);
+        }
+        for (f, p) in self.f.iter_mut().zip(&self.sent) {
+            *f -= p;
+        }
+        true
+    }
+
+    /// Records `publication` as what the receivers hold (a first publication, a warm start).
+    fn sent_as(&mut self, publication: &Prediction) {
+        self.sent.clear();
+        self.sent.extend_from_slice(publication.states());
+        self.sent.extend_from_slice(publication.controls());
+        self.states = self.sent.len();
+        self.sent.extend_from_slice(publication.multipliers());
+        self.has_prev = false;
+        self.restart();
+    }
+
+    /// `||f_k||^2`, `||f_{k-1}||^2` (infinite without a previous round).
+    fn residuals(&self) -> (f64, f64) {
+        let now = dot(&self.f, &self.f);
+        let before = if self.has_prev {
+            dot(&self.f_prev, &self.f_prev)
+        } else {
+            f64::INFINITY
+        };
+        (now, before)
+    }
+
+    /// Appends this round's differences, dropping the oldest beyond `memory`.
+    fn push(&mut self, memory: usize) {
+        if !self.has_prev || memory == 0 {
+            return;
+        }
+        let (mut df, mut dp) = if self.df.len() >= memory {
+            (
+                self.df.pop_front().unwrap_or_default(),
+                self.dp.pop_front().unwrap_or_default(),
+            )
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        df.clear();
+        df.extend(self.f.iter().zip(&self.f_prev).map(|(a, b)| a - b));
+        dp.clear();
+        dp.extend(self.sent.iter().zip(&self.p_prev).map(|(a, b)| a - b));
+        self.df.push_back(df);
+        self.dp.push_back(dp);
+    }
+
+    fn restart(&mut self) {
+        self.df.clear();
+        self.dp.clear();
+    }
+
+    /// Adds `dF^T dF` to `gram` and `dF^T f` to `rhs` (`columns` each, row-major).
+    fn accumulate(&self, gram: &mut [f64], rhs: &mut [f64]) {
+        let m = self.df.len();
+        for a in 0..m {
+            rhs[a] += dot(&self.df[a], &self.f);
+            for b in 0..m {
+                gram[a * m + b] += dot(&self.df[a], &self.df[b]);
+            }
+        }
+    }
+
+    /// Publishes `p_{k+1} = p_k - dP gamma + B (f_k - dF gamma)` (`gamma` empty: the mixing
+    /// step alone) and moves this round into the previous one.
+    fn step(&mut self, gamma: &[f64], mixing: Relaxation, publication: &mut Prediction) {
+        self.p_prev.clone_from(&self.sent);
+        self.f_prev.clone_from(&self.f);
+        for (k, f) in self.f.iter_mut().enumerate() {
+            for (c, &w) in self.df.iter().zip(gamma) {
+                *f -= w * c[k];
+            }
+        }
+        for (k, p) in self.sent.iter_mut().enumerate() {
+            for (c, &w) in self.dp.iter().zip(gamma) {
+                *p -= w * c[k];
+            }
+            let b = if k < self.states {
+                mixing.states
+            } else {
+                mixing.multipliers
+            };
+            *p += b * self.f[k];
+        }
+        let (stamp, dtau) = (publication.stamp(), publication.dtau());
+        let (x, u, m) = publication.buffers_mut();
+        let (sx, rest) = self.sent.split_at(x.len());
+        let (su, sm) = rest.split_at(u.len());
+        x.copy_from_slice(sx);
+        u.copy_from_slice(su);
+        m.copy_from_slice(sm);
+        publication.commit(stamp, dtau);
+        self.has_prev = true;
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| p * q).sum()
+}
+
+/// Solves the Anderson normal equations `gram gamma = rhs` (`m x m`, symmetric positive
+/// semi-definite) by Cholesky with a small Tikhonov term (nearly parallel columns are common
+/// once the exchange has converged in some directions); `None` if it is singular anyway.
+fn solve_gram(gram: &mut [f64], rhs: &mut [f64]) -> Option<()> {
+    let m = rhs.len();
+    let trace: f64 = (0..m).map(|a| gram[a * m + a]).sum();
+    if !(trace.is_finite() && trace > 0.0) {
+        return None;
+    }
+    let reg = 1e-12 * trace;
+    for a in 0..m {
+        gram[a * m + a] += reg;
+    }
+    // In place: the lower triangle becomes L with gram = L L^T.
+    for j in 0..m {
+        let mut d = gram[j * m + j];
+        for k in 0..j {
+            d -= gram[j * m + k] * gram[j * m + k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        gram[j * m + j] = d;
+        for i in j + 1..m {
+            let mut v = gram[i * m + j];
+            for k in 0..j {
+                v -= gram[i * m + k] * gram[j * m + k];
+            }
+            gram[i * m + j] = v / d;
+        }
+    }
+    for i in 0..m {
+        let mut v = rhs[i];
+        for k in 0..i {
+            v -= gram[i * m + k] * rhs[k];
+        }
+        rhs[i] = v / gram[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut v = rhs[i];
+        for k in i + 1..m {
+            v -= gram[k * m + i] * rhs[k];
+        }
+        rhs[i] = v / gram[i * m + i];
+    }
+    rhs.iter().all(|v| v.is_finite()).then_some(())
+}
+
 /// Agents as separate local problems at one frozen grid, exchanging predictions by copy.
 pub struct Jacobi {
     grid: Grid,
@@ -167,6 +478,7 @@ impl Jacobi {
                 central_x,
                 neighbours,
                 rounds: 0,
+                history: History::default(),
             });
         }
         Ok(Self {
@@ -211,6 +523,7 @@ impl Jacobi {
                 return Err("publication does not fit".into());
             }
             m.rounds = 1;
+            m.history.sent_as(&m.publication);
             publications.push(m.publication.clone());
         }
         for m in &mut self.members {
@@ -233,49 +546,148 @@ impl Jacobi {
     }
 
     /// One round: every agent solves its local problem with the predictions it holds, then
-    /// every agent takes its neighbours' new predictions, blended with the relaxation `theta`
-    /// ([`Relaxation::NONE`]: plain Jacobi).
-    pub fn round(&mut self, theta: Relaxation) -> Result<RoundInfo, String> {
-        let grid = self.grid;
+    /// every agent takes its neighbours' new predictions as `exchange` says (a
+    /// [`Relaxation`]: blended at the receivers, [`Relaxation::NONE`]: plain Jacobi).
+    pub fn round(&mut self, exchange: impl Into<Exchange>) -> Result<RoundInfo, String> {
+        let exchange = exchange.into();
+        let theta = match exchange {
+            Exchange::Relaxed(theta) | Exchange::Sequential(theta) => theta,
+            Exchange::Anderson(_) => Relaxation::NONE,
+        };
         let mut info = RoundInfo {
             f_max: 0.0,
             converged: true,
             newton_steps: 0,
         };
-        for m in &mut self.members {
-            let (local, u) = (&mut m.local, &mut m.u);
-            let r = if m.rounds == 0 {
-                m.newton
-                    .solve_continued(local, grid, &m.x0, u, NEWTON_TOL, NEWTON_STEPS, PIECES)
-            } else {
-                m.newton
-                    .solve(local, grid, &m.x0, u, NEWTON_TOL, NEWTON_STEPS)
-            };
-            m.rounds += 1;
-            info.f_max = info.f_max.max(r.f_norm);
-            info.converged &= r.converged;
-            info.newton_steps += r.iterations;
-            let nx = m.x0.len();
-            let states = &m.newton.sweep.x[nx..];
-            if !m
-                .local
-                .write_prediction(grid.t, grid.dtau, &m.x0, states, &m.u, &mut m.publication)
-            {
-                return Err(format!("{}: publication does not fit", m.local.name()));
+        for k in 0..self.members.len() {
+            self.solve_member(k, &mut info)?;
+            if matches!(exchange, Exchange::Sequential(_)) {
+                self.deliver(Some(k), theta)?;
             }
         }
-        let publications: Vec<Prediction> =
-            self.members.iter().map(|m| m.publication.clone()).collect();
+        match exchange {
+            Exchange::Anderson(a) => self.accelerate(a),
+            Exchange::Sequential(_) => return Ok(info),
+            Exchange::Relaxed(_) => {}
+        }
+        self.deliver(None, theta)?;
+        Ok(info)
+    }
+
+    /// Member `k` solves its local problem with the predictions it holds and writes its
+    /// publication.
+    fn solve_member(&mut self, k: usize, info: &mut RoundInfo) -> Result<(), String> {
+        let grid = self.grid;
+        let m = &mut self.members[k];
+        let (local, u) = (&mut m.local, &mut m.u);
+        let r = if m.rounds == 0 {
+            m.newton
+                .solve_continued(local, grid, &m.x0, u, NEWTON_TOL, NEWTON_STEPS, PIECES)
+        } else {
+            m.newton
+                .solve(local, grid, &m.x0, u, NEWTON_TOL, NEWTON_STEPS)
+        };
+        m.rounds += 1;
+        info.f_max = info.f_max.max(r.f_norm);
+        info.converged &= r.converged;
+        info.newton_steps += r.iterations;
+        let nx = m.x0.len();
+        let states = &m.newton.sweep.x[nx..];
+        if !m
+            .local
+            .write_prediction(grid.t, grid.dtau, &m.x0, states, &m.u, &mut m.publication)
+        {
+            return Err(format!("{}: publication does not fit", m.local.name()));
+        }
+        Ok(())
+    }
+
+    /// Every member takes the publications of its neighbours (only member `from`'s if
+    /// given), blended by `theta`.
+    fn deliver(&mut self, from: Option<usize>, theta: Relaxation) -> Result<(), String> {
+        let publications: Vec<Option<Prediction>> = (0..self.members.len())
+            .map(|j| (from.is_none_or(|f| f == j)).then(|| self.members[j].publication.clone()))
+            .collect();
         for m in &mut self.members {
             for (k, &j) in m.neighbours.iter().enumerate() {
-                let from = publications.get(j).ok_or("unknown neighbour")?;
+                let Some(p) = publications.get(j).ok_or("unknown neighbour")? else {
+                    continue;
+                };
                 let name = m.local.name().to_owned();
-                let p = m.local.prediction_at_mut(k).ok_or("neighbour vanished")?;
-                p.receive_relaxed(from, theta)
+                let held = m.local.prediction_at_mut(k).ok_or("neighbour vanished")?;
+                held.receive_relaxed(p, theta)
                     .map_err(|e| format!("{name} from {}: {e}", self.names[j]))?;
             }
         }
-        Ok(info)
+        Ok(())
+    }
+
+    /// Replaces every publication `G(p_k)` by its Anderson step ([`Anderson`]).
+    fn accelerate(&mut self, a: Anderson) {
+        let memory = a.memory;
+        let mut observed = Vec::with_capacity(self.members.len());
+        for m in &mut self.members {
+            observed.push(m.history.observe(&m.publication));
+        }
+        let mut gram = Vec::new();
+        let mut rhs = Vec::new();
+        match a.scope {
+            AndersonScope::PerAgent => {
+                for (m, &seen) in self.members.iter_mut().zip(&observed) {
+                    if !seen {
+                        continue;
+                    }
+                    let h = &mut m.history;
+                    let (now, before) = h.residuals();
+                    if now > a.restart * a.restart * before {
+                        h.restart();
+                    } else {
+                        h.push(memory);
+                    }
+                    let k = h.df.len();
+                    gram.clear();
+                    gram.resize(k * k, 0.0);
+                    rhs.clear();
+                    rhs.resize(k, 0.0);
+                    h.accumulate(&mut gram, &mut rhs);
+                    if solve_gram(&mut gram, &mut rhs).is_none() {
+                        rhs.clear();
+                    }
+                    h.step(&rhs, a.mixing, &mut m.publication);
+                }
+            }
+            AndersonScope::Global => {
+                // Every member observes or none does (one cold start or one warm start).
+                if !observed.iter().all(|&o| o) {
+                    return;
+                }
+                let (now, before) = self
+                    .members
+                    .iter()
+                    .map(|m| m.history.residuals())
+                    .fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d));
+                let restart = now > a.restart * a.restart * before;
+                for m in &mut self.members {
+                    if restart {
+                        m.history.restart();
+                    } else {
+                        m.history.push(memory);
+                    }
+                }
+                let k = self.members.first().map_or(0, |m| m.history.df.len());
+                gram.resize(k * k, 0.0);
+                rhs.resize(k, 0.0);
+                for m in &self.members {
+                    m.history.accumulate(&mut gram, &mut rhs);
+                }
+                if solve_gram(&mut gram, &mut rhs).is_none() {
+                    rhs.clear();
+                }
+                for m in &mut self.members {
+                    m.history.step(&rhs, a.mixing, &mut m.publication);
+                }
+            }
+        }
     }
 
     /// The agents' solutions assembled in the central layout: `U` (`N nw`), states and
@@ -319,6 +731,25 @@ pub struct Equivalence {
     pub rounds: Vec<(f64, f64, f64)>,
     /// First round after which both differences were at most the tolerance.
     pub rounds_needed: Option<usize>,
+    /// `||F||` of the central conditions at the agents' assembled `U` of the last round (a
+    /// check that does not rely on the reference solution: is that point a central
+    /// solution at all?).
+    pub central_f_last: f64,
+    /// Relative difference in `U` between the reference the rounds were compared with and
+    /// the central Newton solution from the start (0 for [`Reference::Start`]).
+    pub reference_gap: f64,
+}
+
+/// Which central solution the rounds are compared with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reference {
+    /// The central Newton solution from the start (cold: continuation; otherwise from the
+    /// start's `U`).
+    Start,
+    /// The central Newton solution from the agents' point after all rounds: where the
+    /// exchange went, if that is a central solution too (a problem with several solutions).
+    /// Every round is run; the rounds are counted afterwards.
+    Limit,
 }
 
 /// Where the exchange starts.
@@ -347,17 +778,41 @@ pub enum Start {
     },
 }
 
-/// Runs up to `max_rounds` rounds of [`Jacobi`] with relaxation `theta` at `grid` and
-/// compares every round with the central solution; stops after the first round within
-/// `tol` in both `U` and `X`.
+/// Runs up to `max_rounds` rounds of [`Jacobi`] with `exchange` (e.g. a [`Relaxation`]) at
+/// `grid` and compares every round with the central solution; stops after the first round
+/// within `tol` in both `U` and `X`.
 pub fn equivalence(
     problem: &Problem,
     grid: Grid,
     start: Start,
-    theta: Relaxation,
+    exchange: impl Into<Exchange>,
     tol: f64,
     max_rounds: usize,
     kmax: usize,
+) -> Result<Equivalence, String> {
+    equivalence_to(
+        problem,
+        grid,
+        start,
+        exchange.into(),
+        tol,
+        max_rounds,
+        kmax,
+        Reference::Start,
+    )
+}
+
+/// [`equivalence`] compared with the central solution `reference` says.
+#[allow(clippy::too_many_arguments)]
+pub fn equivalence_to(
+    problem: &Problem,
+    grid: Grid,
+    start: Start,
+    exchange: Exchange,
+    tol: f64,
+    max_rounds: usize,
+    kmax: usize,
+    reference: Reference,
 ) -> Result<Equivalence, String> {
     let mut earlier = None;
     let mut grid = grid;
@@ -419,7 +874,7 @@ pub fn equivalence(
         }
     };
     let problem = &problem;
-    let central = match &earlier {
+    let mut central = match &earlier {
         // From the earlier solution: Newton converges to the nearby solution.
         Some((_, e)) => Central::solve_from(problem, grid, kmax, e.u.clone())?,
 
@@ -439,26 +894,72 @@ pub fn equivalence(
         central: central.info,
         rounds: Vec::new(),
         rounds_needed: None,
+        central_f_last: f64::NAN,
+        reference_gap: 0.0,
     };
-    let xc: Vec<f64> = central
-        .states
-        .iter()
-        .chain(&central.costates)
-        .copied()
-        .collect();
-    for r in 1..=max_rounds {
-        let info = j.round(theta)?;
+    // Per round: assembled U, states and costates, whether every local solve converged.
+    let mut points = Vec::new();
+    for _ in 1..=max_rounds {
+        let info = j.round(exchange)?;
         let (u, x, lam) = j.assemble(&central.composition);
         let xd: Vec<f64> = x.into_iter().chain(lam).collect();
-        let du = relative_difference(&u, &central.u);
-        let dx = relative_difference(&xd, &xc);
-        out.rounds.push((du, dx, info.f_max));
-        if du <= tol && dx <= tol && info.converged {
-            out.rounds_needed = Some(r);
-            break;
+        points.push((u, xd, info));
+        if reference == Reference::Start {
+            let (u, xd, info) = &points[points.len() - 1];
+            if compare(&mut out, &central, u, xd, info, tol) {
+                break;
+            }
+        }
+    }
+    let x0 = problem.x0();
+    if let Some((u, _, _)) = points.last() {
+        out.central_f_last = central_residual(&mut central.composition, grid, &x0, u);
+    }
+    if reference == Reference::Limit {
+        let Some((last, _, _)) = points.last() else {
+            return Ok(out);
+        };
+        let limit = Central::solve_from(problem, grid, kmax, last.clone())?;
+        if !limit.info.converged {
+            return Err(format!(
+                "central Newton from the exchange's last point did not converge: {:?}",
+                limit.info
+            ));
+        }
+        out.reference_gap = relative_difference(&limit.u, &central.u);
+        for (u, xd, info) in &points {
+            if compare(&mut out, &limit, u, xd, info, tol) {
+                break;
+            }
         }
     }
     Ok(out)
+}
+
+/// Appends one round's differences to `reference` to `out`; true (and `rounds_needed` set) if
+/// it is within `tol`.
+fn compare(
+    out: &mut Equivalence,
+    reference: &Central,
+    u: &[f64],
+    xd: &[f64],
+    info: &RoundInfo,
+    tol: f64,
+) -> bool {
+    let xc: Vec<f64> = reference
+        .states
+        .iter()
+        .chain(&reference.costates)
+        .copied()
+        .collect();
+    let du = relative_difference(u, &reference.u);
+    let dx = relative_difference(xd, &xc);
+    out.rounds.push((du, dx, info.f_max));
+    let done = du <= tol && dx <= tol && info.converged;
+    if done {
+        out.rounds_needed = Some(out.rounds.len());
+    }
+    done
 }
 
 /// The largest `||F||` of `central`'s conditions at the agents' assembled solution, a check

@@ -30,3 +30,9 @@ pub mod scenarios;
 pub mod threaded;
 #[cfg(feature = "zenoh")]
 pub mod transport;
+
+/// The user guide's page on running one's own robots distributed (`docs/distributed.md`),
+/// included so that `cargo test --doc` compiles and runs its examples.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/distributed.md")]
+mod guide {}

@@ -3,7 +3,8 @@
 //!
 //! A [`CouplingRule`] says which coupling binds which pair of agent types (the thesis's "a
 //! collision-avoidance coupling between every pair of active agents"), optionally only within
-//! a radius. Both agents of a pair apply the same rules and must agree on the coupling's
+//! a radius of the positions (the states [`CouplingRule::position`] names, `x, y, z` by
+//! default). Both agents of a pair apply the same rules and must agree on the coupling's
 //! sides: side `i` is the agent of the rule's first type, and between agents of the same type
 //! the one whose name sorts first. A join adds the couplings (with a warm start of the
 //! solver, [`crate::agent::Agent::join`]), a leave removes them.
@@ -12,6 +13,10 @@
 //! but flagged stale; past [`Staleness::hold`] it is treated as standing at its last
 //! predicted position ([`denmpc::local::Prediction::hold_at`]) so that it is still avoided,
 //! until its liveliness token disappears and it is removed.
+
+use std::fmt;
+
+use denmpc::ComponentInfo;
 
 use crate::problem::Make;
 
@@ -25,9 +30,14 @@ pub struct CouplingRule {
     /// Agent types of sides `i` and `j` (component type names, e.g. `"Rhmy"`), or `None`
     /// for every pair.
     pub types: Option<(&'static str, &'static str)>,
-    /// Couple only while the horizontal-and-vertical distance of the positions `x, y, z` is
-    /// below this (added below it, removed above 1.1 times it).
+    /// Couple only while the distance of the positions ([`CouplingRule::position`]) is below
+    /// this (added below it, removed above 1.1 times it); `None`: at any distance.
     pub radius: Option<f64>,
+    /// The states whose Euclidean distance [`CouplingRule::radius`] measures, by name
+    /// (default [`CouplingRule::XYZ`]; `&["x", "y"]` for a planar robot, `&["px", "py"]` for
+    /// other names). Every agent type the rule applies to must have them all
+    /// ([`CouplingRule::check`]); unused without a radius.
+    pub position: &'static [&'static str],
     /// Every term acts on side `i` only: side `j` leaves it out of its problem.
     pub acting_on_i_only: bool,
 }
@@ -41,7 +51,127 @@ pub struct Member<'a> {
     pub agent_type: &'a str,
 }
 
+/// Why a set of rules was refused ([`CouplingRule::check`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum RuleError {
+    /// A radius rule applies to an agent type that lacks some of its position states.
+    MissingPosition {
+        /// The rule's coupling type.
+        coupling: &'static str,
+        /// The agent type.
+        agent_type: &'static str,
+        /// The rule's position states.
+        position: &'static [&'static str],
+        /// Those the agent type does not have.
+        missing: Vec<&'static str>,
+    },
+    /// A radius that is not a positive finite number, or a radius rule without position
+    /// states.
+    Radius {
+        /// The rule's coupling type.
+        coupling: &'static str,
+        /// The radius.
+        radius: f64,
+    },
+}
+
+impl fmt::Display for RuleError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::MissingPosition {
+                coupling,
+                agent_type,
+                position,
+                missing,
+            } => write!(
+                f,
+                "the radius rule of {coupling} measures the distance of the states {} but agent \
+                 type {agent_type} has no {}; name its position states in \
+                 `CouplingRule::position`, or couple at any distance with `radius: None`",
+                position.join(", "),
+                missing.join(", ")
+            ),
+            Self::Radius { coupling, radius } => write!(
+                f,
+                "the radius rule of {coupling}: radius {radius} is not a positive finite \
+                 distance between position states"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for RuleError {}
+
+/// Indices of `names` among the own states of agent type `info`, in that order, or the first
+/// name it lacks.
+fn state_indices<'n>(
+    info: &ComponentInfo,
+    names: &'n [&'static str],
+) -> impl Iterator<Item = Result<usize, &'static str>> + 'n {
+    let states = info.sides.first().map_or(&[][..], |s| s.states);
+    names
+        .iter()
+        .map(move |n| states.iter().position(|s| s == n).ok_or(*n))
+}
+
 impl CouplingRule {
+    /// The default position states.
+    pub const XYZ: &'static [&'static str] = &["x", "y", "z"];
+
+    /// Whether the rule can bind an agent of type `agent_type` (to some other agent).
+    pub fn applies_to(&self, agent_type: &str) -> bool {
+        self.types
+            .is_none_or(|(ti, tj)| ti == agent_type || tj == agent_type)
+    }
+
+    /// Whether a radius rule can measure the position of agent type `info` (it has every
+    /// state of [`CouplingRule::position`]); a rule without radius or that never applies to
+    /// that type always can. The error names the type and the states it lacks.
+    pub fn check(&self, info: &ComponentInfo) -> Result<(), RuleError> {
+        let Some(radius) = self.radius else {
+            return Ok(());
+        };
+        let coupling = (self.coupling)().info().name;
+        if !(radius > 0.0 && radius.is_finite()) || self.position.is_empty() {
+            return Err(RuleError::Radius { coupling, radius });
+        }
+        if !self.applies_to(info.name) {
+            return Ok(());
+        }
+        let missing: Vec<&'static str> = state_indices(info, self.position)
+            .filter_map(Result::err)
+            .collect();
+        if missing.is_empty() {
+            Ok(())
+        } else {
+            Err(RuleError::MissingPosition {
+                coupling,
+                agent_type: info.name,
+                position: self.position,
+                missing,
+            })
+        }
+    }
+
+    /// The distance of the positions of an agent of type `a` in state `xa` and one of type
+    /// `b` in state `xb`, or `None` if a type lacks a position state (a rule that passed
+    /// [`CouplingRule::check`] for both does not) or a state vector is too short. Never
+    /// allocates.
+    pub fn distance(
+        &self,
+        a: &ComponentInfo,
+        xa: &[f64],
+        b: &ComponentInfo,
+        xb: &[f64],
+    ) -> Option<f64> {
+        let mut sum = 0.0;
+        for (ka, kb) in state_indices(a, self.position).zip(state_indices(b, self.position)) {
+            let d = xa.get(ka.ok()?)? - xb.get(kb.ok()?)?;
+            sum += d * d;
+        }
+        Some(sum.sqrt())
+    }
+
     /// `(i, j)` if the rule couples `a` and `b` (in that orientation), else `None`.
     pub fn sides<'a>(&self, a: Member<'a>, b: Member<'a>) -> Option<(Member<'a>, Member<'a>)> {
         let by_name = |a: Member<'a>, b: Member<'a>| if a.name <= b.name { (a, b) } else { (b, a) };
@@ -75,9 +205,9 @@ impl CouplingRule {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Staleness {
     /// Age of the latest prediction (receiver's time minus its stamp) beyond which it is
-    /// flagged stale [s].
+    /// flagged stale \[s\].
     pub stale_after: f64,
-    /// Age beyond which the neighbour is held stationary at its last predicted position [s].
+    /// Age beyond which the neighbour is held stationary at its last predicted position \[s\].
     pub hold: f64,
 }
 

@@ -2,9 +2,22 @@
 //! ([`Exchange`]), stepped once per control interval.
 
 use denmpc::ComponentInfo;
+use denmpc::local::{LocalProblem, Prediction};
 
 use crate::agent::{Agent, FreshnessCount};
-use crate::transport::{Exchange, Membership};
+use crate::transport::{Exchange, Membership, Reshaped};
+
+/// The local problem's neighbours in join order with the prediction it holds of each and its
+/// agent type: what [`Exchange::reshape`] fits the inboxes to.
+fn neighbours_of(local: &LocalProblem) -> impl Iterator<Item = (&str, &Prediction, &str)> {
+    local.neighbours().filter_map(|n| {
+        Some((
+            n,
+            local.prediction(n)?,
+            local.neighbour_type(n).map(|i| i.name)?,
+        ))
+    })
+}
 
 /// What one interval did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -19,7 +32,7 @@ pub struct Interval {
     pub freshness: FreshnessCount,
     /// The solver's `||F||` on entry.
     pub f_norm: f64,
-    /// The update's wall time [s].
+    /// The update's wall time \[s\].
     pub update_s: f64,
 }
 
@@ -59,20 +72,23 @@ impl Node {
         self.log.push(s);
     }
 
-    fn reshape(&mut self) {
+    /// Fits the exchange's inboxes and outgoing seqlock to the local problem's neighbours and
+    /// publication after a change of its layout ([`Exchange::reshape`]: what still fits is
+    /// kept). [`Node::interval`] calls it after every event; call it after changing
+    /// [`Node::agent`]'s neighbours or couplings directly. Allocates (an event).
+    pub fn reshape(&mut self) -> Reshaped {
         let local = self.agent.local();
-        let list: Vec<(&str, &denmpc::local::Prediction, &str)> = local
-            .neighbours()
-            .filter_map(|n| {
-                Some((
-                    n,
-                    local.prediction(n)?,
-                    local.neighbour_type(n).map(|i| i.name)?,
-                ))
-            })
-            .collect();
-        let publication = self.agent.publication().clone();
-        self.exchange.reshape(list.into_iter(), &publication);
+        self.exchange
+            .reshape(neighbours_of(local), self.agent.publication())
+    }
+
+    /// [`Node::reshape`] rebuilding every inbox, as before inboxes were kept (the benchmark's
+    /// comparison only).
+    #[doc(hidden)]
+    pub fn reshape_rebuilding_every_inbox(&mut self) -> Reshaped {
+        let local = self.agent.local();
+        self.exchange
+            .reshape_rebuilding_every_inbox(neighbours_of(local), self.agent.publication())
     }
 
     /// One control interval at time `t` with the measured own state `x`: membership events
@@ -98,7 +114,7 @@ impl Node {
                         Ok(c) => self.note(format!("join {name}: {:?}", c.couplings)),
                         Err(e) => self.note(format!("join {name} refused: {e}")),
                     }
-                    self.reshape();
+                    let _ = self.reshape();
                     out.events += 1;
                 }
                 Membership::Leave { name } => {
@@ -107,7 +123,7 @@ impl Node {
                             Ok(c) => self.note(format!("leave {name}: {:?}", c.couplings)),
                             Err(e) => self.note(format!("leave {name} refused: {e}")),
                         }
-                        self.reshape();
+                        let _ = self.reshape();
                         out.events += 1;
                     }
                 }
@@ -124,7 +140,7 @@ impl Node {
             Ok(0) => {}
             Ok(n) => {
                 out.events += n;
-                self.reshape();
+                let _ = self.reshape();
             }
             Err(e) => self.note(format!("radius rule: {e}")),
         }

@@ -126,6 +126,7 @@ pub fn collision_avoidance_rule(radius: Option<f64>) -> CouplingRule {
         params: c.params,
         types: None,
         radius,
+        position: CouplingRule::XYZ,
         acting_on_i_only: false,
     }
 }

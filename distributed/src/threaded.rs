@@ -63,7 +63,7 @@ pub struct ZenohRun {
     /// States, controls (central layout), update times (per agent and interval), allocations
     /// (all agents, intervals after the first, without parameter changes).
     pub run: Run,
-    /// Per agent: mean update time [µs].
+    /// Per agent: mean update time \[µs\].
     pub agent_mean_us: Vec<f64>,
     /// Per agent: allocations inside its intervals (wait, take, update, publish).
     pub agent_allocations: Vec<u64>,

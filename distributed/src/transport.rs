@@ -27,7 +27,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use denmpc::local::{LocalProblem, Prediction};
+use denmpc::local::{LocalProblem, Prediction, Section};
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
 
@@ -45,7 +45,7 @@ pub struct Endpoints {
     pub listen: Vec<String>,
     /// Multicast scouting (off by default: tests and launchers give endpoints).
     pub multicast: bool,
-    /// Link lease [ms] (zenoh's default 10 s): how long a peer that stopped answering (a
+    /// Link lease \[ms\] (zenoh's default 10 s): how long a peer that stopped answering (a
     /// killed process) keeps its liveliness token in the others' view.
     pub lease_ms: Option<u64>,
 }
@@ -193,6 +193,57 @@ struct Outgoing {
     slot: Arc<SeqSlice>,
 }
 
+/// The shape of a prediction that an inbox or the outgoing seqlock is built for: dimensions,
+/// stages and multiplier sections. A reshape keeps what still fits.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Layout {
+    nx: usize,
+    nu: usize,
+    stages: usize,
+    sections: Vec<Section>,
+}
+
+impl Layout {
+    fn of(p: &Prediction) -> Self {
+        Self {
+            nx: p.nx(),
+            nu: p.nu(),
+            stages: p.stages(),
+            sections: p.sections().to_vec(),
+        }
+    }
+
+    /// Whether `p` has this layout (compares, never allocates).
+    fn fits(&self, p: &Prediction) -> bool {
+        self.nx == p.nx()
+            && self.nu == p.nu()
+            && self.stages == p.stages()
+            && self.sections == p.sections()
+    }
+}
+
+/// The loop's side of one neighbour: the mailbox of its inbox and the layout both were built
+/// for.
+struct Neighbour {
+    name: String,
+    layout: Layout,
+    mailbox: Mailbox,
+}
+
+/// What [`Exchange::reshape`] did with the inboxes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Reshaped {
+    /// Inboxes kept as they were (neighbours that stay with the same layout).
+    pub kept: usize,
+    /// Inboxes built: new neighbours, and staying ones whose layout changed (those keep their
+    /// replay state, [`Inbox::succeed`]).
+    pub built: usize,
+    /// Inboxes dropped (neighbours that left).
+    pub dropped: usize,
+    /// Whether the outgoing seqlock was rebuilt (the own prediction's layout changed).
+    pub outgoing_rebuilt: bool,
+}
+
 /// One agent's exchange (module documentation).
 pub struct Exchange {
     name: String,
@@ -203,8 +254,12 @@ pub struct Exchange {
     _liveliness: zenoh::pubsub::Subscriber<()>,
     events: Receiver<Membership>,
     register: Sender<Registration>,
-    mailboxes: Vec<(String, Mailbox)>,
+    neighbours: Vec<Neighbour>,
+    /// The previous event's list, empty, kept for its capacity: a reshape that keeps every
+    /// inbox allocates nothing.
+    spare: Vec<Neighbour>,
     out_slot: Arc<SeqSlice>,
+    out_layout: Layout,
     out_shape: Sender<Outgoing>,
     publisher: Option<JoinHandle<()>>,
     stop: Arc<AtomicBool>,
@@ -371,8 +426,10 @@ impl Exchange {
             _liveliness: liveliness,
             events,
             register,
-            mailboxes: Vec::new(),
+            neighbours: Vec::new(),
+            spare: Vec::new(),
             out_slot,
+            out_layout: Layout::of(publication),
             out_shape,
             publisher: Some(publisher),
             stop,
@@ -405,34 +462,94 @@ impl Exchange {
         self.events.try_recv().ok()
     }
 
-    /// After a membership event: new inboxes for every neighbour of `neighbours` (name, the
-    /// prediction the local problem holds for it, its agent type), shaped like those
-    /// predictions, and a new outgoing shape for `publication`. Allocates (an event).
+    /// After a membership event: fits the inboxes to `neighbours` (name, the prediction the
+    /// local problem holds for it, its agent type; in the local problem's join order) and the
+    /// outgoing seqlock to `publication`. The inbox of a neighbour that stays with the same
+    /// layout is kept as it is (its stored prediction, its replay state, what the loop has
+    /// taken of it); only new neighbours and those whose layout changed get a new one, only
+    /// those that left lose theirs. Allocates (an event).
     pub fn reshape<'a>(
         &mut self,
         neighbours: impl Iterator<Item = (&'a str, &'a Prediction, &'a str)>,
         publication: &Prediction,
-    ) {
-        let keep: Vec<String> = self.mailboxes.iter().map(|(n, _)| n.clone()).collect();
-        self.mailboxes.clear();
-        let mut present = Vec::new();
+    ) -> Reshaped {
+        self.refit(neighbours, publication, true)
+    }
+
+    /// [`Exchange::reshape`] as it was before inboxes were kept: every inbox and the outgoing
+    /// seqlock rebuilt at every event. Only for the benchmark's before/after comparison
+    /// (`denmpc-distributed-bench reshape`).
+    #[doc(hidden)]
+    pub fn reshape_rebuilding_every_inbox<'a>(
+        &mut self,
+        neighbours: impl Iterator<Item = (&'a str, &'a Prediction, &'a str)>,
+        publication: &Prediction,
+    ) -> Reshaped {
+        self.refit(neighbours, publication, false)
+    }
+
+    fn refit<'a>(
+        &mut self,
+        neighbours: impl Iterator<Item = (&'a str, &'a Prediction, &'a str)>,
+        publication: &Prediction,
+        keep_fitting: bool,
+    ) -> Reshaped {
+        let mut out = Reshaped::default();
+        let mut before = std::mem::replace(&mut self.neighbours, std::mem::take(&mut self.spare));
+        // Both lists are in join order: reversed, the next staying neighbour is usually the
+        // last one (found and taken in constant time).
+        before.reverse();
         for (name, template, ty) in neighbours {
+            let staying = match before.last() {
+                Some(n) if n.name == name => Some(before.len() - 1),
+                _ => before.iter().position(|n| n.name == name),
+            };
+            if let Some(k) = staying
+                && keep_fitting
+                && before[k].layout.fits(template)
+            {
+                self.neighbours.push(before.remove(k));
+                out.kept += 1;
+                continue;
+            }
+            if let Some(k) = staying {
+                // Replaced below: the registry's entry is overwritten, not removed.
+                before.remove(k);
+            }
             let (inbox, mailbox) = Inbox::new(name, ty, template);
             let _ = self.register.send(Registration::Add(Box::new(inbox)));
-            self.mailboxes.push((name.to_owned(), mailbox));
-            present.push(name.to_owned());
+            self.neighbours.push(Neighbour {
+                name: name.to_owned(),
+                layout: Layout::of(template),
+                mailbox,
+            });
+            out.built += 1;
         }
-        for n in keep {
-            if !present.contains(&n) {
-                let _ = self.register.send(Registration::Remove(n));
-            }
+        for left in before.drain(..) {
+            let _ = self.register.send(Registration::Remove(left.name));
+            out.dropped += 1;
         }
-        let slot = Arc::new(SeqSlice::new(words(publication)));
-        self.out_slot = Arc::clone(&slot);
-        let _ = self.out_shape.send(Outgoing {
-            template: publication.clone(),
-            slot,
-        });
+        self.spare = before;
+        if !keep_fitting || !self.out_layout.fits(publication) {
+            let slot = Arc::new(SeqSlice::new(words(publication)));
+            self.out_slot = Arc::clone(&slot);
+            self.out_layout = Layout::of(publication);
+            let _ = self.out_shape.send(Outgoing {
+                template: publication.clone(),
+                slot,
+            });
+            out.outgoing_rebuilt = true;
+        }
+        out
+    }
+
+    /// The seqlock version of the last prediction the loop took of neighbour `name` (0: none
+    /// since its inbox was built), or `None` if it has no inbox.
+    pub fn taken_version(&self, name: &str) -> Option<u64> {
+        self.neighbours
+            .iter()
+            .find(|n| n.name == name)
+            .map(|n| n.mailbox.seen())
     }
 
     /// Copies every neighbour's newest accepted prediction into the local problem's
@@ -440,9 +557,9 @@ impl Exchange {
     /// problem's join order); returns how many were new. Never waits, never allocates.
     pub fn take(&mut self, local: &mut LocalProblem) -> usize {
         let mut n = 0;
-        for (k, (_, m)) in self.mailboxes.iter_mut().enumerate() {
+        for (k, nb) in self.neighbours.iter_mut().enumerate() {
             if let Some(p) = local.prediction_at_mut(k)
-                && m.take_into(p)
+                && nb.mailbox.take_into(p)
             {
                 n += 1;
             }
@@ -489,7 +606,12 @@ fn on_prediction(
 ) {
     while let Ok(reg) = r.registrations.try_recv() {
         match reg {
-            Registration::Add(inbox) => {
+            Registration::Add(mut inbox) => {
+                // A reshape replaces the inbox of a staying neighbour whose layout changed:
+                // keep its replay state.
+                if let Some(replaced) = r.inboxes.get(inbox.name()) {
+                    inbox.succeed(replaced);
+                }
                 r.inboxes.insert(inbox.name().to_owned(), *inbox);
             }
             Registration::Remove(n) => {

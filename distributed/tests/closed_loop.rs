@@ -1,4 +1,4 @@
-//! Closed loop with one exchange per interval (spec §6.2): runtime-formation's three agents
+//! Closed loop with one exchange per interval: runtime-formation's three agents
 //! distributed against central, the same plants and settings. The distributed formation
 //! settles where the central one does, costs about the same, keeps the same distances, and
 //! no agent allocates in an interval.

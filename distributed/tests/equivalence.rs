@@ -6,7 +6,7 @@ mod support;
 use denmpc::Ocp;
 use denmpc::local::Relaxation;
 use denmpc_distributed::fixed_time::{Grid, Sweep, initial_u, residual};
-use denmpc_distributed::jacobi::{Start, equivalence, relative_difference};
+use denmpc_distributed::jacobi::{Anderson, Exchange, Start, equivalence, relative_difference};
 use denmpc_distributed::problem::{Problem, central_indices};
 use denmpc_distributed::scenarios::{runtime_formation, swarm};
 
@@ -107,7 +107,14 @@ fn local_rows_are_the_central_rows_with_an_auxiliary_coupling() {
 
 /// Rounds to 1e-6 in U and X from `start` with relaxation `theta`, printed for the report;
 /// at most `bound`.
-fn converges(name: &str, problem: &Problem, start: Start, theta: Relaxation, bound: usize) {
+fn converges(
+    name: &str,
+    problem: &Problem,
+    start: Start,
+    theta: impl Into<Exchange>,
+    bound: usize,
+) {
+    let theta = theta.into();
     let e = equivalence(problem, GRID, start, theta, 1e-6, bound, 400).unwrap();
     for (r, (du, dx, f)) in e.rounds.iter().enumerate() {
         eprintln!(
@@ -206,12 +213,13 @@ fn relaxed_exchange_converges_within_20_rounds_swarm_of_4() {
 }
 
 /// The 32-agent all-pairs swarm of the scaling benchmark: the central solution is a fixed
-/// point of the exchange (started from it, one round of 32 local solves returns it). The
-/// exchange does not converge to it from a cold start or from the previous interval (see
-/// BENCHMARKS.md); this is what the claim of the method rests on, checked at full size.
-/// About 10 s in a release build, minutes in a debug build (the central Newton solve of
-/// 1280 unknowns): `cargo test --release -p denmpc-distributed --test equivalence --
-/// --ignored`.
+/// point of the exchange (started from it, one round of 32 local solves returns it). It is a
+/// repelling one: started from it with the plants moved by a millisecond, the plain exchange
+/// drifts away, and from a cold start or the previous interval the exchanges settle (if at
+/// all) on other central solutions (see BENCHMARKS.md); this test checks the claim of the
+/// method at full size. About 10 s in a release build, minutes in a debug build (the
+/// central Newton solve of 1280 unknowns): `cargo test --release -p denmpc-distributed
+/// --test equivalence -- --ignored`.
 #[test]
 #[ignore = "minutes in a debug build; run with --release -- --ignored"]
 fn central_solution_is_a_fixed_point_of_the_exchange_swarm_of_32() {
@@ -236,4 +244,93 @@ fn central_solution_is_a_fixed_point_of_the_exchange_swarm_of_32() {
 fn relative_difference_is_relative() {
     assert_eq!(relative_difference(&[1.0, 1.0], &[1.0, 1.0]), 0.0);
     assert!((relative_difference(&[2.0], &[1.0]) - 1.0).abs() < 1e-15);
+}
+
+/// Anderson acceleration of the exchange on the 4-agent swarm, where plain Jacobi needs 29
+/// rounds cold and 22 from the previous interval: global (memory 3) and per agent (memory 2,
+/// the variant that needs nothing over the network) both within 20 from both starts.
+#[test]
+fn anderson_exchange_converges_within_20_rounds_swarm_of_4() {
+    let p = swarm(4);
+    let plain = equivalence(&p, GRID, Start::Cold, Relaxation::NONE, 1e-6, 20, 400).unwrap();
+    assert_eq!(
+        plain.rounds_needed, None,
+        "plain Jacobi is the slow reference"
+    );
+    for a in [Anderson::global(3), Anderson::per_agent(2)] {
+        converges("swarm of 4", &p, Start::Cold, Exchange::Anderson(a), 20);
+        converges("swarm of 4", &p, PREVIOUS, Exchange::Anderson(a), 20);
+    }
+}
+
+/// Multiplier relaxation of the Gauss-Seidel exchange on the equality coupling (a scan of
+/// 0.05 .. 0.5: 0.25 is the fastest, 13 rounds cold and 10 from the previous interval; 0.5
+/// fails cold).
+const SEQUENTIAL_EQUALITY_RELAXATION: Relaxation = Relaxation {
+    states: 1.0,
+    multipliers: 0.25,
+};
+
+/// The equality coupling: the Jacobi exchange with its multipliers damped needs 25 rounds
+/// cold; agents one after another (Gauss-Seidel), the owners reading the newest controls,
+/// need 13 (and 10 from the previous interval).
+#[test]
+fn sequential_exchange_converges_within_20_rounds_with_an_equality_coupling() {
+    let p = support::equality_problem();
+    let jacobi = equivalence(&p, GRID, Start::Cold, EQUALITY_RELAXATION, 1e-6, 20, 400).unwrap();
+    assert_eq!(
+        jacobi.rounds_needed, None,
+        "the Jacobi exchange is the slow reference"
+    );
+    let gs = Exchange::Sequential(SEQUENTIAL_EQUALITY_RELAXATION);
+    converges("equality coupling", &p, Start::Cold, gs, 20);
+    converges("equality coupling", &p, PREVIOUS, gs, 20);
+}
+
+/// Rounds to 1e-6 of the coupling problems, plain, relaxed and Anderson-accelerated, printed
+/// as the rows of the equivalence table in BENCHMARKS.md (the bench binary cannot build these
+/// problems: their couplings come from the macros, a dev-dependency):
+/// `cargo test --release -p denmpc-distributed --no-default-features --test equivalence --
+/// --ignored --nocapture coupling_problems_table`.
+#[test]
+#[ignore = "a measurement; run with --release -- --ignored --nocapture"]
+fn coupling_problems_table() {
+    let exchanges = [
+        Exchange::from(Relaxation::NONE),
+        Exchange::from(EQUALITY_RELAXATION),
+        Exchange::from(AUXILIARY_RELAXATION),
+        Exchange::Anderson(Anderson::per_agent(2)),
+        Exchange::Anderson(Anderson::per_agent(3)),
+        Exchange::Anderson(Anderson::per_agent(5)),
+        Exchange::Anderson(Anderson::global(2)),
+        Exchange::Anderson(Anderson::global(3)),
+        Exchange::Anderson(Anderson::global(5)),
+        Exchange::Anderson(Anderson::per_agent(2).mixed(EQUALITY_RELAXATION)),
+        Exchange::Anderson(Anderson::per_agent(3).mixed(EQUALITY_RELAXATION)),
+        Exchange::Anderson(Anderson::global(2).mixed(EQUALITY_RELAXATION)),
+        Exchange::Anderson(Anderson::global(3).mixed(EQUALITY_RELAXATION)),
+        Exchange::Anderson(Anderson::global(5).mixed(EQUALITY_RELAXATION)),
+        Exchange::Sequential(Relaxation::NONE),
+        Exchange::Sequential(EQUALITY_RELAXATION),
+        Exchange::Sequential(SEQUENTIAL_EQUALITY_RELAXATION),
+        Exchange::Sequential(AUXILIARY_RELAXATION),
+    ];
+    for (name, p) in [
+        ("equality coupling", support::equality_problem()),
+        ("auxiliary coupling", support::auxiliary_problem()),
+    ] {
+        for start in [Start::Cold, PREVIOUS] {
+            for ex in exchanges {
+                let e = equivalence(&p, GRID, start, ex, 1e-6, 40, 400).unwrap();
+                let last = e.rounds.last().copied().unwrap_or_default();
+                println!(
+                    "| {name} | {start:?} | {ex} | {} | {:.1e} | {:.1e} | {:.1e} |",
+                    e.rounds_needed.map_or("> 40".into(), |r| r.to_string()),
+                    last.0,
+                    last.1,
+                    e.central_f_last
+                );
+            }
+        }
+    }
 }

@@ -1,11 +1,9 @@
 //! The I/O-to-loop handover: replays and impostors rejected, the loop's copy equal to the
-//! accepted payload, no torn value under concurrent writes.
-
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+//! accepted payload. (Its sequence lock, `SeqSlice`, is the runtime's and is tested for torn
+//! reads under concurrent writes in `denmpc::seqlock`.)
 
 use denmpc::local::{Prediction, Section};
-use denmpc_distributed::handover::{Inbox, SeqSlice};
+use denmpc_distributed::handover::Inbox;
 use denmpc_distributed::payload::{PayloadError, encode};
 
 fn template() -> Prediction {
@@ -28,6 +26,35 @@ fn payload(name: &str, ty: &str, epoch: u64, seq: u64, value: f64) -> Vec<u8> {
     let mut out = Vec::new();
     encode(name, ty, epoch, seq, &p, &mut out);
     out
+}
+
+/// The inbox that replaces a staying neighbour's (a reshape after a coupling change) keeps
+/// rejecting what the replaced one had accepted; a fresh one (a neighbour that left and
+/// rejoined) does not know it.
+#[test]
+fn a_replacing_inbox_keeps_the_replay_state() {
+    let (mut old, _) = Inbox::new("a", "Rhmy", &template());
+    old.accept(&payload("a", "Rhmy", 5, 10, 1.0)).unwrap();
+    let (mut new, mut mailbox) = Inbox::new("a", "Rhmy", &template());
+    new.succeed(&old);
+    assert_eq!(
+        new.accept(&payload("a", "Rhmy", 5, 10, 2.0)).unwrap_err(),
+        PayloadError::Stale {
+            received: (5, 10),
+            last: (5, 10)
+        }
+    );
+    assert_eq!((new.stats().accepted, new.stats().rejected), (1, 1));
+    new.accept(&payload("a", "Rhmy", 5, 11, 3.0)).unwrap();
+    let mut held = template();
+    assert!(mailbox.take_into(&mut held));
+    assert_eq!(held.states(), &[3.0; 8]);
+    // Another sender's inbox passes nothing on.
+    let (mut other, _) = Inbox::new("b", "Rhmy", &template());
+    other.succeed(&old);
+    other.accept(&payload("b", "Rhmy", 1, 0, 1.0)).unwrap();
+    let (mut fresh, _) = Inbox::new("a", "Rhmy", &template());
+    fresh.accept(&payload("a", "Rhmy", 5, 10, 1.0)).unwrap();
 }
 
 #[test]
@@ -95,45 +122,4 @@ fn a_truncated_payload_changes_nothing_downstream() {
     inbox.accept(&bad).unwrap();
     assert!(mailbox.take_into(&mut held));
     assert_eq!(held.states()[0], 7.0);
-}
-
-/// Two writers store arrays whose words are all equal; the reader never sees a mix.
-#[test]
-fn concurrent_writes_never_show_a_torn_value() {
-    let slot = Arc::new(SeqSlice::new(64));
-    let stop = Arc::new(AtomicBool::new(false));
-    let writers: Vec<_> = (0..2)
-        .map(|w| {
-            let (slot, stop) = (Arc::clone(&slot), Arc::clone(&stop));
-            std::thread::spawn(move || {
-                let mut k = 0u64;
-                while !stop.load(Ordering::Relaxed) {
-                    k += 1;
-                    let v = (2 * k + w) as f64;
-                    slot.write(std::iter::repeat_n(v, 64));
-                    if k.is_multiple_of(16) {
-                        std::thread::yield_now();
-                    }
-                }
-                k
-            })
-        })
-        .collect();
-    let mut out = vec![0.0; 64];
-    let (mut reads, mut last) = (0u64, 0u64);
-    let start = std::time::Instant::now();
-    while start.elapsed() < std::time::Duration::from_secs(10)
-        && (reads < 1000 || start.elapsed() < std::time::Duration::from_millis(300))
-    {
-        if let Some(v) = slot.try_read(&mut out) {
-            assert!(out.iter().all(|w| *w == out[0]), "torn read");
-            assert!(v >= last);
-            last = v;
-            reads += 1;
-        }
-    }
-    stop.store(true, Ordering::Relaxed);
-    let written: u64 = writers.into_iter().map(|h| h.join().unwrap()).sum();
-    assert_eq!(slot.version(), written);
-    assert!(reads >= 100, "{reads} reads");
 }

@@ -1,11 +1,12 @@
 //! Membership: a join adds the rules' couplings with a warm start, a silent neighbour is
 //! flagged stale and then held where it was last predicted, a leave removes it.
 
+use denmpc::Ocp;
 use denmpc::alloc_counter::{CountingAllocator, allocations};
 use denmpc::local::LocalProblem;
 use denmpc::sim::Plant;
 use denmpc_distributed::agent::Agent;
-use denmpc_distributed::membership::{CouplingRule, Freshness, Member, Staleness};
+use denmpc_distributed::membership::{CouplingRule, Freshness, Member, RuleError, Staleness};
 use denmpc_distributed::problem::Make;
 use denmpc_distributed::scenarios::{collision_avoidance_rule, formation_agent};
 
@@ -32,7 +33,7 @@ fn sim(name: &str, x0: [f64; 6]) -> Sim {
         local.add_constraint(make(), None, Some(p.clone())).unwrap();
     }
     let mut agent = Agent::new(local, settings()).unwrap();
-    agent.set_rules(vec![ca_rule()]);
+    agent.set_rules(vec![ca_rule()]).unwrap();
     agent.set_staleness(Staleness {
         stale_after: 0.05,
         hold: 0.2,
@@ -170,4 +171,182 @@ fn rules_orient_couplings_the_same_way_on_both_sides() {
         "10 % hysteresis"
     );
     let _: Make = r.coupling;
+}
+
+denmpc_macros::agent! {
+    /// A planar robot by velocity commands; its position is `px, py` (no `x, y, z`).
+    pub struct Planar {
+        state px, py;
+        control vx, vy;
+        param q = [1, 1], r = [1, 1], x_des = [0, 0];
+        dynamics { px = vx, py = vy }
+        stage_cost = quad(states - x_des, q) + quad(controls, r);
+        final_cost = quad(states - x_des, q);
+    }
+}
+
+denmpc_macros::coupling! {
+    /// A soft wall where two planar robots come closer than `d_min`.
+    pub struct PlanarApart {
+        agent i { state px, py; }
+        agent j { state px, py; }
+        param d_min = 1, height = 1, steepness = 4;
+        stage_cost = height * sig(sq(d_min) - norm2([i.px - j.px, i.py - j.py]), steepness);
+    }
+}
+
+fn planar_apart() -> Box<dyn denmpc::Component> {
+    Box::new(PlanarApart)
+}
+
+fn planar_rule(radius: Option<f64>, position: &'static [&'static str]) -> CouplingRule {
+    CouplingRule {
+        coupling: planar_apart,
+        params: denmpc_distributed::problem::params(planar_apart, &[]),
+        types: None,
+        radius,
+        position,
+        acting_on_i_only: false,
+    }
+}
+
+fn planar_agent() -> Agent {
+    let local = LocalProblem::new(Box::new(Planar), "p1", None).unwrap();
+    let mut agent = Agent::new(local, settings()).unwrap();
+    agent.initialize(0.0, &[0.0, 0.0]).unwrap();
+    agent
+}
+
+fn planar_info() -> &'static denmpc::ComponentInfo {
+    denmpc::Component::info(&Planar)
+}
+
+/// A radius rule on the states `px, py`: a planar robot that joins 3 m away is parked (2 m
+/// radius), one 1 m away is coupled; moving the parked one within the radius couples it,
+/// moving it beyond 1.1 times the radius parks it again.
+#[test]
+fn planar_robots_are_parked_beyond_the_radius_of_their_own_position_states() {
+    let mut a = planar_agent();
+    a.set_rules(vec![planar_rule(Some(2.0), &["px", "py"])])
+        .unwrap();
+    let (x, info) = ([0.0, 0.0], planar_info());
+    let far = a.join(0.0, &x, "p2", info, 10, &[3.0, 0.0]).unwrap();
+    assert!(far.couplings.is_empty(), "{:?}", far.couplings);
+    assert!(a.local().is_parked("p2"));
+    let near = a.join(0.0, &x, "p3", info, 10, &[0.6, 0.8]).unwrap();
+    assert_eq!(near.couplings, vec!["PlanarApart/p1/p3".to_owned()]);
+    assert!(!a.local().is_parked("p3"));
+    assert_eq!(a.apply_radius(0.0, &x).unwrap(), 0, "nothing crossed");
+
+    let move_to = |a: &mut Agent, name: &str, pos: [f64; 2]| {
+        let p = a.local_mut().prediction_mut(name).unwrap();
+        p.stationary(0.0, &pos, &[0.0, 0.0]).unwrap();
+    };
+    move_to(&mut a, "p2", [1.5, 1.0]);
+    assert_eq!(a.apply_radius(0.0, &x).unwrap(), 1);
+    assert!(!a.local().is_parked("p2"));
+    assert!(a.local().couplings().any(|c| c == "PlanarApart/p1/p2"));
+    // Within the hysteresis (2.1 m < 2.2 m) it stays; beyond it goes.
+    move_to(&mut a, "p2", [2.1, 0.0]);
+    assert_eq!(a.apply_radius(0.0, &x).unwrap(), 0);
+    move_to(&mut a, "p2", [0.0, -2.3]);
+    assert_eq!(a.apply_radius(0.0, &x).unwrap(), 1);
+    assert!(a.local().is_parked("p2"));
+    assert_eq!(
+        a.local().couplings().collect::<Vec<_>>(),
+        ["PlanarApart/p1/p3"]
+    );
+    a.step(0.0, &x).unwrap();
+    assert!(a.solver().f_norm().is_finite());
+}
+
+/// A radius rule whose position states an agent type lacks is refused when set (naming the
+/// type and the states), and a joining neighbour of such a type is refused; coupling at any
+/// distance is what `radius: None` says.
+#[test]
+fn a_radius_rule_without_the_position_states_is_an_error_not_an_all_distance_coupling() {
+    let mut a = planar_agent();
+    let e = a
+        .set_rules(vec![planar_rule(Some(2.0), CouplingRule::XYZ)])
+        .unwrap_err();
+    assert_eq!(
+        e,
+        RuleError::MissingPosition {
+            coupling: "PlanarApart",
+            agent_type: "Planar",
+            position: CouplingRule::XYZ,
+            missing: vec!["x", "y", "z"],
+        }
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("Planar has no x, y, z") && msg.contains("radius: None"),
+        "{msg}"
+    );
+    assert_eq!(
+        a.set_rules(vec![planar_rule(Some(2.0), &["px", "y"])])
+            .unwrap_err()
+            .to_string()
+            .split("; ")
+            .next(),
+        Some(
+            "the radius rule of PlanarApart measures the distance of the states px, y but agent type Planar has no y"
+        )
+    );
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            a.set_rules(vec![planar_rule(Some(bad), &["px", "py"])]),
+            Err(RuleError::Radius { .. })
+        ));
+    }
+    // The refused rules were not set: a join couples by no rule at all.
+    let x = [0.0, 0.0];
+    let j = a
+        .join(0.0, &x, "p2", planar_info(), 10, &[9.0, 0.0])
+        .unwrap();
+    assert!(j.couplings.is_empty());
+    // Explicitly at any distance: coupled 9 m away.
+    let mut b = planar_agent();
+    b.set_rules(vec![planar_rule(None, CouplingRule::XYZ)])
+        .unwrap();
+    let j = b
+        .join(0.0, &x, "p2", planar_info(), 10, &[9.0, 0.0])
+        .unwrap();
+    assert_eq!(j.couplings, vec!["PlanarApart/p1/p2".to_owned()]);
+
+    // A rule that fits the own type but not a joining neighbour's: the join is refused and
+    // changes nothing.
+    let mut uav = sim("uav1", [0.0, 0.0, 2.0, 0.0, 0.0, 0.0]);
+    uav.agent
+        .set_rules(vec![collision_avoidance_rule(Some(2.0))])
+        .unwrap();
+    let before = uav.agent.local().dims();
+    let e = uav
+        .agent
+        .join(0.0, &uav.x.clone(), "p9", planar_info(), 10, &[0.5, 0.0])
+        .unwrap_err();
+    assert!(
+        e.contains("p9") && e.contains("Planar has no x, y, z"),
+        "{e}"
+    );
+    assert!(!uav.agent.local().has_neighbour("p9"));
+    assert_eq!(uav.agent.local().dims(), before);
+    // A rule of another pair of types (planar with planar, on x, y, z) binds neither the uav
+    // nor a uav with a planar robot: the uav accepts it and the join, a planar robot refuses
+    // it.
+    let mut planar_pairs = collision_avoidance_rule(Some(2.0));
+    planar_pairs.types = Some(("Planar", "Planar"));
+    uav.agent.set_rules(vec![planar_pairs.clone()]).unwrap();
+    let j = uav
+        .agent
+        .join(0.0, &uav.x.clone(), "p9", planar_info(), 10, &[0.5, 0.0])
+        .unwrap();
+    assert!(j.couplings.is_empty());
+    assert!(matches!(
+        planar_agent().set_rules(vec![planar_pairs]),
+        Err(RuleError::MissingPosition {
+            agent_type: "Planar",
+            ..
+        })
+    ));
 }

@@ -6,7 +6,8 @@
 #      predicted (held=1 in their status) and remove it when its token goes (lease 3 s);
 #      restarted, it rejoins;
 #   3. network namespaces (needs root and iproute2): every agent and the router in a namespace
-#      of its own on one bridge, 10 ms delay and 5 % loss on every agent's link (tc netem):
+#      of its own on one bridge, 10 ms delay and 5 % loss on every agent's link (tc netem; where
+#      the kernel has no netem, nftables loss and delay_proxy.py in the router's namespace):
 #      the formation still forms.
 # Usage: processes.sh <dir with denmpc-agent> [loopback|kill|netns|all]
 set -euo pipefail
@@ -51,6 +52,7 @@ in_range() { python3 -c "import sys; v=float('$2'); sys.exit(0 if $3 <= v <= $4 
 formation_checks() { # dir, label
   local dir="$1" label="$2" a b c
   for a in uav1 uav2 uav3; do
+    if grep -q "^start agent=$a" "$dir/$a.log"; then echo "ok   $label $a $(grep "^start agent=$a" "$dir/$a.log" | cut -d' ' -f3-)"; else echo "FAIL $label $a never started"; fail=1; fi
     for b in uav1 uav2 uav3; do
       [ "$a" = "$b" ] && continue
       if grep -q "^event agent=$a join $b" "$dir/$a.log"; then echo "ok   $label $a joined $b"; else echo "FAIL $label $a never joined $b"; fail=1; fi
@@ -66,6 +68,12 @@ formation_checks() { # dir, label
   done
 }
 
+# --wait-for: every agent holds still until the other two have joined. uav1 and uav2 start
+# inside each other's collision distance; one that moves before it knows the other (a late
+# join under loss and delay) can push the pair into the collapsed formation of the soft
+# avoidance cost, where they end 0.1 m apart.
+others() { echo "--wait-for $(printf '%s\n' uav1 uav2 uav3 | grep -v "^$1$" | paste -sd,)"; }
+
 port() { python3 -c "import socket; s=socket.socket(); s.bind(('127.0.0.1',0)); print(s.getsockname()[1])"; }
 
 loopback() {
@@ -75,9 +83,18 @@ loopback() {
   local R=$!
   sleep 0.5
   for a in uav1 uav2 uav3; do
-    "$BIN" run --group loop --agent $a --mode client --connect "tcp/127.0.0.1:$P" --duration 15 > "$D/$a.log" 2>&1 &
+    "$BIN" run --group loop --agent $a $(others $a) --mode client --connect "tcp/127.0.0.1:$P" --duration 15 > "$D/$a.log" 2>&1 &
   done
   wait $(jobs -p | grep -v "^$R$")
+  # Waiting for an agent that never comes: exit status 1 after --wait-timeout, not moved.
+  if "$BIN" run --group alone --agent uav1 --wait-for uav2 --wait-timeout 1 --mode client \
+      --connect "tcp/127.0.0.1:$P" > "$D/alone.log" 2>&1; then
+    echo "FAIL an agent waiting for a missing neighbour ran"; fail=1
+  elif grep -q "uav2 did not join within --wait-timeout 1 s" "$D/alone.log"; then
+    echo "ok   an agent waiting for a missing neighbour gave up: $(cat "$D/alone.log")"
+  else
+    echo "FAIL waiting for a missing neighbour: $(cat "$D/alone.log")"; fail=1
+  fi
   kill $R 2>/dev/null || true
   formation_checks "$D" "loopback"
 }
@@ -89,9 +106,9 @@ kill_restart() {
   local R=$!
   sleep 0.5
   local net=(--mode client --connect "tcp/127.0.0.1:$P" --lease-ms 3000)
-  "$BIN" run --group kill --agent uav1 "${net[@]}" --duration 30 > "$D/uav1.log" 2>&1 & local A1=$!
-  "$BIN" run --group kill --agent uav2 "${net[@]}" --duration 30 > "$D/uav2.log" 2>&1 & local A2=$!
-  "$BIN" run --group kill --agent uav3 "${net[@]}" --duration 60 > "$D/uav3-first.log" 2>&1 & local A3=$!
+  "$BIN" run --group kill --agent uav1 $(others uav1) "${net[@]}" --duration 30 > "$D/uav1.log" 2>&1 & local A1=$!
+  "$BIN" run --group kill --agent uav2 $(others uav2) "${net[@]}" --duration 30 > "$D/uav2.log" 2>&1 & local A2=$!
+  "$BIN" run --group kill --agent uav3 $(others uav3) "${net[@]}" --duration 60 > "$D/uav3-first.log" 2>&1 & local A3=$!
   sleep 10
   # A crashed host: the process stops answering (SIGSTOP keeps its socket open, as a power
   # loss or a cut cable would, where kill -9 on this host lets the kernel close the socket
@@ -101,7 +118,7 @@ kill_restart() {
   sleep 5
   kill -9 $A3
   sleep 3
-  "$BIN" run --group kill --agent uav3 "${net[@]}" --duration 10 > "$D/uav3.log" 2>&1 & local A3b=$!
+  "$BIN" run --group kill --agent uav3 $(others uav3) "${net[@]}" --duration 10 > "$D/uav3.log" 2>&1 & local A3b=$!
   wait $A1 $A2 $A3b
   kill $R 2>/dev/null || true
   for a in uav1 uav2; do
@@ -138,28 +155,60 @@ netns() {
     ip -n "${tag}$n" link set lo up
     if [ "$n" != r ]; then
       if tc -n "${tag}$n" qdisc add dev "${tag}$n" root netem delay 10ms loss 5% 2> /dev/null; then
-        impaired="10 ms, 5 % loss"
+        impaired="10 ms, 5 % loss (tc netem on every agent's link)"
       else
-        impaired="no netem: this kernel has no sch_netem"
+        impaired=""
       fi
     fi
     k=$((k + 1))
   done
   local raddr; raddr=$(ip -n "${tag}r" -4 -o addr show dev "${tag}r" | awk '{print $4}' | cut -d/ -f1)
-  echo "netns: router and agents in namespaces of their own ($impaired)"
+  local port=7447 P=""
+  if [ -z "$impaired" ]; then
+    # No sch_netem in this kernel: the same impairment of the agents' traffic to the router,
+    # made in the router's namespace. Loss: nftables drops 5 % of the packets arriving from
+    # the agents on the router's link (in flight, as netem's loss on the agents' egress).
+    # Delay: every agent connects through delay_proxy.py, which holds what the agent sends
+    # for 10 ms before passing it to the router (the router's replies pass undelayed).
+    command -v nft > /dev/null || apt-get install -y -qq nftables > /dev/null
+    ip netns exec "${tag}r" nft add table inet impair
+    ip netns exec "${tag}r" nft add chain inet impair in '{ type filter hook input priority 0; policy accept; }'
+    ip netns exec "${tag}r" nft add rule inet impair in iifname "${tag}r" numgen random mod 100 '<' 5 counter drop
+    ip netns exec "${tag}r" python3 "$(dirname "$0")/delay_proxy.py" "$raddr" 7448 "$raddr" 7447 10 > "$D/proxy.log" 2>&1 &
+    P=$!
+    port=7448
+    for _ in $(seq 100); do grep -q listening "$D/proxy.log" && break; sleep 0.1; done
+    impaired="10 ms, 5 % loss (no sch_netem in this kernel: nftables loss and a delaying forwarder in the router's namespace)"
+  fi
+  echo "netns: router and agents in namespaces of their own, impaired: $impaired"
   ip netns exec "${tag}r" "$BIN" router --listen "tcp/$raddr:7447" > "$D/router.log" 2>&1 &
   local R=$!
   sleep 0.5
   local i=1
   for a in uav1 uav2 uav3; do
-    ip netns exec "${tag}a$i" "$BIN" run --group ns --agent $a --mode client --connect "tcp/$raddr:7447" --duration 20 > "$D/$a.log" 2>&1 &
+    ip netns exec "${tag}a$i" "$BIN" run --group ns --agent $a $(others $a) --mode client --connect "tcp/$raddr:$port" --duration 20 > "$D/$a.log" 2>&1 &
     i=$((i + 1))
   done
-  wait $(jobs -p | grep -v "^$R$")
+  wait $(jobs -p | grep -v -e "^$R$" -e "^$P$")
+  if [ -n "$P" ]; then
+    local dropped; dropped=$(ip netns exec "${tag}r" nft list chain inet impair in | grep -o 'packets [0-9]*' | awk '{print $2}')
+    echo "netns: nftables dropped $dropped packets from the agents"
+    if [ "${dropped:-0}" -gt 0 ]; then echo "ok   packets were lost on the agents' links"; else echo "FAIL no packet was dropped"; fail=1; fi
+    sleep 0.5
+    kill "$P" 2>/dev/null || true
+    wait "$P" 2>/dev/null || true
+    grep "^connection closed" "$D/proxy.log" | sed 's/^/netns: delay proxy: /'
+    # Every chunk an agent sent was held at least the 10 ms asked for.
+    if grep -q "^connection closed" "$D/proxy.log" && ! grep "^connection closed" "$D/proxy.log" | awk '{ if ($7 + 0 < 10.0) bad = 1 } END { exit !bad }'; then
+      echo "ok   every chunk the agents sent was delayed >= 10 ms"
+    else
+      echo "FAIL the delay proxy did not delay every connection"; fail=1
+    fi
+  fi
   kill $R 2>/dev/null || true
   wait $R 2>/dev/null || true
   cleanup_ns
-  formation_checks "$D" "netns ($impaired)"
+  formation_checks "$D" "netns (impaired)"
 }
 
 case "$WHAT" in

@@ -14,7 +14,7 @@ use denmpc_distributed::membership::CouplingRule;
 use denmpc_distributed::node::Node;
 use denmpc_distributed::payload::encode;
 use denmpc_distributed::scenarios::{collision_avoidance, formation_agent};
-use denmpc_distributed::transport::{Endpoints, Exchange, open, prediction_key};
+use denmpc_distributed::transport::{Endpoints, Exchange, Reshaped, open, prediction_key};
 use zenoh::Wait;
 
 #[global_allocator]
@@ -46,13 +46,16 @@ fn robot(group: &str, name: &str, x0: [f64; 6], e: &Endpoints) -> Robot {
     let info = local.composition().info(local.own()).unwrap();
     let mut agent = Agent::new(local, settings()).unwrap();
     let ca = collision_avoidance("a", "b");
-    agent.set_rules(vec![CouplingRule {
-        coupling: ca.make,
-        params: ca.params,
-        types: None,
-        radius: None,
-        acting_on_i_only: false,
-    }]);
+    agent
+        .set_rules(vec![CouplingRule {
+            coupling: ca.make,
+            params: ca.params,
+            types: None,
+            radius: None,
+            position: CouplingRule::XYZ,
+            acting_on_i_only: false,
+        }])
+        .unwrap();
     agent.initialize(0.0, &x0).unwrap();
     let session = open(e).unwrap();
     let exchange = Exchange::new(session, group, name, info.name, agent.publication()).unwrap();
@@ -74,9 +77,9 @@ fn interval(r: &mut Robot, t: f64) -> denmpc_distributed::node::Interval {
     i
 }
 
-#[test]
-fn two_agents_join_exchange_reject_and_leave_over_zenoh() {
-    let group = format!("test{}", std::process::id());
+/// uav1 (listening on a free loopback port) and uav2 (connecting to it) 2 m apart in group
+/// `group`, and the connecting endpoints (for another session).
+fn pair(group: &str) -> (Robot, Robot, Endpoints) {
     let port = free_port();
     let listen = Endpoints {
         listen: vec![format!("tcp/127.0.0.1:{port}")],
@@ -86,8 +89,15 @@ fn two_agents_join_exchange_reject_and_leave_over_zenoh() {
         connect: vec![format!("tcp/127.0.0.1:{port}")],
         ..Endpoints::default()
     };
-    let mut a = robot(&group, "uav1", [0.0, -1.0, 2.0, 0.0, 0.0, 0.0], &listen);
-    let mut b = robot(&group, "uav2", [0.0, 1.0, 2.0, 0.0, 0.0, 0.0], &connect);
+    let a = robot(group, "uav1", [0.0, -1.0, 2.0, 0.0, 0.0, 0.0], &listen);
+    let b = robot(group, "uav2", [0.0, 1.0, 2.0, 0.0, 0.0, 0.0], &connect);
+    (a, b, connect)
+}
+
+#[test]
+fn two_agents_join_exchange_reject_and_leave_over_zenoh() {
+    let group = format!("test{}", std::process::id());
+    let (mut a, mut b, connect) = pair(&group);
     let dt = settings().dt;
     let start = Instant::now();
     let mut k = 0usize;
@@ -221,4 +231,150 @@ fn two_agents_join_exchange_reject_and_leave_over_zenoh() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(a.node.agent.local().couplings().count(), 0);
+}
+
+fn accepted(r: &Robot) -> u64 {
+    r.node
+        .exchange
+        .counters()
+        .accepted
+        .load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Steps `b` once (it publishes) and waits until `a`'s I/O thread has accepted that
+/// prediction into its inbox, without stepping `a` (so that the loop has not taken it).
+fn one_prediction_pending(a: &Robot, b: &mut Robot, t: f64) {
+    // Whatever was in flight arrives first.
+    std::thread::sleep(Duration::from_millis(50));
+    let before = accepted(a);
+    interval(b, t);
+    let start = Instant::now();
+    while accepted(a) == before {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "no prediction within 10 s"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// A radius event (the coupling removed, the neighbour parked, then coupled again) keeps the
+/// staying neighbour's inbox: what the loop took of it goes on, and a prediction that arrived
+/// just before the event is taken in the interval of the event. The reshape of old, which
+/// rebuilt every inbox, loses such a prediction (shown at the end).
+#[test]
+fn a_radius_event_keeps_the_neighbours_inbox_and_loses_no_prediction() {
+    let (mut a, mut b, _) = pair(&format!("reshape{}", std::process::id()));
+    let dt = settings().dt;
+    let start = Instant::now();
+    let mut k = 0usize;
+    while a.node.exchange.taken_version("uav2").unwrap_or(0) < 5
+        || !b.node.agent.local().has_neighbour("uav1")
+    {
+        assert!(start.elapsed() < Duration::from_secs(20), "no exchange");
+        interval(&mut a, k as f64 * dt);
+        interval(&mut b, k as f64 * dt);
+        k += 1;
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let radius_rule = |r: f64| {
+        let ca = collision_avoidance("a", "b");
+        CouplingRule {
+            coupling: ca.make,
+            params: ca.params,
+            types: None,
+            radius: Some(r),
+            position: CouplingRule::XYZ,
+            acting_on_i_only: false,
+        }
+    };
+    let received = |r: &Robot| r.node.agent.local().prediction("uav2").unwrap().received();
+    // About 2 m apart: a radius of 0.5 m removes the coupling, one of 10 m adds it again.
+    for (radius, coupled) in [(0.5, false), (10.0, true)] {
+        one_prediction_pending(&a, &mut b, k as f64 * dt);
+        let (taken, got) = (a.node.exchange.taken_version("uav2").unwrap(), received(&a));
+        a.node.agent.set_rules(vec![radius_rule(radius)]).unwrap();
+        let i = interval(&mut a, k as f64 * dt);
+        k += 1;
+        assert_eq!(i.events, 1, "radius {radius}");
+        assert_eq!(a.node.agent.local().is_coupled_with("uav2"), coupled);
+        assert_eq!(a.node.agent.local().is_parked("uav2"), !coupled);
+        assert_eq!(
+            i.received, 1,
+            "the pending prediction taken (radius {radius})"
+        );
+        assert_eq!(received(&a), got + 1);
+        assert!(
+            a.node.exchange.taken_version("uav2").unwrap() > taken,
+            "the same mailbox goes on"
+        );
+        // Nothing to rebuild left: a reshape now keeps everything.
+        assert_eq!(
+            a.node.reshape(),
+            Reshaped {
+                kept: 1,
+                ..Reshaped::default()
+            }
+        );
+    }
+    // The old reshape rebuilt the inbox: the pending prediction is lost, the new mailbox
+    // starts from nothing.
+    one_prediction_pending(&a, &mut b, k as f64 * dt);
+    let r = a.node.reshape_rebuilding_every_inbox();
+    assert_eq!((r.kept, r.built, r.outgoing_rebuilt), (0, 1, true));
+    assert_eq!(a.node.exchange.taken_version("uav2"), Some(0));
+    assert_eq!(a.node.exchange.take(a.node.agent.local_mut()), 0);
+}
+
+/// What a reshape keeps, builds and drops, by neighbour list and layout (a session of its
+/// own, no peers: the registrations are only counted).
+#[test]
+fn a_reshape_builds_only_new_or_re_laid_out_inboxes_and_drops_only_those_that_left() {
+    use denmpc::local::{Prediction, Section};
+    let plain = Prediction::new(6, 4, 10, Vec::new());
+    let with_rows = Prediction::new(
+        6,
+        4,
+        10,
+        vec![Section {
+            key: "K/uav1/c".into(),
+            offset: 0,
+            width: 2,
+        }],
+    );
+    let session = open(&Endpoints::default()).unwrap();
+    let group = format!("shapes{}", std::process::id());
+    let mut ex = Exchange::new(session, &group, "uav1", "Rhmy", &plain).unwrap();
+    fn list<'a>(
+        names: &[(&'a str, &'a Prediction)],
+    ) -> impl Iterator<Item = (&'a str, &'a Prediction, &'a str)> {
+        let v: Vec<_> = names.iter().map(|&(n, p)| (n, p, "Rhmy")).collect();
+        v.into_iter()
+    }
+    let (plain_ref, rows_ref) = (&plain, &with_rows);
+    let r = ex.reshape(list(&[("a", plain_ref), ("b", plain_ref)]), &plain);
+    assert_eq!(
+        (r.kept, r.built, r.dropped, r.outgoing_rebuilt),
+        (0, 2, 0, false)
+    );
+    let r = ex.reshape(
+        list(&[("a", plain_ref), ("b", plain_ref), ("c", plain_ref)]),
+        &plain,
+    );
+    assert_eq!((r.kept, r.built, r.dropped), (2, 1, 0), "c joined");
+    // b left, c's layout changed (a coupling that needs its multipliers), the own
+    // publication's too.
+    let r = ex.reshape(list(&[("a", plain_ref), ("c", rows_ref)]), rows_ref);
+    assert_eq!(
+        (r.kept, r.built, r.dropped, r.outgoing_rebuilt),
+        (1, 1, 1, true)
+    );
+    assert_eq!(ex.taken_version("b"), None);
+    assert_eq!(ex.taken_version("c"), Some(0));
+    // The own prediction is handed over only in its current layout.
+    let r = ex.reshape(list(&[("a", plain_ref), ("c", rows_ref)]), rows_ref);
+    assert_eq!(
+        (r.kept, r.built, r.dropped, r.outgoing_rebuilt),
+        (2, 0, 0, false)
+    );
 }

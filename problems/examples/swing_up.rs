@@ -11,7 +11,10 @@
 //! `csv` (path: writes the record), `reward_end` (with `method=aux`: the reward decays from
 //! `reward` to `reward_end` with time constant `reward_tau`, the horizon unless given,
 //! [`RewardSchedule`]), `reference` (1: the reference closed loop, solved to
-//! `||F|| <= ref_tol` at every step by Newton-GMRES, see below). Prints one line of
+//! `||F|| <= ref_tol` at every step by Newton-GMRES, see below), `adapt` (1, with
+//! `method=aux`: the loop's adaptive reward `ClosedLoop::adapt_rewards`, ending at `reward`;
+//! `reward_start`, `tau_down`, `tracking` replace parts of its rule), `reward_log` (path: the
+//! reward of every update), `replay` (with `reference=1`: the rewards of such a log). Prints one line of
 //! `key=value` results; `bound_violation` is the force's largest excess over `f_max` over the
 //! run (0 if it held).
 //!
@@ -33,6 +36,8 @@ use denmpc::sim::{Integrator, Plant};
 use denmpc::solver::{Settings, Shooting, Solver, Status};
 use denmpc_problems::models::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
 
+#[path = "support/adaptive_reward.rs"]
+mod adaptive_reward;
 #[path = "support/key_value.rs"]
 mod key_value;
 
@@ -46,6 +51,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut c = Composition::new();
     // The reward schedule (`reward_end` given): from `reward` to `reward_end`.
     let mut schedule: Option<(RewardSchedule, ParamIndex)> = None;
+    // The reward parameter of the bound (`method=aux`), for `adapt=1` and `replay=path`.
+    let mut reward_index: Option<ParamIndex> = None;
     let list = |k: &str, d: &[f64]| -> Vec<f64> {
         args.get(k).map_or(d.to_vec(), |v| {
             v.split(',').map(|e| e.parse().expect(k)).collect()
@@ -82,6 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 agent,
                 AddOptions::default().with_params(p.clone()),
             )?;
+            reward_index = Some(c.param_index(bound, "force_limit.reward")?);
             if let Some(end) = args.get("reward_end") {
                 let start = p[ForceLimitAuxiliary::P_FORCE_LIMIT_REWARD.start];
                 let tau = num("reward_tau", num("horizon", 0.8));
@@ -143,8 +151,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .with_substeps(num("substeps", 1.0) as usize)?;
     let duration = num("duration", 5.0);
     if text("reference", "0") == "1" {
-        return reference(c, settings, plant, &x0, duration, &q, rw, schedule, &args);
+        let replay = adaptive_reward::replay(&args)?.zip(reward_index);
+        return reference(
+            c, settings, plant, &x0, duration, &q, rw, schedule, replay, &args,
+        );
     }
+    let adaptive = num("adapt", 0.0) == 1.0;
     let mut cl = ClosedLoop::new(c, settings)?;
     if let Some((s, index)) = schedule {
         cl.set_hook(move |ctx| {
@@ -154,7 +166,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     cl.add_plant(agent, plant)?;
     let every = num("every", 0.0) as usize;
-    let summary = if every > 0 {
+    let summary = if let (true, Some(index)) = (adaptive, reward_index) {
+        let (summary, last) = adaptive_reward::run_adapted(
+            &mut cl,
+            &args,
+            (settings.dt, settings.zeta),
+            duration,
+            index,
+        )?;
+        println!("final_reward={last:.3e}");
+        summary
+    } else if every > 0 {
         // Step by step, printing stage 0 and the horizon's extreme aux values.
         cl.start()?;
         let steps = (duration / dt).ceil() as usize;
@@ -283,6 +305,7 @@ fn reference(
     q: &[f64],
     rw: f64,
     schedule: Option<(RewardSchedule, ParamIndex)>,
+    replay: Option<(Vec<f64>, ParamIndex)>,
     args: &HashMap<String, String>,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let num = |k: &str, d: f64| -> f64 { args.get(k).map_or(d, |v| v.parse().expect(k)) };
@@ -307,6 +330,9 @@ fn reference(
         let x = plant.state().to_vec();
         if let Some((s, index)) = schedule {
             c.set_param_at(index, &[s.at(t)])?;
+        }
+        if let Some((rs, index)) = &replay {
+            c.set_param_at(*index, &[rs[k.min(rs.len() - 1)]])?;
         }
         let (info, f) = solver
             .solve_at(&mut c, t, &x, iterations, kmax, 1e-12, tol)

@@ -379,6 +379,19 @@ impl Diagnosis {
                 causes: vec!["see the error: a refused event changes nothing".into()],
             });
         }
+        let fallbacks = cl.fallback_lines();
+        if let Some(first) = fallbacks.first() {
+            findings.push(Finding {
+                what: format!(
+                    "{} event phase(s) restarted the solver cold by the fallback rule; first at {first}",
+                    fallbacks.len()
+                ),
+                causes: vec![
+                    "the warm start was far from the new problem's solution (a joining agent heading into a steep coupling, an unconverged loop): the restart regrows the horizon from zero".into(),
+                    "to keep the warm start, raise the threshold of EventRestart::Fallback or set EventRestart::Never (check the closed loop: `denmpc bench event-strategies`)".into(),
+                ],
+            });
+        }
         Self { findings }
     }
 }

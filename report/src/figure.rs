@@ -127,7 +127,7 @@ pub struct Marker {
 /// An event of the run, drawn as a vertical line across the panels of a time figure.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EventMark {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// Short label (`SetParam uav`).
     pub label: String,
@@ -188,7 +188,7 @@ pub struct Figure {
 }
 
 impl Figure {
-    /// A time figure (`t [s]` abscissa).
+    /// A time figure (`t \[s\]` abscissa).
     pub fn time(title: impl Into<String>, panels: Vec<Panel>) -> Self {
         Self {
             title: title.into(),

@@ -22,7 +22,7 @@ pub mod measure;
 pub mod node;
 pub mod robot;
 pub mod robot_sim;
-pub mod seqlock;
+pub use denmpc::seqlock;
 pub mod shared;
 pub mod stamp;
 pub mod transport;

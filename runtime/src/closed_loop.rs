@@ -43,17 +43,18 @@ use std::ops::Range;
 use std::time::{Duration, Instant};
 
 use crate::alloc_counter::allocations;
-use crate::component::Component;
+use crate::component::{Component, InequalityMethod};
 use crate::compose::{
     AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex, Retired, Who,
 };
 use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
+use crate::inequality::AdaptiveReward;
 use crate::num::Num;
 use crate::ocp::Ocp;
 use crate::sim::{Plant, SimError};
 use crate::solver::{
-    AdoptError, AdoptInfo, EventRestart, InitError, InitInfo, InitialGuess, Settings,
-    SettingsError, Solver, Status, UpdateError,
+    AdoptError, AdoptInfo, EventFallback, EventRestart, InitError, InitInfo, InitialGuess,
+    Settings, SettingsError, Solver, Status, UpdateError,
 };
 
 /// An event of the closed loop: a composition event, or one that also concerns plants.
@@ -102,7 +103,10 @@ impl fmt::Debug for LoopEvent {
             } => f
                 .debug_struct("AddAgent")
                 .field("component", &component.info().name)
-                .field("options", options)
+                .field("name", &options.name)
+                // The values are in the composition; formatting them (a few dozen floats)
+                // was a tenth of runtime-formation's event phase, for the event log alone.
+                .field("params", &options.params.as_ref().map(Vec::len))
                 .field("plant", plant)
                 .finish(),
             Self::SetPlantParam {
@@ -281,6 +285,10 @@ pub struct PhaseRecord {
     /// ([`crate::Settings::event_restart`]; structural events report it in
     /// [`ClosedLoop::adopt_log`]).
     pub restarted: bool,
+    /// [`EventRestart::Fallback`] restarted the solver cold in this phase (structural or
+    /// parameter events): the warm `||F||` and the threshold. [`ClosedLoop::fallback_lines`]
+    /// says it in words.
+    pub fallback: Option<EventFallback>,
 }
 
 /// Context of the per-step hook ([`ClosedLoop::set_hook`]).
@@ -317,6 +325,41 @@ impl StepContext<'_> {
     pub fn state(&self, agent: Handle, name: &str) -> Option<f64> {
         let k = self.composition.state_index(agent, name).ok()?;
         self.x.get(k).copied()
+    }
+}
+
+/// A reward the loop adapts ([`ClosedLoop::adapt_rewards`]).
+#[derive(Clone, Copy, Debug)]
+struct AdaptedReward {
+    index: ParamIndex,
+    rule: AdaptiveReward,
+    /// The reward for the next update.
+    reward: f64,
+    /// The value the loop last wrote: a different value found in the composition was set by
+    /// someone else (the hook).
+    written: f64,
+    /// Set by the user (an event or the hook): no longer adapted, the user's value stays.
+    held: bool,
+}
+
+impl AdaptedReward {
+    /// Writes the reward for the next update unless the user has set the parameter since
+    /// the loop last wrote it; then the row is held at the user's value from now on.
+    fn write(&mut self, composition: &mut Composition) {
+        if self.held {
+            return;
+        }
+        // A removed component's reward is skipped.
+        let Ok(&[current]) = composition.param_at(self.index) else {
+            return;
+        };
+        if current.to_bits() != self.written.to_bits() {
+            self.held = true;
+            return;
+        }
+        // Valid by construction (a scalar, resolved).
+        let _ = composition.set_param_at(self.index, &[self.reward]);
+        self.written = self.reward;
     }
 }
 
@@ -771,6 +814,8 @@ pub struct ClosedLoop {
     /// A layout change the solver has not adopted yet (waiting for a finite measurement).
     pending: Option<LayoutMap>,
     hook: Option<StepHook>,
+    /// Rewards adapted by the loop ([`ClosedLoop::adapt_rewards`]).
+    rewards: Vec<AdaptedReward>,
     /// Applied to every component added by an event (in the event phase).
     track_rules: Vec<TrackRule>,
     /// Measured plant states, global layout.
@@ -820,6 +865,7 @@ impl ClosedLoop {
             backlog: VecDeque::new(),
             pending: None,
             hook: None,
+            rewards: Vec::new(),
             track_rules: Vec::new(),
             x_plant: Vec::new(),
             x_meas: Vec::new(),
@@ -895,6 +941,84 @@ impl ClosedLoop {
     /// the loop is to stay allocation-free.
     pub fn set_hook(&mut self, hook: impl FnMut(&mut StepContext<'_>) + 'static) {
         self.hook = Some(Box::new(hook));
+    }
+
+    /// Adapts the reward of every auxiliary-variable inequality block of the composition's
+    /// components at the time of the call ([`AdaptiveReward::rule`]): the block's current
+    /// reward becomes the floor, the reward starts [`AdaptiveReward::START_RATIO`] times
+    /// higher (set now, so that the initialisation solves at it) and falls while the
+    /// continuation tracks. The loop sets each reward before every update (after the events,
+    /// before the hook) and computes the next one from the update's `||F||`,
+    /// allocation-free. Components added later by events keep a fixed reward.
+    ///
+    /// **The user's value wins**: once the user sets an adapted reward while the loop runs
+    /// (an [`Event::SetParam`], scheduled or through the receiver, or the hook's
+    /// [`StepContext::set_param`]), that block is no longer adapted and keeps the user's
+    /// value from the update of that step on (an event) or from the next step (the hook,
+    /// whose value already applies to its own step); the other blocks keep adapting.
+    ///
+    /// Returns the number of blocks adapted; before starting.
+    pub fn adapt_rewards(&mut self) -> Result<usize, LoopError> {
+        let (dt, zeta) = (self.settings.dt, self.settings.zeta);
+        self.adapt_rewards_by(|floor| AdaptiveReward::rule(floor, dt, zeta))
+    }
+
+    /// [`ClosedLoop::adapt_rewards`] with the rule `rule(reward)` for a block whose current
+    /// reward is `reward` (a rule that fails [`AdaptiveReward::validate`] leaves that block's
+    /// reward fixed).
+    pub fn adapt_rewards_by(
+        &mut self,
+        rule: impl Fn(f64) -> AdaptiveReward,
+    ) -> Result<usize, LoopError> {
+        if self.started {
+            return Err(LoopError::AlreadyStarted);
+        }
+        for k in 0..self.composition.handles().len() {
+            let h = self.composition.handles()[k];
+            let info = self.composition.info(h)?;
+            for block in info.inequalities {
+                let InequalityMethod::Auxiliary { reward, .. } = block.method else {
+                    continue;
+                };
+                let Some(p) = info.params.iter().find(|p| p.offset == reward) else {
+                    continue;
+                };
+                let index = self.composition.param_index(h, p.name)?;
+                if self.rewards.iter().any(|a| a.index == index) {
+                    continue;
+                }
+                let floor = self.composition.param_at(index)?[0];
+                let rule = rule(floor);
+                if rule.validate().is_err() {
+                    // With the documented rule only a floor so large that its start overflows.
+                    continue;
+                }
+                // The initialisation already solves at the start value.
+                self.composition.set_param_at(index, &[rule.start])?;
+                self.rewards.push(AdaptedReward {
+                    index,
+                    rule,
+                    reward: rule.start,
+                    written: rule.start,
+                    held: false,
+                });
+            }
+        }
+        Ok(self.rewards.len())
+    }
+
+    /// The adapted reward (its place in `rewards`) a parameter event sets, if any (event
+    /// phase: resolving the name may allocate).
+    fn adapted_reward_set_by(&self, e: &LoopEvent) -> Option<usize> {
+        let LoopEvent::Ocp(Event::SetParam { target, name, .. }) = e else {
+            return None;
+        };
+        if self.rewards.is_empty() {
+            return None;
+        }
+        let h = self.composition.resolve(target).ok()?;
+        let index = self.composition.param_index(h, name).ok()?;
+        self.rewards.iter().position(|a| a.index == index)
     }
 
     /// Records a parameter of a component (e.g. an agent's target `x_des`) at every step,
@@ -1055,8 +1179,8 @@ impl ClosedLoop {
         let phased = !self.backlog.is_empty() || self.pending.is_some();
         if phased {
             let start = Instant::now();
-            let restarted;
-            (n_events, restarted) = self.handle_events(t, step, start);
+            let (restarted, fallback);
+            (n_events, restarted, fallback) = self.handle_events(t, step, start);
             self.phase_log.push(PhaseRecord {
                 t,
                 step,
@@ -1064,6 +1188,7 @@ impl ClosedLoop {
                 elapsed: start.elapsed(),
                 allocations: 0,
                 restarted,
+                fallback,
             });
         }
         let a_events = allocations() - a0;
@@ -1072,6 +1197,9 @@ impl ClosedLoop {
         }
 
         self.x_meas.copy_from_slice(&self.x_plant);
+        for a in &mut self.rewards {
+            a.write(&mut self.composition);
+        }
         if let Some(hook) = &mut self.hook {
             hook(&mut StepContext {
                 t,
@@ -1109,6 +1237,10 @@ impl ClosedLoop {
                 (StepStatus::Refused(e), f64::NAN, f64::NAN, 0)
             }
         };
+
+        for a in self.rewards.iter_mut().filter(|a| !a.held) {
+            a.reward = a.rule.next(a.reward, f_norm);
+        }
 
         let r = &mut self.record;
         r.t.push(t);
@@ -1174,8 +1306,17 @@ impl ClosedLoop {
 
     /// The event phase of a step: applies the backlog, then adopts the layout in the solver
     /// if the measurement is finite (else at the first step with one); returns the number of
-    /// events handled.
-    fn handle_events(&mut self, t: f64, step: usize, start: Instant) -> (usize, bool) {
+    /// events handled, whether parameter events restarted the solver and the fallback's
+    /// reason if [`EventRestart::Fallback`] restarted it.
+    // Out of line: the event phase is one function for profilers (callgrind's
+    // `--toggle-collect`); it runs only in steps with events.
+    #[inline(never)]
+    fn handle_events(
+        &mut self,
+        t: f64,
+        step: usize,
+        start: Instant,
+    ) -> (usize, bool, Option<EventFallback>) {
         let mut map: Option<LayoutMap> = None;
         let mut n = 0;
         let mut params_changed = false;
@@ -1192,8 +1333,12 @@ impl ClosedLoop {
             while let Some(e) = self.backlog.pop_front() {
                 let what = format!("{e:?}");
                 let param = matches!(e, LoopEvent::Ocp(Event::SetParam { .. }));
+                let reward = self.adapted_reward_set_by(&e);
                 let result = self.apply_one(e, &mut map);
                 params_changed |= param && result.is_ok();
+                if let (Some(k), Ok(())) = (reward, &result) {
+                    self.rewards[k].held = true;
+                }
                 self.event_log.push(EventRecord {
                     t,
                     step,
@@ -1219,28 +1364,50 @@ impl ClosedLoop {
                 Some(prev) => prev.then(&map),
             });
         }
+        let mut fallback = None;
         if self.pending.is_some() && finite(&self.x_plant) {
             self.adopt_pending(t, step, start);
+            fallback = self
+                .adopt_log
+                .last()
+                .and_then(|a| a.result.as_ref().ok())
+                .and_then(|info| info.fallback);
         }
         let restart = self.settings.event_restart;
         let mut restarted = false;
         if params_changed
             && !structural
             && self.pending.is_none()
-            // Fallback decides on the adopted residual of a structural event; a parameter
-            // event keeps the warm start (as documented on `EventRestart::Fallback`).
-            && !matches!(restart, EventRestart::Never | EventRestart::Fallback { .. })
+            && restart != EventRestart::Never
             && self.solver.is_initialized()
             && self.solver.dims() == self.composition.dims()
             && finite(&self.x_plant)
         {
-            let keep = restart == EventRestart::KeepHorizon;
-            restarted = self
-                .solver
-                .restart(&mut self.composition, t, &self.x_plant, keep)
-                .is_ok();
+            let cold = match restart {
+                // The held solution's residual under the new parameters (one sweep).
+                EventRestart::Fallback { max_residual } => {
+                    fallback = self
+                        .solver
+                        .prepare_events(&mut self.composition, t, &self.x_plant)
+                        .ok()
+                        .filter(|pre| pre.f_norm.is_nan() || pre.f_norm > max_residual)
+                        .map(|pre| EventFallback {
+                            f_norm: pre.f_norm,
+                            max_residual,
+                        });
+                    fallback.is_some()
+                }
+                _ => true,
+            };
+            if cold {
+                let keep = restart == EventRestart::KeepHorizon;
+                restarted = self
+                    .solver
+                    .restart(&mut self.composition, t, &self.x_plant, keep)
+                    .is_ok();
+            }
         }
-        (n, restarted)
+        (n, restarted, fallback)
     }
 
     /// [`Solver::adopt_layout`] of the pending map (or a rebuilt, cold-initialised solver).
@@ -1406,11 +1573,16 @@ impl ClosedLoop {
         // The tracking rules on the components added since the last segment.
         let components = self.composition.handles().to_vec();
         let added: Vec<Handle> = match self.record.segments.last() {
-            Some(last) => components
-                .iter()
-                .copied()
-                .filter(|h| !last.components.contains(h))
-                .collect(),
+            Some(last) => {
+                // Sorted for the look-ups: a linear search per component is quadratic.
+                let mut before = last.components.clone();
+                before.sort_unstable();
+                components
+                    .iter()
+                    .copied()
+                    .filter(|h| before.binary_search(h).is_err())
+                    .collect()
+            }
             None => Vec::new(),
         };
         if !added.is_empty() {
@@ -1519,6 +1691,40 @@ impl ClosedLoop {
     /// Every step's event phase (steps with events or a pending adoption).
     pub fn phase_log(&self) -> &[PhaseRecord] {
         &self.phase_log
+    }
+
+    /// One line per event phase in which [`EventRestart::Fallback`] restarted the solver
+    /// cold: the time, the kinds of the phase's events, the warm `||F||` and the threshold
+    /// (allocates; for reports, e.g. the diagnosis of `denmpc run`).
+    pub fn fallback_lines(&self) -> Vec<String> {
+        self.phase_log
+            .iter()
+            .filter_map(|p| {
+                let fb = p.fallback?;
+                let events: Vec<&str> = self
+                    .event_log
+                    .iter()
+                    .filter(|e| e.step == p.step)
+                    // The event's kind (its debug text up to the first field).
+                    .map(|e| {
+                        e.what
+                            .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                            .next()
+                            .unwrap_or_default()
+                    })
+                    .collect();
+                Some(format!(
+                    "t = {:.3} s (step {}), {}: {fb}",
+                    p.t,
+                    p.step,
+                    if events.is_empty() {
+                        "pending adoption".to_string()
+                    } else {
+                        events.join("; ")
+                    }
+                ))
+            })
+            .collect()
     }
 
     /// Statistics of the record (allocates: sorts the update times).

@@ -16,7 +16,9 @@ use std::fmt;
 use std::sync::mpsc;
 
 use crate::component::Component;
-use crate::compose::{AddOptions, ComposeError, Composition, Handle, LayoutMap, Retired};
+use crate::compose::{
+    AddOptions, ComposeError, Composition, Handle, LayoutMap, LayoutSnapshot, Retired,
+};
 
 /// A component named by handle or by its user-chosen name.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
@@ -167,7 +169,21 @@ impl Composition {
         &mut self,
         event: Event,
     ) -> Result<(Applied, Vec<Retired>), ComposeError> {
-        let before = self.snapshot();
+        // In a sequence of events the layout after one is the layout before the next.
+        let (relayouts, before) = self.take_layout_after_event();
+        let result = self.apply_from(event, &before);
+        if !matches!(&result, Ok((a, _)) if a.layout_map.is_some()) {
+            // Refused or a parameter event: current unless something relaid out after all.
+            self.keep_layout_after_event(relayouts, before);
+        }
+        result
+    }
+
+    fn apply_from(
+        &mut self,
+        event: Event,
+        before: &LayoutSnapshot,
+    ) -> Result<(Applied, Vec<Retired>), ComposeError> {
         let (added, removed) = match event {
             Event::AddAgent { component, options } => {
                 (Some(self.add_agent(component, options)?), Vec::new())
@@ -200,7 +216,7 @@ impl Composition {
                 let retired = self.retire(h)?;
                 let removed = retired.iter().map(|r| r.handle).collect();
                 let applied = Applied {
-                    layout_map: Some(LayoutMap::between(&before, &self.snapshot())),
+                    layout_map: Some(self.map_from(before)),
                     added: None,
                     removed,
                 };
@@ -222,7 +238,7 @@ impl Composition {
             }
         };
         let applied = Applied {
-            layout_map: Some(LayoutMap::between(&before, &self.snapshot())),
+            layout_map: Some(self.map_from(before)),
             added,
             removed,
         };

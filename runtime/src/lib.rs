@@ -17,6 +17,7 @@ pub mod inequality;
 pub mod local;
 pub mod num;
 pub mod ocp;
+pub mod seqlock;
 pub mod sim;
 pub mod solver;
 

@@ -14,6 +14,8 @@
 //! form, like the states and costates of multiple shooting, so that GMRES works on the
 //! controls and equality multipliers only ([`Ocp::stage`] with an `aux_target`).
 
+pub use crate::solver::Sweep;
+
 /// Sizes of an [`Ocp`] as the solver sees it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct OcpDims {
@@ -119,6 +121,15 @@ pub trait Ocp {
     ) {
         let _ = cache;
         self.stage(t, x, w, aux_target, lambda_next, dhdx, residual);
+    }
+
+    /// One of the solver's sweeps over the horizon (the discretised optimality conditions at
+    /// all `N` stages, [`crate::solver`]). The default, [`Sweep::run_per_stage`], calls the
+    /// per-stage methods above; an implementation may run it with what those check per call
+    /// checked once per sweep, with the same results.
+    #[inline(always)]
+    fn sweep(&mut self, sweep: Sweep<'_>) {
+        sweep.run_per_stage(self);
     }
 
     /// Sets the `aux` part of `w` in closed form from its `u` part at `(t, x)` (start values of

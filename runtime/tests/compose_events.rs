@@ -810,6 +810,89 @@ fn removing_an_agent_removes_its_constraints_and_couplings_and_maps_the_rest() {
     assert_eq!(new, [0.0, 1.0, 4.0, 5.0, 6.0, 13.0, 14.0, 17.0, 18.0, 19.0]);
 }
 
+/// Constraints and couplings without equality rows are laid out alone when appended (the
+/// other entries do not move); the result is the one of a whole relayout, which a removal
+/// forces: the same layout, bitwise the same functions.
+#[test]
+fn appended_couplings_lay_out_as_a_whole_relayout_would() {
+    let build = |with_damping: bool| {
+        let mut c = Composition::new();
+        let a1 = c
+            .add_agent(PointMass::plain(), AddOptions::default())
+            .unwrap();
+        let a2 = c
+            .add_agent(PointMass::limited(), AddOptions::default())
+            .unwrap();
+        let a3 = c
+            .add_agent(PointMass::plain(), AddOptions::default())
+            .unwrap();
+        c.add_constraint(Box::new(Damping), a1, AddOptions::default())
+            .unwrap();
+        c.add_constraint(
+            InputLimit::boxed(Method::Auxiliary),
+            a2,
+            AddOptions::default(),
+        )
+        .unwrap();
+        c.add_coupling(Box::new(Distance), a1, a2, AddOptions::default())
+            .unwrap();
+        c.add_coupling(Box::new(Distance), a3, a1, AddOptions::default())
+            .unwrap();
+        let d3 = with_damping.then(|| {
+            c.add_constraint(Box::new(Damping), a3, AddOptions::default())
+                .unwrap()
+        });
+        // Appended after an equality row, so the aux variables start behind two multipliers.
+        c.add_constraint(
+            InputLimit::boxed(Method::Barrier),
+            a3,
+            AddOptions::default(),
+        )
+        .unwrap();
+        c.add_coupling(Box::new(Distance), a2, a3, AddOptions::default())
+            .unwrap();
+        if let Some(d3) = d3 {
+            // Leaves the same components in the same order, laid out as a whole.
+            c.apply(Event::Remove { target: d3.into() }).unwrap();
+        }
+        c
+    };
+    let (mut appended, mut whole) = (build(false), build(true));
+    assert_eq!(appended.dims(), whole.dims());
+    assert!(appended.dims().naux > 0 && appended.dims().neq == 1);
+    let layouts = |c: &Composition| {
+        (c.handles().iter())
+            .map(|&h| c.layout(h).unwrap())
+            .collect::<Vec<ComponentLayout>>()
+    };
+    assert_eq!(layouts(&appended), layouts(&whole));
+    let d = appended.dims();
+    let mut rng = Rng(7);
+    for _ in 0..3 {
+        let (x, w, lambda) = (
+            rng.vec(d.nx, -1.0, 1.0),
+            rng.vec(d.nw(), 0.1, 1.0),
+            rng.vec(d.nx, -1.0, 1.0),
+        );
+        let (a, b) = (
+            outputs(&mut appended, &x, &w, &lambda),
+            outputs(&mut whole, &x, &w, &lambda),
+        );
+        let bits = |o: &common::Outputs| {
+            (o.dx
+                .iter()
+                .chain(&o.lambda_n)
+                .chain(&o.dhdx)
+                .chain(&o.residual))
+            .chain([&o.h])
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        assert!(a.residual.iter().all(|v| v.is_finite()) && a.residual.iter().any(|&v| v != 0.0));
+    }
+}
+
 #[test]
 fn maps_compose_and_identity_is_detected() {
     let mut c = Composition::new();

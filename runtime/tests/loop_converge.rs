@@ -383,8 +383,10 @@ fn set_param_at_checks_like_set_param() {
     assert!(c.param_index(a, "nope").is_err());
 }
 
-/// A parameter event (a target step) restarts the solver cold under `Regrow`, and keeps the
-/// warm start under `Never` and under `Fallback`, whose rule looks at structural events only.
+/// A parameter event (a target step) restarts the solver cold under `Regrow`, keeps the warm
+/// start under `Never`, and under `Fallback` restarts only if the held solution's `||F||`
+/// under the new parameters is above the threshold; that restart is reported with the
+/// residual and the threshold, in the phase log and in one line.
 #[test]
 fn parameter_events_restart_only_where_the_setting_says() {
     use denmpc::solver::EventRestart;
@@ -392,6 +394,12 @@ fn parameter_events_restart_only_where_the_setting_says() {
         (EventRestart::Never, false),
         (EventRestart::Regrow, true),
         (EventRestart::Fallback { max_residual: 10.0 }, false),
+        (
+            EventRestart::Fallback {
+                max_residual: 1e-12,
+            },
+            true,
+        ),
     ] {
         let settings = Settings {
             event_restart: restart,
@@ -410,5 +418,63 @@ fn parameter_events_restart_only_where_the_setting_says() {
         sim.run(1.5).unwrap();
         let restarted: Vec<bool> = sim.phase_log().iter().map(|p| p.restarted).collect();
         assert_eq!(restarted, [expected], "{restart:?}");
+        let fallback = sim.phase_log()[0].fallback;
+        let lines = sim.fallback_lines();
+        if let EventRestart::Fallback { max_residual } = restart {
+            assert_eq!(fallback.is_some(), expected, "{restart:?}");
+            if let Some(fb) = fallback {
+                assert!(fb.f_norm > max_residual && fb.max_residual == max_residual);
+                assert_eq!(lines.len(), 1, "{lines:?}");
+                assert!(
+                    lines[0].contains("SetParam") && lines[0].contains("1.000e-12"),
+                    "{lines:?}"
+                );
+            }
+        } else {
+            assert_eq!(fallback, None);
+        }
+        if fallback.is_none() {
+            assert!(lines.is_empty(), "{lines:?}");
+        }
     }
+}
+
+/// The loop's adaptive reward (`ClosedLoop::adapt_rewards`): the auxiliary block's written
+/// reward becomes the floor, the reward starts 1e4 times higher, falls while the loop tracks
+/// and never rises or goes below the floor; only before the start.
+#[test]
+fn adapted_reward_starts_high_and_falls_to_the_written_reward() {
+    // zeta 100: with the tests' zeta of 10 each fall of the reward leaves a residual that
+    // takes 0.2 s to decay below the tracking level, and the reward crawls (500 to 439 in 5 s).
+    let (mut sim, _) = single_with(Settings {
+        zeta: 100.0,
+        ..settings()
+    });
+    let limit = sim.composition().handles()[1];
+    let written = sim.composition().param(limit, "r").unwrap()[0];
+    assert_eq!(sim.adapt_rewards().unwrap(), 1, "the input limit's block");
+    assert_eq!(
+        sim.adapt_rewards().unwrap(),
+        1,
+        "adapting twice adds nothing"
+    );
+    sim.track_param(limit, "r").unwrap();
+    assert_eq!(
+        sim.composition().param(limit, "r").unwrap()[0],
+        1e4 * written,
+        "set before the initialisation"
+    );
+    let summary = sim.run(5.0).unwrap();
+    assert_eq!(summary.recoveries, 0);
+    let r = sim.record();
+    // An unnamed component is labelled by its handle.
+    let rewards = r.param(&format!("{limit}.r"), 0).unwrap();
+    assert_eq!(rewards[0], 1e4 * written);
+    assert!(rewards.windows(2).all(|w| w[1] <= w[0]), "never rises");
+    assert!(rewards.iter().all(|&v| v >= written));
+    assert_eq!(*rewards.last().unwrap(), written, "reaches the floor");
+    assert!(matches!(
+        sim.adapt_rewards(),
+        Err(LoopError::AlreadyStarted)
+    ));
 }

@@ -10,7 +10,7 @@ mod common;
 use common::{Distance, InputLimit, Method, PM_DEFAULTS, PointMass, dist, pm};
 use denmpc::closed_loop::{ClosedLoop, LoopEvent, StepStatus};
 use denmpc::sim::Plant;
-use denmpc::solver::{EventPolish, EventStart};
+use denmpc::solver::{EventPolish, EventRestart, EventStart};
 use denmpc::{AddOptions, ComponentRef, Composition, Event, Handle, Ocp, Settings, Solver};
 
 const T1: f64 = 3.0;
@@ -53,6 +53,12 @@ fn settings() -> Settings {
         kmax: 6,
         alpha: 2.0,
         rtol: 0.1,
+        // The warm start these tests examine: the zero-horizon copy, no polish, never a
+        // restart (the thesis's rule; the defaults add the horizon start, the polish and the
+        // fallback restart, which the tests that examine them set).
+        event_start: EventStart::ZeroHorizon,
+        event_polish: EventPolish::OFF,
+        event_restart: EventRestart::Never,
         ..Settings::default()
     }
 }

@@ -1,5 +1,6 @@
-//! benchmark-physical (scenarios.md, thesis §4.4): closed loop of the physical-euler quadrotor
-//! (3.14) under CMSC/GMRES, compared with the independent reference tables of scenarios.md.
+//! benchmark-physical (thesis §4.4): closed loop of the physical-euler quadrotor (3.14) under
+//! CMSC/GMRES, compared with independent reference tables (rows below, computed outside this
+//! code base).
 //!
 //! Loop: `initialize(0, x0)`, then for k = 0, 1, ..: `update(t_k, x(t_k))`, apply
 //! `control()` (u_0 of U(t_k)) over [t_k, t_k + dt] with an explicit-Euler plant step.
@@ -72,7 +73,7 @@ fn run(dt: f64, t_end: f64) -> Vec<Row> {
     rows
 }
 
-/// (t, x, y, z, yaw, u, ||F||) as printed in scenarios.md.
+/// (t, x, y, z, yaw, u, ||F||) of a reference table row.
 type RefRow = (f64, [f64; 3], f64, [f64; 4], f64);
 
 const REF_DT_01: [RefRow; 5] = [

@@ -686,7 +686,13 @@ fn fallback_restarts_when_the_warm_start_leaves_a_large_residual() {
         let map = run.apply(add_third(), &[1.2, 1.6, 0.3, 0.0]);
         let t = run.t();
         let info = run.s.adopt_layout(&mut run.c, &map, t, &run.x).unwrap();
-        assert_eq!(info.fell_back, falls_back, "{info:?}");
+        assert_eq!(info.fallback.is_some(), falls_back, "{info:?}");
+        if let Some(fb) = info.fallback {
+            assert!(
+                fb.f_norm > threshold && fb.max_residual == threshold,
+                "{fb:?}"
+            );
+        }
         assert_eq!(info.cold, falls_back);
         if falls_back {
             assert_eq!(run.s.time_origin(), t);

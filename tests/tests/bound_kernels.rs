@@ -361,3 +361,134 @@ fn the_sweep_cache_leaves_the_updates_bit_identical() {
         }
     }
 }
+
+/// Forwards the composition's per-stage [`Ocp`] methods but not [`Ocp::sweep`]: the solver's
+/// sweeps then take the trait's per-stage default.
+struct PerStage<'a>(&'a mut Composition);
+
+impl Ocp for PerStage<'_> {
+    fn dims(&self) -> denmpc::OcpDims {
+        self.0.dims()
+    }
+    fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        self.0.dynamics(t, x, w, dx);
+    }
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
+        self.0.final_costate(t, x, lambda);
+    }
+    fn stage(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        self.0
+            .stage(t, x, w, aux_target, lambda_next, dhdx, residual);
+    }
+    fn stage_cache_len(&self) -> usize {
+        self.0.stage_cache_len()
+    }
+    fn dynamics_caching(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        cache: &mut [f64],
+    ) {
+        self.0.dynamics_caching(t, x, w, dx, cache);
+    }
+    fn stage_cached(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: &[f64],
+    ) {
+        self.0
+            .stage_cached(t, x, w, aux_target, lambda_next, dhdx, residual, cache);
+    }
+    fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]) {
+        self.0.init_aux(t, x, w);
+    }
+    fn project(&self, w: &mut [f64]) {
+        self.0.project(w);
+    }
+    fn initial_guess(&self, w: &mut [f64]) {
+        self.0.initial_guess(w);
+    }
+}
+
+/// The composition's own sweeps (`Ocp::sweep`: lengths, focus and cache checked once per
+/// sweep, a single bound agent's kernels called directly) run exactly the updates of the
+/// per-stage default, under both shooting methods: one bound agent (with and without the
+/// sweep cache), one with a constraint, every component bound, every component generic.
+#[test]
+fn the_composition_sweeps_match_the_per_stage_default_bitwise() {
+    use denmpc::{Settings, Shooting, Solver};
+    fn single(constrained: bool) -> Composition {
+        let mut c = Composition::new();
+        let pe = c
+            .add_agent(b::<PhysicalEuler>(), AddOptions::named("pe"))
+            .unwrap();
+        if constrained {
+            c.add_constraint(b::<ObstacleAvoidance>(), pe, AddOptions::default())
+                .unwrap();
+        }
+        c
+    }
+    type Case = (&'static str, fn() -> Composition);
+    let cases: [Case; 4] = [
+        ("one agent", || single(false)),
+        ("one agent and a constraint", || single(true)),
+        ("every component bound", || compose(true).0),
+        ("every component generic", || compose(false).0),
+    ];
+    for (name, make) in cases {
+        for shooting in [Shooting::Multiple, Shooting::Single] {
+            for with_cache in [true, false] {
+                let (mut own, mut default) = (make(), make());
+                let settings = Settings {
+                    shooting,
+                    ..Settings::default()
+                };
+                let solver = || match with_cache {
+                    true => Solver::for_ocp(&own, settings).unwrap(),
+                    false => Solver::new(own.dims(), settings).unwrap(),
+                };
+                let (mut a, mut b) = (solver(), solver());
+                let mut x: Vec<f64> = Rng(7).vec(own.dims().nx).iter().map(|v| 0.5 * v).collect();
+                let ra = a.initialize(&mut own, 0.0, &x).is_ok();
+                let rb = b.initialize(&mut PerStage(&mut default), 0.0, &x).is_ok();
+                assert_eq!(ra, rb, "{name}");
+                let mut updates = 0;
+                for k in 1..=10 {
+                    let t = k as f64 * settings.dt;
+                    let ua = a.update(&mut own, t, &x);
+                    let ub = b.update(&mut PerStage(&mut default), t, &x);
+                    match (ua, ub) {
+                        (Ok(ua), Ok(ub)) => {
+                            assert_eq!(ua.gmres_iterations, ub.gmres_iterations, "{name}");
+                            assert_eq!(ua.f_norm.to_bits(), ub.f_norm.to_bits(), "{name}");
+                            updates += 1;
+                        }
+                        (Err(ea), Err(eb)) => assert_eq!(ea, eb, "{name}"),
+                        (ua, ub) => panic!("{name}: {ua:?} against {ub:?}"),
+                    }
+                    assert_eq!(bits(a.stage_vectors()), bits(b.stage_vectors()), "{name}");
+                    assert_eq!(bits(a.states()), bits(b.states()), "{name}");
+                    x[0] += 0.01;
+                }
+                assert!(updates > 0, "{name}: no update succeeded");
+            }
+        }
+    }
+}

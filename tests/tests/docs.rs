@@ -63,7 +63,7 @@ fn guide_pages() -> Vec<PathBuf> {
 #[test]
 fn every_rust_block_of_the_guide_is_compiled() {
     let mut sources = Vec::new();
-    for dir in ["runtime", "macros", "ros", "codegen"] {
+    for dir in ["runtime", "macros", "ros", "codegen", "distributed"] {
         files(&root().join(dir), &[".rs"], &mut sources);
     }
     let sources: String = sources.iter().map(|p| read(p)).collect();
@@ -118,7 +118,15 @@ fn nothing_user_facing_points_at_the_team_notes() {
     user_facing.push(root().join("ARCHITECTURE.md"));
     user_facing.push(root().join("BENCHMARKS.md"));
     for dir in [
-        "runtime", "macros", "ros", "codegen", "problems", "examples",
+        "runtime",
+        "macros",
+        "ros",
+        "codegen",
+        "problems",
+        "examples",
+        "distributed",
+        "cli",
+        "report",
     ] {
         files(
             &root().join(dir),
@@ -128,7 +136,16 @@ fn nothing_user_facing_points_at_the_team_notes() {
     }
     for p in &user_facing {
         let text = read(p);
-        for bad in ["shared/spec", "shared/thesis", "../shared"] {
+        // The notes' file names and their section numbers ("spec §6.1") point nowhere for a
+        // user; the thesis's own sections ("thesis §4.4") are public.
+        for bad in [
+            "shared/spec",
+            "shared/thesis",
+            "../shared",
+            "spec §",
+            "scenarios.md",
+            "algorithm.md",
+        ] {
             assert!(
                 !text.contains(bad),
                 "{} mentions `{bad}`, which users do not have",

@@ -22,18 +22,8 @@ fn rows() -> Vec<(String, String, usize)> {
         let file = syn::parse_file(src).expect("problem sources parse");
         for item in file.items {
             let syn::Item::Macro(m) = item else { continue };
-            let kind = match m
-                .mac
-                .path
-                .segments
-                .last()
-                .map(|s| s.ident.to_string())
-                .as_deref()
-            {
-                Some("agent") => Kind::Agent,
-                Some("constraint") => Kind::Constraint,
-                Some("coupling") => Kind::Coupling,
-                _ => continue,
+            let Some(kind) = Kind::of_macro(&m.mac.path) else {
+                continue;
             };
             let model = denmpc_dsl::check_source(kind, &m.mac.tokens.to_string())
                 .expect("problem components are valid");

@@ -91,6 +91,16 @@ enum Command {
         /// A neighbour is held where it was last predicted after this age [s].
         #[arg(long, default_value_t = 0.5)]
         hold: f64,
+        /// Hold the robot where it is until these agents (comma-separated or repeated) have
+        /// joined with a prediction; only then does it move and --duration start. Agents
+        /// that start inside each other's collision distance need this: one that moves before
+        /// it knows its neighbour can push the group into another formation.
+        #[arg(long, value_delimiter = ',')]
+        wait_for: Vec<String>,
+        /// Give up (exit status 1, the robot never moved) when --wait-for is not met within
+        /// this time [s].
+        #[arg(long, default_value_t = 10.0)]
+        wait_timeout: f64,
         #[command(flatten)]
         net: Net,
     },
@@ -122,6 +132,24 @@ fn scenario(name: &str) -> Result<Problem, String> {
     ))
 }
 
+/// When the robot may move: once every agent in `names` has joined with a prediction.
+struct StartGate {
+    names: Vec<String>,
+    timeout: f64,
+}
+
+impl StartGate {
+    /// The agents of `names` this node does not yet know with a prediction.
+    fn missing<'a>(&'a self, node: &'a Node) -> impl Iterator<Item = &'a str> + 'a {
+        let local = node.agent.local();
+        self.names
+            .iter()
+            .map(String::as_str)
+            .filter(move |n| local.prediction(n).is_none())
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn run(
     group: &str,
     name: &str,
@@ -129,9 +157,16 @@ fn run(
     start: Option<Vec<f64>>,
     duration: f64,
     staleness: Staleness,
+    gate: StartGate,
     net: &Net,
 ) -> Result<(), String> {
+    if let Some(n) = gate.names.iter().find(|n| n.as_str() == name) {
+        return Err(format!("--wait-for names this agent itself ({n})"));
+    }
     let problem = scenario(scenario_name)?;
+    if let Some(n) = gate.names.iter().find(|n| problem.agent(n).is_none()) {
+        return Err(format!("--wait-for {n}: no agent {n} in {scenario_name}"));
+    }
     let spec = problem
         .agent(name)
         .ok_or_else(|| format!("no agent {name} in {scenario_name}"))?
@@ -166,11 +201,12 @@ fn run(
             params: c.params.clone(),
             types: None,
             radius: None,
+            position: CouplingRule::XYZ,
             acting_on_i_only: c.acting_on_i_only,
         })
         .into_iter()
         .collect();
-    agent.set_rules(rules);
+    agent.set_rules(rules).map_err(|e| e.to_string())?;
     agent.set_staleness(staleness);
     let t0 = group_time();
     agent.initialize(t0, &x).map_err(|e| e.to_string())?;
@@ -182,24 +218,47 @@ fn run(
         .map_err(|e| e.to_string())?;
 
     let dt = s.dt;
-    let wall = Instant::now();
+    let mut wall = Instant::now();
     let mut next = wall;
+    // Until the gate opens the robot holds still (the plant is not stepped) while the node
+    // publishes, receives and lets neighbours join; the run's duration starts at the opening.
+    let mut waiting = !gate.names.is_empty();
     let mut t_prev = t0;
     let mut last_status = 0.0;
     let (mut min_d, mut overruns, mut intervals, mut events) = (f64::INFINITY, 0u64, 0u64, 0usize);
     let mut update_sum = 0.0;
     let mut nb = vec![0.0; x.len()];
-    while wall.elapsed().as_secs_f64() < duration {
+    while waiting || wall.elapsed().as_secs_f64() < duration {
         let t = group_time().max(t_prev + 1e-6);
         let i = node.interval(t, &x)?;
         intervals += 1;
         events += i.events;
         update_sum += i.update_s;
-        // The plant over the real interval until the next tick.
-        plant
-            .step(t, node.agent.control(), dt)
-            .map_err(|e| e.to_string())?;
-        x.copy_from_slice(plant.state());
+        if waiting {
+            let missing: Vec<&str> = gate.missing(&node).collect();
+            if missing.is_empty() {
+                waiting = false;
+                println!(
+                    "start agent={name} waited={:.2} for={}",
+                    wall.elapsed().as_secs_f64(),
+                    gate.names.join(",")
+                );
+                wall = Instant::now();
+                last_status = 0.0;
+            } else if wall.elapsed().as_secs_f64() > gate.timeout {
+                return Err(format!(
+                    "{} did not join within --wait-timeout {} s; the robot did not move",
+                    missing.join(","),
+                    gate.timeout
+                ));
+            }
+        } else {
+            // The plant over the real interval until the next tick.
+            plant
+                .step(t, node.agent.control(), dt)
+                .map_err(|e| e.to_string())?;
+            x.copy_from_slice(plant.state());
+        }
         t_prev = t;
         for n in node.agent.local().neighbours() {
             if let Some(p) = node.agent.local().prediction(n) {
@@ -274,6 +333,8 @@ fn main() -> ExitCode {
             duration,
             stale_after,
             hold,
+            wait_for,
+            wait_timeout,
             net,
         } => run(
             &group,
@@ -282,6 +343,10 @@ fn main() -> ExitCode {
             start,
             duration,
             Staleness { stale_after, hold },
+            StartGate {
+                names: wait_for,
+                timeout: wait_timeout,
+            },
             &net,
         ),
         Command::Router { duration, net } => {

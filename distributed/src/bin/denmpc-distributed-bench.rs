@@ -9,7 +9,14 @@
 //!   closed-loop states written to a file, to compare builds);
 //! - `effects`: runtime-formation distributed with predictions delayed by one interval
 //!   (10 ms) and with one agent's clock 5 ms ahead, against the central run;
-//! - `equivalence`: rounds of the fixed-time exchange to 1e-6 of the central solution.
+//! - `reshape [events] [n,n,..]` (feature `zenoh`): the cost of a radius event in agent 1's
+//!   node of the swarm (radius 2.5 m, uncoupled neighbours parked, every other agent a
+//!   neighbour with an inbox): the agent's part (couplings, warm start) and the exchange's
+//!   reshape, keeping the inboxes that still fit against rebuilding every one (as before
+//!   session 8), alternating in one run;
+//! - `equivalence [formation,n,..] [memory,..]`: rounds of the fixed-time exchange to 1e-6
+//!   of the central solution, plain, relaxed and Anderson-accelerated (per agent and global,
+//!   every memory given; default 3).
 //!
 //! The per-agent time is measured with the agents stepping one after another in one thread
 //! (the cost of an agent on a core of its own); messages are counted, not sent.
@@ -20,8 +27,11 @@ use denmpc_distributed::compare::{
     Exchange, central, cost, distributed, final_gap, mean_us, min_distance,
 };
 use denmpc_distributed::fixed_time::Grid;
-use denmpc_distributed::jacobi::{Start, equivalence};
+use denmpc_distributed::jacobi::{
+    Anderson, Exchange as Rounds, Reference, Start, equivalence, equivalence_to,
+};
 use denmpc_distributed::payload::encode;
+use denmpc_distributed::problem::Problem;
 use denmpc_distributed::scenarios::{collision_avoidance_rule, runtime_formation, swarm};
 
 #[global_allocator]
@@ -201,47 +211,266 @@ fn effects(duration: f64) -> Result<(), String> {
     Ok(())
 }
 
-fn equivalences() -> Result<(), String> {
+/// The equivalence bench's problems by name: `formation` (runtime-formation) or a swarm size.
+fn equivalence_problem(name: &str) -> Result<(String, Problem), String> {
+    match name {
+        "formation" => Ok(("runtime-formation (3)".into(), runtime_formation())),
+        n => n
+            .parse()
+            .map(|n: usize| (format!("swarm {n}"), swarm(n)))
+            .map_err(|_| format!("unknown problem {n}: formation or a swarm size")),
+    }
+}
+
+/// Rounds to 1e-6 of every problem in `names`, cold and from the previous interval, under
+/// plain Jacobi, state relaxation 0.9, Gauss-Seidel (plain and relaxed), and Anderson per agent and global of every memory in
+/// `memories`; then, for the problems where an exchange ended elsewhere, the central `||F||`
+/// there and the rounds to the central solution found from there.
+fn equivalences(names: &[&str], memories: &[usize]) -> Result<(), String> {
     let grid = Grid {
         t: 0.0,
         dtau: 0.3,
         stages: 10,
     };
-    println!(
-        "| problem | start | relaxation (states, multipliers) | rounds to 1e-6 | last dU | last dX |"
-    );
-    println!("|---|---|---|---|---|---|");
-    let cases: Vec<(&str, denmpc_distributed::problem::Problem)> = vec![
-        ("runtime-formation (3)", runtime_formation()),
-        ("swarm 4", swarm(4)),
-        ("swarm 8", swarm(8)),
-        ("swarm 32", swarm(32)),
+    const ROUNDS: usize = 40;
+    let mut exchanges = vec![
+        Rounds::from(Relaxation::NONE),
+        Rounds::from(Relaxation {
+            states: 0.9,
+            multipliers: 1.0,
+        }),
+        Rounds::Sequential(Relaxation::NONE),
+        Rounds::Sequential(Relaxation {
+            states: 0.9,
+            multipliers: 1.0,
+        }),
     ];
-    for (name, p) in &cases {
+    for &m in memories {
+        exchanges.push(Rounds::Anderson(Anderson::per_agent(m)));
+    }
+    for &m in memories {
+        exchanges.push(Rounds::Anderson(Anderson::global(m)));
+    }
+    println!(
+        "| problem | start | exchange | rounds to 1e-6 | last dU | last dX | central ||F|| at the last round |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    let mut elsewhere = Vec::new();
+    for name in names {
+        let (label, p) = equivalence_problem(name)?;
         for start in [Start::Cold, Start::Previous { dt: 0.1 }] {
-            for th in [
-                Relaxation::NONE,
-                Relaxation {
-                    states: 0.5,
-                    multipliers: 1.0,
-                },
-            ] {
-                let e = equivalence(p, grid, start, th, 1e-6, 40, 400)?;
+            for &ex in &exchanges {
+                let e = equivalence(&p, grid, start, ex, 1e-6, ROUNDS, 400)?;
                 let last = e
                     .rounds
                     .last()
                     .copied()
                     .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
                 println!(
-                    "| {name} | {start:?} | {}, {} | {} | {:.1e} | {:.1e} |",
-                    th.states,
-                    th.multipliers,
-                    e.rounds_needed.map_or("> 40".to_owned(), |r| r.to_string()),
+                    "| {label} | {start:?} | {ex} | {} | {:.1e} | {:.1e} | {:.1e} |",
+                    e.rounds_needed
+                        .map_or(format!("> {ROUNDS}"), |r| r.to_string()),
+                    last.0,
+                    last.1,
+                    e.central_f_last
+                );
+                if e.rounds_needed.is_none() {
+                    elsewhere.push((label.clone(), p.clone(), start, ex));
+                }
+            }
+        }
+    }
+    // Is the central solution an attracting fixed point of the plain exchange? Started from
+    // it with the plants moved by a small dt, the exchange should stay within about that
+    // perturbation.
+    let mut perturbed = Vec::new();
+    for name in names {
+        let (label, p) = equivalence_problem(name)?;
+        for dt in [1e-3, 1e-2] {
+            let e = equivalence(
+                &p,
+                grid,
+                Start::Previous { dt },
+                Relaxation::NONE,
+                1e-6,
+                ROUNDS,
+                400,
+            )?;
+            perturbed.push((label.clone(), dt, e));
+        }
+    }
+    println!();
+    println!("The plain exchange from the central solution moved by dt (round: rel. dU):");
+    println!();
+    println!(
+        "| problem | dt | round 1 | round 5 | round 10 | round 20 | round 40 | rounds to 1e-6 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for (label, dt, e) in perturbed {
+        let at = |r: usize| {
+            e.rounds
+                .get(r - 1)
+                .map_or("-".to_owned(), |x| format!("{:.1e}", x.0))
+        };
+        println!(
+            "| {label} | {dt} | {} | {} | {} | {} | {} | {} |",
+            at(1),
+            at(5),
+            at(10),
+            at(20),
+            at(40),
+            e.rounds_needed
+                .map_or(format!("> {ROUNDS}"), |r| r.to_string())
+        );
+    }
+    if elsewhere.is_empty() {
+        return Ok(());
+    }
+    println!();
+    println!(
+        "Against the central solution Newton finds from the exchange's point after {ROUNDS} rounds:"
+    );
+    println!();
+    println!(
+        "| problem | start | exchange | that solution vs the start's (rel. dU) | rounds to 1e-6 of it | last dU | last dX |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for (label, p, start, ex) in elsewhere {
+        let r = equivalence_to(&p, grid, start, ex, 1e-6, ROUNDS, 400, Reference::Limit);
+        match r {
+            Ok(e) => {
+                let last = e
+                    .rounds
+                    .get(e.rounds_needed.unwrap_or(ROUNDS).saturating_sub(1))
+                    .copied()
+                    .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+                println!(
+                    "| {label} | {start:?} | {ex} | {:.1e} | {} | {:.1e} | {:.1e} |",
+                    e.reference_gap,
+                    e.rounds_needed
+                        .map_or(format!("> {ROUNDS}"), |r| r.to_string()),
                     last.0,
                     last.1
                 );
             }
+            Err(err) => println!("| {label} | {start:?} | {ex} | {err} | | | |"),
         }
+    }
+    Ok(())
+}
+
+/// `reshape`: per swarm size, `events` radius events each way (module documentation).
+#[cfg(feature = "zenoh")]
+fn reshape(sizes: &[usize], events: usize) -> Result<(), String> {
+    use denmpc::alloc_counter::allocations;
+    use denmpc::local::LocalProblem;
+    use denmpc_distributed::agent::Agent;
+    use denmpc_distributed::node::Node;
+    use denmpc_distributed::transport::{Endpoints, Exchange, open};
+    use std::time::Instant;
+
+    let s = settings();
+    println!(
+        "| n | inboxes | agent part µs (median) | agent part allocations | reshape µs, kept (median) | reshape µs, every inbox rebuilt (median) | rebuilt / kept | reshape allocations, kept | reshape allocations, every inbox rebuilt |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for &n in sizes {
+        let p = swarm(n);
+        let me = &p.agents[0];
+        let mut local = LocalProblem::new((me.make)(), &me.name, Some(me.params.clone()))
+            .map_err(|e| e.to_string())?;
+        for (make, q) in &me.constraints {
+            local
+                .add_constraint(make(), None, Some(q.clone()))
+                .map_err(|e| e.to_string())?;
+        }
+        let info = local
+            .composition()
+            .info(local.own())
+            .map_err(|e| e.to_string())?;
+        let mut agent = Agent::new(local, s)?;
+        agent
+            .set_rules(vec![collision_avoidance_rule(Some(2.5))])
+            .map_err(|e| e.to_string())?;
+        agent.initialize(0.0, &me.x0).map_err(|e| e.to_string())?;
+        let session = open(&Endpoints::default())?;
+        let group = format!("reshape{}-{n}", std::process::id());
+        let exchange = Exchange::new(session, &group, &me.name, info.name, agent.publication())?;
+        let mut node = Node::new(agent, exchange, vec![info]);
+        for b in &p.agents[1..] {
+            node.agent
+                .join(0.0, &me.x0, &b.name, info, s.stages, &b.x0)?;
+        }
+        node.reshape();
+        // The mover: agent 2, 1.5 m from agent 1, coupled; moved 100 m away and back.
+        let mover = &p.agents[1];
+        let far: Vec<f64> = mover
+            .x0
+            .iter()
+            .enumerate()
+            .map(|(k, v)| if k == 0 { v + 100.0 } else { *v })
+            .collect();
+        let zero_u = vec![
+            0.0;
+            node.agent
+                .local()
+                .prediction(&mover.name)
+                .map_or(0, |q| q.nu())
+        ];
+        let (mut agent_us, mut agent_alloc) = (Vec::with_capacity(4 * events), 0u64);
+        let mut reshape_us = [
+            Vec::with_capacity(2 * events),
+            Vec::with_capacity(2 * events),
+        ];
+        let mut reshape_alloc = [0u64; 2];
+        let mut t = 0.0;
+        for e in 0..4 * events {
+            // Events in pairs (out, back) per mode, the modes alternating.
+            let rebuild = (e / 2) % 2 == 1;
+            let pos = if e % 2 == 0 { &far } else { &mover.x0 };
+            t += s.dt;
+            node.agent
+                .local_mut()
+                .prediction_mut(&mover.name)
+                .ok_or("no mover")?
+                .stationary(t, pos, &zero_u)
+                .map_err(|e| e.to_string())?;
+            let (a0, t0) = (allocations(), Instant::now());
+            let changed = node.agent.apply_radius(t, &me.x0)?;
+            agent_us.push(t0.elapsed().as_secs_f64() * 1e6);
+            agent_alloc += allocations() - a0;
+            if changed != 1 {
+                return Err(format!("n = {n}: event {e} changed {changed} couplings"));
+            }
+            let (a0, t0) = (allocations(), Instant::now());
+            let r = if rebuild {
+                node.reshape_rebuilding_every_inbox()
+            } else {
+                node.reshape()
+            };
+            let m = usize::from(rebuild);
+            reshape_us[m].push(t0.elapsed().as_secs_f64() * 1e6);
+            reshape_alloc[m] += allocations() - a0;
+            if !rebuild && r.built + r.dropped > 0 {
+                return Err(format!("n = {n}: a radius event rebuilt inboxes: {r:?}"));
+            }
+        }
+        let per = |v: f64, k: usize| v / k as f64;
+        // Medians: the machine is shared, a preempted event would dominate a mean.
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let [kept, rebuilt] = reshape_us.each_mut().map(median);
+        println!(
+            "| {n} | {} | {:.1} | {:.1} | {kept:.1} | {rebuilt:.1} | {:.1} | {:.1} | {:.1} |",
+            n - 1,
+            median(&mut agent_us),
+            per(agent_alloc as f64, 4 * events),
+            rebuilt / kept,
+            per(reshape_alloc[0] as f64, 2 * events),
+            per(reshape_alloc[1] as f64, 2 * events),
+        );
     }
     Ok(())
 }
@@ -267,12 +496,30 @@ fn main() -> std::process::ExitCode {
         "scale" => scale(&sizes, duration, 2.5),
         "allpairs" => all_pairs(&sizes, duration, args.get(3).map(String::as_str)),
         "effects" => effects(30.0),
-        "equivalence" => equivalences(),
+        #[cfg(feature = "zenoh")]
+        "reshape" => reshape(
+            &sizes,
+            args.get(1).and_then(|a| a.parse().ok()).unwrap_or(50),
+        ),
+        "equivalence" => {
+            let names: Vec<&str> = args
+                .get(1)
+                .map_or("formation,4,8,32", String::as_str)
+                .split(',')
+                .collect();
+            match args
+                .get(2)
+                .map_or(Ok(vec![3]), |m| m.split(',').map(str::parse).collect())
+            {
+                Ok(memories) => equivalences(&names, &memories),
+                Err(_) => Err("memories must be a comma-separated list of integers".into()),
+            }
+        }
         "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
             .and_then(|()| effects(30.0))
-            .and_then(|()| equivalences()),
+            .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3])),
         other => Err(format!(
-            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, equivalence, all"
+            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..], all"
         )),
     };
     match r {

@@ -26,18 +26,8 @@ fn main() {
         });
         for item in file.items {
             let syn::Item::Macro(m) = item else { continue };
-            let kind = match m
-                .mac
-                .path
-                .segments
-                .last()
-                .map(|s| s.ident.to_string())
-                .as_deref()
-            {
-                Some("agent") => Kind::Agent,
-                Some("constraint") => Kind::Constraint,
-                Some("coupling") => Kind::Coupling,
-                _ => continue,
+            let Some(kind) = Kind::of_macro(&m.mac.path) else {
+                continue;
             };
             let model = match denmpc_dsl::check_source(kind, &m.mac.tokens.to_string()) {
                 Ok(model) => model,

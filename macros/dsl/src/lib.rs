@@ -1,5 +1,5 @@
 //! The denmpc problem DSL: parsing ([`ast`]), validation and lowering into the symbolic engine
-//! ([`model`], [`lower`]) and expansion into Rust items ([`expand`]). The proc-macro crate
+//! ([`model`], [`lower`]) and expansion into Rust items ([`expand`](mod@expand)). The proc-macro crate
 //! `denmpc-macros` is a thin shell over [`expand()`]; the `generated/` refresher and the unit
 //! tests call it directly.
 //!
@@ -89,20 +89,11 @@ pub fn expand_file(source: &str) -> syn::Result<String> {
     let mut out = TokenStream::new();
     for item in &file.items {
         let syn::Item::Macro(m) = item else { continue };
-        let Some(last) = m.mac.path.segments.last() else {
-            continue;
-        };
-        let kind = match last.ident.to_string().as_str() {
-            "agent" => Kind::Agent,
-            "constraint" => Kind::Constraint,
-            "coupling" => Kind::Coupling,
-            "ocp" => {
-                out.extend(fixed::expand(m.mac.tokens.clone()));
-                continue;
-            }
-            _ => continue,
-        };
-        out.extend(expand(kind, m.mac.tokens.clone()));
+        if let Some(kind) = Kind::of_macro(&m.mac.path) {
+            out.extend(expand(kind, m.mac.tokens.clone()));
+        } else if m.mac.path.segments.last().is_some_and(|s| s.ident == "ocp") {
+            out.extend(fixed::expand(m.mac.tokens.clone()));
+        }
     }
     Ok(denmpc_codegen::pretty(out))
 }

@@ -34,6 +34,15 @@ impl Kind {
             Kind::Coupling => "coupling",
         }
     }
+
+    /// The kind of component a macro invocation at `path` defines (`agent!`,
+    /// `denmpc_macros::coupling!`: by the path's last segment); `None` for any other macro.
+    pub fn of_macro(path: &syn::Path) -> Option<Kind> {
+        let last = path.segments.last()?;
+        [Kind::Agent, Kind::Constraint, Kind::Coupling]
+            .into_iter()
+            .find(|k| last.ident == k.word())
+    }
 }
 
 /// A declared name with its doc comment.

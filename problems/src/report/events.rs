@@ -154,22 +154,23 @@ pub const STRATEGIES: [Strategy; 9] = [
         },
     },
     Strategy {
-        label: "warm-fallback",
-        what: "as warm-polish1, then a cold restart (Regrow) if the adopted ||F|| is above 10 (EventRestart::Fallback)",
-        apply: |s| Settings {
-            event_start: EventStart::HORIZON,
-            event_polish: EventPolish::ONE,
-            event_budget: None,
-            event_refine_iterations: 0,
-            event_restart: EventRestart::Fallback {
-                max_residual: FALLBACK_RESIDUAL,
-            },
-            ..s
+        label: "default",
+        what: "the defaults of Settings: as warm-polish1, then a cold restart (Regrow) if the warm ||F|| (structural events: adopted; parameter events: under the new parameters) is above 10 (EventRestart::FALLBACK)",
+        apply: |s| {
+            let d = Settings::default();
+            Settings {
+                event_start: d.event_start,
+                event_polish: d.event_polish,
+                event_budget: d.event_budget,
+                event_refine_iterations: d.event_refine_iterations,
+                event_restart: d.event_restart,
+                ..s
+            }
         },
     },
     Strategy {
         label: "warm-fallback1",
-        what: "as warm-fallback with the threshold 1",
+        what: "as default with the threshold 1",
         apply: |s| Settings {
             event_start: EventStart::HORIZON,
             event_polish: EventPolish::ONE,
@@ -211,9 +212,6 @@ pub const STRATEGIES: [Strategy; 9] = [
         },
     },
 ];
-
-/// The threshold of the `warm-fallback` strategy.
-pub const FALLBACK_RESIDUAL: f64 = 10.0;
 
 const NO_POLISH: EventPolish = EventPolish {
     iterations: 0,
@@ -389,7 +387,7 @@ pub struct Outcome {
     pub f_event: f64,
     /// `||G||` there (a parameter event shows in the costates' continuity, not in `F`).
     pub g_event: f64,
-    /// Largest `||F||` over [`F_WINDOW`] from the event on.
+    /// Largest `||F||` over `F_WINDOW` from the event on.
     pub f_max_1s: f64,
     /// Time from the event until `||F||` is back at or below `f_before` (NaN: not within the
     /// window).

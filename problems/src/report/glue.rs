@@ -8,7 +8,7 @@
 //!    with its inputs, which gives the calls per update by kind;
 //! 2. then, interleaved `reps` times: the whole update on the bare composition
 //!    ([`timed_update`]), the logged calls replayed through the composed [`Ocp`] functions
-//!    ([`ocp_pass`]), and through the components' kernels alone ([`kernel_pass`],
+//!    (`ocp_pass`), and through the components' kernels alone (`kernel_pass`,
 //!    [`denmpc::compose::Kernels`]: no length checks, zero fills or NaN handling).
 //!
 //! The glue share is update time / kernel time of the same calls (medians over the

@@ -15,7 +15,7 @@ use super::{Check, Plot, ScenarioError, SeriesRef};
 /// What the user chose on the command line.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Options {
-    /// Simulated duration [s]; `None`: the scenario's default.
+    /// Simulated duration \[s\]; `None`: the scenario's default.
     pub duration: Option<f64>,
     /// CMSC/GMRES (default) or C/GMRES.
     pub shooting: Shooting,
@@ -54,9 +54,9 @@ pub struct Tuning {
     pub zeta: f64,
     /// alpha (upsilon).
     pub alpha: f64,
-    /// Control update interval [s].
+    /// Control update interval \[s\].
     pub dt: f64,
-    /// Final horizon length T_f [s].
+    /// Final horizon length T_f \[s\].
     pub horizon: f64,
     /// Stages N.
     pub stages: usize,

@@ -31,7 +31,7 @@ pub struct Scenario {
     pub title: &'static str,
     /// The thesis's computation time for it (`-` if none is given), for reports.
     pub thesis_time: &'static str,
-    /// Simulated duration when the user gives none [s].
+    /// Simulated duration when the user gives none \[s\].
     pub duration: f64,
     /// Builds the closed loops.
     pub build: fn(&Options) -> Result<Prepared, ScenarioError>,
@@ -63,7 +63,7 @@ pub type DerivedFn = Box<dyn Fn(&[&Record]) -> Vec<Series>>;
 pub struct Prepared {
     /// The closed loops.
     pub runs: Vec<Run>,
-    /// Simulated duration [s].
+    /// Simulated duration \[s\].
     pub duration: f64,
     /// The scenario's check.
     pub check: CheckFn,
@@ -141,9 +141,9 @@ pub enum Plot {
 /// An obstacle on the x-y path plots: a keep-out circle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Obstacle {
-    /// Centre (x, y) [m].
+    /// Centre (x, y) \[m\].
     pub center: [f64; 2],
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
     /// Legend entry.
     pub name: String,
@@ -174,7 +174,7 @@ pub enum SeriesRef {
     Derived(String),
     /// `||F||` of run `run`.
     FNorm(usize),
-    /// Update wall time of run `run` [ms].
+    /// Update wall time of run `run` \[ms\].
     UpdateTime(usize),
 }
 

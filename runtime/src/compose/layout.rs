@@ -3,8 +3,6 @@
 //! parts of `U`, `Udot` and `X` (states and costates share the `x` layout) over to the new
 //! layout and initialise only the new entries.
 
-use std::collections::HashMap;
-
 use super::{ComponentLayout, Composition, Handle};
 use crate::ocp::OcpDims;
 
@@ -39,6 +37,29 @@ impl Composition {
                 .collect(),
         }
     }
+
+    /// The current layout and its relayout count, from the last event's snapshot after if
+    /// nothing relaid out since.
+    pub(crate) fn take_layout_after_event(&mut self) -> (u64, LayoutSnapshot) {
+        let snapshot = match self.layout_after_event.take() {
+            Some((n, s)) if n == self.relayouts => s,
+            _ => self.snapshot(),
+        };
+        (self.relayouts, snapshot)
+    }
+
+    /// Keeps `snapshot`, taken after `relayouts` relayouts, for the next event.
+    pub(crate) fn keep_layout_after_event(&mut self, relayouts: u64, snapshot: LayoutSnapshot) {
+        self.layout_after_event = Some((relayouts, snapshot));
+    }
+
+    /// The map from `before` to the current layout, whose snapshot is kept for the next event.
+    pub(crate) fn map_from(&mut self, before: &LayoutSnapshot) -> LayoutMap {
+        let after = self.snapshot();
+        let map = LayoutMap::between(before, &after);
+        self.keep_layout_after_event(self.relayouts, after);
+        map
+    }
 }
 
 /// For every entry of the new global `x` and `w`, the index in the old layout it came from, or
@@ -60,12 +81,23 @@ pub struct LayoutMap {
 impl LayoutMap {
     /// The map from layout `old` to layout `new`, matching components by handle.
     pub fn between(old: &LayoutSnapshot, new: &LayoutSnapshot) -> Self {
-        let before: HashMap<Handle, &ComponentLayout> =
-            old.entries.iter().map(|(h, l)| (*h, l)).collect();
         let mut x = vec![None; new.dims.nx];
         let mut w = vec![None; new.dims.nw()];
+        // The staying components keep their relative order (a removal retains, an addition
+        // appends), so one pass over both lists in step matches them; a component not ahead in
+        // `old` is searched behind (an added one, or snapshots of another history).
+        let mut ahead = 0;
         for (h, l) in &new.entries {
-            let Some(o) = before.get(h) else { continue };
+            let o = match old.entries[ahead..].iter().position(|(k, _)| k == h) {
+                Some(p) => {
+                    ahead += p + 1;
+                    &old.entries[ahead - 1].1
+                }
+                None => match old.entries[..ahead].iter().find(|(k, _)| k == h) {
+                    Some((_, o)) => o,
+                    None => continue,
+                },
+            };
             for (d, s) in l.x.clone().zip(o.x.clone()) {
                 x[d] = Some(s);
             }
@@ -139,5 +171,66 @@ fn carry(map: &[Option<usize>], n_old: usize, old: &[f64], new: &mut [f64], fill
         for (v, &k) in node.iter_mut().zip(map) {
             *v = k.and_then(|k| src.get(k).copied()).unwrap_or(fill);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn handle(index: u32) -> Handle {
+        Handle {
+            index,
+            generation: 0,
+        }
+    }
+
+    /// An agent with `nx` states and `nu` controls at the given offsets.
+    fn agent(x: usize, nx: usize, u: usize, nu: usize) -> ComponentLayout {
+        ComponentLayout {
+            x: x..x + nx,
+            u: u..u + nu,
+            ..ComponentLayout::default()
+        }
+    }
+
+    fn snapshot(nx: usize, nu: usize, entries: Vec<(Handle, ComponentLayout)>) -> LayoutSnapshot {
+        LayoutSnapshot {
+            dims: OcpDims {
+                nx,
+                nu,
+                neq: 0,
+                naux: 0,
+            },
+            entries,
+        }
+    }
+
+    #[test]
+    fn matches_by_handle_in_any_order() {
+        let (a, b, c, d) = (handle(0), handle(1), handle(2), handle(3));
+        let old = snapshot(
+            5,
+            3,
+            vec![
+                (a, agent(0, 2, 0, 1)),
+                (b, agent(2, 1, 1, 1)),
+                (c, agent(3, 2, 2, 1)),
+            ],
+        );
+        // `a` removed, `d` added in front, `c` before `b`: the pass in step misses `b`.
+        let new = snapshot(
+            5,
+            3,
+            vec![
+                (d, agent(0, 2, 0, 1)),
+                (c, agent(2, 2, 1, 1)),
+                (b, agent(4, 1, 2, 1)),
+            ],
+        );
+        let map = LayoutMap::between(&old, &new);
+        assert_eq!(map.x, [None, None, Some(3), Some(4), Some(2)]);
+        assert_eq!(map.w, [None, Some(2), Some(1)]);
+        assert!(LayoutMap::between(&new, &new).is_identity());
     }
 }

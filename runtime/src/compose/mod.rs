@@ -249,6 +249,90 @@ pub(crate) struct Direct {
     pub(crate) u: [Range<usize>; 2],
 }
 
+/// The binding of live component `i` from the layouts of its sides' agents (already laid
+/// out), and its sizes into `scratch_len` (largest side states (0, 1), side controls (2, 3),
+/// n_eq (4), n_in (5)).
+fn bind(slots: &mut [Slot], i: usize, scratch_len: &mut [usize; 6]) {
+    let mut side_x = [0; 2];
+    let mut side_u = [0; 2];
+    if let Some(e) = slots[i].entry.as_ref() {
+        for s in 0..e.n_sides() {
+            let agent = match e.agents[s] {
+                None => Some(e),
+                Some(a) => slots.get(a.index as usize).and_then(|s| s.entry.as_ref()),
+            };
+            if let Some(a) = agent {
+                side_x[s] = a.layout.x.start;
+                side_u[s] = a.layout.u.start;
+            }
+        }
+    }
+    let Some(e) = live(slots, i) else { return };
+    let b = &mut e.binding;
+    for s in 0..2 {
+        b.x[s].clear();
+        b.x[s].extend(e.x_local[s].iter().map(|&k| side_x[s] + k));
+        b.u[s].clear();
+        b.u[s].extend(e.u_local[s].iter().map(|&k| side_u[s] + k));
+    }
+    // Consecutive indices as ranges (an empty side gives an empty range).
+    let range = |idx: &[usize]| {
+        let start = idx.first().copied().unwrap_or(0);
+        start..start + idx.len()
+    };
+    e.direct = e.contiguous.then(|| Direct {
+        x: [0, 1].map(|s| range(&b.x[s])),
+        u: [0, 1].map(|s| range(&b.u[s])),
+    });
+    (b.own_x, b.own_u) = (e.layout.x.start, e.layout.u.start);
+    (b.params, b.eq, b.aux) = (e.layout.params.start, e.layout.eq.start, e.layout.aux.start);
+    for s in 0..e.n_sides() {
+        scratch_len[s] = scratch_len[s].max(e.info.sides[s].states.len());
+        scratch_len[2 + s] = scratch_len[2 + s].max(e.info.sides[s].controls.len());
+    }
+    scratch_len[4] = scratch_len[4].max(e.info.n_eq);
+    scratch_len[5] = scratch_len[5].max(e.info.n_in);
+}
+
+impl Scratch {
+    /// The sizes [`bind`] collects, as they are after [`Scratch::fit`].
+    fn lens(&self) -> [usize; 6] {
+        [
+            self.x[0].len(),
+            self.x[1].len(),
+            self.u[0].len(),
+            self.u[1].len(),
+            self.ceq.len(),
+            self.cin.len(),
+        ]
+    }
+
+    /// Every buffer zeroed at the length of [`bind`]'s sizes.
+    fn fit(&mut self, len: [usize; 6]) {
+        let sc = self;
+        for s in 0..2 {
+            for (buf, n) in [
+                (&mut sc.x[s], len[s]),
+                (&mut sc.gx[s], len[s]),
+                (&mut sc.u[s], len[2 + s]),
+                (&mut sc.gu[s], len[2 + s]),
+            ] {
+                buf.clear();
+                buf.resize(n, 0.0);
+            }
+        }
+        for (buf, n) in [
+            (&mut sc.ceq, len[4]),
+            (&mut sc.cin, len[5]),
+            (&mut sc.weight, len[5]),
+            (&mut sc.f, len[0]),
+        ] {
+            buf.clear();
+            buf.resize(n, 0.0);
+        }
+    }
+}
+
 /// True if `local` is `k, k + 1, k + 2, ...`.
 fn consecutive(local: &[usize]) -> bool {
     local.windows(2).all(|w| w[1] == w[0] + 1)
@@ -313,6 +397,11 @@ pub struct Composition {
     /// Length of one stage's cache ([`crate::Ocp::stage_cache_len`]): the agents' ranges tile it.
     stage_cache_len: usize,
     scratch: Scratch,
+    /// Relayouts so far: a snapshot taken after `n` of them is current while this is `n`.
+    relayouts: u64,
+    /// The layout as an event left it ([`Composition::apply_retiring`]'s snapshot after) with
+    /// its relayout count: the next event's snapshot before, if still current.
+    layout_after_event: Option<(u64, LayoutSnapshot)>,
 }
 
 impl fmt::Debug for Composition {
@@ -955,7 +1044,7 @@ impl Composition {
         };
         let h = self.insert(entry);
         self.order.push(h);
-        self.relayout();
+        self.relayout_appended();
         Ok(h)
     }
 
@@ -1068,10 +1157,66 @@ impl Composition {
         }
     }
 
+    /// [`Composition::relayout`] after `order`'s last component was appended, in constant time
+    /// where the addition moves no other entry: a constraint or coupling without equality
+    /// rows only appends its aux variables to `w` (behind every other) and its parameters to
+    /// the block (compact since the last relayout). Agents (their controls move every
+    /// multiplier and aux variable) and equality rows (they move every aux variable) relay
+    /// out all.
+    fn relayout_appended(&mut self) {
+        let Some(&h) = self.order.last() else {
+            return self.relayout();
+        };
+        let i = h.index as usize;
+        let appendable = self.relayouts > 0
+            && self.active.len() + 1 == self.order.len()
+            && self
+                .slots
+                .get(i)
+                .and_then(|s| s.entry.as_ref())
+                .is_some_and(|e| {
+                    e.kind() != Kind::Agent
+                        && e.info.n_eq == 0
+                        && e.stage_cache_len == 0
+                        && e.layout.params.end == self.params.len()
+                });
+        if !appendable {
+            return self.relayout();
+        }
+        self.focus = None;
+        self.relayouts += 1;
+        self.active.push(i);
+        let d = self.dims;
+        let nc = self.stage_cache_len;
+        let mut scratch_len = self.scratch.lens();
+        let slots = &mut self.slots;
+        let Some(e) = live(slots, i) else {
+            return self.relayout();
+        };
+        let n = n_aux(e.info);
+        e.stage_cache = nc..nc;
+        e.layout.x = 0..0;
+        e.layout.u = 0..0;
+        let aux = d.nu + d.neq + d.naux;
+        e.layout.eq = d.nu + d.neq..d.nu + d.neq;
+        e.layout.aux = aux..aux + n;
+        let has_final_gradient = e.has_final_gradient;
+        bind(slots, i, &mut scratch_len);
+        self.dims.naux += n;
+        if has_final_gradient {
+            self.active_final.push(i);
+        }
+        if let Some(e) = live(&mut self.slots, i) {
+            e.refresh_blocks(&self.params);
+        }
+        self.scratch.fit(scratch_len);
+    }
+
     /// Recomputes every offset, compacts the parameter block and resizes the scratch.
     fn relayout(&mut self) {
         // A focus names entries of the old layout.
         self.focus = None;
+        self.relayouts += 1;
         self.active.clear();
         self.active
             .extend(self.order.iter().map(|h| h.index as usize));
@@ -1108,56 +1253,31 @@ impl Composition {
         }
         let naux = next - nu - neq;
 
-        let mut params = Vec::with_capacity(self.params.len());
+        // Additions append their parameters in the order's order: the block is compact unless
+        // something was removed, and then needs no copy.
+        let mut end = 0;
+        let compact = self.active.iter().all(|&i| {
+            slots[i].entry.as_ref().is_none_or(|e| {
+                let at_end = e.layout.params.start == end;
+                end = e.layout.params.end;
+                at_end
+            })
+        }) && end == self.params.len();
+        let mut params = Vec::with_capacity(if compact { 0 } else { self.params.len() });
         // Largest side states (0, 1), side controls (2, 3), n_eq (4), n_in (5).
         let mut scratch_len = [0usize; 6];
         for &i in &self.active {
-            let mut side_x = [0; 2];
-            let mut side_u = [0; 2];
-            if let Some(e) = slots[i].entry.as_ref() {
-                for s in 0..e.n_sides() {
-                    let agent = match e.agents[s] {
-                        None => Some(e),
-                        Some(a) => slots.get(a.index as usize).and_then(|s| s.entry.as_ref()),
-                    };
-                    if let Some(a) = agent {
-                        side_x[s] = a.layout.x.start;
-                        side_u[s] = a.layout.u.start;
-                    }
-                }
+            if !compact && let Some(e) = live(slots, i) {
+                let r = e.layout.params.clone();
+                let start = params.len();
+                params.extend_from_slice(&self.params[r.clone()]);
+                e.layout.params = start..start + r.len();
             }
-            let Some(e) = live(slots, i) else { continue };
-            let r = e.layout.params.clone();
-            let start = params.len();
-            params.extend_from_slice(&self.params[r.clone()]);
-            e.layout.params = start..start + r.len();
-            let b = &mut e.binding;
-            for s in 0..2 {
-                b.x[s].clear();
-                b.x[s].extend(e.x_local[s].iter().map(|&k| side_x[s] + k));
-                b.u[s].clear();
-                b.u[s].extend(e.u_local[s].iter().map(|&k| side_u[s] + k));
-            }
-            // Consecutive indices as ranges (an empty side gives an empty range).
-            let range = |idx: &[usize]| {
-                let start = idx.first().copied().unwrap_or(0);
-                start..start + idx.len()
-            };
-            e.direct = e.contiguous.then(|| Direct {
-                x: [0, 1].map(|s| range(&b.x[s])),
-                u: [0, 1].map(|s| range(&b.u[s])),
-            });
-            (b.own_x, b.own_u) = (e.layout.x.start, e.layout.u.start);
-            (b.params, b.eq, b.aux) =
-                (e.layout.params.start, e.layout.eq.start, e.layout.aux.start);
-            for s in 0..e.n_sides() {
-                scratch_len[s] = scratch_len[s].max(e.info.sides[s].states.len());
-                scratch_len[2 + s] = scratch_len[2 + s].max(e.info.sides[s].controls.len());
-            }
-            scratch_len[4] = scratch_len[4].max(e.info.n_eq);
-            scratch_len[5] = scratch_len[5].max(e.info.n_in);
+            bind(slots, i, &mut scratch_len);
         }
-        self.params = params;
+        if !compact {
+            self.params = params;
+        }
         self.dims = OcpDims { nx, nu, neq, naux };
         self.stage_cache_len = nc;
         let entry = |i: &usize| slots[*i].entry.as_ref();
@@ -1176,26 +1296,6 @@ impl Composition {
             }
         }
 
-        let sc = &mut self.scratch;
-        for s in 0..2 {
-            for (buf, n) in [
-                (&mut sc.x[s], scratch_len[s]),
-                (&mut sc.gx[s], scratch_len[s]),
-                (&mut sc.u[s], scratch_len[2 + s]),
-                (&mut sc.gu[s], scratch_len[2 + s]),
-            ] {
-                buf.clear();
-                buf.resize(n, 0.0);
-            }
-        }
-        for (buf, n) in [
-            (&mut sc.ceq, scratch_len[4]),
-            (&mut sc.cin, scratch_len[5]),
-            (&mut sc.weight, scratch_len[5]),
-            (&mut sc.f, scratch_len[0]),
-        ] {
-            buf.clear();
-            buf.resize(n, 0.0);
-        }
+        self.scratch.fit(scratch_len);
     }
 }

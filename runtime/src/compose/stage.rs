@@ -6,10 +6,11 @@
 
 use std::ops::Range;
 
-use super::{Composition, Entry, Handle, Scratch};
+use super::{Composition, Entry, Handle, Scratch, Slot};
 use crate::component::{Binding, Gradient, Kind, Multipliers, Point, StageArgs, scatter_add};
 use crate::inequality::{self, Handler};
-use crate::ocp::{Focus, Ocp, OcpDims};
+use crate::ocp::{Focus, Ocp, OcpDims, Sweep};
+use crate::solver::{StageFns, stage_cache, stage_cache_mut};
 
 /// The most violated inequality row, for reports ([`Composition::max_violation`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -124,6 +125,7 @@ impl Entry {
     /// The agent's dynamics into its slice of `dx`: the bound kernel (with `cache`, the
     /// caching one into the agent's range of it) or the slice interface. False if a buffer
     /// did not fit.
+    #[inline]
     pub(super) fn dynamics_kernel(
         &self,
         t: f64,
@@ -151,6 +153,7 @@ impl Entry {
 
     /// The component's part of a stage: the bound kernel (with `cache`, the cached one
     /// reading the agent's range of it) or the slice interface. False if a buffer did not fit.
+    #[inline]
     pub(super) fn stage_kernel(
         &self,
         a: &mut StageArgs<'_>,
@@ -324,6 +327,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 impl Composition {
     /// Lengths as the dims announce; on a mismatch the Ocp methods write NaN (a solver bug must
     /// surface as a NaN the solver detects, not as a panic in the control loop).
+    #[inline]
     fn fits(&self, x: &[f64], w: Option<&[f64]>) -> bool {
         let d = self.dims;
         x.len() == d.nx && w.is_none_or(|w| w.len() == d.nw())
@@ -455,10 +459,36 @@ impl Composition {
     }
 }
 
+/// `f` on the live entries `list` of `slots`, in order; false if one returned false. The
+/// composed dynamics and stage are inlined into the solver's sweeps: one entry (a single
+/// agent) runs there, more in a loop kept out of line, where the sweep's live values do not
+/// crowd the registers around every entry's virtual call (inlined, that loop cost the
+/// 32-agent swarm +3.6 % instructions per update).
+#[inline(always)]
+fn each_entry(slots: &[Slot], list: &[usize], mut f: impl FnMut(&Entry) -> bool) -> bool {
+    match list {
+        [i] => slots[*i].entry.as_ref().is_none_or(f),
+        _ => each_entry_loop(slots, list, &mut f),
+    }
+}
+
+#[inline(never)]
+fn each_entry_loop(slots: &[Slot], list: &[usize], f: &mut impl FnMut(&Entry) -> bool) -> bool {
+    let mut fitted = true;
+    for &i in list {
+        let Some(e) = slots[i].entry.as_ref() else {
+            continue;
+        };
+        fitted &= f(e);
+    }
+    fitted
+}
+
 impl Composition {
     /// Whether a cache of `len` values per stage can be filled and read: it has the
     /// composition's length, and no focus is set (a focus evaluates only some agents'
     /// dynamics, which would leave the others' ranges stale).
+    #[inline]
     fn cache_usable(&self, len: usize) -> bool {
         self.stage_cache_len > 0 && len == self.stage_cache_len && self.focus.is_none()
     }
@@ -472,24 +502,40 @@ impl Composition {
         x: &[f64],
         w: &[f64],
         dx: &mut [f64],
-        mut cache: Option<&mut [f64]>,
+        cache: Option<&mut [f64]>,
     ) {
         if !self.fits(x, Some(w)) || dx.len() != self.dims.nx {
             dx.fill(f64::NAN);
             return;
         }
+        self.dynamics_fitted(t, x, w, dx, cache);
+    }
+
+    /// [`Composition::dynamics_into`] on buffers of the composition's lengths.
+    #[inline(always)]
+    fn dynamics_fitted(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dx: &mut [f64],
+        mut cache: Option<&mut [f64]>,
+    ) {
         // No zero fill: the agents' state ranges tile `dx` and each kernel assigns its range.
-        let mut fitted = true;
-        let agents = match &self.focus {
+        let Self {
+            slots,
+            focus,
+            active_agents,
+            params,
+            ..
+        } = self;
+        let agents = match focus {
             Some(f) => &f.agents,
-            None => &self.active_agents,
+            None => active_agents,
         };
-        for &i in agents {
-            let Some(e) = self.slots[i].entry.as_ref() else {
-                continue;
-            };
-            fitted &= e.dynamics_kernel(t, x, w, &self.params, dx, cache.as_deref_mut());
-        }
+        let fitted = each_entry(slots, agents, |e| {
+            e.dynamics_kernel(t, x, w, params, dx, cache.as_deref_mut())
+        });
         if !fitted {
             dx.fill(f64::NAN);
             if let Some(c) = cache {
@@ -524,6 +570,23 @@ impl Composition {
             residual.fill(f64::NAN);
             return;
         }
+        self.stage_fitted(t, x, w, aux_target, lambda_next, dhdx, residual, cache);
+    }
+
+    /// [`Composition::stage_into`] on buffers of the composition's lengths.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn stage_fitted(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+        cache: Option<&[f64]>,
+    ) {
         dhdx.fill(0.0);
         residual.fill(0.0);
         let Self {
@@ -548,17 +611,197 @@ impl Composition {
             dhdx,
             residual,
         };
-        let mut fitted = true;
-        for &i in list.iter() {
-            let Some(e) = slots[i].entry.as_ref() else {
-                continue;
+        let fitted = each_entry(slots, list, |e| e.stage_kernel(&mut a, scratch, cache));
+        if !fitted {
+            a.dhdx.fill(f64::NAN);
+            a.residual.fill(f64::NAN);
+        }
+    }
+}
+
+/// [`Ocp::final_costate`] of the components `finals` on buffers of the composition's lengths.
+fn final_costate_fitted(
+    slots: &[Slot],
+    finals: &[usize],
+    params: &[f64],
+    scratch: &mut Scratch,
+    t: f64,
+    x: &[f64],
+    lambda: &mut [f64],
+) {
+    lambda.fill(0.0);
+    let mut fitted = true;
+    for &i in finals {
+        let Some(e) = slots[i].entry.as_ref() else {
+            continue;
+        };
+        if e.bound {
+            fitted &= e
+                .component
+                .final_gradient_bound(&e.binding, t, x, params, lambda);
+        } else {
+            generic_final_gradient(e, t, x, params, scratch, lambda);
+        }
+    }
+    if !fitted {
+        lambda.fill(f64::NAN);
+    }
+}
+
+/// Most stage entries a [`SingleAgentSweep`] calls in line (an agent and a few constraints);
+/// larger compositions keep the out-of-line entry loop (in line, the swarm's sweeps slowed).
+const INLINE_ENTRIES: usize = 4;
+
+/// A checked sweep ([`Ocp::sweep`]) of a composition of one bound agent and up to
+/// [`INLINE_ENTRIES`] bound components in all: their kernels called directly, the entries,
+/// their kinds and the agent's cache range resolved once per sweep (the same calls in the
+/// same order as through [`CheckedSweep`]). Not through [`Entry::dynamics_kernel`] and
+/// [`Entry::stage_kernel`]: their per-call bound check and cache-range look-up cost 1.6-3.0 %
+/// more instructions per update on the scenarios that take this path (measured).
+///
+/// `ALONE`: the agent is the only entry; its stage kernel is called without the entry loop
+/// (a separate instantiation of the sweeps: with the loop, benchmark-physical took 2 % more
+/// instructions per update).
+struct SingleAgentSweep<'a, const ALONE: bool> {
+    agent: &'a Entry,
+    /// The active entries in their order (the first `n_stage`; the agent among them).
+    stage: [&'a Entry; INLINE_ENTRIES],
+    n_stage: usize,
+    slots: &'a [Slot],
+    finals: &'a [usize],
+    params: &'a [f64],
+    scratch: &'a mut Scratch,
+    cache: &'a mut [f64],
+    /// Cache values per stage (the agent's, starting at 0); 0: the plain kernels.
+    per_stage: usize,
+}
+
+impl<const ALONE: bool> StageFns for SingleAgentSweep<'_, ALONE> {
+    #[inline(always)]
+    fn dynamics(&mut self, l: usize, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        let e = self.agent;
+        let fitted = match stage_cache_mut(self.cache, self.per_stage, l) {
+            Some(c) => {
+                let fitted =
+                    e.component
+                        .dynamics_bound_caching(&e.binding, t, x, w, self.params, dx, c);
+                if !fitted {
+                    c.fill(f64::NAN);
+                }
+                fitted
+            }
+            None => e
+                .component
+                .dynamics_bound(&e.binding, t, x, w, self.params, dx),
+        };
+        if !fitted {
+            dx.fill(f64::NAN);
+        }
+    }
+
+    #[inline(always)]
+    fn stage(
+        &mut self,
+        l: usize,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        dhdx.fill(0.0);
+        residual.fill(0.0);
+        let mut a = StageArgs {
+            t,
+            x,
+            w,
+            aux_target,
+            lambda_next,
+            params: self.params,
+            dhdx,
+            residual,
+        };
+        let cache = stage_cache(self.cache, self.per_stage, l);
+        if ALONE {
+            let e = self.agent;
+            let fitted = match cache {
+                Some(c) => e.component.stage_bound_cached(&e.binding, &mut a, c),
+                None => e.component.stage_bound(&e.binding, &mut a),
             };
-            fitted &= e.stage_kernel(&mut a, scratch, cache);
+            if !fitted {
+                a.dhdx.fill(f64::NAN);
+                a.residual.fill(f64::NAN);
+            }
+            return;
+        }
+        let mut fitted = true;
+        for e in &self.stage[..self.n_stage.min(INLINE_ENTRIES)] {
+            fitted &= match cache {
+                Some(c) if e.stage_cache_len > 0 => {
+                    e.component.stage_bound_cached(&e.binding, &mut a, c)
+                }
+                _ => e.component.stage_bound(&e.binding, &mut a),
+            };
         }
         if !fitted {
             a.dhdx.fill(f64::NAN);
             a.residual.fill(f64::NAN);
         }
+    }
+
+    #[inline(always)]
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
+        final_costate_fitted(
+            self.slots,
+            self.finals,
+            self.params,
+            self.scratch,
+            t,
+            x,
+            lambda,
+        );
+    }
+}
+
+/// The composition's stage functions for one sweep whose lengths, focus and cache were
+/// checked once ([`Ocp::sweep`]): the same calls as [`Ocp::dynamics_caching`] and
+/// [`Ocp::stage_cached`] without their per-call checks.
+struct CheckedSweep<'a> {
+    composition: &'a mut Composition,
+    cache: &'a mut [f64],
+    /// Cache values per stage; 0: the plain kernels.
+    per_stage: usize,
+}
+
+impl StageFns for CheckedSweep<'_> {
+    #[inline(always)]
+    fn dynamics(&mut self, l: usize, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        let cache = stage_cache_mut(self.cache, self.per_stage, l);
+        self.composition.dynamics_fitted(t, x, w, dx, cache);
+    }
+
+    #[inline(always)]
+    fn stage(
+        &mut self,
+        l: usize,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        let cache = stage_cache(self.cache, self.per_stage, l);
+        self.composition
+            .stage_fitted(t, x, w, aux_target, lambda_next, dhdx, residual, cache);
+    }
+
+    #[inline(always)]
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
+        self.composition.final_costate(t, x, lambda);
     }
 }
 
@@ -567,12 +810,94 @@ impl Ocp for Composition {
         self.dims
     }
 
+    /// Without a focus and with the sweep's buffers of the composition's lengths, the length
+    /// checks and the cache choice of the per-stage methods once per sweep instead of per
+    /// call (same calls in the same order, so the same results); else per stage.
+    #[inline(always)]
+    fn sweep(&mut self, sweep: Sweep<'_>) {
+        let d = self.dims;
+        if self.focus.is_some() || !sweep.fits(d.nx, d.nw()) {
+            sweep.run_per_stage(self);
+            return;
+        }
+        let k = self.stage_cache_len;
+        let per_stage = if sweep.cache_len() >= sweep.layout().n * k {
+            k
+        } else {
+            0
+        };
+        let single = match self.active_agents[..] {
+            [i] => self.slots[i].entry.as_ref().and_then(|e| {
+                let cache_fits = per_stage == 0 || e.stage_cache == (0..per_stage);
+                let inline = self.active.len() <= INLINE_ENTRIES
+                    && self.active.iter().all(|&j| {
+                        self.slots[j]
+                            .entry
+                            .as_ref()
+                            .is_some_and(|o| o.bound && (j == i || o.stage_cache_len == 0))
+                    });
+                (e.bound && e.kind() == Kind::Agent && cache_fits && inline).then_some(i)
+            }),
+            _ => None,
+        };
+        if let Some(i) = single {
+            let Self {
+                slots,
+                active,
+                active_final,
+                params,
+                scratch,
+                ..
+            } = self;
+            if let Some(agent) = slots[i].entry.as_ref() {
+                let mut stage = [agent; INLINE_ENTRIES];
+                let mut n_stage = 0;
+                for (s, e) in stage
+                    .iter_mut()
+                    .zip(active.iter().filter_map(|&j| slots[j].entry.as_ref()))
+                {
+                    *s = e;
+                    n_stage += 1;
+                }
+                macro_rules! run {
+                    ($alone:literal) => {
+                        sweep.run(|cache| SingleAgentSweep::<$alone> {
+                            agent,
+                            stage,
+                            n_stage,
+                            slots,
+                            finals: active_final,
+                            params,
+                            scratch,
+                            cache,
+                            per_stage,
+                        })
+                    };
+                }
+                if n_stage == 1 {
+                    run!(true);
+                } else {
+                    run!(false);
+                }
+                return;
+            }
+        }
+        sweep.run(|cache| CheckedSweep {
+            composition: self,
+            cache,
+            per_stage,
+        });
+    }
+
     /// `dx = f(x, u)`: each agent's dynamics into its slice of `dx`.
+    // Inlined into the solver's sweeps as the cached pair below (problems without shared
+    // calls sweep through these).
+    #[inline(always)]
     fn dynamics(&mut self, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
         self.dynamics_into(t, x, w, dx, None);
     }
 
-    /// The agents' ranges of `cache` tile it (lengths of [`Component::stage_cache_len`]).
+    /// The agents' ranges of `cache` tile it (lengths of [`crate::component::Component::stage_cache_len`]).
     fn stage_cache_len(&self) -> usize {
         self.stage_cache_len
     }
@@ -580,6 +905,10 @@ impl Ocp for Composition {
     /// [`Ocp::dynamics`] with each agent's cached values into its range of `cache`; as
     /// [`Ocp::dynamics`] (nothing stored) under a focus or with a cache of another length, and
     /// [`Ocp::stage_cached`] then falls back alike.
+    // Inlined into the solver's sweeps (instantiated in the caller's crate, where a plain
+    // `#[inline]` was not taken): the call and its register saves alone were ~19 of the
+    // 120-160 instructions the composition spent per call (BENCHMARKS.md, issue 12).
+    #[inline(always)]
     fn dynamics_caching(
         &mut self,
         t: f64,
@@ -592,6 +921,7 @@ impl Ocp for Composition {
         self.dynamics_into(t, x, w, dx, usable.then_some(cache));
     }
 
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn stage_cached(
         &mut self,
@@ -615,7 +945,6 @@ impl Ocp for Composition {
             lambda.fill(f64::NAN);
             return;
         }
-        lambda.fill(0.0);
         let Self {
             slots,
             active_final,
@@ -628,28 +957,14 @@ impl Ocp for Composition {
             Some(f) => &f.finals,
             None => active_final,
         };
-        let mut fitted = true;
-        for &i in finals.iter() {
-            let Some(e) = slots[i].entry.as_ref() else {
-                continue;
-            };
-            if e.bound {
-                fitted &= e
-                    .component
-                    .final_gradient_bound(&e.binding, t, x, params, lambda);
-            } else {
-                generic_final_gradient(e, t, x, params, scratch, lambda);
-            }
-        }
-        if !fitted {
-            lambda.fill(f64::NAN);
-        }
+        final_costate_fitted(slots, finals, params, scratch, t, x, lambda);
     }
 
     /// Per component: residuals, inequality weights and aux rows (or condensed aux values),
     /// then the fused gradient kernel with `lambda_next` (agents), `mu` and the weights; `ceq`
     /// goes to the component's `mu` rows of `F_l`, `dH/du` to the `u` rows of the bound
     /// agents, `dH/dx` to `dhdx`.
+    #[inline(always)]
     fn stage(
         &mut self,
         t: f64,
@@ -717,7 +1032,7 @@ impl Ocp for Composition {
     }
 
     /// Evaluates only the components that write a focus entry
-    /// ([`Composition::focus_lists`]); allocates the lists when a focus is set.
+    /// (`Composition::focus_lists`); allocates the lists when a focus is set.
     fn set_focus(&mut self, focus: Option<Focus<'_>>) {
         self.focus = focus.map(|f| self.focus_lists(f.w, f.x));
     }

@@ -109,6 +109,9 @@ impl Method for Auxiliary {
         // safeguards act in the projection after the update instead. The projection keeps the
         // reference at or above its floor (> 0); `max` also maps a NaN slack there.
         let nu_ref = nu.max(self.slack_floor(lambda.max(0.0)));
+        if z_lambda > VIOLATED_ROW_FACTOR * nu_ref * nu_ref {
+            return self.violated_condense(c, nu_ref, lambda, z_lambda, aux_out);
+        }
         let d_nu = saturate(z_lambda - (c + nu_ref * nu_ref)) / (2.0 * nu_ref);
         let d_lambda = saturate(z_nu - (2.0 * nu_ref * lambda - self.r) - 2.0 * lambda * d_nu)
             / (2.0 * nu_ref);
@@ -149,7 +152,50 @@ impl Method for Auxiliary {
     }
 }
 
+/// A row is condensed as violated ([`Auxiliary::violated_condense`]) once its target exceeds
+/// this many times the slack's square: a violation of less than about `99 nu^2` (`1e-4` at
+/// the floor slack `1e-3`) keeps the plain Newton step, at most this many times stiffer in
+/// the multiplier than the violated rule. Measured (problems/tests/violated_start.rs,
+/// reward_schedule.rs): at 1 the continuation's small overshoots of a pressed bound were
+/// pulled back too softly (the adaptive reward's mass-spring passed `|v| <= 2` by 0.0066); at
+/// 10 and 100 it holds as before (peak 1.9896), and the violated starts are restored without
+/// rollback at 1, 2, 10 and 100 alike.
+const VIOLATED_ROW_FACTOR: f64 = 100.0;
+
 impl Auxiliary {
+    /// [`Method::row_condense`] for a row whose reference violates the bound: the target of
+    /// the row `c + nu^2` exceeds [`VIOLATED_ROW_FACTOR`] `nu^2`, so `c > 0`. No
+    /// real slack meets that row; the plain Newton step asks the slack for the whole residual
+    /// (`d_nu = (z - c - nu^2) / (2 nu)`, far below zero) and the multiplier for
+    /// `lambda / (2 nu^2)` per unit of `c`, which at a floor slack made the multiplier grow
+    /// without bound and the GMRES operator useless. Here the slack's square in that
+    /// stiffness is taken at the row's target `z`, the residual the row still has: the
+    /// multiplier moves by `lambda / (2 z)` per unit of `c`, so while the violation does not
+    /// decay at the rate `zeta` it grows at about `zeta / 2` (from at least `r / (2 nu)`, the
+    /// multiplier that meets the slack row); at `z = nu^2` the map would be the Newton step's.
+    /// The slack is only allowed to shrink (by the Newton step, the projection floors it);
+    /// its own row is not asked for while the bound is violated. Affine in `c`, like the
+    /// Newton step, so the solver's forward differences of the weight stay exact.
+    fn violated_condense(
+        &self,
+        c: f64,
+        nu_ref: f64,
+        lambda: f64,
+        z_lambda: f64,
+        aux_out: &mut [f64],
+    ) -> f64 {
+        let square = nu_ref * nu_ref;
+        let force = lambda.max(self.r / (2.0 * nu_ref));
+        let stiffness = force / (2.0 * z_lambda);
+        let lambda_out = saturate(lambda + saturate(stiffness * saturate(c + square - z_lambda)));
+        let newton = nu_ref + saturate(z_lambda - (c + square)) / (2.0 * nu_ref);
+        if let [n, l] = aux_out {
+            *n = newton.min(nu_ref);
+            *l = lambda_out;
+        }
+        lambda_out
+    }
+
     /// The fraction of the slack row's solution `r / (2 lambda_in)` below which the projection
     /// does not let the slack fall. 0.5 let the slack shrink fast enough, on a start outside
     /// the bound, to need a second rollback (problems/tests/infeasible_start.rs); 0.9 does not.
@@ -241,6 +287,86 @@ impl RewardSchedule {
     ) -> Result<(), crate::compose::ComposeError> {
         let r = self.at(ctx.t);
         ctx.set_param(reward, &[r])
+    }
+}
+
+/// A reward adapted along the closed loop from the continuation's own residual, like an
+/// interior point method's barrier parameter update (the closed loop runs it,
+/// [`crate::closed_loop::ClosedLoop::adapt_rewards`]): it starts at `start` and, after each
+/// update, falls by the factor `decrease` while `||F|| <= tracking * r` (the continuation
+/// follows the conditions to a small fraction of the reward), and holds while it does not
+/// (also after a failed update: a NaN residual). It never falls below `floor`.
+///
+/// The residual is compared with the reward because the slack row `2 nu lambda_in - r` is in
+/// the reward's units, and because each change of the reward moves that row by the change: a
+/// fall faster than the continuation's rate `zeta` shows up in `||F||` and stops the fall. It
+/// never rises: a rise moves the row too, which the comparison reads as not tracking and
+/// answers with a further rise (measured on the double integrator of BENCHMARKS.md: the
+/// reward ran away to 1e6). Allocation-free.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdaptiveReward {
+    /// The reward at the first update.
+    pub start: f64,
+    /// The lowest reward.
+    pub floor: f64,
+    /// Factor per update while tracking, in `(0, 1]`.
+    pub decrease: f64,
+    /// `||F|| <= tracking * r` counts as tracking (`> 0`).
+    pub tracking: f64,
+}
+
+impl AdaptiveReward {
+    /// The documented start: this many times the floor (the reward the row ends at).
+    pub const START_RATIO: f64 = 1e4;
+    /// The documented tracking level: `||F||` at most this fraction of the reward.
+    pub const TRACKING: f64 = 1e-3;
+    /// The documented rate: while tracking, the reward falls with time constant
+    /// `TIME_CONSTANT_ZETA / zeta` (ten of the continuation's own time constants `1 / zeta`,
+    /// so the slack row lags the reward by about a tenth of its fall).
+    pub const TIME_CONSTANT_ZETA: f64 = 10.0;
+
+    /// The documented rule for a row whose reward (its end value) is `floor`, under a solver
+    /// with update interval `dt` and continuation rate `zeta`: start at
+    /// [`AdaptiveReward::START_RATIO`] times `floor`, fall with time constant
+    /// [`AdaptiveReward::TIME_CONSTANT_ZETA`]` / zeta` while `||F||` is at most
+    /// [`AdaptiveReward::TRACKING`] times the reward.
+    pub fn rule(floor: f64, dt: f64, zeta: f64) -> Self {
+        Self {
+            start: Self::START_RATIO * floor,
+            floor,
+            decrease: (-dt * zeta / Self::TIME_CONSTANT_ZETA).exp(),
+            tracking: Self::TRACKING,
+        }
+    }
+
+    /// Checks the values (rewards finite and `> 0`, `start >= floor`, `decrease` in
+    /// `(0, 1]`, tracking finite and `> 0`); the message names the offending value.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        for r in [self.start, self.floor] {
+            if !(r.is_finite() && r > 0.0) {
+                return Err("adaptive reward: start and floor must be finite and > 0");
+            }
+        }
+        if self.start < self.floor {
+            return Err("adaptive reward: start must be at least the floor");
+        }
+        if !(self.decrease > 0.0 && self.decrease <= 1.0) {
+            return Err("adaptive reward: decrease factor must be in (0, 1]");
+        }
+        if !(self.tracking.is_finite() && self.tracking > 0.0) {
+            return Err("adaptive reward: tracking level must be finite and > 0");
+        }
+        Ok(())
+    }
+
+    /// The reward after an update with residual `f_norm` at reward `r`.
+    pub fn next(&self, r: f64, f_norm: f64) -> f64 {
+        // A NaN residual compares false: the reward holds.
+        if f_norm <= self.tracking * r {
+            (r * self.decrease).max(self.floor)
+        } else {
+            r
+        }
     }
 }
 
@@ -431,6 +557,39 @@ mod tests {
                 t0: 0.0
             }
         );
+    }
+
+    #[test]
+    fn adaptive_reward_falls_while_tracking_and_holds_otherwise() {
+        let a = AdaptiveReward::rule(1e-3, 0.01, 100.0);
+        assert!(a.validate().is_ok());
+        assert_eq!(a.start, 10.0);
+        assert!((a.decrease - (-0.1f64).exp()).abs() < 1e-15);
+        // Tracking: ||F|| <= 1e-3 r.
+        assert!((a.next(10.0, 1e-2) - 10.0 * a.decrease).abs() < 1e-15);
+        assert_eq!(a.next(10.0, 1.1e-2), 10.0, "holds above the tracking level");
+        assert_eq!(a.next(10.0, f64::NAN), 10.0, "holds after a failed update");
+        assert_eq!(a.next(1.01e-3, 0.0), 1e-3, "never below the floor");
+        let mut r = a.start;
+        for _ in 0..1000 {
+            r = a.next(r, 0.0);
+        }
+        assert_eq!(r, a.floor);
+        let bad = [
+            (AdaptiveReward { floor: 0.0, ..a }, "floor"),
+            (AdaptiveReward { start: 1e-4, ..a }, "at least"),
+            (AdaptiveReward { decrease: 1.5, ..a }, "decrease"),
+            (
+                AdaptiveReward {
+                    tracking: f64::NAN,
+                    ..a
+                },
+                "tracking",
+            ),
+        ];
+        for (b, word) in bad {
+            assert!(b.validate().unwrap_err().contains(word), "{b:?}");
+        }
     }
 
     #[test]

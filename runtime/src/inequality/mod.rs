@@ -25,7 +25,7 @@ pub mod auxiliary;
 pub mod barrier;
 pub mod sigmoid;
 
-pub use auxiliary::{Auxiliary, RewardSchedule};
+pub use auxiliary::{AdaptiveReward, Auxiliary, RewardSchedule};
 pub use barrier::Barrier;
 pub use sigmoid::Sigmoid;
 

@@ -60,64 +60,99 @@ pub(crate) struct Grid {
 
 impl Grid {
     pub(crate) fn tau(&self, l: usize) -> f64 {
+        // A stage index fits an i64, and the signed conversion is one instruction where the
+        // unsigned one takes seven (x86-64 before AVX-512); both are exact, the same value.
+        #[allow(clippy::cast_possible_wrap)]
+        let l = l as i64;
         self.t + l as f64 * self.dtau
     }
 }
 
-/// The values the dynamics of one stage leave for its stage kernel ([`Ocp::dynamics_caching`],
-/// [`Ocp::stage_cached`]): `N` stages of [`Ocp::stage_cache_len`] each, filled and read within
-/// one sweep, so a stage kernel always reads what the dynamics at its own point stored.
-pub(crate) struct SweepCache<'a> {
+/// The per-stage evaluations of a sweep ([`condense`], [`residuals`]): stage `l`'s dynamics,
+/// its stage kernel (called after the dynamics of the same stage, at the same point) and the
+/// terminal costate. [`PerStage`] calls the [`Ocp`] methods; an implementation may check
+/// once per sweep what the [`Ocp`] methods check per call ([`Ocp::sweep`]).
+pub(crate) trait StageFns {
+    fn dynamics(&mut self, l: usize, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]);
+    #[allow(clippy::too_many_arguments)]
+    fn stage(
+        &mut self,
+        l: usize,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        aux_target: Option<&[f64]>,
+        lambda_next: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    );
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]);
+}
+
+/// Stage `l`'s part of a sweep cache of `per_stage` values per stage (`None`: no cache, or a
+/// buffer too short for stage `l`).
+#[inline(always)]
+pub(crate) fn stage_cache(buffer: &[f64], per_stage: usize, l: usize) -> Option<&[f64]> {
+    let k = per_stage;
+    (k > 0).then(|| buffer.get(l * k..(l + 1) * k)).flatten()
+}
+
+/// [`stage_cache`], to be filled.
+#[inline(always)]
+pub(crate) fn stage_cache_mut(
+    buffer: &mut [f64],
+    per_stage: usize,
+    l: usize,
+) -> Option<&mut [f64]> {
+    let k = per_stage;
+    (k > 0)
+        .then(|| buffer.get_mut(l * k..(l + 1) * k))
+        .flatten()
+}
+
+/// The sweeps through the per-stage [`Ocp`] methods, with the values the dynamics of one
+/// stage leave for its stage kernel ([`Ocp::dynamics_caching`], [`Ocp::stage_cached`]): `N`
+/// stages of [`Ocp::stage_cache_len`] each, filled and read within one sweep, so a stage
+/// kernel always reads what the dynamics at its own point stored.
+pub(crate) struct PerStage<'a, O: ?Sized> {
+    ocp: &'a mut O,
     buffer: &'a mut [f64],
     per_stage: usize,
 }
 
-impl<'a> SweepCache<'a> {
+impl<'a, O: Ocp + ?Sized> PerStage<'a, O> {
     /// `buffer` (the solver's, sized at layout time) for `n` stages of `ocp`; too short (a
     /// solver made for another problem, or none reserved) or empty, the sweeps call the
     /// uncached kernels.
-    pub(crate) fn new<O: Ocp + ?Sized>(ocp: &O, n: usize, buffer: &'a mut [f64]) -> Self {
+    pub(crate) fn new(ocp: &'a mut O, n: usize, buffer: &'a mut [f64]) -> Self {
         let per_stage = ocp.stage_cache_len();
         let per_stage = if buffer.len() >= n * per_stage {
             per_stage
         } else {
             0
         };
-        Self { buffer, per_stage }
+        Self {
+            ocp,
+            buffer,
+            per_stage,
+        }
     }
+}
 
-    /// Stage `l`'s values, `None` without a cache.
-    #[inline(always)]
-    fn stage(&mut self, l: usize) -> Option<&mut [f64]> {
-        let k = self.per_stage;
-        (k > 0)
-            .then(|| self.buffer.get_mut(l * k..(l + 1) * k))
-            .flatten()
-    }
-
+impl<O: Ocp + ?Sized> StageFns for PerStage<'_, O> {
     /// `dx = f` at stage `l`, storing its values (inlined, as the plain call it replaces).
     #[inline(always)]
-    fn dynamics<O: Ocp + ?Sized>(
-        &mut self,
-        ocp: &mut O,
-        l: usize,
-        t: f64,
-        x: &[f64],
-        w: &[f64],
-        dx: &mut [f64],
-    ) {
-        match self.stage(l) {
-            Some(c) => ocp.dynamics_caching(t, x, w, dx, c),
-            None => ocp.dynamics(t, x, w, dx),
+    fn dynamics(&mut self, l: usize, t: f64, x: &[f64], w: &[f64], dx: &mut [f64]) {
+        match stage_cache_mut(self.buffer, self.per_stage, l) {
+            Some(c) => self.ocp.dynamics_caching(t, x, w, dx, c),
+            None => self.ocp.dynamics(t, x, w, dx),
         }
     }
 
     /// The stage kernel at stage `l`, reading the values its dynamics stored.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn stage_kernel<O: Ocp + ?Sized>(
+    fn stage(
         &mut self,
-        ocp: &mut O,
         l: usize,
         t: f64,
         x: &[f64],
@@ -127,11 +162,211 @@ impl<'a> SweepCache<'a> {
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
-        match self.stage(l) {
-            Some(c) => ocp.stage_cached(t, x, w, aux_target, lambda_next, dhdx, residual, c),
-            None => ocp.stage(t, x, w, aux_target, lambda_next, dhdx, residual),
+        match stage_cache(self.buffer, self.per_stage, l) {
+            Some(c) => self
+                .ocp
+                .stage_cached(t, x, w, aux_target, lambda_next, dhdx, residual, c),
+            None => self
+                .ocp
+                .stage(t, x, w, aux_target, lambda_next, dhdx, residual),
         }
     }
+
+    #[inline(always)]
+    fn final_costate(&mut self, t: f64, x: &[f64], lambda: &mut [f64]) {
+        self.ocp.final_costate(t, x, lambda);
+    }
+}
+
+/// One of the solver's sweeps over the horizon (opaque outside the crate), handed to
+/// [`Ocp::sweep`]: [`Sweep::run_per_stage`] evaluates it through the per-stage [`Ocp`] methods.
+pub struct Sweep<'a> {
+    kind: SweepKind<'a>,
+    /// The per-stage cache buffer ([`Ocp::stage_cache_len`] values per stage).
+    cache: &'a mut [f64],
+}
+
+enum SweepKind<'a> {
+    Condense {
+        d: Layout,
+        grid: Grid,
+        u: &'a [f64],
+        z: Option<&'a [f64]>,
+        z_aux: Option<&'a [f64]>,
+        x0: &'a [f64],
+        x: &'a mut [f64],
+        f: &'a mut [f64],
+        scratch: &'a mut [f64],
+    },
+    Residuals {
+        d: Layout,
+        grid: Grid,
+        u: &'a [f64],
+        x: &'a [f64],
+        x0: &'a [f64],
+        f: &'a mut [f64],
+        g: &'a mut [f64],
+        scratch: &'a mut [f64],
+    },
+}
+
+impl<'a> Sweep<'a> {
+    /// Runs the sweep through `ocp`'s per-stage methods (the default of [`Ocp::sweep`]).
+    #[inline(always)]
+    pub fn run_per_stage<O: Ocp + ?Sized>(self, ocp: &mut O) {
+        let n = self.layout().n;
+        self.run(|cache| PerStage::new(ocp, n, cache));
+    }
+
+    /// Its discretisation.
+    pub(crate) fn layout(&self) -> Layout {
+        match self.kind {
+            SweepKind::Condense { d, .. } | SweepKind::Residuals { d, .. } => d,
+        }
+    }
+
+    /// Length of the cache buffer.
+    pub(crate) fn cache_len(&self) -> usize {
+        self.cache.len()
+    }
+
+    /// Whether the discretisation has `nx` states and stage vectors of `nw` and every buffer
+    /// has the length [`condense_with`] or [`residuals_with`] lists: each stage's slices then
+    /// have the lengths the [`Ocp`] methods check per call.
+    pub(crate) fn fits(&self, nx: usize, nw: usize) -> bool {
+        let d = self.layout();
+        let (nu, nxx) = (d.nu_total(), d.nx_total());
+        d.nx == nx
+            && d.nw == nw
+            && d.n >= 1
+            && match &self.kind {
+                SweepKind::Condense {
+                    u,
+                    z,
+                    z_aux,
+                    x0,
+                    x,
+                    f,
+                    scratch,
+                    ..
+                } => {
+                    u.len() == nu
+                        && f.len() == nu
+                        && z_aux.is_none_or(|z| z.len() == nu)
+                        && z.is_none_or(|z| z.len() == nxx)
+                        && x.len() == nxx
+                        && x0.len() == nx
+                        && scratch.len() == nx
+                }
+                SweepKind::Residuals {
+                    u,
+                    x,
+                    x0,
+                    f,
+                    g,
+                    scratch,
+                    ..
+                } => {
+                    u.len() == nu
+                        && f.len() == nu
+                        && x.len() == nxx
+                        && g.len() == nxx
+                        && x0.len() == nx
+                        && scratch.len() == nx
+                }
+            }
+    }
+
+    /// Runs the sweep with the stage functions `make` builds around the cache buffer.
+    #[inline(always)]
+    pub(crate) fn run<S: StageFns>(self, make: impl FnOnce(&'a mut [f64]) -> S) {
+        let mut fns = make(self.cache);
+        match self.kind {
+            SweepKind::Condense {
+                d,
+                grid,
+                u,
+                z,
+                z_aux,
+                x0,
+                x,
+                f,
+                scratch,
+            } => condense_with(&mut fns, d, grid, u, z, z_aux, x0, x, f, scratch),
+            SweepKind::Residuals {
+                d,
+                grid,
+                u,
+                x,
+                x0,
+                f,
+                g,
+                scratch,
+            } => residuals_with(&mut fns, d, grid, u, x, x0, f, g, scratch),
+        }
+    }
+}
+
+/// [`condense_with`] through [`Ocp::sweep`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn condense<O: Ocp + ?Sized>(
+    ocp: &mut O,
+    d: Layout,
+    grid: Grid,
+    u: &[f64],
+    z: Option<&[f64]>,
+    z_aux: Option<&[f64]>,
+    x0: &[f64],
+    x: &mut [f64],
+    f: &mut [f64],
+    scratch: &mut [f64],
+    cache: &mut [f64],
+) {
+    ocp.sweep(Sweep {
+        kind: SweepKind::Condense {
+            d,
+            grid,
+            u,
+            z,
+            z_aux,
+            x0,
+            x,
+            f,
+            scratch,
+        },
+        cache,
+    });
+}
+
+/// [`residuals_with`] through [`Ocp::sweep`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn residuals<O: Ocp + ?Sized>(
+    ocp: &mut O,
+    d: Layout,
+    grid: Grid,
+    u: &[f64],
+    x: &[f64],
+    x0: &[f64],
+    f: &mut [f64],
+    g: &mut [f64],
+    scratch: &mut [f64],
+    cache: &mut [f64],
+) {
+    ocp.sweep(Sweep {
+        kind: SweepKind::Residuals {
+            d,
+            grid,
+            u,
+            x,
+            x0,
+            f,
+            g,
+            scratch,
+        },
+        cache,
+    });
 }
 
 /// Condensing map `X = S(U, Z, x_0, t)` and, as its by-product, `F(U, X, x_0, t)`.
@@ -148,8 +383,8 @@ impl<'a> SweepCache<'a> {
 ///
 /// Lengths: `u`, `f`, `z_aux`: `N nw`; `z`, `x`: `2 N nx`; `x0`, `scratch`: `nx`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn condense<O: Ocp + ?Sized>(
-    ocp: &mut O,
+fn condense_with<S: StageFns>(
+    fns: &mut S,
     d: Layout,
     grid: Grid,
     u: &[f64],
@@ -159,12 +394,10 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
     x: &mut [f64],
     f: &mut [f64],
     scratch: &mut [f64],
-    cache: &mut [f64],
 ) {
     let (nx, nw, n) = (d.nx, d.nw, d.n);
     let half = n * nx;
     let dtau = grid.dtau;
-    let mut cache = SweepCache::new(ocp, n, cache);
     let (xs, lams) = x.split_at_mut(half);
     let (zx, zl) = match z {
         Some(z) => {
@@ -184,7 +417,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
             let Some(next) = next_iter.next() else {
                 break;
             };
-            cache.dynamics(ocp, l, grid.tau(l), prev, w, next);
+            fns.dynamics(l, grid.tau(l), prev, w, next);
             match zx_iter.as_mut().and_then(Iterator::next) {
                 Some(zl) => {
                     for ((ni, p), zi) in next.iter_mut().zip(prev).zip(zl) {
@@ -209,7 +442,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
     let Some(lam_n) = lam_iter.next() else {
         return;
     };
-    ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], lam_n);
+    fns.final_costate(grid.tau(n), &xs[(n - 1) * nx..], lam_n);
     if let Some(zn) = zl_iter.as_mut().and_then(Iterator::next) {
         for (li, zi) in lam_n.iter_mut().zip(zn) {
             *li += zi;
@@ -230,7 +463,7 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
             x_iter.next().unwrap_or(x0)
         };
         let zal = za_iter.as_mut().and_then(Iterator::next);
-        cache.stage_kernel(ocp, l, grid.tau(l), xl, w, zal, lam_next, scratch, fl);
+        fns.stage(l, grid.tau(l), xl, w, zal, lam_next, scratch, fl);
         if l >= 1 {
             let Some(lam) = lam_iter.next() else {
                 break;
@@ -261,8 +494,8 @@ pub(crate) fn condense<O: Ocp + ?Sized>(
 ///
 /// Lengths: `u`, `f`: `N nw`; `x`, `g`: `2 N nx`; `x0`, `scratch`: `nx`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn residuals<O: Ocp + ?Sized>(
-    ocp: &mut O,
+fn residuals_with<S: StageFns>(
+    fns: &mut S,
     d: Layout,
     grid: Grid,
     u: &[f64],
@@ -271,10 +504,8 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
     f: &mut [f64],
     g: &mut [f64],
     scratch: &mut [f64],
-    cache: &mut [f64],
 ) {
     let (nx, nw, n) = (d.nx, d.nw, d.n);
-    let mut cache = SweepCache::new(ocp, n, cache);
     let half = n * nx;
     let (xs, lams) = x.split_at(half);
     let (gx, gl) = g.split_at_mut(half);
@@ -287,12 +518,12 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
         };
         let next = &xs[l * nx..(l + 1) * nx];
         let gxl = &mut gx[l * nx..(l + 1) * nx];
-        cache.dynamics(ocp, l, tau, prev, w, gxl);
+        fns.dynamics(l, tau, prev, w, gxl);
         for ((g, n), p) in gxl.iter_mut().zip(next).zip(prev) {
             *g = n - p - grid.dtau * *g;
         }
         let lam_next = &lams[l * nx..(l + 1) * nx];
-        cache.stage_kernel(ocp, l, tau, prev, w, None, lam_next, scratch, fl);
+        fns.stage(l, tau, prev, w, None, lam_next, scratch, fl);
         if l >= 1 {
             let lam = &lams[(l - 1) * nx..l * nx];
             let gll = &mut gl[(l - 1) * nx..l * nx];
@@ -301,7 +532,7 @@ pub(crate) fn residuals<O: Ocp + ?Sized>(
             }
         }
     }
-    ocp.final_costate(grid.tau(n), &xs[(n - 1) * nx..], scratch);
+    fns.final_costate(grid.tau(n), &xs[(n - 1) * nx..], scratch);
     let lam_n = &lams[(n - 1) * nx..];
     let gln = &mut gl[(n - 1) * nx..];
     for ((g, li), s) in gln.iter_mut().zip(lam_n).zip(&*scratch) {

@@ -112,10 +112,31 @@ pub struct AdoptInfo {
     /// value (clock restarted at `t`).
     pub cold: bool,
     /// The cold restart was the fallback of [`EventRestart::Fallback`]: the warm start ran and
-    /// left `||F||` above its threshold.
-    pub fell_back: bool,
+    /// left `||F||` above its threshold (both given).
+    pub fallback: Option<EventFallback>,
     /// Wall time of the adoption.
     pub elapsed: Duration,
+}
+
+/// Why [`EventRestart::Fallback`] restarted cold at an event: the warm solution's `||F||` in
+/// the new problem and the threshold it exceeded (or a non-finite `||F||`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EventFallback {
+    /// `||F||` the warm start left (structural events: after the start and the polish;
+    /// parameter events: the held solution under the new parameters).
+    pub f_norm: f64,
+    /// [`EventRestart::Fallback`]'s `max_residual`.
+    pub max_residual: f64,
+}
+
+impl fmt::Display for EventFallback {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "the warm start left ||F|| = {:.3e} above the fallback threshold {:.3e} (EventRestart::Fallback): cold restart, horizon regrowing from zero",
+            self.f_norm, self.max_residual
+        )
+    }
 }
 
 /// Report of a Newton-GMRES solve of the event phase: the horizon start of the new entries
@@ -378,14 +399,26 @@ impl Solver {
         if new != old {
             let n = layout.nr_total();
             let kmax = self.settings.kmax.min(n);
+            // GMRES's workspace is scratch: reshaped in place, not replaced.
             carried.solvers = Some((
-                std::mem::replace(&mut self.gmres, Gmres::new(n, kmax)),
+                (self.gmres.dim(), self.gmres.capacity()),
                 self.gmres_params,
                 std::mem::replace(
                     &mut self.newton,
                     Newton::new(new.nx, new.nu, new.neq, new.nw()),
                 ),
             ));
+            // One allocation for the update's shape and the horizon start's (the new rows
+            // alone, `HORIZON_KMAX`), the larger basis first.
+            let fresh = map.w.iter().filter(|k| k.is_none()).count();
+            let horizon_dim = layout.n * fresh;
+            let horizon_kmax = horizon_dim.clamp(1, HORIZON_KMAX);
+            let horizon = matches!(self.settings.event_start,
+                EventStart::Horizon { iterations } if iterations > 0 && fresh > 0);
+            if horizon && (horizon_kmax + 1) * horizon_dim > (kmax + 1) * n {
+                self.gmres.reserve(horizon_dim, horizon_kmax);
+            }
+            self.gmres.reshape(n, kmax);
             self.gmres_params.kmax = kmax;
         }
         self.dims = new;
@@ -443,12 +476,15 @@ impl Solver {
             EventRestart::Never | EventRestart::Fallback { .. } => self.warm_start(ocp, map, t, x0),
             EventRestart::Regrow | EventRestart::KeepHorizon => None,
         };
-        let mut fell_back = false;
+        let mut fallback = None;
         if let (EventRestart::Fallback { max_residual }, Some(w)) = (restart, &warm)
             && (w.f_norm.is_nan() || w.f_norm > max_residual)
         {
+            fallback = Some(EventFallback {
+                f_norm: w.f_norm,
+                max_residual,
+            });
             warm = None;
-            fell_back = true;
         }
         let g_norm = norm(&self.event.g);
         self.event.saved = None;
@@ -472,7 +508,7 @@ impl Solver {
             refine_iterations: 0,
             resized,
             cold: false,
-            fell_back,
+            fallback,
             elapsed: Duration::ZERO,
         };
         match warm {
@@ -875,7 +911,13 @@ impl Solver {
             reverted: false,
         };
         let kmax = dim.min(kmax).max(1);
-        let mut gmres = Gmres::new(dim, kmax);
+        // The update's GMRES workspace is scratch between updates and fits the polish (every
+        // row); the horizon start (the new rows alone) borrows its memory in another shape.
+        let update_shape = (self.gmres.dim(), self.gmres.capacity());
+        if !(update_shape.0 == dim && update_shape.1 >= kmax) {
+            self.gmres.reshape(dim, kmax);
+        }
+        let gmres = &mut self.gmres;
         let params = GmresParams {
             rtol: accuracy.rtol,
             atol: 0.0,
@@ -899,7 +941,7 @@ impl Solver {
             let began = Instant::now();
             let rn_start = rn;
             let eval = |vt: &[f64], out: &mut [f64]| local.eval(ocp, vt, out);
-            match newton_direction(&mut gmres, &params, &v, &r, &mut b, &mut dv, &mut vt, eval) {
+            match newton_direction(gmres, &params, &v, &r, &mut b, &mut dv, &mut vt, eval) {
                 Some(g) => info.gmres_iterations += g.iterations,
                 None => break,
             }
@@ -957,6 +999,7 @@ impl Solver {
         if info.iterations > 0 || settled {
             self.work.u.copy_from_slice(&accepted_u);
         }
+        self.gmres.reshape(update_shape.0, update_shape.1);
         info.elapsed = start.elapsed();
         info
     }
@@ -1072,8 +1115,9 @@ struct Carried {
     work: Work,
     event_g: Vec<f64>,
     event_saved: Option<Saved>,
-    /// GMRES workspace, its parameters and the Newton buffers, if the dimensions changed.
-    solvers: Option<(Gmres, GmresParams, Newton)>,
+    /// GMRES's shape (dimension, capacity), its parameters and the Newton buffers, if the
+    /// dimensions changed.
+    solvers: Option<((usize, usize), GmresParams, Newton)>,
     dims: OcpDims,
     layout: Layout,
     clock: Clock,
@@ -1085,8 +1129,8 @@ impl Carried {
         s.work = self.work;
         s.event.g = self.event_g;
         s.event.saved = self.event_saved;
-        if let Some((gmres, params, newton)) = self.solvers {
-            s.gmres = gmres;
+        if let Some(((n, kmax), params, newton)) = self.solvers {
+            s.gmres.reshape(n, kmax);
             s.gmres_params = params;
             s.newton = newton;
         }

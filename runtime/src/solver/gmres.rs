@@ -166,6 +166,34 @@ impl Gmres {
         }
     }
 
+    /// Makes this workspace one of [`Gmres::new`]`(n, kmax)`, reusing its memory: the contents
+    /// are scratch (every solve writes before it reads), so only missing room is allocated,
+    /// and a buffer is never copied to grow.
+    pub(crate) fn reshape(&mut self, n: usize, kmax: usize) {
+        self.reserve(n, kmax);
+        (self.n, self.kmax) = (n, kmax);
+        // `A v_k` lands here: exactly `n` long.
+        self.w.resize(n, 0.0);
+    }
+
+    /// Room for a later [`Gmres::reshape`]`(n, kmax)` (the shape stays); the longer buffers
+    /// are harmless, a solve indexes them by its shape.
+    pub(crate) fn reserve(&mut self, n: usize, kmax: usize) {
+        fn room(v: &mut Vec<f64>, len: usize) {
+            if v.capacity() < len {
+                *v = vec![0.0; len];
+            } else if v.len() < len {
+                v.resize(len, 0.0);
+            }
+        }
+        room(&mut self.basis, (kmax + 1) * n);
+        room(&mut self.hess, (kmax + 1) * kmax);
+        room(&mut self.cs, kmax);
+        room(&mut self.sn, kmax);
+        room(&mut self.g, kmax + 1);
+        room(&mut self.y, kmax);
+    }
+
     /// Dimension `n` of the systems this workspace solves.
     pub fn dim(&self) -> usize {
         self.n

@@ -20,8 +20,10 @@ pub mod gmres;
 mod init;
 mod settings;
 
+pub use condensing::Sweep;
+pub(crate) use condensing::{StageFns, stage_cache, stage_cache_mut};
 pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateInfo};
-pub use events::{AdoptError, AdoptInfo, NewtonInfo, PreEventInfo};
+pub use events::{AdoptError, AdoptInfo, EventFallback, NewtonInfo, PreEventInfo};
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
 pub use init::{InitInfo, InitialGuess};
 pub use settings::{

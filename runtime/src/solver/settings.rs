@@ -36,20 +36,21 @@ pub enum EventStart {
 }
 
 impl EventStart {
-    /// [`EventStart::Horizon`] with 2 Newton iterations: on runtime-formation's add-agent
-    /// event `||F||` after the event 10.8 instead of 54.9 and a 4 % lower closed-loop cost.
-    /// Opt-in: on a head-on join of two unicycles (a new agent heading into a steep coupling
-    /// cost) it leaves `||F||` 11 over the whole horizon and the loop is rolled back 1.1 s
-    /// later. That is the problem's, not the start's: the zero-horizon copy (`||F||` 15) is
-    /// rolled back too with `kmax` 20; a restart with a regrowing horizon goes through, which
-    /// [`EventRestart::Fallback`] does where the warm start leaves a large `||F||`.
+    /// [`EventStart::Horizon`] with 2 Newton iterations, the default: on runtime-formation's
+    /// add-agent event `||F||` after the event 10.8 instead of 54.9 and a 4 % lower
+    /// closed-loop cost. Alone it is not safe everywhere: on a head-on join of two unicycles
+    /// (a new agent heading into a steep coupling cost) it leaves `||F||` 11 over the whole
+    /// horizon and the loop is rolled back 1.1 s later. That is the problem's, not the
+    /// start's: the zero-horizon copy (`||F||` 15) is rolled back too with `kmax` 20; a
+    /// restart with a regrowing horizon goes through, which the default
+    /// [`EventRestart::FALLBACK`] does where the warm start leaves a large `||F||`.
     pub const HORIZON: Self = Self::Horizon { iterations: 2 };
 }
 
 impl Default for EventStart {
-    /// [`EventStart::ZeroHorizon`], the thesis's rule.
+    /// [`EventStart::HORIZON`] (the thesis's rule is [`EventStart::ZeroHorizon`]).
     fn default() -> Self {
-        Self::ZeroHorizon
+        Self::HORIZON
     }
 }
 
@@ -69,15 +70,16 @@ pub struct EventPolish {
 }
 
 impl EventPolish {
-    /// No polish: the default of [`Settings`].
+    /// No polish.
     pub const OFF: Self = Self {
         iterations: 0,
         kmax: 6,
     };
-    /// One Newton iteration with at most 6 GMRES iterations: lowers `||F||` right after an
-    /// agent joins (runtime-formation: 10.8 to 0.78). Opt-in: on a head-on join of two
-    /// unicycles it leaves `||F||` 10 and the loop is rolled back 1.8 s later (see
-    /// [`EventStart::HORIZON`]; [`EventRestart::Fallback`] is the remedy).
+    /// One Newton iteration with at most 6 GMRES iterations, the default of [`Settings`]:
+    /// lowers `||F||` right after an agent joins (runtime-formation: 10.8 to 0.69). Alone
+    /// it is not safe everywhere: on a head-on join of two unicycles it leaves `||F||` 10
+    /// and the loop is rolled back 1.8 s later (see [`EventStart::HORIZON`];
+    /// the default [`EventRestart::FALLBACK`] restarts there).
     pub const ONE: Self = Self {
         iterations: 1,
         kmax: 6,
@@ -92,10 +94,9 @@ impl Default for EventPolish {
 }
 
 /// Whether the solver keeps its solution at an event or restarts cold.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum EventRestart {
-    /// Keep it (warm start, [`EventStart`] for the new entries): the default.
-    #[default]
+    /// Keep it (warm start, [`EventStart`] for the new entries).
     Never,
     /// Cold restart as DENMPC does: zero-horizon solve of the whole problem at the event's
     /// measurement, the horizon clock restarted there (`T` regrows from zero).
@@ -104,14 +105,39 @@ pub enum EventRestart {
     /// copied over the current horizon `T(t)`, the clock kept.
     KeepHorizon,
     /// The fallback rule: warm start as [`EventRestart::Never`], then a cold restart as
-    /// [`EventRestart::Regrow`] if the adopted solution's `||F||` is above `max_residual`
-    /// (the warm start did not get near the new problem's solution; the bench
-    /// `event-strategies` shows where a restart wins: large post-event residuals). Structural
-    /// events only; parameter events keep the warm solution.
+    /// [`EventRestart::Regrow`] if the warm solution's `||F||` in the new problem is above
+    /// `max_residual`: for structural events the adopted solution's (after the start and the
+    /// polish), for parameter events in a [`crate::ClosedLoop`] the held solution's under
+    /// the new parameters (one residual sweep). Above the threshold the warm start is not
+    /// near the new problem's solution and a restart wins the closed loop (the bench
+    /// `event-strategies`). The restart is reported ([`crate::solver::AdoptInfo::fallback`],
+    /// [`crate::closed_loop::PhaseRecord::fallback`]).
     Fallback {
-        /// `||F||` of the adopted solution above which the solver restarts (positive).
+        /// `||F||` of the warm solution above which the solver restarts (positive).
         max_residual: f64,
     },
+}
+
+impl EventRestart {
+    /// [`EventRestart::Fallback`] with `max_residual` 10, the default. Chosen by the bench
+    /// `event-strategies`: on runtime-formation the warm start stays (add-agent `||F||`
+    /// 0.69 after the polish, remove-agent 1.1: 4.0 % and 1.1 % lower 5 s closed-loop cost
+    /// than the restart) and an added coupling (`||F||` 17) restarts; on the 32-agent swarm
+    /// in transit (`||F||` 11 before any event, a loop the restart's regrowing horizon
+    /// helps) every event restarts, and settled only the large jumps do. A head-on join of
+    /// two unicycles (`||F||` 10-15 after any warm start, then rolled back) restarts and goes
+    /// through. A rule relative to the pre-event `||F||` does not fit these cases: the
+    /// swarm's events that the restart wins raise `||F||` by 1.06-7.4 times, the
+    /// formation's that the warm start wins by 500-1500 times. `||F||` has no natural
+    /// scale: scale the threshold with the problem.
+    pub const FALLBACK: Self = Self::Fallback { max_residual: 10.0 };
+}
+
+impl Default for EventRestart {
+    /// [`EventRestart::FALLBACK`].
+    fn default() -> Self {
+        Self::FALLBACK
+    }
 }
 
 /// Parameters of the continuation solver (thesis Table 4.3 and (5.20)-(5.21)).
@@ -182,11 +208,9 @@ pub struct Settings {
     /// (the zero-horizon solution is then far from the new agent's plan). `0` (default): off.
     pub event_refine_iterations: usize,
     /// How the new components' entries start after a structural event (default
-    /// [`EventStart::ZeroHorizon`]; [`EventStart::HORIZON`] is the better start where it
-    /// is safe for the problem: check the closed loop).
+    /// [`EventStart::HORIZON`]; [`EventStart::ZeroHorizon`] is the thesis's copy).
     pub event_start: EventStart,
-    /// Newton-GMRES on the whole solution after the start (default [`EventPolish::OFF`];
-    /// [`EventPolish::ONE`] lowers `||F||` after joins where it is safe for the problem).
+    /// Newton-GMRES on the whole solution after the start (default [`EventPolish::ONE`]).
     pub event_polish: EventPolish,
     /// Wall-time budget (seconds) of the horizon start and the polish of a structural event
     /// together: no Newton iteration starts that is predicted to end past it (from the
@@ -197,7 +221,8 @@ pub struct Settings {
     pub event_budget: Option<f64>,
     /// Warm start or cold restart at events: structural ones
     /// ([`crate::solver::Solver::adopt_layout`]) and, in a [`crate::ClosedLoop`], parameter
-    /// events. Default [`EventRestart::Never`].
+    /// events. Default [`EventRestart::FALLBACK`]: the warm start (horizon start and one
+    /// polish iteration within the budget), a cold restart where it leaves `||F||` above 10.
     pub event_restart: EventRestart,
 }
 
@@ -221,9 +246,9 @@ impl Default for Settings {
             max_interval: None,
             event_refine_iterations: 0,
             event_start: EventStart::default(),
-            event_polish: EventPolish::OFF,
+            event_polish: EventPolish::default(),
             event_budget: None,
-            event_restart: EventRestart::Never,
+            event_restart: EventRestart::default(),
         }
     }
 }
@@ -319,7 +344,9 @@ impl Settings {
     /// - `fd_step = 1e-6` (forward differences of order-one variables), `kmax = 10`,
     ///   `rtol = 1e-6`;
     /// - zero-horizon initialisation with up to 50 Newton iterations to `1e-10`,
-    ///   `max_residual = 1e6`, multiple shooting.
+    ///   `max_residual = 1e6`, multiple shooting;
+    /// - at events the defaults of [`Settings`]' event fields (horizon start, one polish
+    ///   iteration within `dt / 4`, the fallback restart above `||F||` 10).
     ///
     /// A fixed horizon starts at full length from the initial guess: give a good guess
     /// ([`crate::solver::InitialGuess`]) or use [`Settings::growing_horizon`].
@@ -342,9 +369,9 @@ impl Settings {
             max_interval: None,
             event_refine_iterations: 0,
             event_start: EventStart::default(),
-            event_polish: EventPolish::OFF,
+            event_polish: EventPolish::default(),
             event_budget: None,
-            event_restart: EventRestart::Never,
+            event_restart: EventRestart::default(),
         }
     }
 
@@ -548,6 +575,21 @@ mod tests {
             ..Settings::default()
         };
         assert_eq!(s.validate(), Ok(vec![]));
+    }
+
+    #[test]
+    fn every_constructor_has_the_event_defaults() {
+        for s in [
+            Settings::default(),
+            Settings::fixed_horizon(2.0, 20, 0.01),
+            Settings::growing_horizon(2.0, 20, 0.01, 1.5),
+        ] {
+            assert_eq!(s.event_start, EventStart::HORIZON);
+            assert_eq!(s.event_polish, EventPolish::ONE);
+            assert_eq!(s.event_restart, EventRestart::FALLBACK);
+            assert_eq!((s.event_budget, s.event_refine_iterations), (None, 0));
+            assert_eq!(s.validate(), Ok(vec![]));
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 #![allow(dead_code)] // each test binary uses a subset
 
 use crate::common::{Distance, InputLimit, Method, PM_DEFAULTS, PointMass, dist, pm};
+use denmpc::solver::{EventPolish, EventRestart, EventStart};
 use denmpc::{AddOptions, Composition, Event, Handle, Ocp, Settings};
 
 /// Parameters of a plain point mass tracking `(px, py)` at rest, with `u_des = 0`.
@@ -109,6 +110,12 @@ pub fn settings() -> Settings {
         kmax: 10,
         rtol: 1e-8,
         dt: 0.01,
+        // The warm start these tests examine: the zero-horizon copy, no polish, never a
+        // restart (the thesis's rule; the defaults add the horizon start, the polish and the
+        // fallback restart, which the tests that examine them set).
+        event_start: EventStart::ZeroHorizon,
+        event_polish: EventPolish::OFF,
+        event_restart: EventRestart::Never,
         ..Settings::default()
     }
 }

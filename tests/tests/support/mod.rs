@@ -21,18 +21,8 @@ pub fn component_source(name: &str) -> (Kind, TokenStream) {
         let file = syn::parse_file(src).expect("problem sources parse");
         for item in file.items {
             let syn::Item::Macro(m) = item else { continue };
-            let kind = match m
-                .mac
-                .path
-                .segments
-                .last()
-                .map(|s| s.ident.to_string())
-                .as_deref()
-            {
-                Some("agent") => Kind::Agent,
-                Some("constraint") => Kind::Constraint,
-                Some("coupling") => Kind::Coupling,
-                _ => continue,
+            let Some(kind) = Kind::of_macro(&m.mac.path) else {
+                continue;
             };
             let def: denmpc_dsl::ast::ComponentDef =
                 syn::parse2(m.mac.tokens.clone()).expect("component parses");
