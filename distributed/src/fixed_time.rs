@@ -107,6 +107,31 @@ pub fn residual<O: Ocp + ?Sized>(
     norm(f)
 }
 
+/// `dF/dU` at `u` by central differences (step `1e-6 max(1, |u_k|)`), row-major, one column
+/// per entry of `U`. Without constraint rows `F` is the gradient of the discretised cost
+/// (divided by `dtau`), so this is its reduced Hessian: symmetric up to the differences'
+/// error, and positive definite at a strict local minimum.
+pub fn jacobian<O: Ocp + ?Sized>(ocp: &mut O, grid: Grid, x0: &[f64], u: &[f64]) -> Vec<f64> {
+    let d = ocp.dims();
+    let n = u.len();
+    let mut s = Sweep::new(d.nx, grid.stages);
+    let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
+    let mut at = u.to_vec();
+    let mut j = vec![0.0; n * n];
+    for k in 0..n {
+        let h = 1e-6 * u[k].abs().max(1.0);
+        at[k] = u[k] + h;
+        residual(ocp, grid, x0, &at, &mut s, &mut plus);
+        at[k] = u[k] - h;
+        residual(ocp, grid, x0, &at, &mut s, &mut minus);
+        at[k] = u[k];
+        for (row, (p, m)) in plus.iter().zip(&minus).enumerate() {
+            j[row * n + k] = (p - m) / (2.0 * h);
+        }
+    }
+    j
+}
+
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }

@@ -540,6 +540,12 @@ impl Jacobi {
         &self.names
     }
 
+    /// Where member `k`'s controls sit in a central stage vector (its entries of `w`, in its
+    /// local order).
+    pub fn central_controls(&self, k: usize) -> &[usize] {
+        &self.members[k].central_w
+    }
+
     /// The local problem of member `k`.
     pub fn local(&self, k: usize) -> &LocalProblem {
         &self.members[k].local
@@ -778,6 +784,27 @@ pub enum Start {
     },
 }
 
+/// The central solution of `problem` at `grid` (cold) and `problem` with its plants advanced
+/// by `dt` with that solution's first controls (explicit Euler): the two ends of one interval
+/// of [`Start::Previous`].
+pub fn advanced(
+    problem: &Problem,
+    grid: Grid,
+    kmax: usize,
+    dt: f64,
+) -> Result<(Problem, Central), String> {
+    let mut c = Central::solve(problem, grid, kmax)?;
+    if !c.info.converged {
+        return Err(format!("central Newton did not converge: {:?}", c.info));
+    }
+    let x0 = problem.x0();
+    let mut dx = vec![0.0; x0.len()];
+    c.composition
+        .dynamics(grid.t, &x0, &c.u[..c.composition.dims().nw()], &mut dx);
+    let x1: Vec<f64> = x0.iter().zip(&dx).map(|(x, v)| x + dt * v).collect();
+    Ok((problem.with_states(&x1), c))
+}
+
 /// Runs up to `max_rounds` rounds of [`Jacobi`] with `exchange` (e.g. a [`Relaxation`]) at
 /// `grid` and compares every round with the central solution; stops after the first round
 /// within `tol` in both `U` and `X`.
@@ -860,17 +887,9 @@ pub fn equivalence_to(
             p
         }
         Start::Previous { dt } => {
-            let mut c = Central::solve(problem, grid, kmax)?;
-            if !c.info.converged {
-                return Err(format!("central Newton did not converge: {:?}", c.info));
-            }
-            let x0 = problem.x0();
-            let mut dx = vec![0.0; x0.len()];
-            c.composition
-                .dynamics(grid.t, &x0, &c.u[..c.composition.dims().nw()], &mut dx);
-            let x1: Vec<f64> = x0.iter().zip(&dx).map(|(x, v)| x + dt * v).collect();
-            earlier = Some((x0, c));
-            problem.with_states(&x1)
+            let (advanced, c) = advanced(problem, grid, kmax, dt)?;
+            earlier = Some((problem.x0(), c));
+            advanced
         }
     };
     let problem = &problem;

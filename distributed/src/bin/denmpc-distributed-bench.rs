@@ -16,7 +16,11 @@
 //!   session 8), alternating in one run;
 //! - `equivalence [formation,n,..] [memory,..]`: rounds of the fixed-time exchange to 1e-6
 //!   of the central solution, plain, relaxed and Anderson-accelerated (per agent and global,
-//!   every memory given; default 3).
+//!   every memory given; default 3); with a third list, plain and Gauss-Seidel damped by
+//!   each weight given instead (e.g. `equivalence 32 - 0.5,0.3`);
+//! - `curvature [formation,n,..]`: the eigenvalues of the central problem's reduced Hessian
+//!   at the solutions the equivalence compares with (a saddle point of the cost cannot
+//!   attract an exchange of best responses).
 //!
 //! The per-agent time is measured with the agents stepping one after another in one thread
 //! (the cost of an agent on a core of its own); messages are counted, not sent.
@@ -27,8 +31,10 @@ use denmpc_distributed::compare::{
     Exchange, central, cost, distributed, final_gap, mean_us, min_distance,
 };
 use denmpc_distributed::fixed_time::Grid;
+use denmpc_distributed::fixed_time::jacobian;
 use denmpc_distributed::jacobi::{
-    Anderson, Exchange as Rounds, Reference, Start, equivalence, equivalence_to,
+    Anderson, Central, Exchange as Rounds, Jacobi, Reference, Start, advanced, equivalence,
+    equivalence_to,
 };
 use denmpc_distributed::payload::encode;
 use denmpc_distributed::problem::Problem;
@@ -215,36 +221,71 @@ fn effects(duration: f64) -> Result<(), String> {
 fn equivalence_problem(name: &str) -> Result<(String, Problem), String> {
     match name {
         "formation" => Ok(("runtime-formation (3)".into(), runtime_formation())),
+        n if n.ends_with('j') => n[..n.len() - 1]
+            .parse()
+            .map(|n: usize| (format!("swarm {n}, jittered"), jittered_swarm(n)))
+            .map_err(|_| format!("unknown problem {n}: formation, a swarm size, or one with j")),
         n => n
             .parse()
             .map(|n: usize| (format!("swarm {n}"), swarm(n)))
-            .map_err(|_| format!("unknown problem {n}: formation or a swarm size")),
+            .map_err(|_| format!("unknown problem {n}: formation, a swarm size, or one with j")),
     }
+}
+
+/// [`swarm`] with every start position moved by up to 0.3 m in x and y (a fixed
+/// pseudo-random sequence): the grid's symmetry broken.
+fn jittered_swarm(n: usize) -> Problem {
+    let mut p = swarm(n);
+    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for a in &mut p.agents {
+        a.x0[0] += 0.3 * next();
+        a.x0[1] += 0.3 * next();
+    }
+    p
 }
 
 /// Rounds to 1e-6 of every problem in `names`, cold and from the previous interval, under
 /// plain Jacobi, state relaxation 0.9, Gauss-Seidel (plain and relaxed), and Anderson per agent and global of every memory in
 /// `memories`; then, for the problems where an exchange ended elsewhere, the central `||F||`
 /// there and the rounds to the central solution found from there.
-fn equivalences(names: &[&str], memories: &[usize]) -> Result<(), String> {
+///
+/// `damping` (the states' and multipliers' weight of the received values) replaces the
+/// fixed list by plain and Gauss-Seidel exchanges damped by every weight given.
+fn equivalences(names: &[&str], memories: &[usize], damping: &[f64]) -> Result<(), String> {
     let grid = Grid {
         t: 0.0,
         dtau: 0.3,
         stages: 10,
     };
     const ROUNDS: usize = 40;
-    let mut exchanges = vec![
-        Rounds::from(Relaxation::NONE),
-        Rounds::from(Relaxation {
-            states: 0.9,
-            multipliers: 1.0,
-        }),
-        Rounds::Sequential(Relaxation::NONE),
-        Rounds::Sequential(Relaxation {
-            states: 0.9,
-            multipliers: 1.0,
-        }),
-    ];
+    let mut exchanges = if damping.is_empty() {
+        vec![
+            Rounds::from(Relaxation::NONE),
+            Rounds::from(Relaxation {
+                states: 0.9,
+                multipliers: 1.0,
+            }),
+            Rounds::Sequential(Relaxation::NONE),
+            Rounds::Sequential(Relaxation {
+                states: 0.9,
+                multipliers: 1.0,
+            }),
+        ]
+    } else {
+        let weight = |w: f64| Relaxation {
+            states: w,
+            multipliers: w,
+        };
+        let plain = damping.iter().map(|&w| Rounds::from(weight(w)));
+        let sequential = damping.iter().map(|&w| Rounds::Sequential(weight(w)));
+        plain.chain(sequential).collect()
+    };
     for &m in memories {
         exchanges.push(Rounds::Anderson(Anderson::per_agent(m)));
     }
@@ -475,22 +516,152 @@ fn reshape(sizes: &[usize], events: usize) -> Result<(), String> {
     Ok(())
 }
 
+/// Curvature of the central problem at the solutions the equivalence compares with: the
+/// eigenvalues of the symmetrised `dF/dU` ([`jacobian`], the reduced Hessian of the cost: the
+/// swarm's couplings are costs) at the central solution cold, one interval later (the
+/// reference of [`Start::Previous`]), and at the central solution Newton finds from the point
+/// 40 Gauss-Seidel rounds reach, cold. A negative eigenvalue says that solution is a saddle
+/// point of the cost, not a minimum: a best-response exchange (every agent minimising its
+/// local problem) is pushed away from it along that direction.
+fn curvature(names: &[&str]) -> Result<(), String> {
+    let grid = Grid {
+        t: 0.0,
+        dtau: 0.3,
+        stages: 10,
+    };
+    const KMAX: usize = 400;
+    println!(
+        "| problem | central solution | `\\|F\\|` | asymmetry | smallest eigenvalues | negative | largest | agents whose own block has one, its smallest | rate, plain | rate, Gauss-Seidel |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for name in names {
+        let (label, p) = equivalence_problem(name)?;
+        let cold = Central::solve(&p, grid, KMAX)?;
+        let (later, earlier) = advanced(&p, grid, KMAX, 0.1)?;
+        let previous = Central::solve_from(&later, grid, KMAX, earlier.u.clone())?;
+        let mut exchange = Jacobi::new(&p, grid, &cold.composition, KMAX)?;
+        for _ in 0..40 {
+            exchange.round(Rounds::Sequential(Relaxation::NONE))?;
+        }
+        let (u, _, _) = exchange.assemble(&cold.composition);
+        let limit = Central::solve_from(&p, grid, KMAX, u)?;
+        for (what, problem, mut c) in [
+            ("cold", &p, cold),
+            ("one interval later (0.1 s)", &later, previous),
+            ("from 40 Gauss-Seidel rounds, cold", &p, limit),
+        ] {
+            let x0 = problem.x0();
+            let n = c.u.len();
+            let j = nalgebra::DMatrix::from_row_slice(
+                n,
+                n,
+                &jacobian(&mut c.composition, grid, &x0, &c.u),
+            );
+            let asymmetry = (&j - j.transpose()).norm() / j.norm();
+            let hessian = (&j + j.transpose()) * 0.5;
+            let e = sorted_eigenvalues(hessian.clone());
+            let largest = e.last().copied().unwrap_or(f64::NAN);
+            let negative = |e: &[f64]| e.iter().filter(|&&v| v < -1e-9 * largest.abs()).count();
+            let smallest: Vec<String> = e.iter().take(3).map(|v| format!("{v:.3e}")).collect();
+            // Every agent's own block: the Hessian of its local problem at the same point.
+            let nw = n / grid.stages;
+            let (mut saddles, mut block_min) = (0, f64::INFINITY);
+            let mut order = Vec::with_capacity(n);
+            let mut blocks = Vec::new();
+            for k in 0..exchange.names().len() {
+                let own: Vec<usize> = (0..grid.stages)
+                    .flat_map(|l| {
+                        exchange
+                            .central_controls(k)
+                            .iter()
+                            .map(move |&c| l * nw + c)
+                    })
+                    .collect();
+                let block = hessian.select_rows(&own).select_columns(&own);
+                let b = sorted_eigenvalues(block);
+                saddles += usize::from(negative(&b) > 0);
+                block_min = block_min.min(b.first().copied().unwrap_or(f64::NAN));
+                blocks.push((order.len(), own.len()));
+                order.extend(own);
+            }
+            let (jacobi, seidel) =
+                exchange_rates(&hessian.select_rows(&order).select_columns(&order), &blocks);
+            println!(
+                "| {label} | {what} | {:.1e}{} | {asymmetry:.1e} | {} | {} of {n} | {largest:.3e} | {saddles} of {}, {block_min:.3e} | {jacobi:.3} | {seidel:.3} |",
+                c.info.f_norm,
+                if c.info.converged {
+                    ""
+                } else {
+                    " (not converged)"
+                },
+                smallest.join(", "),
+                negative(&e),
+                exchange.names().len(),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Spectral radii of the linearised exchange maps at a solution with Hessian `h` (rows and
+/// columns ordered agent by agent, `blocks` their `(start, len)`): every agent's best response
+/// to its neighbours' change is `-D_ii^{-1}` times its rows of the off-diagonal part, so plain
+/// Jacobi is `-D^{-1} O` and Gauss-Seidel (in agent order) `-(D + L)^{-1} U`. Below 1 the
+/// exchange converges near that solution at that rate per round; above 1 it moves away.
+fn exchange_rates(h: &nalgebra::DMatrix<f64>, blocks: &[(usize, usize)]) -> (f64, f64) {
+    let n = h.nrows();
+    let owner = |i: usize| blocks.iter().position(|&(s, l)| i >= s && i < s + l);
+    let part = |keep: &dyn Fn(usize, usize) -> bool| {
+        nalgebra::DMatrix::from_fn(n, n, |i, j| if keep(i, j) { h[(i, j)] } else { 0.0 })
+    };
+    let diagonal = part(&|i, j| owner(i) == owner(j));
+    let lower = part(&|i, j| owner(i) > owner(j));
+    let upper = part(&|i, j| owner(i) < owner(j));
+    let radius = |a: nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>| {
+        a.lu().solve(b).map_or(f64::NAN, |m| {
+            m.complex_eigenvalues()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max)
+        })
+    };
+    let off = &lower + &upper;
+    (
+        radius(diagonal.clone(), &off),
+        radius(diagonal + lower, &upper),
+    )
+}
+
+/// The eigenvalues of a symmetric matrix, ascending.
+fn sorted_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<f64> {
+    let mut e: Vec<f64> = nalgebra::SymmetricEigen::new(m)
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
+    e.sort_by(f64::total_cmp);
+    e
+}
+
 fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let what = args.first().map_or("all", String::as_str);
     let duration: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(2.0);
-    // `scale [seconds] [n,n,..]`: the swarm sizes (default 4, 8, 16, 32, 64).
+    // `scale [seconds] [n,n,..]`: the swarm sizes (default 4, 8, 16, 32, 64); the
+    // equivalence target reads its own lists from the same positions.
     let sizes: Vec<usize> = match args.get(2) {
-        Some(list) => match list.split(',').map(str::parse).collect() {
-            Ok(v) => v,
-            Err(_) => {
-                eprintln!(
-                    "denmpc-distributed-bench: sizes must be a comma-separated list, got {list}"
-                );
-                return std::process::ExitCode::FAILURE;
+        Some(list) if !what.starts_with("equivalence") => {
+            match list.split(',').map(str::parse).collect() {
+                Ok(v) => v,
+                Err(_) => {
+                    eprintln!(
+                        "denmpc-distributed-bench: sizes must be a comma-separated list, got {list}"
+                    );
+                    return std::process::ExitCode::FAILURE;
+                }
             }
-        },
-        None => vec![4, 8, 16, 32, 64],
+        }
+        _ => vec![4, 8, 16, 32, 64],
     };
     let r = match what {
         "scale" => scale(&sizes, duration, 2.5),
@@ -507,19 +678,36 @@ fn main() -> std::process::ExitCode {
                 .map_or("formation,4,8,32", String::as_str)
                 .split(',')
                 .collect();
-            match args
-                .get(2)
-                .map_or(Ok(vec![3]), |m| m.split(',').map(str::parse).collect())
-            {
-                Ok(memories) => equivalences(&names, &memories),
-                Err(_) => Err("memories must be a comma-separated list of integers".into()),
+            let list = |i: usize, default: &str| -> Vec<String> {
+                let given = args.get(i).map_or(default, String::as_str);
+                given
+                    .split(',')
+                    .filter(|m| !m.is_empty() && *m != "-")
+                    .map(str::to_owned)
+                    .collect()
+            };
+            let memories: Result<Vec<usize>, _> = list(2, "3").iter().map(|m| m.parse()).collect();
+            let damping: Result<Vec<f64>, _> = list(3, "").iter().map(|w| w.parse()).collect();
+            match (memories, damping) {
+                (Ok(memories), Ok(damping)) => equivalences(&names, &memories, &damping),
+                (Err(_), _) => Err("memories must be a comma-separated list of integers".into()),
+                (_, Err(_)) => {
+                    Err("damping weights must be a comma-separated list of numbers".into())
+                }
             }
         }
+        "curvature" => curvature(
+            &args
+                .get(1)
+                .map_or("formation,4,8,32", String::as_str)
+                .split(',')
+                .collect::<Vec<_>>(),
+        ),
         "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
             .and_then(|()| effects(30.0))
-            .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3])),
+            .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3], &[])),
         other => Err(format!(
-            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..], all"
+            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..], curvature [formation,n,..], all"
         )),
     };
     match r {
