@@ -8,6 +8,8 @@
 //!   reference for comparisons;
 //! - [`jacobi`]: the exchange at a frozen time in one process (direct copies), compared with
 //!   the central solution round by round;
+//! - [`curvature`]: whether a central solution is a minimum or a saddle point of the cost,
+//!   and the rates of the linearised exchange there;
 //! - [`scenarios`]: the problems of the comparisons (runtime-formation, formation-modular,
 //!   the scaling swarm);
 //! - [`compare`]: closed loops central and distributed (direct copies) side by side;
@@ -17,6 +19,7 @@
 
 pub mod agent;
 pub mod compare;
+pub mod curvature;
 pub mod fixed_time;
 pub mod handover;
 pub mod jacobi;

@@ -30,6 +30,7 @@ use denmpc::local::Relaxation;
 use denmpc_distributed::compare::{
     Exchange, central, cost, distributed, final_gap, mean_us, min_distance,
 };
+use denmpc_distributed::curvature::{exchange_rates, sorted_eigenvalues};
 use denmpc_distributed::fixed_time::Grid;
 use denmpc_distributed::fixed_time::jacobian;
 use denmpc_distributed::jacobi::{
@@ -601,46 +602,6 @@ fn curvature(names: &[&str]) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-/// Spectral radii of the linearised exchange maps at a solution with Hessian `h` (rows and
-/// columns ordered agent by agent, `blocks` their `(start, len)`): every agent's best response
-/// to its neighbours' change is `-D_ii^{-1}` times its rows of the off-diagonal part, so plain
-/// Jacobi is `-D^{-1} O` and Gauss-Seidel (in agent order) `-(D + L)^{-1} U`. Below 1 the
-/// exchange converges near that solution at that rate per round; above 1 it moves away.
-fn exchange_rates(h: &nalgebra::DMatrix<f64>, blocks: &[(usize, usize)]) -> (f64, f64) {
-    let n = h.nrows();
-    let owner = |i: usize| blocks.iter().position(|&(s, l)| i >= s && i < s + l);
-    let part = |keep: &dyn Fn(usize, usize) -> bool| {
-        nalgebra::DMatrix::from_fn(n, n, |i, j| if keep(i, j) { h[(i, j)] } else { 0.0 })
-    };
-    let diagonal = part(&|i, j| owner(i) == owner(j));
-    let lower = part(&|i, j| owner(i) > owner(j));
-    let upper = part(&|i, j| owner(i) < owner(j));
-    let radius = |a: nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>| {
-        a.lu().solve(b).map_or(f64::NAN, |m| {
-            m.complex_eigenvalues()
-                .iter()
-                .map(|z| z.norm())
-                .fold(0.0, f64::max)
-        })
-    };
-    let off = &lower + &upper;
-    (
-        radius(diagonal.clone(), &off),
-        radius(diagonal + lower, &upper),
-    )
-}
-
-/// The eigenvalues of a symmetric matrix, ascending.
-fn sorted_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<f64> {
-    let mut e: Vec<f64> = nalgebra::SymmetricEigen::new(m)
-        .eigenvalues
-        .iter()
-        .copied()
-        .collect();
-    e.sort_by(f64::total_cmp);
-    e
 }
 
 fn main() -> std::process::ExitCode {
