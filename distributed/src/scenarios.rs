@@ -162,6 +162,27 @@ pub fn swarm(n: usize) -> Problem {
     all_pairs(agents)
 }
 
+/// [`swarm`] with every start position moved by up to `amplitude` in x and y (a fixed
+/// pseudo-random sequence, the same on every call): the grid's symmetry broken. The symmetric
+/// grid puts agents head-on, where the central solution is a saddle point of the cost;
+/// jittered by 0.3 m, the 8-agent swarm's is a minimum (BENCHMARKS.md).
+pub fn jittered_swarm(n: usize, amplitude: f64) -> Problem {
+    let mut p = swarm(n);
+    // xorshift64: deterministic and dependency-free; any fixed sequence would do.
+    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for a in &mut p.agents {
+        a.x0[0] += amplitude * next();
+        a.x0[1] += amplitude * next();
+    }
+    p
+}
+
 /// `agents` with collision avoidance between every pair `(i, j)`, `i` before `j`.
 pub fn all_pairs(agents: Vec<AgentSpec>) -> Problem {
     let mut couplings = Vec::new();

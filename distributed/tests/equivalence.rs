@@ -5,10 +5,13 @@ mod support;
 
 use denmpc::Ocp;
 use denmpc::local::Relaxation;
+use denmpc_distributed::curvature::{exchange_rates, sorted_eigenvalues};
+use denmpc_distributed::fixed_time::jacobian;
 use denmpc_distributed::fixed_time::{Grid, Sweep, initial_u, residual};
 use denmpc_distributed::jacobi::{Anderson, Exchange, Start, equivalence, relative_difference};
+use denmpc_distributed::jacobi::{Central, Jacobi};
 use denmpc_distributed::problem::{Problem, central_indices};
-use denmpc_distributed::scenarios::{runtime_formation, swarm};
+use denmpc_distributed::scenarios::{jittered_swarm, runtime_formation, swarm};
 
 /// runtime-formation's horizon at full length: T = 3 s, N = 10.
 const GRID: Grid = Grid {
@@ -238,6 +241,64 @@ fn central_solution_is_a_fixed_point_of_the_exchange_swarm_of_32() {
         "swarm of 32 from the central solution, one round: dU {du:.3e} dX {dx:.3e} local ||F|| {f:.1e}"
     );
     assert_eq!(e.rounds_needed, Some(1), "{:?}", e.rounds);
+}
+
+/// Negative eigenvalues of the reduced Hessian at `problem`'s central solution (cold) and
+/// the spectral radius of the linearised plain exchange there.
+fn curvature(problem: &Problem) -> (usize, f64) {
+    let mut c = Central::solve(problem, GRID, 400).unwrap();
+    assert!(c.info.converged, "{:?}", c.info);
+    let exchange = Jacobi::new(problem, GRID, &c.composition, 400).unwrap();
+    let n = c.u.len();
+    let j = jacobian(&mut c.composition, GRID, &problem.x0(), &c.u);
+    let j = nalgebra::DMatrix::from_row_slice(n, n, &j);
+    let h = (&j + j.transpose()) * 0.5;
+    let nw = n / GRID.stages;
+    let mut order = Vec::new();
+    let mut blocks = Vec::new();
+    for k in 0..exchange.names().len() {
+        let start = order.len();
+        for l in 0..GRID.stages {
+            order.extend(exchange.central_controls(k).iter().map(|&c| l * nw + c));
+        }
+        blocks.push((start, order.len() - start));
+    }
+    let negative = sorted_eigenvalues(h.clone())
+        .iter()
+        .filter(|&&e| e < 0.0)
+        .count();
+    let (plain, _) = exchange_rates(&h.select_rows(&order).select_columns(&order), &blocks);
+    (negative, plain)
+}
+
+/// Why the 8-agent swarm misses the 20 rounds: its central solution is a saddle point of the
+/// cost (one negative curvature), where the linearised exchange moves away (rate above 1);
+/// runtime-formation's is a minimum with rate below 1 (measured 0.453: the decay per round
+/// the exchange shows).
+#[test]
+fn the_swarm_of_8_central_solution_is_a_saddle_and_repels_the_exchange() {
+    let (negative, rate) = curvature(&swarm(8));
+    eprintln!("swarm of 8: {negative} negative curvatures, plain rate {rate:.3}");
+    assert!(negative >= 1 && rate > 1.0, "{negative} {rate}");
+    let (negative, rate) = curvature(&runtime_formation());
+    eprintln!("runtime-formation: {negative} negative curvatures, plain rate {rate:.3}");
+    assert!(negative == 0 && rate < 1.0, "{negative} {rate}");
+}
+
+/// The same 8 agents with the grid's symmetry broken: the central solution is a minimum, and
+/// from the previous interval Gauss-Seidel reaches it to 1e-6 within 20 rounds (measured 11).
+#[test]
+fn sequential_exchange_converges_within_20_rounds_jittered_swarm_of_8() {
+    let p = jittered_swarm(8, 0.3);
+    let (negative, rate) = curvature(&p);
+    assert!(negative == 0 && rate < 1.0, "{negative} {rate}");
+    converges(
+        "jittered swarm of 8",
+        &p,
+        PREVIOUS,
+        Exchange::Sequential(Relaxation::NONE),
+        20,
+    );
 }
 
 #[test]

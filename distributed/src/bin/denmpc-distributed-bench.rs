@@ -39,7 +39,9 @@ use denmpc_distributed::jacobi::{
 };
 use denmpc_distributed::payload::encode;
 use denmpc_distributed::problem::Problem;
-use denmpc_distributed::scenarios::{collision_avoidance_rule, runtime_formation, swarm};
+use denmpc_distributed::scenarios::{
+    collision_avoidance_rule, jittered_swarm, runtime_formation, swarm,
+};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -224,31 +226,13 @@ fn equivalence_problem(name: &str) -> Result<(String, Problem), String> {
         "formation" => Ok(("runtime-formation (3)".into(), runtime_formation())),
         n if n.ends_with('j') => n[..n.len() - 1]
             .parse()
-            .map(|n: usize| (format!("swarm {n}, jittered"), jittered_swarm(n)))
+            .map(|n: usize| (format!("swarm {n}, jittered"), jittered_swarm(n, 0.3)))
             .map_err(|_| format!("unknown problem {n}: formation, a swarm size, or one with j")),
         n => n
             .parse()
             .map(|n: usize| (format!("swarm {n}"), swarm(n)))
             .map_err(|_| format!("unknown problem {n}: formation, a swarm size, or one with j")),
     }
-}
-
-/// [`swarm`] with every start position moved by up to 0.3 m in x and y (a fixed
-/// pseudo-random sequence): the grid's symmetry broken.
-fn jittered_swarm(n: usize) -> Problem {
-    let mut p = swarm(n);
-    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
-    for a in &mut p.agents {
-        a.x0[0] += 0.3 * next();
-        a.x0[1] += 0.3 * next();
-    }
-    p
 }
 
 /// Rounds to 1e-6 of every problem in `names`, cold and from the previous interval, under
