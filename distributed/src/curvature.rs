@@ -12,6 +12,76 @@
 
 use nalgebra::DMatrix;
 
+use crate::fixed_time::{Grid, jacobian};
+use crate::jacobi::{Central, Jacobi};
+
+/// The curvature of one central solution ([`Curvature::of`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curvature {
+    /// Eigenvalues of the symmetrised reduced Hessian, ascending.
+    pub eigenvalues: Vec<f64>,
+    /// Those below `-1e-9` times the largest (the saddle's descent directions).
+    pub negative: usize,
+    /// `||J - J^T|| / ||J||` of the differenced Jacobian (its error; `~1e-10` here).
+    pub asymmetry: f64,
+    /// Agents whose own block (their local problem's Hessian) has a negative eigenvalue.
+    pub indefinite_agents: usize,
+    /// The smallest eigenvalue over the agents' own blocks.
+    pub smallest_in_a_block: f64,
+    /// Spectral radius of the linearised plain exchange ([`exchange_rates`]).
+    pub rate_plain: f64,
+    /// The same for Gauss-Seidel in `exchange`'s join order.
+    pub rate_sequential: f64,
+}
+
+impl Curvature {
+    /// The curvature of `central` (its composition, solution and start states `x0` at
+    /// `grid`), with the agents' blocks as `exchange` splits the central stage vector.
+    pub fn of(central: &mut Central, grid: Grid, x0: &[f64], exchange: &Jacobi) -> Self {
+        let n = central.u.len();
+        let j = DMatrix::from_row_slice(
+            n,
+            n,
+            &jacobian(&mut central.composition, grid, x0, &central.u),
+        );
+        let asymmetry = (&j - j.transpose()).norm() / j.norm();
+        let hessian = (&j + j.transpose()) * 0.5;
+        let eigenvalues = sorted_eigenvalues(hessian.clone());
+        let largest = eigenvalues.last().map_or(f64::NAN, |v| v.abs());
+        let negative = |e: &[f64]| e.iter().filter(|&&v| v < -1e-9 * largest).count();
+        let nw = n / grid.stages.max(1);
+        let (mut indefinite_agents, mut smallest_in_a_block) = (0, f64::INFINITY);
+        let mut order = Vec::with_capacity(n);
+        let mut blocks = Vec::new();
+        for k in 0..exchange.names().len() {
+            let own: Vec<usize> = (0..grid.stages)
+                .flat_map(|l| {
+                    exchange
+                        .central_controls(k)
+                        .iter()
+                        .map(move |&c| l * nw + c)
+                })
+                .collect();
+            let b = sorted_eigenvalues(hessian.select_rows(&own).select_columns(&own));
+            indefinite_agents += usize::from(negative(&b) > 0);
+            smallest_in_a_block = smallest_in_a_block.min(b.first().copied().unwrap_or(f64::NAN));
+            blocks.push((order.len(), own.len()));
+            order.extend(own);
+        }
+        let (rate_plain, rate_sequential) =
+            exchange_rates(&hessian.select_rows(&order).select_columns(&order), &blocks);
+        Self {
+            negative: negative(&eigenvalues),
+            eigenvalues,
+            asymmetry,
+            indefinite_agents,
+            smallest_in_a_block,
+            rate_plain,
+            rate_sequential,
+        }
+    }
+}
+
 /// Spectral radii of the linearised exchange maps at a solution with Hessian `h` (rows and
 /// columns ordered agent by agent, `blocks` their `(start, len)`): every agent's best response
 /// to its neighbours' change is `-D_ii^{-1}` times its rows of the off-diagonal part, so plain

@@ -5,8 +5,7 @@ mod support;
 
 use denmpc::Ocp;
 use denmpc::local::Relaxation;
-use denmpc_distributed::curvature::{exchange_rates, sorted_eigenvalues};
-use denmpc_distributed::fixed_time::jacobian;
+use denmpc_distributed::curvature::Curvature;
 use denmpc_distributed::fixed_time::{Grid, Sweep, initial_u, residual};
 use denmpc_distributed::jacobi::{Anderson, Exchange, Start, equivalence, relative_difference};
 use denmpc_distributed::jacobi::{Central, Jacobi};
@@ -249,26 +248,8 @@ fn curvature(problem: &Problem) -> (usize, f64) {
     let mut c = Central::solve(problem, GRID, 400).unwrap();
     assert!(c.info.converged, "{:?}", c.info);
     let exchange = Jacobi::new(problem, GRID, &c.composition, 400).unwrap();
-    let n = c.u.len();
-    let j = jacobian(&mut c.composition, GRID, &problem.x0(), &c.u);
-    let j = nalgebra::DMatrix::from_row_slice(n, n, &j);
-    let h = (&j + j.transpose()) * 0.5;
-    let nw = n / GRID.stages;
-    let mut order = Vec::new();
-    let mut blocks = Vec::new();
-    for k in 0..exchange.names().len() {
-        let start = order.len();
-        for l in 0..GRID.stages {
-            order.extend(exchange.central_controls(k).iter().map(|&c| l * nw + c));
-        }
-        blocks.push((start, order.len() - start));
-    }
-    let negative = sorted_eigenvalues(h.clone())
-        .iter()
-        .filter(|&&e| e < 0.0)
-        .count();
-    let (plain, _) = exchange_rates(&h.select_rows(&order).select_columns(&order), &blocks);
-    (negative, plain)
+    let k = Curvature::of(&mut c, GRID, &problem.x0(), &exchange);
+    (k.negative, k.rate_plain)
 }
 
 /// Why the 8-agent swarm misses the 20 rounds: its central solution is a saddle point of the

@@ -30,9 +30,8 @@ use denmpc::local::Relaxation;
 use denmpc_distributed::compare::{
     Exchange, central, cost, distributed, final_gap, mean_us, min_distance,
 };
-use denmpc_distributed::curvature::{exchange_rates, sorted_eigenvalues};
+use denmpc_distributed::curvature::Curvature;
 use denmpc_distributed::fixed_time::Grid;
-use denmpc_distributed::fixed_time::jacobian;
 use denmpc_distributed::jacobi::{
     Anderson, Central, Exchange as Rounds, Jacobi, Reference, Start, advanced, equivalence,
     equivalence_to,
@@ -535,53 +534,31 @@ fn curvature(names: &[&str]) -> Result<(), String> {
             ("one interval later (0.1 s)", &later, previous),
             ("from 40 Gauss-Seidel rounds, cold", &p, limit),
         ] {
-            let x0 = problem.x0();
-            let n = c.u.len();
-            let j = nalgebra::DMatrix::from_row_slice(
-                n,
-                n,
-                &jacobian(&mut c.composition, grid, &x0, &c.u),
-            );
-            let asymmetry = (&j - j.transpose()).norm() / j.norm();
-            let hessian = (&j + j.transpose()) * 0.5;
-            let e = sorted_eigenvalues(hessian.clone());
-            let largest = e.last().copied().unwrap_or(f64::NAN);
-            let negative = |e: &[f64]| e.iter().filter(|&&v| v < -1e-9 * largest.abs()).count();
-            let smallest: Vec<String> = e.iter().take(3).map(|v| format!("{v:.3e}")).collect();
-            // Every agent's own block: the Hessian of its local problem at the same point.
-            let nw = n / grid.stages;
-            let (mut saddles, mut block_min) = (0, f64::INFINITY);
-            let mut order = Vec::with_capacity(n);
-            let mut blocks = Vec::new();
-            for k in 0..exchange.names().len() {
-                let own: Vec<usize> = (0..grid.stages)
-                    .flat_map(|l| {
-                        exchange
-                            .central_controls(k)
-                            .iter()
-                            .map(move |&c| l * nw + c)
-                    })
-                    .collect();
-                let block = hessian.select_rows(&own).select_columns(&own);
-                let b = sorted_eigenvalues(block);
-                saddles += usize::from(negative(&b) > 0);
-                block_min = block_min.min(b.first().copied().unwrap_or(f64::NAN));
-                blocks.push((order.len(), own.len()));
-                order.extend(own);
-            }
-            let (jacobi, seidel) =
-                exchange_rates(&hessian.select_rows(&order).select_columns(&order), &blocks);
+            let k = Curvature::of(&mut c, grid, &problem.x0(), &exchange);
+            let smallest: Vec<String> = k
+                .eigenvalues
+                .iter()
+                .take(3)
+                .map(|v| format!("{v:.3e}"))
+                .collect();
             println!(
-                "| {label} | {what} | {:.1e}{} | {asymmetry:.1e} | {} | {} of {n} | {largest:.3e} | {saddles} of {}, {block_min:.3e} | {jacobi:.3} | {seidel:.3} |",
+                "| {label} | {what} | {:.1e}{} | {:.1e} | {} | {} of {} | {:.3e} | {} of {}, {:.3e} | {:.3} | {:.3} |",
                 c.info.f_norm,
                 if c.info.converged {
                     ""
                 } else {
                     " (not converged)"
                 },
+                k.asymmetry,
                 smallest.join(", "),
-                negative(&e),
+                k.negative,
+                k.eigenvalues.len(),
+                k.eigenvalues.last().copied().unwrap_or(f64::NAN),
+                k.indefinite_agents,
                 exchange.names().len(),
+                k.smallest_in_a_block,
+                k.rate_plain,
+                k.rate_sequential,
             );
         }
     }
