@@ -5,7 +5,8 @@
 //! definitions are checked against ROS 2's type hashes in `src/transport/ros2.rs`.
 #![cfg(feature = "ros2")]
 
-use std::net::TcpListener;
+use std::net::{TcpListener, TcpStream};
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -22,6 +23,28 @@ fn free_port() -> u16 {
         .local_addr()
         .unwrap()
         .port()
+}
+
+/// Waits until a child's Zenoh session listens on `port`, so that the next port is picked
+/// only after the child has bound its own (`free_port` releases the port it found; two picks
+/// before the children bind can collide). Added after one CI failure whose cause is not known
+/// (the pose stayed at the start and the controller's status never came; the children's
+/// output went to /dev/null then, now to `log_file`). Not the cause: a controller started
+/// before the robot's listener (Zenoh retries the connection; tried with a 2 s delay).
+fn wait_for_listener(port: u16, who: &str) {
+    let start = Instant::now();
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "{who}: nothing listens on port {port} after 30 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A file for a child's standard error, printed when the test fails.
+fn log_file(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("ros2_loopback-{}-{name}.log", std::process::id()))
 }
 
 fn endpoint(port: u16) -> String {
@@ -113,7 +136,8 @@ impl Drop for Children {
 #[test]
 fn controller_and_simulated_robot_processes_close_the_loop_over_ros2() {
     let (p_sim, p_ctl) = (free_port(), free_port());
-    let spawn = |bin: &str, listen: u16, connect: &[u16]| {
+    let (sim_log, ctl_log) = (log_file("sim"), log_file("controller"));
+    let spawn = |bin: &str, listen: u16, connect: &[u16], log: &PathBuf| {
         let mut c = Command::new(bin);
         c.args([
             "--transport",
@@ -131,14 +155,25 @@ fn controller_and_simulated_robot_processes_close_the_loop_over_ros2() {
             c.args(["--zenoh-connect", &endpoint(*p)]);
         }
         c.stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
             .spawn()
             .unwrap()
     };
-    let _children = Children(vec![
-        spawn(env!("CARGO_BIN_EXE_denmpc-ros-sim"), p_sim, &[]),
-        spawn(env!("CARGO_BIN_EXE_denmpc-ros"), p_ctl, &[p_sim]),
-    ]);
+    let mut children = Children(Vec::new());
+    children.0.push(spawn(
+        env!("CARGO_BIN_EXE_denmpc-ros-sim"),
+        p_sim,
+        &[],
+        &sim_log,
+    ));
+    wait_for_listener(p_sim, "the simulated robot");
+    children.0.push(spawn(
+        env!("CARGO_BIN_EXE_denmpc-ros"),
+        p_ctl,
+        &[p_sim],
+        &ctl_log,
+    ));
+    wait_for_listener(p_ctl, "the controller");
     let rt = runtime();
     let me = connect(
         &rt,
@@ -202,7 +237,23 @@ fn controller_and_simulated_robot_processes_close_the_loop_over_ros2() {
             status.lock().unwrap()
         ))
     });
-    let took = result.expect("the robot did not reach the target over ROS 2 within 45 s");
+    let took = result.unwrap_or_else(|e| {
+        let tail = |p: &PathBuf| {
+            let text = std::fs::read_to_string(p).unwrap_or_default();
+            let lines: Vec<&str> = text.lines().collect();
+            lines[lines.len().saturating_sub(20)..].join("\n")
+        };
+        panic!(
+            "the robot did not reach the target over ROS 2 within 45 s: {e}\n\
+             simulated robot's stderr (end):\n{}\ncontroller's stderr (end):\n{}",
+            tail(&sim_log),
+            tail(&ctl_log)
+        )
+    });
+    drop(children);
+    for p in [&sim_log, &ctl_log] {
+        let _ = std::fs::remove_file(p);
+    }
     let st = status.lock().unwrap().clone();
     assert!(
         st.contains("agents=uav") && st.contains("timeout=-"),
