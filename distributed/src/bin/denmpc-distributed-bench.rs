@@ -569,31 +569,27 @@ fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let what = args.first().map_or("all", String::as_str);
     let duration: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(2.0);
-    // `scale [seconds] [n,n,..]`: the swarm sizes (default 4, 8, 16, 32, 64); the
-    // equivalence target reads its own lists from the same positions.
-    let sizes: Vec<usize> = match args.get(2) {
-        Some(list) if !what.starts_with("equivalence") => {
-            match list.split(',').map(str::parse).collect() {
-                Ok(v) => v,
-                Err(_) => {
-                    eprintln!(
-                        "denmpc-distributed-bench: sizes must be a comma-separated list, got {list}"
-                    );
-                    return std::process::ExitCode::FAILURE;
-                }
-            }
+    // `scale [seconds] [n,n,..]`: the swarm sizes (default 4, 8, 16, 32, 64), read only by
+    // the targets that take them (equivalence has lists of its own at the same position).
+    let sizes = || -> Result<Vec<usize>, String> {
+        match args.get(2) {
+            Some(list) => list
+                .split(',')
+                .map(str::parse)
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("sizes must be a comma-separated list, got {list}")),
+            None => Ok(vec![4, 8, 16, 32, 64]),
         }
-        _ => vec![4, 8, 16, 32, 64],
     };
     let r = match what {
-        "scale" => scale(&sizes, duration, 2.5),
-        "allpairs" => all_pairs(&sizes, duration, args.get(3).map(String::as_str)),
+        "scale" => sizes().and_then(|n| scale(&n, duration, 2.5)),
+        "allpairs" => {
+            sizes().and_then(|n| all_pairs(&n, duration, args.get(3).map(String::as_str)))
+        }
         "effects" => effects(30.0),
         #[cfg(feature = "zenoh")]
-        "reshape" => reshape(
-            &sizes,
-            args.get(1).and_then(|a| a.parse().ok()).unwrap_or(50),
-        ),
+        "reshape" => sizes()
+            .and_then(|n| reshape(&n, args.get(1).and_then(|a| a.parse().ok()).unwrap_or(50))),
         "equivalence" => {
             let names: Vec<&str> = args
                 .get(1)
