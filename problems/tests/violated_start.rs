@@ -308,3 +308,30 @@ fn the_adaptive_reward_restores_a_violated_start() {
         largest(&r.x)
     );
 }
+
+/// The known regression of the violated-row rule, kept as a failing test to fix against
+/// (`-- --ignored`; BENCHMARKS.md, "A violated auxiliary bound: condensed apart").
+#[test]
+#[ignore = "known regression: fails, x runs on to 64 (adaptive reward with a violating guess)"]
+fn the_adaptive_reward_restores_a_control_bound_violated_by_the_guess() {
+    // |a| <= 1, guess a = 3 used as it is, adaptive reward (start 10). Measured: the guess's
+    // multiplier r / (2 nu_min) = 4985 gives ||F|| = 9.5e4, which the continuation takes 6 s
+    // to bring down at zeta = 1 (a falls from 3 to 1.0013 meanwhile, x passes the target);
+    // then the multiplier is spent and the violated rule's force floor r / (2 nu) = 5000 makes
+    // the barely violated row so stiff (~1e6) that GMRES stalls at ||F|| ~ 200 for 3 s, and
+    // x runs on to 64.
+    let r = run(input_limit, 0.0, Some(3.0), |cl| {
+        cl.adapt_rewards().unwrap();
+    });
+    let violation: Vec<f64> = r.a.iter().map(|a| a.abs() - 1.0).collect();
+    let back = restored_after(&violation);
+    println!(
+        "adaptive, guess a = 3: |a| <= 1 + {TOLERANCE} for good after {back:?} s, recoveries {}, largest |a| {:.3}, largest x {:.3}, final x {:.4}",
+        r.recoveries,
+        largest(&r.a),
+        largest(&r.x),
+        r.x[STEPS - 1]
+    );
+    assert!(back.is_some(), "restored: {back:?}");
+    assert!((r.x[STEPS - 1] - 3.0).abs() < 0.1, "reaches the target");
+}
