@@ -14,7 +14,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc::solver::Shooting;
 use denmpc_problems::report::summary::{check_line, check_text, runs_text};
-use denmpc_problems::report::{bench, csv, events, glue, plot};
+use denmpc_problems::report::{bench, csv, events, fd_accuracy, glue, plot};
 use denmpc_problems::scenarios::{self, Options, Scenario};
 
 // Counts allocations per thread so that the summaries can report allocations per update; it
@@ -108,7 +108,8 @@ struct BenchArgs {
     /// (its swarm runs once), 200 replays for glue].
     #[arg(long, value_name = "R", value_parser = parse_repeat, allow_negative_numbers = true)]
     repeat: Option<u64>,
-    /// glue only: the runs of this scenario id alone (`scaling` for the 32-agent swarm).
+    /// glue and fd-accuracy only: the runs of this scenario id alone (glue: `scaling` for the
+    /// 32-agent swarm).
     #[arg(long, value_name = "ID")]
     only: Option<String>,
 }
@@ -296,6 +297,7 @@ fn run(args: RunArgs) -> Result<(), String> {
     let options = Options {
         duration: args.duration,
         shooting: args.solver.into(),
+        ..Options::default()
     };
     let dir = args
         .out
@@ -446,6 +448,7 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
             Target::Extra("scaling") => bench::scaling(&bench::SCALING_SIZES, repeat(3), 5.0),
             Target::Extra("event-cost") => bench::event_cost(repeat(30)),
             Target::Extra("glue") => glue::glue(repeat(200), args.only.as_deref()),
+            Target::Extra("fd-accuracy") => fd_accuracy::fd_accuracy(args.only.as_deref()),
             Target::Extra("event-strategies") => events::event_strategies(repeat(5), None),
             Target::Extra("event-strategies-formation") => {
                 events::event_strategies(repeat(5), Some("runtime-formation"))

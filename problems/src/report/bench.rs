@@ -12,6 +12,8 @@
 //!   iterations); the growth exponent of the update time in the number of couplings;
 //! - `glue` ([`super::glue`]): kernel calls per update and the share of an update spent
 //!   outside the generated kernels, per scenario run;
+//! - `fd-accuracy` ([`super::fd_accuracy`]): digits of the forward-difference directional
+//!   derivatives GMRES iterates on, per scenario run;
 //! - `event-cost`: "add an agent with its input limits and two couplings" to a running 2-agent
 //!   loop (warm start, with and without the event refinement) against a cold restart;
 //! - `event-strategies` (and `event-strategies-formation`): the closed loop after four kinds of
@@ -40,7 +42,7 @@ use crate::scenarios::{formation_modular_settings, runtime_formation_settings};
 use crate::terms::{CollisionAvoidancePair, InputLimitsAuxiliary, InputLimitsBarrier};
 
 /// The benchmark targets that are not scenarios: `(name, what it measures)`.
-pub const EXTRA_TARGETS: [(&str, &str); 7] = [
+pub const EXTRA_TARGETS: [(&str, &str); 8] = [
     (
         "formation-fixed-vs-modular",
         "§7.5.1 formation as the fixed ocp! composition and as the runtime composition, side by side; ratio modular/fixed",
@@ -56,6 +58,10 @@ pub const EXTRA_TARGETS: [(&str, &str); 7] = [
     (
         "glue",
         "every scenario run and the 32-agent swarm: Ocp and kernel calls per update, one real update replayed against its calls through the composed functions and through the kernels alone; glue share = update / kernel time",
+    ),
+    (
+        "fd-accuracy",
+        "every scenario run: digits of the GMRES operator's forward-difference directional derivative at the scenario's step h and at 1e-6, against central differences",
     ),
     (
         "event-cost",

@@ -316,17 +316,17 @@ fn kernel_pass(ocp: &mut Composition, log: &Log, out: &mut Outputs) -> Duration 
 
 /// A real update of `cl` to replay: the solver just before it, its time and measured state,
 /// and the composition after it (the same as during it: the chosen step had no event).
-struct Sample {
-    snapshot: Solver,
-    composition: Composition,
-    t: f64,
-    x0: Vec<f64>,
-    gmres_iterations: usize,
+pub(super) struct Sample {
+    pub(super) snapshot: Solver,
+    pub(super) composition: Composition,
+    pub(super) t: f64,
+    pub(super) x0: Vec<f64>,
+    pub(super) gmres_iterations: usize,
 }
 
 /// Runs `cl` to `fraction` of `duration`, then on to the first step without events whose
 /// update succeeded, and returns that update.
-fn sample(mut cl: ClosedLoop, duration: f64, fraction: f64) -> Result<Sample, String> {
+pub(super) fn sample(mut cl: ClosedLoop, duration: f64, fraction: f64) -> Result<Sample, String> {
     cl.start().map_err(|e| e.to_string())?;
     let dt = cl.solver().settings().dt;
     let steps = (duration / dt).round() as usize;

@@ -9,6 +9,7 @@
 pub mod bench;
 pub mod csv;
 pub mod events;
+pub mod fd_accuracy;
 pub mod glue;
 pub mod plot;
 pub mod summary;

@@ -19,6 +19,9 @@ pub struct Options {
     pub duration: Option<f64>,
     /// CMSC/GMRES (default) or C/GMRES.
     pub shooting: Shooting,
+    /// The solver's forward-difference step `h` instead of the scenario's; `None`: the
+    /// scenario's.
+    pub fd_step: Option<f64>,
 }
 
 impl Default for Options {
@@ -26,6 +29,7 @@ impl Default for Options {
         Self {
             duration: None,
             shooting: Shooting::Multiple,
+            fd_step: None,
         }
     }
 }
@@ -77,7 +81,7 @@ impl Tuning {
             dt: self.dt,
             horizon: self.horizon,
             stages: self.stages,
-            fd_step: self.h,
+            fd_step: options.fd_step.unwrap_or(self.h),
             rtol: self.rtol,
             kmax: self.kmax,
             shooting: options.shooting,

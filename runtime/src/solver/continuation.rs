@@ -1069,6 +1069,82 @@ impl Solver {
         }
     }
 
+    /// A measurement aid, not for a control loop (it allocates and copies the solver): the
+    /// reduced optimality residual that [`Solver::update`] at `(t, x0)` linearises, evaluated
+    /// at `U + eps v` for every `eps` in `steps`,
+    ///
+    /// ```text
+    /// F(U + eps v, S(U + eps v, Z', x_0', t'), x_0', t')
+    /// ```
+    ///
+    /// with `Z'`, `x_0'`, `t'` formed with [`Settings::fd_step`] `h` exactly as in the update
+    /// (`v`: [`Solver::gmres_dimension`] entries, controls and equality multipliers of every
+    /// stage). The update's GMRES operator is `A v = F(h) - F(0)`, so `(F(h) - F(0)) / h` is
+    /// the forward-difference directional derivative it iterates on, and central differences at
+    /// small `eps` are a reference for it (the `fd-accuracy` bench target). The solver is not
+    /// changed. Errors: the update's input checks, a wrong length of `v`.
+    #[doc(hidden)]
+    pub fn probe_residuals<O: Ocp + ?Sized>(
+        &self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        v: &[f64],
+        steps: &[f64],
+    ) -> Result<Vec<Vec<f64>>, UpdateError> {
+        if !self.clock.initialized {
+            return Err(UpdateError::NotInitialized);
+        }
+        self.check_input(ocp.dims(), t, x0)?;
+        if v.len() != self.gmres_dimension() {
+            return Err(UpdateError::DimensionMismatch {
+                what: "direction",
+                expected: self.gmres_dimension(),
+                found: v.len(),
+            });
+        }
+        let mut s = self.clone();
+        let multiple = s.settings.shooting == Shooting::Multiple;
+        let (grid, grid_p) = s.prepare(ocp, t, x0);
+        let d = s.layout;
+        let c = 1.0 - s.settings.fd_step * s.settings.zeta;
+        let Work {
+            u,
+            x,
+            f0,
+            fs,
+            us,
+            z,
+            za,
+            xs,
+            x0p,
+            scratch,
+            cache,
+            ..
+        } = &mut s.work;
+        if multiple {
+            residuals(ocp, d, grid, u, x, x0, f0, z, scratch, cache);
+        } else {
+            condense(ocp, d, grid, u, None, None, x0, x, f0, scratch, cache);
+        }
+        let condensed = d.nr < d.nw;
+        z.iter_mut().for_each(|e| *e *= c);
+        for (a, f) in za.iter_mut().zip(f0.iter()) {
+            *a = c * f;
+        }
+        let zx = multiple.then_some(&z[..]);
+        let za = condensed.then_some(&za[..]);
+        let mut out = Vec::with_capacity(steps.len());
+        for &eps in steps {
+            displace(d, u, eps, v, us);
+            condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch, cache);
+            let mut reduced = vec![0.0; v.len()];
+            gather(d, fs, &mut reduced);
+            out.push(reduced);
+        }
+        Ok(out)
+    }
+
     /// The settings the solver was built with.
     pub fn settings(&self) -> &Settings {
         &self.settings
