@@ -215,6 +215,8 @@ fn closed_loops(sc: &scenarios::Scenario) -> Result<Vec<String>, String> {
             false => format!("{n} of {}, failed: {}", c.items.len(), failed.join("; ")),
         }
     };
+    // The check is the whole scenario's: evaluated once, shown on every run's line.
+    let (passed_own, passed_small) = (passed(&own), passed(&small));
     let mut lines = Vec::new();
     for ((a, b), run) in own.records().iter().zip(small.records()).zip(&own.runs) {
         let steps = a.len().min(b.len());
@@ -243,8 +245,8 @@ fn closed_loops(sc: &scenarios::Scenario) -> Result<Vec<String>, String> {
             run.label,
             mean(a),
             mean(b),
-            passed(&own),
-            passed(&small)
+            passed_own,
+            passed_small
         ));
     }
     Ok(lines)

@@ -388,6 +388,58 @@ impl Work {
         self.control.copy_from_slice(&self.control_good);
     }
 
+    /// `F` and, for multiple shooting, `G` at the update's entry into `f0` and `z` (single
+    /// shooting condenses `X` into `x` instead and leaves `z` alone).
+    fn entry_residuals<O: Ocp + ?Sized>(
+        &mut self,
+        ocp: &mut O,
+        d: Layout,
+        grid: Grid,
+        x0: &[f64],
+        multiple: bool,
+    ) {
+        let w = self;
+        if multiple {
+            residuals(
+                ocp,
+                d,
+                grid,
+                &w.u,
+                &w.x,
+                x0,
+                &mut w.f0,
+                &mut w.z,
+                &mut w.scratch,
+                &mut w.cache,
+            );
+        } else {
+            condense(
+                ocp,
+                d,
+                grid,
+                &w.u,
+                None,
+                None,
+                x0,
+                &mut w.x,
+                &mut w.f0,
+                &mut w.scratch,
+                &mut w.cache,
+            );
+        }
+    }
+
+    /// The condensing's targets at `t + h` from the entry residuals: `Z' = c G` and, with aux
+    /// variables (`condensed`), `Z'_a = c E_a`, where `c = 1 - h zeta`.
+    fn scale_targets(&mut self, c: f64, condensed: bool) {
+        self.z.iter_mut().for_each(|e| *e *= c);
+        if condensed {
+            for (a, f) in self.za.iter_mut().zip(self.f0.iter()) {
+                *a = c * f;
+            }
+        }
+    }
+
     pub(super) fn solution_is_finite(&self) -> bool {
         // Without early exit (the common case is all finite), so that it vectorises.
         [&self.u, &self.udot, &self.x]
@@ -935,40 +987,14 @@ impl Solver {
         let d = self.layout;
         let h = self.settings.fd_step;
         let c = 1.0 - h * self.settings.zeta;
-        let w = &mut self.work;
-        if multiple {
-            residuals(
-                ocp,
-                d,
-                grid,
-                &w.u,
-                &w.x,
-                x0,
-                &mut w.f0,
-                &mut w.z,
-                &mut w.scratch,
-                &mut w.cache,
-            );
-        } else {
-            condense(
-                ocp,
-                d,
-                grid,
-                &w.u,
-                None,
-                None,
-                x0,
-                &mut w.x,
-                &mut w.f0,
-                &mut w.scratch,
-                &mut w.cache,
-            );
-        }
+        let condensed = d.nr < d.nw;
+        self.work.entry_residuals(ocp, d, grid, x0, multiple);
         let mut step = self.check_entry(Step {
             f_norm: norm(&self.work.f0),
             g_norm: if multiple { norm(&self.work.z) } else { 0.0 },
             gmres: None,
         })?;
+        self.work.scale_targets(c, condensed);
         let Work {
             u,
             udot,
@@ -987,13 +1013,6 @@ impl Solver {
             cache,
             ..
         } = &mut self.work;
-        let condensed = d.nr < d.nw;
-        z.iter_mut().for_each(|e| *e *= c);
-        if condensed {
-            for (a, f) in za.iter_mut().zip(f0.iter()) {
-                *a = c * f;
-            }
-        }
         let zx = multiple.then_some(&z[..]);
         let za = condensed.then_some(&za[..]);
         condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch, cache);
@@ -1108,10 +1127,11 @@ impl Solver {
         let (grid, grid_p) = s.prepare(ocp, t, x0);
         let d = s.layout;
         let c = 1.0 - s.settings.fd_step * s.settings.zeta;
+        let condensed = d.nr < d.nw;
+        s.work.entry_residuals(ocp, d, grid, x0, multiple);
+        s.work.scale_targets(c, condensed);
         let Work {
             u,
-            x,
-            f0,
             fs,
             us,
             z,
@@ -1122,16 +1142,6 @@ impl Solver {
             cache,
             ..
         } = &mut s.work;
-        if multiple {
-            residuals(ocp, d, grid, u, x, x0, f0, z, scratch, cache);
-        } else {
-            condense(ocp, d, grid, u, None, None, x0, x, f0, scratch, cache);
-        }
-        let condensed = d.nr < d.nw;
-        z.iter_mut().for_each(|e| *e *= c);
-        for (a, f) in za.iter_mut().zip(f0.iter()) {
-            *a = c * f;
-        }
         let zx = multiple.then_some(&z[..]);
         let za = condensed.then_some(&za[..]);
         let mut out = Vec::with_capacity(steps.len());
