@@ -404,6 +404,128 @@ impl CartPole {
         dvdx[2] += 2.0 * (p[11] * (x[2] - p[15]));
         dvdx[3] += 2.0 * (p[12] * (x[3] - p[16]));
     }
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        p: &[f64; 18],
+        dir_x: &[f64; 4],
+        dir_u: &[f64; 1],
+        out: &mut [f64; 4],
+    ) {
+        let t0 = x[1].sin();
+        let t1 = x[1].cos();
+        let t2 = p[1] * p[3];
+        let t3 = t2 * t0;
+        let t4 = p[1] * p[2];
+        let t5 = t4 * t0;
+        let t6 = x[3].powi(2);
+        let t7 = p[0] + p[1] * t0.powi(2);
+        let t8 = (u[0] - t3 * t1 + t5 * t6) / t7;
+        let t9 = t1 * dir_x[1];
+        let t10 = t0 * dir_x[1];
+        let t11 = (t3 * t10 - t2 * t9 * t1 + dir_u[0]
+            + (t4 * t9 * t6 + 2.0 * (t5 * (x[3] * dir_x[3])))) / t7
+            - 2.0 * (t9 * t0 * p[1] * t8 / t7);
+        out[0] = dir_x[2];
+        out[1] = dir_x[3];
+        out[2] = t11;
+        out[3] = (t10 * t8 - t1 * t11 + t9 * p[3]) / p[2];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 4],
+        _u: &[f64; 1],
+        _p: &[f64; 18],
+        _dir_x: &[f64; 4],
+        _dir_u: &[f64; 1],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        p: &[f64; 18],
+        lambda: &[f64; 4],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 4],
+        dir_u: &[f64; 1],
+        dir_lambda: &[f64; 4],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 4],
+        dhdu: &mut [f64; 1],
+    ) {
+        let t0 = x[1].sin();
+        let t1 = x[1].cos();
+        let t2 = p[1] * p[3];
+        let t3 = t2 * t0;
+        let t4 = p[1] * p[2];
+        let t5 = t4 * t0;
+        let t6 = x[3].powi(2);
+        let t7 = p[0] + p[1] * t0.powi(2);
+        let t8 = (u[0] - t3 * t1 + t5 * t6) / t7;
+        let t9 = lambda[3] / p[2];
+        let t10 = lambda[2] - t1 * t9;
+        let t11 = t10 / t7;
+        let t12 = t8 * t10 / t7;
+        let t13 = p[1] * t12;
+        let t14 = t1 * dir_x[1];
+        let t15 = t0 * dir_x[1];
+        let t16 = t2 * t14;
+        let t17 = t4 * t14;
+        let t18 = x[3] * dir_x[3];
+        let t19 = t14 * t0 * p[1];
+        let t20 = (t3 * t15 - t16 * t1 + dir_u[0] + (t17 * t6 + 2.0 * (t5 * t18))) / t7
+            - 2.0 * (t19 * t8 / t7);
+        let t21 = dir_lambda[3] / p[2];
+        let t22 = t15 * t9 - t1 * t21 + dir_lambda[2];
+        let t23 = t22 / t7 - 2.0 * (t19 * t11 / t7);
+        dhdx[0] += 2.0 * (p[4] * dir_x[0]);
+        dhdx[1]
+            += t1
+                * (p[3] * t21
+                    - 2.0
+                        * (p[1] * ((t10 * t20 + t8 * t22) / t7 - 2.0 * (t19 * t12 / t7))
+                            * t0 + t13 * t14) + t4 * (2.0 * (t18 * t11) + t6 * t23)
+                    - t2 * (t1 * t23 - t15 * t11))
+                - t15
+                    * (p[3] * t9 - 2.0 * (t13 * t0) + t4 * (t6 * t11) - t2 * (t1 * t11))
+                + (t14 * (t8 * t9 + t3 * t11)
+                    + t0 * (t9 * t20 + t8 * t21 + (t16 * t11 + t3 * t23))
+                    + 2.0 * (p[5] * dir_x[1]));
+        dhdx[2] += dir_lambda[0] + 2.0 * (p[6] * dir_x[2]);
+        dhdx[3]
+            += dir_lambda[1] + 2.0 * (p[7] * dir_x[3])
+                + 2.0 * (x[3] * (t17 * t11 + t5 * t23) + t5 * t11 * dir_x[3]);
+        dhdu[0] += t23 + 2.0 * (p[8] * dir_u[0]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 4],
+        p: &[f64; 18],
+        dir_x: &[f64; 4],
+        dvdx: &mut [f64; 4],
+    ) {
+        dvdx[0] += 2.0 * (p[9] * dir_x[0]);
+        dvdx[1] += 2.0 * (p[10] * dir_x[1]);
+        dvdx[2] += 2.0 * (p[11] * dir_x[2]);
+        dvdx[3] += 2.0 * (p[12] * dir_x[3]);
+    }
     /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
@@ -564,6 +686,133 @@ impl ::denmpc::component::Component for CartPole {
     }
     fn has_final_gradient(&self) -> bool {
         true
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 18]>::try_from(at.p),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&mut [f64; 4]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 18]>::try_from(at.p),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 18]>::try_from(at.p),
+            <&[f64; 4]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&[f64; 4]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 4]>::try_from(dx0),
+            <&mut [f64; 1]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 18]>::try_from(at.p),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&mut [f64; 4]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -963,6 +1212,50 @@ impl ForceLimitAuxiliary {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 0], _p: &[f64; 3], _dvdx: &mut [f64; 0]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 1],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 1],
+    ) {
+        cin[0] = 2.0 * (u[0] * dir_u[0]);
+    }
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _mu: &[f64; 0],
+        weight: &[f64; 1],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 1],
+        _dir_mu: &[f64; 0],
+        dir_weight: &[f64; 1],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 1],
+    ) {
+        dhdu[0] += 2.0 * (weight[0] * dir_u[0] + u[0] * dir_weight[0]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 0],
+        _dvdx: &mut [f64; 0],
+    ) {}
 }
 impl ::denmpc::component::Component for ForceLimitAuxiliary {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1053,6 +1346,112 @@ impl ::denmpc::component::Component for ForceLimitAuxiliary {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 1]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 1]>::try_from(m.weight),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 1]>::try_from(dm.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 1]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1389,6 +1788,50 @@ impl ForceLimitBarrier {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 0], _p: &[f64; 3], _dvdx: &mut [f64; 0]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 1],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 1],
+    ) {
+        cin[0] = 2.0 * (u[0] * dir_u[0]);
+    }
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _mu: &[f64; 0],
+        weight: &[f64; 1],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 1],
+        _dir_mu: &[f64; 0],
+        dir_weight: &[f64; 1],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 1],
+    ) {
+        dhdu[0] += 2.0 * (weight[0] * dir_u[0] + u[0] * dir_weight[0]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 0],
+        _dvdx: &mut [f64; 0],
+    ) {}
 }
 impl ::denmpc::component::Component for ForceLimitBarrier {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1479,6 +1922,112 @@ impl ::denmpc::component::Component for ForceLimitBarrier {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 1]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 1]>::try_from(m.weight),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 1]>::try_from(dm.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 1]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true

@@ -481,6 +481,104 @@ impl Hmy {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 8], _p: &[f64; 32], _dvdx: &mut [f64; 8]) {}
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 8],
+        _u: &[f64; 4],
+        p: &[f64; 32],
+        dir_x: &[f64; 8],
+        dir_u: &[f64; 4],
+        out: &mut [f64; 8],
+    ) {
+        let t0 = x[3].cos();
+        let t1 = x[3].sin();
+        let t2 = t1 * dir_x[3];
+        let t3 = t0 * dir_x[3];
+        out[0] = t0 * dir_x[4] - t2 * x[4] - (t1 * dir_x[5] + t3 * x[5]);
+        out[1] = t1 * dir_x[4] + t3 * x[4] + (t0 * dir_x[5] - t2 * x[5]);
+        out[2] = dir_x[6];
+        out[3] = dir_x[7];
+        out[4] = p[0] * dir_x[4] + p[1] * dir_u[0];
+        out[5] = p[2] * dir_x[5] + p[3] * dir_u[1];
+        out[6] = p[4] * dir_x[6] + p[5] * dir_u[2];
+        out[7] = p[6] * dir_x[7] + p[7] * dir_u[3];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 8],
+        _u: &[f64; 4],
+        _p: &[f64; 32],
+        _dir_x: &[f64; 8],
+        _dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 8],
+        _u: &[f64; 4],
+        p: &[f64; 32],
+        lambda: &[f64; 8],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 8],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 8],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 8],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = x[3].cos();
+        let t1 = x[3].sin();
+        let t2 = t1 * dir_x[3];
+        let t3 = t0 * dir_x[3];
+        dhdx[0] += 2.0 * (p[8] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[9] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[10] * dir_x[2]);
+        dhdx[3]
+            += t0
+                * (lambda[1] * dir_x[4] + x[4] * dir_lambda[1]
+                    - (lambda[0] * dir_x[5] + x[5] * dir_lambda[0]))
+                - t2 * (x[4] * lambda[1] - x[5] * lambda[0]) + 2.0 * (p[11] * dir_x[3])
+                - (t3 * (x[5] * lambda[1] + x[4] * lambda[0])
+                    + t1
+                        * (lambda[1] * dir_x[5] + x[5] * dir_lambda[1]
+                            + (lambda[0] * dir_x[4] + x[4] * dir_lambda[0])));
+        dhdx[4]
+            += t0 * dir_lambda[0] - t2 * lambda[0]
+                + (t3 * lambda[1] + t1 * dir_lambda[1]
+                    + (2.0 * (p[12] * dir_x[4]) + p[0] * dir_lambda[4]));
+        dhdx[5]
+            += t0 * dir_lambda[1] - t2 * lambda[1]
+                + (2.0 * (p[13] * dir_x[5]) + p[2] * dir_lambda[5])
+                - (t3 * lambda[0] + t1 * dir_lambda[0]);
+        dhdx[6] += dir_lambda[2] + 2.0 * (p[14] * dir_x[6]) + p[4] * dir_lambda[6];
+        dhdx[7] += dir_lambda[3] + 2.0 * (p[15] * dir_x[7]) + p[6] * dir_lambda[7];
+        dhdu[0] += 2.0 * (p[16] * dir_u[0]) + p[1] * dir_lambda[4];
+        dhdu[1] += 2.0 * (p[17] * dir_u[1]) + p[3] * dir_lambda[5];
+        dhdu[2] += 2.0 * (p[18] * dir_u[2]) + p[5] * dir_lambda[6];
+        dhdu[3] += 2.0 * (p[19] * dir_u[3]) + p[7] * dir_lambda[7];
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 8],
+        _p: &[f64; 32],
+        _dir_x: &[f64; 8],
+        _dvdx: &mut [f64; 8],
+    ) {}
     /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
@@ -643,6 +741,133 @@ impl ::denmpc::component::Component for Hmy {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 8]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 32]>::try_from(at.p),
+            <&[f64; 8]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 8]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 8]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 32]>::try_from(at.p),
+            <&[f64; 8]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 8]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 32]>::try_from(at.p),
+            <&[f64; 8]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 8]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 8]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 8]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 8]>::try_from(at.x[0]),
+            <&[f64; 32]>::try_from(at.p),
+            <&[f64; 8]>::try_from(dir.x[0]),
+            <&mut [f64; 8]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1350,6 +1575,101 @@ impl Rhmy {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 6], _p: &[f64; 27], _dvdx: &mut [f64; 6]) {}
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 6],
+        _u: &[f64; 4],
+        p: &[f64; 27],
+        dir_x: &[f64; 6],
+        dir_u: &[f64; 4],
+        out: &mut [f64; 6],
+    ) {
+        let t0 = x[3].cos();
+        let t1 = x[3].sin();
+        let t2 = t1 * dir_x[3];
+        let t3 = t0 * dir_x[3];
+        out[0] = t0 * dir_x[4] - t2 * x[4] - (t1 * dir_x[5] + t3 * x[5]);
+        out[1] = t1 * dir_x[4] + t3 * x[4] + (t0 * dir_x[5] - t2 * x[5]);
+        out[2] = p[4] * dir_u[2];
+        out[3] = p[5] * dir_x[3] + p[6] * dir_u[3];
+        out[4] = p[0] * dir_x[4] + p[1] * dir_u[0];
+        out[5] = p[2] * dir_x[5] + p[3] * dir_u[1];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 6],
+        _u: &[f64; 4],
+        _p: &[f64; 27],
+        _dir_x: &[f64; 6],
+        _dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 6],
+        _u: &[f64; 4],
+        p: &[f64; 27],
+        lambda: &[f64; 6],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 6],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 6],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 6],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = x[3].cos();
+        let t1 = x[3].sin();
+        let t2 = t1 * dir_x[3];
+        let t3 = t0 * dir_x[3];
+        dhdx[0] += 2.0 * (p[7] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[8] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[9] * dir_x[2]);
+        dhdx[3]
+            += t0
+                * (lambda[1] * dir_x[4] + x[4] * dir_lambda[1]
+                    - (lambda[0] * dir_x[5] + x[5] * dir_lambda[0]))
+                - t2 * (x[4] * lambda[1] - x[5] * lambda[0])
+                + (2.0 * (p[10] * dir_x[3]) + p[5] * dir_lambda[3])
+                - (t3 * (x[5] * lambda[1] + x[4] * lambda[0])
+                    + t1
+                        * (lambda[1] * dir_x[5] + x[5] * dir_lambda[1]
+                            + (lambda[0] * dir_x[4] + x[4] * dir_lambda[0])));
+        dhdx[4]
+            += t0 * dir_lambda[0] - t2 * lambda[0]
+                + (t3 * lambda[1] + t1 * dir_lambda[1]
+                    + (2.0 * (p[11] * dir_x[4]) + p[0] * dir_lambda[4]));
+        dhdx[5]
+            += t0 * dir_lambda[1] - t2 * lambda[1]
+                + (2.0 * (p[12] * dir_x[5]) + p[2] * dir_lambda[5])
+                - (t3 * lambda[0] + t1 * dir_lambda[0]);
+        dhdu[0] += 2.0 * (p[13] * dir_u[0]) + p[1] * dir_lambda[4];
+        dhdu[1] += 2.0 * (p[14] * dir_u[1]) + p[3] * dir_lambda[5];
+        dhdu[2] += 2.0 * (p[15] * dir_u[2]) + p[4] * dir_lambda[2];
+        dhdu[3] += 2.0 * (p[16] * dir_u[3]) + p[6] * dir_lambda[3];
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 6],
+        _p: &[f64; 27],
+        _dir_x: &[f64; 6],
+        _dvdx: &mut [f64; 6],
+    ) {}
     /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
@@ -1508,6 +1828,133 @@ impl ::denmpc::component::Component for Rhmy {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 6]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 27]>::try_from(at.p),
+            <&[f64; 6]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 6]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 6]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 27]>::try_from(at.p),
+            <&[f64; 6]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 6]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 27]>::try_from(at.p),
+            <&[f64; 6]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 6]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 6]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 6]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 6]>::try_from(at.x[0]),
+            <&[f64; 27]>::try_from(at.p),
+            <&[f64; 6]>::try_from(dir.x[0]),
+            <&mut [f64; 6]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -2123,6 +2570,97 @@ impl Rhmdv {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 7], _p: &[f64; 28], _dvdx: &mut [f64; 7]) {}
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 7],
+        u: &[f64; 4],
+        p: &[f64; 28],
+        dir_x: &[f64; 7],
+        dir_u: &[f64; 4],
+        out: &mut [f64; 7],
+    ) {
+        out[0] = x[5] * dir_x[3] + x[3] * dir_x[5] - (x[6] * dir_x[4] + x[4] * dir_x[6]);
+        out[1] = x[5] * dir_x[4] + x[4] * dir_x[5] + (x[6] * dir_x[3] + x[3] * dir_x[6]);
+        out[2] = p[4] * dir_u[2];
+        out[3] = -(p[5] * dir_x[4] * u[3] + p[5] * x[4] * dir_u[3]);
+        out[4] = p[5] * dir_x[3] * u[3] + p[5] * x[3] * dir_u[3];
+        out[5] = p[0] * dir_x[5] + p[1] * dir_u[0];
+        out[6] = p[2] * dir_x[6] + p[3] * dir_u[1];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 7],
+        _u: &[f64; 4],
+        _p: &[f64; 28],
+        _dir_x: &[f64; 7],
+        _dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 7],
+        u: &[f64; 4],
+        p: &[f64; 28],
+        lambda: &[f64; 7],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 7],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 7],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 7],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdx[0] += 2.0 * (p[6] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[7] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[8] * dir_x[2]);
+        dhdx[3]
+            += lambda[0] * dir_x[5] + x[5] * dir_lambda[0]
+                + (lambda[1] * dir_x[6] + x[6] * dir_lambda[1]
+                    + (2.0 * (p[9] * dir_x[3])
+                        + p[5] * (lambda[4] * dir_u[3] + u[3] * dir_lambda[4])));
+        dhdx[4]
+            += lambda[1] * dir_x[5] + x[5] * dir_lambda[1]
+                + (2.0 * (p[10] * dir_x[4])
+                    - p[5] * (lambda[3] * dir_u[3] + u[3] * dir_lambda[3]))
+                - (lambda[0] * dir_x[6] + x[6] * dir_lambda[0]);
+        dhdx[5]
+            += lambda[0] * dir_x[3] + x[3] * dir_lambda[0]
+                + (lambda[1] * dir_x[4] + x[4] * dir_lambda[1]
+                    + (2.0 * (p[11] * dir_x[5]) + p[0] * dir_lambda[5]));
+        dhdx[6]
+            += lambda[1] * dir_x[3] + x[3] * dir_lambda[1]
+                + (2.0 * (p[12] * dir_x[6]) + p[2] * dir_lambda[6])
+                - (lambda[0] * dir_x[4] + x[4] * dir_lambda[0]);
+        dhdu[0] += 2.0 * (p[13] * dir_u[0]) + p[1] * dir_lambda[5];
+        dhdu[1] += 2.0 * (p[14] * dir_u[1]) + p[3] * dir_lambda[6];
+        dhdu[2] += 2.0 * (p[15] * dir_u[2]) + p[4] * dir_lambda[2];
+        dhdu[3]
+            += p[5] * dir_x[3] * lambda[4] + p[5] * x[3] * dir_lambda[4]
+                + 2.0 * (p[16] * dir_u[3])
+                - (p[5] * dir_x[4] * lambda[3] + p[5] * x[4] * dir_lambda[3]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 7],
+        _p: &[f64; 28],
+        _dir_x: &[f64; 7],
+        _dvdx: &mut [f64; 7],
+    ) {}
 }
 impl ::denmpc::component::Component for Rhmdv {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -2226,6 +2764,133 @@ impl ::denmpc::component::Component for Rhmdv {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 7]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 28]>::try_from(at.p),
+            <&[f64; 7]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 7]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 7]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 28]>::try_from(at.p),
+            <&[f64; 7]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 7]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 28]>::try_from(at.p),
+            <&[f64; 7]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 7]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 7]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 7]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 7]>::try_from(at.x[0]),
+            <&[f64; 28]>::try_from(at.p),
+            <&[f64; 7]>::try_from(dir.x[0]),
+            <&mut [f64; 7]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -2873,6 +3538,101 @@ impl Hmdv {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 9], _p: &[f64; 34], _dvdx: &mut [f64; 9]) {}
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 9],
+        _u: &[f64; 4],
+        p: &[f64; 34],
+        dir_x: &[f64; 9],
+        dir_u: &[f64; 4],
+        out: &mut [f64; 9],
+    ) {
+        out[0] = x[5] * dir_x[3] + x[3] * dir_x[5] - (x[6] * dir_x[4] + x[4] * dir_x[6]);
+        out[1] = x[5] * dir_x[4] + x[4] * dir_x[5] + (x[6] * dir_x[3] + x[3] * dir_x[6]);
+        out[2] = dir_x[7];
+        out[3] = -(x[8] * dir_x[4] + x[4] * dir_x[8]);
+        out[4] = x[8] * dir_x[3] + x[3] * dir_x[8];
+        out[5] = p[0] * dir_x[5] + p[1] * dir_u[0];
+        out[6] = p[2] * dir_x[6] + p[3] * dir_u[1];
+        out[7] = p[4] * dir_x[7] + p[5] * dir_u[2];
+        out[8] = p[6] * dir_x[8] + p[7] * dir_u[3];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 9],
+        _u: &[f64; 4],
+        _p: &[f64; 34],
+        _dir_x: &[f64; 9],
+        _dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 9],
+        _u: &[f64; 4],
+        p: &[f64; 34],
+        lambda: &[f64; 9],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 9],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 9],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 9],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdx[0] += 2.0 * (p[8] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[9] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[10] * dir_x[2]);
+        dhdx[3]
+            += lambda[0] * dir_x[5] + x[5] * dir_lambda[0]
+                + (lambda[1] * dir_x[6] + x[6] * dir_lambda[1]
+                    + (lambda[4] * dir_x[8] + x[8] * dir_lambda[4]
+                        + 2.0 * (p[11] * dir_x[3])));
+        dhdx[4]
+            += lambda[1] * dir_x[5] + x[5] * dir_lambda[1]
+                + (2.0 * (p[12] * dir_x[4])
+                    - (lambda[3] * dir_x[8] + x[8] * dir_lambda[3]))
+                - (lambda[0] * dir_x[6] + x[6] * dir_lambda[0]);
+        dhdx[5]
+            += lambda[0] * dir_x[3] + x[3] * dir_lambda[0]
+                + (lambda[1] * dir_x[4] + x[4] * dir_lambda[1]
+                    + (2.0 * (p[13] * dir_x[5]) + p[0] * dir_lambda[5]));
+        dhdx[6]
+            += lambda[1] * dir_x[3] + x[3] * dir_lambda[1]
+                + (2.0 * (p[14] * dir_x[6]) + p[2] * dir_lambda[6])
+                - (lambda[0] * dir_x[4] + x[4] * dir_lambda[0]);
+        dhdx[7] += dir_lambda[2] + 2.0 * (p[15] * dir_x[7]) + p[4] * dir_lambda[7];
+        dhdx[8]
+            += lambda[4] * dir_x[3] + x[3] * dir_lambda[4]
+                + (2.0 * (p[16] * dir_x[8]) + p[6] * dir_lambda[8])
+                - (lambda[3] * dir_x[4] + x[4] * dir_lambda[3]);
+        dhdu[0] += 2.0 * (p[17] * dir_u[0]) + p[1] * dir_lambda[5];
+        dhdu[1] += 2.0 * (p[18] * dir_u[1]) + p[3] * dir_lambda[6];
+        dhdu[2] += 2.0 * (p[19] * dir_u[2]) + p[5] * dir_lambda[7];
+        dhdu[3] += 2.0 * (p[20] * dir_u[3]) + p[7] * dir_lambda[8];
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 9],
+        _p: &[f64; 34],
+        _dir_x: &[f64; 9],
+        _dvdx: &mut [f64; 9],
+    ) {}
 }
 impl ::denmpc::component::Component for Hmdv {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -2976,6 +3736,133 @@ impl ::denmpc::component::Component for Hmdv {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 9]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 34]>::try_from(at.p),
+            <&[f64; 9]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 9]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 9]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 34]>::try_from(at.p),
+            <&[f64; 9]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 9]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 34]>::try_from(at.p),
+            <&[f64; 9]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 9]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 9]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 9]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 9]>::try_from(at.x[0]),
+            <&[f64; 34]>::try_from(at.p),
+            <&[f64; 9]>::try_from(dir.x[0]),
+            <&mut [f64; 9]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true

@@ -599,6 +599,214 @@ impl PhysicalEuler {
         _p: &[f64; 37],
         _dvdx: &mut [f64; 12],
     ) {}
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 12],
+        u: &[f64; 4],
+        p: &[f64; 37],
+        dir_x: &[f64; 12],
+        dir_u: &[f64; 4],
+        out: &mut [f64; 12],
+    ) {
+        let t0 = u[0] / p[1];
+        let t1 = x[6].cos();
+        let t2 = x[8].cos();
+        let t3 = t1 * t2;
+        let t4 = x[7].sin();
+        let t5 = x[6].sin();
+        let t6 = x[8].sin();
+        let t7 = t1 * t4;
+        let t8 = x[7].cos();
+        let t9 = x[11] * t1 + x[10] * t5;
+        let t10 = t4 / t8;
+        let t11 = dir_u[0] / p[1];
+        let t12 = t5 * dir_x[6];
+        let t13 = t6 * dir_x[8];
+        let t14 = t8 * dir_x[7];
+        let t15 = t1 * dir_x[6];
+        let t16 = t2 * dir_x[8];
+        let t17 = t4 * dir_x[7];
+        let t18 = t1 * dir_x[11] - t12 * x[11] + (t5 * dir_x[10] + t15 * x[10]);
+        out[0] = dir_x[3];
+        out[1] = dir_x[4];
+        out[2] = dir_x[5];
+        out[3] = (t3 * t4 + t5 * t6) * t11
+            + t0 * (t3 * t14 - t4 * (t12 * t2 + t13 * t1) + (t15 * t6 + t16 * t5));
+        out[4] = (t7 * t6 - t2 * t5) * t11
+            + t0 * (t6 * (t14 * t1 - t12 * t4) + t7 * t16 + (t13 * t5 - t15 * t2));
+        out[5] = t1 * (t8 * t11 - t17 * t0) - t0 * t8 * t12;
+        out[6] = t10 * t18 + t9 * (t14 / t8 + t17 * t10 / t8) + dir_x[9];
+        out[7] = t1 * dir_x[10] - t12 * x[10] - (t5 * dir_x[11] + t15 * x[11]);
+        out[8] = t18 / t8 + t17 * (t9 / t8) / t8;
+        out[9] = (dir_u[1] + (p[3] - p[4]) * (x[11] * dir_x[10] + x[10] * dir_x[11]))
+            / p[2];
+        out[10] = (dir_u[2] + (p[4] - p[2]) * (x[11] * dir_x[9] + x[9] * dir_x[11]))
+            / p[3];
+        out[11] = (dir_u[3] + (p[2] - p[3]) * (x[10] * dir_x[9] + x[9] * dir_x[10]))
+            / p[4];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 12],
+        _u: &[f64; 4],
+        _p: &[f64; 37],
+        _dir_x: &[f64; 12],
+        _dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 12],
+        u: &[f64; 4],
+        p: &[f64; 37],
+        lambda: &[f64; 12],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 12],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 12],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 12],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = u[0] / p[1];
+        let t1 = x[6].cos();
+        let t2 = x[8].cos();
+        let t3 = t1 * t2;
+        let t4 = x[7].sin();
+        let t5 = x[6].sin();
+        let t6 = x[8].sin();
+        let t7 = t1 * t4;
+        let t8 = x[7].cos();
+        let t9 = t0 * t8;
+        let t10 = x[11] * t1 + x[10] * t5;
+        let t11 = t4 / t8;
+        let t12 = t10 / t8;
+        let t13 = p[3] - p[4];
+        let t14 = p[4] - p[2];
+        let t15 = p[2] - p[3];
+        let t16 = t15 * (lambda[11] / p[4]);
+        let t17 = t14 * (lambda[10] / p[3]);
+        let t18 = t13 * (lambda[9] / p[2]);
+        let t19 = lambda[8] / t8;
+        let t20 = t12 * lambda[8] / t8;
+        let t21 = t19 + t11 * lambda[6];
+        let t22 = t10 * lambda[6];
+        let t23 = t22 / t8;
+        let t24 = t22 * t11 / t8;
+        let t25 = t1 * lambda[5];
+        let t26 = t0 * lambda[4];
+        let t27 = t26 * t6;
+        let t28 = t0 * lambda[3];
+        let t29 = t28 * t4;
+        let t30 = dir_u[0] / p[1];
+        let t31 = t5 * dir_x[6];
+        let t32 = t6 * dir_x[8];
+        let t33 = t31 * t2 + t32 * t1;
+        let t34 = t8 * dir_x[7];
+        let t35 = t1 * dir_x[6];
+        let t36 = t2 * dir_x[8];
+        let t37 = t34 * t1 - t31 * t4;
+        let t38 = t4 * dir_x[7];
+        let t39 = t1 * dir_x[11] - t31 * x[11] + (t5 * dir_x[10] + t35 * x[10]);
+        let t40 = t34 / t8 + t38 * t11 / t8;
+        let t41 = dir_lambda[11] / p[4];
+        let t42 = t15 * t41;
+        let t43 = dir_lambda[10] / p[3];
+        let t44 = t14 * t43;
+        let t45 = dir_lambda[9] / p[2];
+        let t46 = t13 * t45;
+        let t47 = dir_lambda[8] / t8 + t38 * t19 / t8
+            + (lambda[6] * t40 + t11 * dir_lambda[6]);
+        let t48 = lambda[6] * t39 + t10 * dir_lambda[6];
+        let t49 = t1 * dir_lambda[5] - t31 * lambda[5];
+        let t50 = lambda[4] * t30 + t0 * dir_lambda[4];
+        let t51 = t6 * t50 + t26 * t36;
+        let t52 = lambda[3] * t30 + t0 * dir_lambda[3];
+        let t53 = t4 * t52 + t28 * t34;
+        dhdx[0] += 2.0 * (p[5] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[6] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[7] * dir_x[2]);
+        dhdx[3] += dir_lambda[0] + 2.0 * (p[8] * dir_x[3]);
+        dhdx[4] += dir_lambda[1] + 2.0 * (p[9] * dir_x[4]);
+        dhdx[5] += dir_lambda[2] + 2.0 * (p[10] * dir_x[5]);
+        dhdx[6]
+            += t1
+                * (t21 * dir_x[10] + x[10] * t47
+                    - (lambda[7] * dir_x[11] + x[11] * dir_lambda[7])
+                    + (t26 * t32 - t2 * t50) + (t6 * t52 + t28 * t36))
+                - t31 * (x[10] * t21 - x[11] * lambda[7] - t26 * t2 + t28 * t6)
+                + 2.0 * (p[11] * dir_x[6])
+                - (t35
+                    * (x[10] * lambda[7] + x[11] * t21 + t9 * lambda[5] + t27 * t4
+                        + t29 * t2)
+                    + t5
+                        * (lambda[7] * dir_x[10] + x[10] * dir_lambda[7]
+                            + (t21 * dir_x[11] + x[11] * t47)
+                            + (lambda[5] * (t8 * t30 - t38 * t0) + t9 * dir_lambda[5])
+                            + (t4 * t51 + t27 * t34) + (t2 * t53 - t29 * t32)));
+        dhdx[7]
+            += t8
+                * (t48 / t8 + t38 * t23 / t8 + (t1 * t51 - t27 * t31)
+                    + (t3 * t52 - t28 * t33)) - t38 * (t23 + t27 * t1 + t3 * t28)
+                + (2.0 * (p[12] * dir_x[7])
+                    - (t34 * (t25 * t0 - (t20 + t24))
+                        + t4
+                            * (t0 * t49 + t25 * t30
+                                - ((lambda[8] * (t39 / t8 + t38 * t12 / t8)
+                                    + t12 * dir_lambda[8]) / t8 + t38 * t20 / t8
+                                    + ((t11 * t48 + t22 * t40) / t8 + t38 * t24 / t8)))));
+        dhdx[8]
+            += t2 * (t26 * t37 + t7 * t50 + (t5 * t52 + t28 * t35))
+                - t32 * (t7 * t26 + t28 * t5) + 2.0 * (p[13] * dir_x[8])
+                - (t36 * (t29 * t1 - t26 * t5)
+                    + t6 * (t1 * t53 - t29 * t31 - (t5 * t50 + t26 * t35)));
+        dhdx[9]
+            += t44 * x[11] + t17 * dir_x[11]
+                + (t42 * x[10] + t16 * dir_x[10] + 2.0 * (p[14] * dir_x[9]))
+                + dir_lambda[6];
+        dhdx[10]
+            += t35 * t21 + t5 * t47
+                + (t1 * dir_lambda[7] - t31 * lambda[7]
+                    + (t46 * x[11] + t18 * dir_x[11]
+                        + (t42 * x[9] + t16 * dir_x[9] + 2.0 * (p[15] * dir_x[10]))));
+        dhdx[11]
+            += t1 * t47 - t31 * t21
+                + (t46 * x[10] + t18 * dir_x[10]
+                    + (t44 * x[9] + t17 * dir_x[9] + 2.0 * (p[16] * dir_x[11]))
+                    - (t35 * lambda[7] + t5 * dir_lambda[7]));
+        dhdu[0]
+            += 2.0 * (p[17] * dir_u[0])
+                + (t8 * t49 - t25 * t38
+                    + (lambda[4] * (t6 * t37 + t7 * t36 + (t32 * t5 - t35 * t2))
+                        + (t7 * t6 - t2 * t5) * dir_lambda[4])
+                    + (lambda[3] * (t3 * t34 - t4 * t33 + (t35 * t6 + t36 * t5))
+                        + (t3 * t4 + t5 * t6) * dir_lambda[3])) / p[1];
+        dhdu[1] += t45 + 2.0 * (p[18] * dir_u[1]);
+        dhdu[2] += t43 + 2.0 * (p[19] * dir_u[2]);
+        dhdu[3] += t41 + 2.0 * (p[20] * dir_u[3]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 12],
+        _p: &[f64; 37],
+        _dir_x: &[f64; 12],
+        _dvdx: &mut [f64; 12],
+    ) {}
     /// Dynamics f, and into `cache` the calls stage_gradient_cached reads at this point.
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
@@ -810,6 +1018,133 @@ impl ::denmpc::component::Component for PhysicalEuler {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 12]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 37]>::try_from(at.p),
+            <&[f64; 12]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 12]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 12]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 37]>::try_from(at.p),
+            <&[f64; 12]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 12]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 37]>::try_from(at.p),
+            <&[f64; 12]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 12]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 12]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 12]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 12]>::try_from(at.x[0]),
+            <&[f64; 37]>::try_from(at.p),
+            <&[f64; 12]>::try_from(dir.x[0]),
+            <&mut [f64; 12]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1681,6 +2016,322 @@ impl PhysicalQuat {
         _p: &[f64; 39],
         _dvdx: &mut [f64; 13],
     ) {}
+    /// Directional derivative of the dynamics f along (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp(
+        _t: f64,
+        x: &[f64; 13],
+        u: &[f64; 4],
+        p: &[f64; 39],
+        dir_x: &[f64; 13],
+        dir_u: &[f64; 4],
+        out: &mut [f64; 13],
+    ) {
+        let t0 = x[8].powi(2);
+        let t1 = x[9].powi(2);
+        let t2 = 1.0 - 2.0 * (t0 + t1);
+        let t3 = x[7] * x[8];
+        let t4 = x[6] * x[9];
+        let t5 = t3 - t4;
+        let t6 = x[7] * x[9];
+        let t7 = x[6] * x[8];
+        let t8 = t6 + t7;
+        let t9 = t3 + t4;
+        let t10 = x[7].powi(2);
+        let t11 = 1.0 - 2.0 * (t1 + t10);
+        let t12 = x[8] * x[9];
+        let t13 = x[6] * x[7];
+        let t14 = t12 - t13;
+        let t15 = t6 - t7;
+        let t16 = t12 + t13;
+        let t17 = 1.0 - 2.0 * (t0 + t10);
+        let t18 = u[0] / p[1];
+        let t19 = x[10] * t2 + 2.0 * (x[11] * t5) + 2.0 * (x[12] * t8);
+        let t20 = 2.0 * (x[10] * t9) + x[11] * t11 + 2.0 * (x[12] * t14);
+        let t21 = 2.0 * (x[10] * t15) + 2.0 * (x[11] * t16) + x[12] * t17;
+        let t22 = p[2] * x[10];
+        let t23 = p[3] * x[11];
+        let t24 = p[4] * x[12];
+        let t25 = 2.0 * (x[8] * dir_x[8]);
+        let t26 = 2.0 * (x[9] * dir_x[9]);
+        let t27 = x[8] * dir_x[7] + x[7] * dir_x[8];
+        let t28 = x[9] * dir_x[6] + x[6] * dir_x[9];
+        let t29 = x[9] * dir_x[7] + x[7] * dir_x[9];
+        let t30 = x[8] * dir_x[6] + x[6] * dir_x[8];
+        let t31 = t29 + t30;
+        let t32 = 2.0 * (x[7] * dir_x[7]);
+        let t33 = x[9] * dir_x[8] + x[8] * dir_x[9];
+        let t34 = x[7] * dir_x[6] + x[6] * dir_x[7];
+        let t35 = t33 - t34;
+        let t36 = t25 + t32;
+        let t37 = dir_u[0] / p[1];
+        let t38 = t2 * dir_x[10] - 2.0 * (x[10] * (t25 + t26))
+            + 2.0 * (t5 * dir_x[11] + x[11] * (t27 - t28))
+            + 2.0 * (t8 * dir_x[12] + x[12] * t31);
+        let t39 = t11 * dir_x[11] - 2.0 * (x[11] * (t26 + t32))
+            + 2.0 * (t9 * dir_x[10] + x[10] * (t27 + t28))
+            + 2.0 * (t14 * dir_x[12] + x[12] * t35);
+        let t40 = t17 * dir_x[12] - 2.0 * (x[12] * t36)
+            + (2.0 * (t15 * dir_x[10] + x[10] * (t29 - t30))
+                + 2.0 * (t16 * dir_x[11] + x[11] * (t33 + t34)));
+        let t41 = p[2] * dir_x[10];
+        let t42 = p[3] * dir_x[11];
+        let t43 = p[4] * dir_x[12];
+        out[0] = dir_x[3];
+        out[1] = dir_x[4];
+        out[2] = dir_x[5];
+        out[3] = 2.0 * (t18 * t31 + t8 * t37);
+        out[4] = 2.0 * (t18 * t35 + t14 * t37);
+        out[5] = t17 * t37 - 2.0 * (t18 * t36);
+        out[6] = -0.5 * (t19 * dir_x[7] + x[7] * t38)
+            - 0.5 * (t20 * dir_x[8] + x[8] * t39) - 0.5 * (t21 * dir_x[9] + x[9] * t40);
+        out[7] = 0.5 * (t19 * dir_x[6] + x[6] * t38)
+            + 0.5 * (t20 * dir_x[9] + x[9] * t39) - 0.5 * (t21 * dir_x[8] + x[8] * t40);
+        out[8] = 0.5 * (t20 * dir_x[6] + x[6] * t39)
+            - 0.5 * (t19 * dir_x[9] + x[9] * t38) + 0.5 * (t21 * dir_x[7] + x[7] * t40);
+        out[9] = 0.5 * (t19 * dir_x[8] + x[8] * t38)
+            - 0.5 * (t20 * dir_x[7] + x[7] * t39) + 0.5 * (t21 * dir_x[6] + x[6] * t40);
+        out[10] = (t42 * x[12] + t23 * dir_x[12] - (t43 * x[11] + t24 * dir_x[11])
+            + dir_u[1]) / p[2];
+        out[11] = (t43 * x[10] + t24 * dir_x[10] - (t41 * x[12] + t22 * dir_x[12])
+            + dir_u[2]) / p[3];
+        out[12] = (t41 * x[11] + t22 * dir_x[11] - (t42 * x[10] + t23 * dir_x[10])
+            + dir_u[3]) / p[4];
+    }
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 13],
+        _u: &[f64; 4],
+        _p: &[f64; 39],
+        _dir_x: &[f64; 13],
+        _dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 13],
+        u: &[f64; 4],
+        p: &[f64; 39],
+        lambda: &[f64; 13],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 13],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 13],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 13],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = x[8].powi(2);
+        let t1 = x[9].powi(2);
+        let t2 = 1.0 - 2.0 * (t0 + t1);
+        let t3 = x[7] * x[8];
+        let t4 = x[6] * x[9];
+        let t5 = t3 - t4;
+        let t6 = x[7] * x[9];
+        let t7 = x[6] * x[8];
+        let t8 = t6 + t7;
+        let t9 = t3 + t4;
+        let t10 = x[7].powi(2);
+        let t11 = 1.0 - 2.0 * (t1 + t10);
+        let t12 = x[8] * x[9];
+        let t13 = x[6] * x[7];
+        let t14 = t12 - t13;
+        let t15 = t6 - t7;
+        let t16 = t12 + t13;
+        let t17 = 1.0 - 2.0 * (t0 + t10);
+        let t18 = u[0] / p[1];
+        let t19 = x[10] * t2 + 2.0 * (x[11] * t5) + 2.0 * (x[12] * t8);
+        let t20 = 2.0 * (x[10] * t9) + x[11] * t11 + 2.0 * (x[12] * t14);
+        let t21 = 2.0 * (x[10] * t15) + 2.0 * (x[11] * t16) + x[12] * t17;
+        let t22 = p[2] * x[10];
+        let t23 = p[3] * x[11];
+        let t24 = p[4] * x[12];
+        let t25 = x[6] * lambda[9] + x[7] * lambda[8] - x[8] * lambda[7]
+            - x[9] * lambda[6];
+        let t26 = x[6] * lambda[8] - x[7] * lambda[9] + x[9] * lambda[7]
+            - x[8] * lambda[6];
+        let t27 = x[8] * lambda[9] - x[9] * lambda[8] + x[6] * lambda[7]
+            - x[7] * lambda[6];
+        let t28 = lambda[12] / p[4];
+        let t29 = lambda[11] / p[3];
+        let t30 = lambda[10] / p[2];
+        let t31 = x[11] * t25;
+        let t32 = x[10] * t25;
+        let t33 = x[11] * t26;
+        let t34 = x[10] * t26;
+        let t35 = x[11] * t27;
+        let t36 = x[10] * t27;
+        let t37 = x[12] * t26 + 2.0 * (t18 * lambda[4]);
+        let t38 = x[12] * t27 + 2.0 * (t18 * lambda[3]);
+        let t39 = t37 + t31;
+        let t40 = t31 - t37;
+        let t41 = -2.0 * (t18 * lambda[5] + 0.5 * (x[12] * t25));
+        let t42 = t38 + t32;
+        let t43 = t38 - t32;
+        let t44 = t34 + t35;
+        let t45 = t34 - t35;
+        let t46 = 2.0 * (x[8] * dir_x[8]);
+        let t47 = 2.0 * (x[9] * dir_x[9]);
+        let t48 = t46 + t47;
+        let t49 = x[8] * dir_x[7] + x[7] * dir_x[8];
+        let t50 = x[9] * dir_x[6] + x[6] * dir_x[9];
+        let t51 = t49 - t50;
+        let t52 = x[9] * dir_x[7] + x[7] * dir_x[9];
+        let t53 = x[8] * dir_x[6] + x[6] * dir_x[8];
+        let t54 = t52 + t53;
+        let t55 = t49 + t50;
+        let t56 = 2.0 * (x[7] * dir_x[7]);
+        let t57 = t47 + t56;
+        let t58 = x[9] * dir_x[8] + x[8] * dir_x[9];
+        let t59 = x[7] * dir_x[6] + x[6] * dir_x[7];
+        let t60 = t58 - t59;
+        let t61 = t52 - t53;
+        let t62 = t58 + t59;
+        let t63 = t46 + t56;
+        let t64 = dir_u[0] / p[1];
+        let t65 = t2 * dir_x[10] - 2.0 * (x[10] * t48)
+            + 2.0 * (t5 * dir_x[11] + x[11] * t51)
+            + 2.0 * (t8 * dir_x[12] + x[12] * t54);
+        let t66 = t11 * dir_x[11] - 2.0 * (x[11] * t57)
+            + 2.0 * (t9 * dir_x[10] + x[10] * t55)
+            + 2.0 * (t14 * dir_x[12] + x[12] * t60);
+        let t67 = t17 * dir_x[12] - 2.0 * (x[12] * t63)
+            + (2.0 * (t15 * dir_x[10] + x[10] * t61)
+                + 2.0 * (t16 * dir_x[11] + x[11] * t62));
+        let t68 = p[2] * dir_x[10];
+        let t69 = p[3] * dir_x[11];
+        let t70 = p[4] * dir_x[12];
+        let t71 = lambda[9] * dir_x[6] + x[6] * dir_lambda[9]
+            + (lambda[8] * dir_x[7] + x[7] * dir_lambda[8])
+            - (lambda[7] * dir_x[8] + x[8] * dir_lambda[7])
+            - (lambda[6] * dir_x[9] + x[9] * dir_lambda[6]);
+        let t72 = lambda[8] * dir_x[6] + x[6] * dir_lambda[8]
+            - (lambda[9] * dir_x[7] + x[7] * dir_lambda[9])
+            + (lambda[7] * dir_x[9] + x[9] * dir_lambda[7])
+            - (lambda[6] * dir_x[8] + x[8] * dir_lambda[6]);
+        let t73 = lambda[9] * dir_x[8] + x[8] * dir_lambda[9]
+            - (lambda[8] * dir_x[9] + x[9] * dir_lambda[8])
+            + (lambda[7] * dir_x[6] + x[6] * dir_lambda[7])
+            - (lambda[6] * dir_x[7] + x[7] * dir_lambda[6]);
+        let t74 = dir_lambda[12] / p[4];
+        let t75 = dir_lambda[11] / p[3];
+        let t76 = dir_lambda[10] / p[2];
+        let t77 = t25 * dir_x[11] + x[11] * t71;
+        let t78 = t25 * dir_x[10] + x[10] * t71;
+        let t79 = t26 * dir_x[11] + x[11] * t72;
+        let t80 = t26 * dir_x[10] + x[10] * t72;
+        let t81 = t27 * dir_x[11] + x[11] * t73;
+        let t82 = t27 * dir_x[10] + x[10] * t73;
+        let t83 = t26 * dir_x[12] + x[12] * t72
+            + 2.0 * (lambda[4] * t64 + t18 * dir_lambda[4]);
+        let t84 = t27 * dir_x[12] + x[12] * t73
+            + 2.0 * (lambda[3] * t64 + t18 * dir_lambda[3]);
+        let t85 = t77 + t83;
+        let t86 = t77 - t83;
+        let t87 = -2.0
+            * (lambda[5] * t64 + t18 * dir_lambda[5]
+                + 0.5 * (t25 * dir_x[12] + x[12] * t71));
+        let t88 = t78 + t84;
+        let t89 = t84 - t78;
+        let t90 = t80 + t81;
+        let t91 = t80 - t81;
+        dhdx[0] += 2.0 * (p[5] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[6] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[7] * dir_x[2]);
+        dhdx[3] += dir_lambda[0] + 2.0 * (p[8] * dir_x[3]);
+        dhdx[4] += dir_lambda[1] + 2.0 * (p[9] * dir_x[4]);
+        dhdx[5] += dir_lambda[2] + 2.0 * (p[10] * dir_x[5]);
+        dhdx[6]
+            += t45 * dir_x[9] + x[9] * t91
+                + (t43 * dir_x[8] + x[8] * t89
+                    + (t40 * dir_x[7] + x[7] * t86
+                        + (2.0 * (p[11] * dir_x[6])
+                            + 0.5 * (lambda[9] * t67 + t21 * dir_lambda[9])
+                            + 0.5 * (lambda[8] * t66 + t20 * dir_lambda[8])
+                            + 0.5 * (lambda[7] * t65 + t19 * dir_lambda[7]))));
+        dhdx[7]
+            += t44 * dir_x[8] + x[8] * t90
+                + (t42 * dir_x[9] + x[9] * t88
+                    + (t40 * dir_x[6] + x[6] * t86
+                        + (2.0 * (p[12] * dir_x[7])
+                            - 0.5 * (lambda[9] * t66 + t20 * dir_lambda[9])
+                            + 0.5 * (lambda[8] * t67 + t21 * dir_lambda[8])
+                            - 0.5 * (lambda[6] * t65 + t19 * dir_lambda[6]))
+                        + 2.0 * ((t41 - t33) * dir_x[7] + x[7] * (t87 - t79))));
+        dhdx[8]
+            += t44 * dir_x[7] + x[7] * t90
+                + (t43 * dir_x[6] + x[6] * t89
+                    + (t39 * dir_x[9] + x[9] * t85
+                        + (2.0 * (p[13] * dir_x[8])
+                            + 0.5 * (lambda[9] * t65 + t19 * dir_lambda[9])
+                            - 0.5 * (lambda[7] * t67 + t21 * dir_lambda[7])
+                            - 0.5 * (lambda[6] * t66 + t20 * dir_lambda[6]))))
+                + 2.0 * ((t41 - t36) * dir_x[8] + x[8] * (t87 - t82));
+        dhdx[9]
+            += t45 * dir_x[6] + x[6] * t91
+                + (t42 * dir_x[7] + x[7] * t88
+                    + (t39 * dir_x[8] + x[8] * t85
+                        + (2.0 * (p[14] * dir_x[9])
+                            - 0.5 * (lambda[8] * t65 + t19 * dir_lambda[8])
+                            + 0.5 * (lambda[7] * t66 + t20 * dir_lambda[7])
+                            - 0.5 * (lambda[6] * t67 + t21 * dir_lambda[6]))))
+                - 2.0 * ((t33 + t36) * dir_x[9] + x[9] * (t79 + t82));
+        dhdx[10]
+            += t26 * t55 + t9 * t72
+                + (t25 * t61 + t15 * t71
+                    + (t70 * t29 + t24 * t75
+                        + (2.0 * (p[15] * dir_x[10]) - (t69 * t28 + t23 * t74))
+                        + p[2]
+                            * (t28 * dir_x[11] + x[11] * t74
+                                - (t29 * dir_x[12] + x[12] * t75))))
+                + 0.5 * (t2 * t73 - 2.0 * (t27 * t48));
+        dhdx[11]
+            += t27 * t51 + t5 * t73
+                + (t25 * t62 + t16 * t71
+                    + (t68 * t28 + t22 * t74 + 2.0 * (p[16] * dir_x[11])
+                        - (t70 * t30 + t24 * t76)
+                        + p[3]
+                            * (t30 * dir_x[12] + x[12] * t76
+                                - (t28 * dir_x[10] + x[10] * t74)))
+                    + 0.5 * (t11 * t72 - 2.0 * (t26 * t57)));
+        dhdx[12]
+            += t27 * t54 + t8 * t73
+                + (t26 * t60 + t14 * t72
+                    + (t69 * t30 + t23 * t76
+                        + (2.0 * (p[17] * dir_x[12]) - (t68 * t29 + t22 * t75))
+                        + p[4]
+                            * (t29 * dir_x[10] + x[10] * t75
+                                - (t30 * dir_x[11] + x[11] * t76))
+                        + 0.5 * (t17 * t71 - 2.0 * (t25 * t63))));
+        dhdu[0]
+            += 2.0 * (p[18] * dir_u[0])
+                + (t17 * dir_lambda[5] - 2.0 * (lambda[5] * t63)
+                    + 2.0 * (lambda[4] * t60 + t14 * dir_lambda[4])
+                    + 2.0 * (lambda[3] * t54 + t8 * dir_lambda[3])) / p[1];
+        dhdu[1] += t76 + 2.0 * (p[19] * dir_u[1]);
+        dhdu[2] += t75 + 2.0 * (p[20] * dir_u[2]);
+        dhdu[3] += t74 + 2.0 * (p[21] * dir_u[3]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 13],
+        _p: &[f64; 39],
+        _dir_x: &[f64; 13],
+        _dvdx: &mut [f64; 13],
+    ) {}
 }
 impl ::denmpc::component::Component for PhysicalQuat {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1784,6 +2435,133 @@ impl ::denmpc::component::Component for PhysicalQuat {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 13]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 39]>::try_from(at.p),
+            <&[f64; 13]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 13]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp(at.t, x0, u0, p, dir_x0, dir_u0, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 13]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 39]>::try_from(at.p),
+            <&[f64; 13]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 13]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 39]>::try_from(at.p),
+            <&[f64; 13]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 13]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 13]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 13]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 13]>::try_from(at.x[0]),
+            <&[f64; 39]>::try_from(at.p),
+            <&[f64; 13]>::try_from(dir.x[0]),
+            <&mut [f64; 13]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true

@@ -400,6 +400,84 @@ impl FormationDistance {
         _dvdxi: &mut [f64; 3],
         _dvdxj: &mut [f64; 3],
     ) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _ui: &[f64; 0],
+        _xj: &[f64; 3],
+        _uj: &[f64; 0],
+        _p: &[f64; 2],
+        _dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        _dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        xi: &[f64; 3],
+        _ui: &[f64; 0],
+        xj: &[f64; 3],
+        _uj: &[f64; 0],
+        p: &[f64; 2],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdxi: &mut [f64; 3],
+        _dhdui: &mut [f64; 0],
+        dhdxj: &mut [f64; 3],
+        _dhduj: &mut [f64; 0],
+    ) {
+        let t0 = xi[0] - xj[0];
+        let t1 = xi[1] - xj[1];
+        let t2 = xi[2] - xj[2];
+        let t3 = (t0.powi(2) + t1.powi(2) + t2.powi(2)).sqrt();
+        let t4 = if t3 == 0.0 { 0.0 } else { p[0] * (t3 - p[1]) / t3 };
+        let t5 = dir_xi[0] - dir_xj[0];
+        let t6 = dir_xi[1] - dir_xj[1];
+        let t7 = dir_xi[2] - dir_xj[2];
+        let t8 = if t3 == 0.0 {
+            0.0
+        } else {
+            (2.0 * (t0 * t5) + 2.0 * (t1 * t6) + 2.0 * (t2 * t7)) / t3
+        };
+        let t9 = 0.5 * (if t3 == 0.0 { 0.0 } else { p[0] * t8 / t3 })
+            - 0.5 * (if t3 == 0.0 { 0.0 } else { t4 * t8 / t3 });
+        let t10 = t4 * t7 + t2 * t9;
+        let t11 = t4 * t6 + t1 * t9;
+        let t12 = t4 * t5 + t0 * t9;
+        dhdxi[0] += 2.0 * t12;
+        dhdxi[1] += 2.0 * t11;
+        dhdxi[2] += 2.0 * t10;
+        dhdxj[0] += -2.0 * t12;
+        dhdxj[1] += -2.0 * t11;
+        dhdxj[2] += -2.0 * t10;
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _xj: &[f64; 3],
+        _p: &[f64; 2],
+        _dir_xi: &[f64; 3],
+        _dir_xj: &[f64; 3],
+        _dvdxi: &mut [f64; 3],
+        _dvdxj: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for FormationDistance {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -515,6 +593,157 @@ impl ::denmpc::component::Component for FormationDistance {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            ceq,
+            cin,
+        );
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, dx1], du: [du0, du1] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+            ::core::result::Result::Ok(dx1),
+            ::core::result::Result::Ok(du1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+            <&mut [f64; 3]>::try_from(dx1),
+            <&mut [f64; 0]>::try_from(du1),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+            dx1,
+            du1,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, dx1] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(dx1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 3]>::try_from(dx1),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, x1, p, dir_x0, dir_x1, dx0, dx1);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1078,6 +1307,84 @@ impl CollisionAvoidancePair {
         _dvdxi: &mut [f64; 3],
         _dvdxj: &mut [f64; 3],
     ) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _ui: &[f64; 0],
+        _xj: &[f64; 3],
+        _uj: &[f64; 0],
+        _p: &[f64; 3],
+        _dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        _dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        xi: &[f64; 3],
+        _ui: &[f64; 0],
+        xj: &[f64; 3],
+        _uj: &[f64; 0],
+        p: &[f64; 3],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdxi: &mut [f64; 3],
+        _dhdui: &mut [f64; 0],
+        dhdxj: &mut [f64; 3],
+        _dhduj: &mut [f64; 0],
+    ) {
+        let t0 = xi[0] - xj[0];
+        let t1 = xi[1] - xj[1];
+        let t2 = xi[2] - xj[2];
+        let t3 = 1.0
+            / (1.0
+                + (-(p[2] * (p[0].powi(2) - (t0.powi(2) + t1.powi(2) + t2.powi(2)))))
+                    .exp());
+        let t4 = 1.0 - t3;
+        let t5 = t3 * t4;
+        let t6 = t5 * p[1] * p[2];
+        let t7 = dir_xi[0] - dir_xj[0];
+        let t8 = dir_xi[1] - dir_xj[1];
+        let t9 = dir_xi[2] - dir_xj[2];
+        let t10 = t5 * (p[2] * (2.0 * (t0 * t7) + 2.0 * (t1 * t8) + 2.0 * (t2 * t9)));
+        let t11 = p[1] * (t10 * t3 - t10 * t4) * p[2];
+        let t12 = t11 * t2 + t6 * t9;
+        let t13 = t11 * t1 + t6 * t8;
+        let t14 = t11 * t0 + t6 * t7;
+        dhdxi[0] += -2.0 * t14;
+        dhdxi[1] += -2.0 * t13;
+        dhdxi[2] += -2.0 * t12;
+        dhdxj[0] += 2.0 * t14;
+        dhdxj[1] += 2.0 * t13;
+        dhdxj[2] += 2.0 * t12;
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _xj: &[f64; 3],
+        _p: &[f64; 3],
+        _dir_xi: &[f64; 3],
+        _dir_xj: &[f64; 3],
+        _dvdxi: &mut [f64; 3],
+        _dvdxj: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for CollisionAvoidancePair {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1193,6 +1500,157 @@ impl ::denmpc::component::Component for CollisionAvoidancePair {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            ceq,
+            cin,
+        );
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, dx1], du: [du0, du1] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+            ::core::result::Result::Ok(dx1),
+            ::core::result::Result::Ok(du1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+            <&mut [f64; 3]>::try_from(dx1),
+            <&mut [f64; 0]>::try_from(du1),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+            dx1,
+            du1,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, dx1] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(dx1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 3]>::try_from(dx1),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, x1, p, dir_x0, dir_x1, dx0, dx1);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1753,6 +2211,75 @@ impl CameraFacing {
         _dvdxi: &mut [f64; 5],
         _dvdxj: &mut [f64; 5],
     ) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _xi: &[f64; 5],
+        _ui: &[f64; 0],
+        _xj: &[f64; 5],
+        _uj: &[f64; 0],
+        _p: &[f64; 3],
+        _dir_xi: &[f64; 5],
+        _dir_ui: &[f64; 0],
+        _dir_xj: &[f64; 5],
+        _dir_uj: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 5],
+        _ui: &[f64; 0],
+        _xj: &[f64; 5],
+        _uj: &[f64; 0],
+        p: &[f64; 3],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_xi: &[f64; 5],
+        _dir_ui: &[f64; 0],
+        dir_xj: &[f64; 5],
+        _dir_uj: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdxi: &mut [f64; 5],
+        _dhdui: &mut [f64; 0],
+        dhdxj: &mut [f64; 5],
+        _dhduj: &mut [f64; 0],
+    ) {
+        let t0 = p[1] * (dir_xj[2] - dir_xi[2]);
+        let t1 = p[1] * (dir_xj[1] - dir_xi[1] - p[2] * dir_xi[4]);
+        let t2 = p[1] * (dir_xj[0] - dir_xi[0] - p[2] * dir_xi[3]);
+        let t3 = p[0] * (dir_xi[4] + dir_xj[4]);
+        let t4 = p[0] * (dir_xi[3] + dir_xj[3]);
+        dhdxi[0] += -2.0 * t2;
+        dhdxi[1] += -2.0 * t1;
+        dhdxi[2] += -2.0 * t0;
+        dhdxi[3] += 2.0 * (t4 - t2 * p[2]);
+        dhdxi[4] += 2.0 * (t3 - t1 * p[2]);
+        dhdxj[0] += 2.0 * t2;
+        dhdxj[1] += 2.0 * t1;
+        dhdxj[2] += 2.0 * t0;
+        dhdxj[3] += 2.0 * t4;
+        dhdxj[4] += 2.0 * t3;
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 5],
+        _xj: &[f64; 5],
+        _p: &[f64; 3],
+        _dir_xi: &[f64; 5],
+        _dir_xj: &[f64; 5],
+        _dvdxi: &mut [f64; 5],
+        _dvdxj: &mut [f64; 5],
+    ) {}
 }
 impl ::denmpc::component::Component for CameraFacing {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1868,6 +2395,157 @@ impl ::denmpc::component::Component for CameraFacing {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 5]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 5]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            ceq,
+            cin,
+        );
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, dx1], du: [du0, du1] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+            ::core::result::Result::Ok(dx1),
+            ::core::result::Result::Ok(du1),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 5]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 5]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 5]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+            <&mut [f64; 5]>::try_from(dx1),
+            <&mut [f64; 0]>::try_from(du1),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+            dx1,
+            du1,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, dx1] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(dx1),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 5]>::try_from(at.x[1]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 5]>::try_from(dir.x[1]),
+            <&mut [f64; 5]>::try_from(dx0),
+            <&mut [f64; 5]>::try_from(dx1),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, x1, p, dir_x0, dir_x1, dx0, dx1);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -2504,6 +3182,149 @@ impl SensorConePair {
         _dvdxi: &mut [f64; 5],
         _dvdxj: &mut [f64; 3],
     ) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _xi: &[f64; 5],
+        _ui: &[f64; 0],
+        _xj: &[f64; 3],
+        _uj: &[f64; 0],
+        _p: &[f64; 6],
+        _dir_xi: &[f64; 5],
+        _dir_ui: &[f64; 0],
+        _dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        xi: &[f64; 5],
+        _ui: &[f64; 0],
+        xj: &[f64; 3],
+        _uj: &[f64; 0],
+        p: &[f64; 6],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_xi: &[f64; 5],
+        _dir_ui: &[f64; 0],
+        dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdxi: &mut [f64; 5],
+        _dhdui: &mut [f64; 0],
+        _dhdxj: &mut [f64; 3],
+        _dhduj: &mut [f64; 0],
+    ) {
+        let t0 = xi[0] * xi[3] + xi[1] * xi[4];
+        let t1 = p[2].cos();
+        let t2 = p[2].sin();
+        let t3 = xi[3] * t1;
+        let t4 = xi[4] * t1;
+        let t5 = xi[3] * t2;
+        let t6 = xi[4] * t2;
+        let t7 = xi[2] * t2 - t0 * t1 - p[0] * t1
+            + (t3 * xj[0] + t4 * xj[1] - xj[2] * t2);
+        let t8 = xi[0] * xi[4] - xi[1] * xi[3] + (xi[3] * xj[1] - xi[4] * xj[0]);
+        let t9 = t5 * xj[0] + t6 * xj[1] + xj[2] * t1
+            - (t0 * t2 + xi[2] * t1 + p[0] * t2);
+        let t10 = p[5] * t7;
+        let t11 = 1.0 / (1.0 + t10.exp());
+        let t12 = t8.powi(2);
+        let t13 = t9.powi(2);
+        let t14 = t12 + t13;
+        let t15 = p[1].sin();
+        let t16 = t7 * t15;
+        let t17 = 1.0 / (1.0 + (-(p[5] * (t14 - t16.powi(2)))).exp());
+        let t18 = 1.0 / (1.0 + (-t10).exp());
+        let t19 = p[3] * (1.0 + p[4] * t14);
+        let t20 = t19 * t18;
+        let t21 = t19 * t17;
+        let t22 = 1.0 - t18;
+        let t23 = t18 * t22;
+        let t24 = 1.0 - t17;
+        let t25 = t17 * t24;
+        let t26 = t20 * t25 * p[5];
+        let t27 = p[3] * (1.0 + p[4] * (t7.powi(2) + t12 + t13));
+        let t28 = p[3] * t11 * p[4];
+        let t29 = t17 * t18 * p[3] * p[4] + t26 + t28;
+        let t30 = t9 * t29;
+        let t31 = t8 * t29;
+        let t32 = 1.0 - t11;
+        let t33 = t11 * t32;
+        let t34 = p[5] * (t21 * t23 - t27 * t33) + 2.0 * (t28 * t7 - t16 * t26 * t15);
+        let t35 = -2.0 * (t30 * t2) - t1 * t34;
+        let t36 = xi[3] * dir_xi[0] + xi[0] * dir_xi[3]
+            + (xi[4] * dir_xi[1] + xi[1] * dir_xi[4]);
+        let t37 = t2 * dir_xi[2] - t1 * t36
+            + (t1 * dir_xi[3] * xj[0] + t3 * dir_xj[0]
+                + (t1 * dir_xi[4] * xj[1] + t4 * dir_xj[1]) - t2 * dir_xj[2]);
+        let t38 = xi[4] * dir_xi[0] + xi[0] * dir_xi[4]
+            - (xi[3] * dir_xi[1] + xi[1] * dir_xi[3])
+            + (xj[1] * dir_xi[3] + xi[3] * dir_xj[1]
+                - (xj[0] * dir_xi[4] + xi[4] * dir_xj[0]));
+        let t39 = t2 * dir_xi[3] * xj[0] + t5 * dir_xj[0]
+            + (t2 * dir_xi[4] * xj[1] + t6 * dir_xj[1]) + t1 * dir_xj[2]
+            - (t2 * t36 + t1 * dir_xi[2]);
+        let t40 = p[5] * t37;
+        let t41 = t33 * t40;
+        let t42 = 2.0 * (t8 * t38);
+        let t43 = 2.0 * (t9 * t39);
+        let t44 = t42 + t43;
+        let t45 = t15 * t37;
+        let t46 = t25 * (p[5] * (t44 - 2.0 * (t16 * t45)));
+        let t47 = t23 * t40;
+        let t48 = p[4] * t44 * p[3];
+        let t49 = p[5] * (t25 * (t48 * t18 + t19 * t47) + t20 * (t46 * t24 - t46 * t17));
+        let t50 = t41 * p[3] * p[4];
+        let t51 = p[3] * (t46 * t18 + t47 * t17) * p[4] + t49 - t50;
+        let t52 = t29 * t39 + t9 * t51;
+        let t53 = t29 * t38 + t8 * t51;
+        let t54 = p[5]
+            * (t23 * (t48 * t17 + t19 * t46) + t21 * (t47 * t22 - t47 * t18)
+                - (t33 * (p[4] * (2.0 * (t7 * t37) + t42 + t43) * p[3])
+                    + t27 * (t41 * t11 - t41 * t32)))
+            + 2.0 * (t28 * t37 - t50 * t7 - t15 * (t26 * t45 + t16 * t49));
+        let t55 = -2.0 * (t2 * t52) - t1 * t54;
+        dhdxi[0]
+            += t35 * dir_xi[3] + xi[3] * t55 + 2.0 * (xi[4] * t53 + t31 * dir_xi[4]);
+        dhdxi[1]
+            += t35 * dir_xi[4] + xi[4] * t55 - 2.0 * (xi[3] * t53 + t31 * dir_xi[3]);
+        dhdxi[2] += t2 * t54 - 2.0 * (t1 * t52);
+        dhdxi[3]
+            += t1 * (t34 * dir_xj[0] + xj[0] * t54)
+                + 2.0
+                    * (xj[1] * t53 + t31 * dir_xj[1]
+                        + t2 * (xj[0] * t52 + t30 * dir_xj[0]))
+                - 2.0 * (xi[1] * t53 + t31 * dir_xi[1])
+                + (t35 * dir_xi[0] + xi[0] * t55);
+        dhdxi[4]
+            += t1 * (t34 * dir_xj[1] + xj[1] * t54)
+                + 2.0
+                    * (t2 * (xj[1] * t52 + t30 * dir_xj[1])
+                        - (xj[0] * t53 + t31 * dir_xj[0]))
+                + 2.0 * (xi[0] * t53 + t31 * dir_xi[0])
+                + (t35 * dir_xi[1] + xi[1] * t55);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 5],
+        _xj: &[f64; 3],
+        _p: &[f64; 6],
+        _dir_xi: &[f64; 5],
+        _dir_xj: &[f64; 3],
+        _dvdxi: &mut [f64; 5],
+        _dvdxj: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for SensorConePair {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -2619,6 +3440,157 @@ impl ::denmpc::component::Component for SensorConePair {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 6]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            ceq,
+            cin,
+        );
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, dx1], du: [du0, du1] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+            ::core::result::Result::Ok(dx1),
+            ::core::result::Result::Ok(du1),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 6]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 5]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+            <&mut [f64; 3]>::try_from(dx1),
+            <&mut [f64; 0]>::try_from(du1),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+            dx1,
+            du1,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, dx1] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(dx1),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 6]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&mut [f64; 5]>::try_from(dx0),
+            <&mut [f64; 3]>::try_from(dx1),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, x1, p, dir_x0, dir_x1, dx0, dx1);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -3166,6 +4138,78 @@ impl MinDistancePair {
         _dvdxi: &mut [f64; 3],
         _dvdxj: &mut [f64; 3],
     ) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _ui: &[f64; 0],
+        _xj: &[f64; 3],
+        _uj: &[f64; 0],
+        _p: &[f64; 4],
+        _dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        _dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        xi: &[f64; 3],
+        _ui: &[f64; 0],
+        xj: &[f64; 3],
+        _uj: &[f64; 0],
+        p: &[f64; 4],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdxi: &mut [f64; 3],
+        _dhdui: &mut [f64; 0],
+        _dhdxj: &mut [f64; 3],
+        _dhduj: &mut [f64; 0],
+    ) {
+        let t0 = xi[0] - xj[0];
+        let t1 = xi[1] - xj[1];
+        let t2 = xi[2] - xj[2];
+        let t3 = t0.powi(2) + t1.powi(2) + t2.powi(2);
+        let t4 = 1.0 / (1.0 + (-(p[3] * (p[0].powi(2) - t3))).exp());
+        let t5 = p[1] - p[2] * t3;
+        let t6 = 1.0 - t4;
+        let t7 = t4 * t6;
+        let t8 = p[2] * t4 + t7 * t5 * p[3];
+        let t9 = dir_xi[0] - dir_xj[0];
+        let t10 = dir_xi[1] - dir_xj[1];
+        let t11 = dir_xi[2] - dir_xj[2];
+        let t12 = 2.0 * (t0 * t9) + 2.0 * (t1 * t10) + 2.0 * (t2 * t11);
+        let t13 = t7 * (p[3] * t12);
+        let t14 = p[3] * (t5 * (t13 * t4 - t13 * t6) - t7 * (p[2] * t12)) - t13 * p[2];
+        dhdxi[0] += -2.0 * (t8 * t9 + t0 * t14);
+        dhdxi[1] += -2.0 * (t8 * t10 + t1 * t14);
+        dhdxi[2] += -2.0 * (t8 * t11 + t2 * t14);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _xj: &[f64; 3],
+        _p: &[f64; 4],
+        _dir_xi: &[f64; 3],
+        _dir_xj: &[f64; 3],
+        _dvdxi: &mut [f64; 3],
+        _dvdxj: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for MinDistancePair {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -3281,6 +4325,157 @@ impl ::denmpc::component::Component for MinDistancePair {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 4]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            ceq,
+            cin,
+        );
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, dx1], du: [du0, du1] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+            ::core::result::Result::Ok(dx1),
+            ::core::result::Result::Ok(du1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 4]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+            <&mut [f64; 3]>::try_from(dx1),
+            <&mut [f64; 0]>::try_from(du1),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+            dx1,
+            du1,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, dx1] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(dx1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 4]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 3]>::try_from(dx1),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, x1, p, dir_x0, dir_x1, dx0, dx1);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -3828,6 +5023,78 @@ impl MaxDistancePair {
         _dvdxi: &mut [f64; 3],
         _dvdxj: &mut [f64; 3],
     ) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _ui: &[f64; 0],
+        _xj: &[f64; 3],
+        _uj: &[f64; 0],
+        _p: &[f64; 4],
+        _dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        _dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        xi: &[f64; 3],
+        _ui: &[f64; 0],
+        xj: &[f64; 3],
+        _uj: &[f64; 0],
+        p: &[f64; 4],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_xi: &[f64; 3],
+        _dir_ui: &[f64; 0],
+        dir_xj: &[f64; 3],
+        _dir_uj: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdxi: &mut [f64; 3],
+        _dhdui: &mut [f64; 0],
+        _dhdxj: &mut [f64; 3],
+        _dhduj: &mut [f64; 0],
+    ) {
+        let t0 = xi[0] - xj[0];
+        let t1 = xi[1] - xj[1];
+        let t2 = xi[2] - xj[2];
+        let t3 = t0.powi(2) + t1.powi(2) + t2.powi(2);
+        let t4 = 1.0 / (1.0 + (-(p[3] * (t3 - p[0].powi(2)))).exp());
+        let t5 = p[1] + p[2] * t3;
+        let t6 = 1.0 - t4;
+        let t7 = t4 * t6;
+        let t8 = p[2] * t4 + t7 * t5 * p[3];
+        let t9 = dir_xi[0] - dir_xj[0];
+        let t10 = dir_xi[1] - dir_xj[1];
+        let t11 = dir_xi[2] - dir_xj[2];
+        let t12 = 2.0 * (t0 * t9) + 2.0 * (t1 * t10) + 2.0 * (t2 * t11);
+        let t13 = t7 * (p[3] * t12);
+        let t14 = t13 * p[2] + p[3] * (t5 * (t13 * t6 - t13 * t4) + t7 * (p[2] * t12));
+        dhdxi[0] += 2.0 * (t8 * t9 + t0 * t14);
+        dhdxi[1] += 2.0 * (t8 * t10 + t1 * t14);
+        dhdxi[2] += 2.0 * (t8 * t11 + t2 * t14);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _xi: &[f64; 3],
+        _xj: &[f64; 3],
+        _p: &[f64; 4],
+        _dir_xi: &[f64; 3],
+        _dir_xj: &[f64; 3],
+        _dvdxi: &mut [f64; 3],
+        _dvdxj: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for MaxDistancePair {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -3943,6 +5210,157 @@ impl ::denmpc::component::Component for MaxDistancePair {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 4]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            ceq,
+            cin,
+        );
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, dx1], du: [du0, du1] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(u1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dir_u1),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+            ::core::result::Result::Ok(dx1),
+            ::core::result::Result::Ok(du1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 0]>::try_from(at.u[1]),
+            <&[f64; 4]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&[f64; 0]>::try_from(dir.u[1]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+            <&mut [f64; 3]>::try_from(dx1),
+            <&mut [f64; 0]>::try_from(du1),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            x1,
+            u1,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_x1,
+            dir_u1,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+            dx1,
+            du1,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, dx1] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(x1),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_x1),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(dx1),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.x[1]),
+            <&[f64; 4]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 3]>::try_from(dir.x[1]),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 3]>::try_from(dx1),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, x1, p, dir_x0, dir_x1, dx0, dx1);
     }
     fn has_bound_kernels(&self) -> bool {
         true

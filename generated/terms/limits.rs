@@ -248,6 +248,56 @@ impl InputLimitsBarrier {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 0], _p: &[f64; 2], _dvdx: &mut [f64; 0]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 4],
+        _p: &[f64; 2],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 4],
+    ) {
+        cin[0] = 2.0 * (u[0] * dir_u[0]);
+        cin[1] = 2.0 * (u[1] * dir_u[1]);
+        cin[2] = 2.0 * (u[2] * dir_u[2]);
+        cin[3] = 2.0 * (u[3] * dir_u[3]);
+    }
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 4],
+        _p: &[f64; 2],
+        _mu: &[f64; 0],
+        weight: &[f64; 4],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 4],
+        _dir_mu: &[f64; 0],
+        dir_weight: &[f64; 4],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdu[0] += 2.0 * (weight[0] * dir_u[0] + u[0] * dir_weight[0]);
+        dhdu[1] += 2.0 * (weight[1] * dir_u[1] + u[1] * dir_weight[1]);
+        dhdu[2] += 2.0 * (weight[2] * dir_u[2] + u[2] * dir_weight[2]);
+        dhdu[3] += 2.0 * (weight[3] * dir_u[3] + u[3] * dir_weight[3]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        _p: &[f64; 2],
+        _dir_x: &[f64; 0],
+        _dvdx: &mut [f64; 0],
+    ) {}
 }
 impl ::denmpc::component::Component for InputLimitsBarrier {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -338,6 +388,112 @@ impl ::denmpc::component::Component for InputLimitsBarrier {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 4]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 4]>::try_from(m.weight),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 4]>::try_from(dm.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -699,6 +855,56 @@ impl InputLimitsAuxiliary {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 0], _p: &[f64; 2], _dvdx: &mut [f64; 0]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 4],
+        _p: &[f64; 2],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 4],
+    ) {
+        cin[0] = 2.0 * (u[0] * dir_u[0]);
+        cin[1] = 2.0 * (u[1] * dir_u[1]);
+        cin[2] = 2.0 * (u[2] * dir_u[2]);
+        cin[3] = 2.0 * (u[3] * dir_u[3]);
+    }
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 4],
+        _p: &[f64; 2],
+        _mu: &[f64; 0],
+        weight: &[f64; 4],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 4],
+        _dir_mu: &[f64; 0],
+        dir_weight: &[f64; 4],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdu[0] += 2.0 * (weight[0] * dir_u[0] + u[0] * dir_weight[0]);
+        dhdu[1] += 2.0 * (weight[1] * dir_u[1] + u[1] * dir_weight[1]);
+        dhdu[2] += 2.0 * (weight[2] * dir_u[2] + u[2] * dir_weight[2]);
+        dhdu[3] += 2.0 * (weight[3] * dir_u[3] + u[3] * dir_weight[3]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        _p: &[f64; 2],
+        _dir_x: &[f64; 0],
+        _dvdx: &mut [f64; 0],
+    ) {}
 }
 impl ::denmpc::component::Component for InputLimitsAuxiliary {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -789,6 +995,112 @@ impl ::denmpc::component::Component for InputLimitsAuxiliary {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 4]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 4]>::try_from(m.weight),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 4]>::try_from(dm.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1150,6 +1462,56 @@ impl InputLimitsSigmoid {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 0], _p: &[f64; 2], _dvdx: &mut [f64; 0]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 4],
+        _p: &[f64; 2],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 4],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 4],
+    ) {
+        cin[0] = 2.0 * (u[0] * dir_u[0]);
+        cin[1] = 2.0 * (u[1] * dir_u[1]);
+        cin[2] = 2.0 * (u[2] * dir_u[2]);
+        cin[3] = 2.0 * (u[3] * dir_u[3]);
+    }
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 4],
+        _p: &[f64; 2],
+        _mu: &[f64; 0],
+        weight: &[f64; 4],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 4],
+        _dir_mu: &[f64; 0],
+        dir_weight: &[f64; 4],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 4],
+    ) {
+        dhdu[0] += 2.0 * (weight[0] * dir_u[0] + u[0] * dir_weight[0]);
+        dhdu[1] += 2.0 * (weight[1] * dir_u[1] + u[1] * dir_weight[1]);
+        dhdu[2] += 2.0 * (weight[2] * dir_u[2] + u[2] * dir_weight[2]);
+        dhdu[3] += 2.0 * (weight[3] * dir_u[3] + u[3] * dir_weight[3]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        _p: &[f64; 2],
+        _dir_x: &[f64; 0],
+        _dvdx: &mut [f64; 0],
+    ) {}
 }
 impl ::denmpc::component::Component for InputLimitsSigmoid {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1240,6 +1602,112 @@ impl ::denmpc::component::Component for InputLimitsSigmoid {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 4]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 4]>::try_from(m.weight),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 4]>::try_from(dm.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 2]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true

@@ -490,6 +490,96 @@ impl EndEffectorTracking {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 5], _p: &[f64; 22], _dvdx: &mut [f64; 5]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 5],
+        _u: &[f64; 0],
+        _p: &[f64; 22],
+        _dir_x: &[f64; 5],
+        _dir_u: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 5],
+        _u: &[f64; 0],
+        p: &[f64; 22],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 5],
+        _dir_u: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 5],
+        _dhdu: &mut [f64; 0],
+    ) {
+        let t0 = p[12].cos();
+        let t1 = p[12].sin();
+        let t2 = p[10].cos();
+        let t3 = p[10].sin();
+        let t4 = p[20] * t2;
+        let t5 = p[20] * t3;
+        let t6 = p[11].cos();
+        let t7 = p[11].sin();
+        let t8 = p[21] * t6;
+        let t9 = p[21] * t7;
+        let t10 = t0 * dir_x[3];
+        let t11 = t1 * dir_x[3];
+        let t12 = t0 * dir_x[4];
+        let t13 = t1 * dir_x[4];
+        let t14 = t10 * t3 - t11 * t2;
+        let t15 = t11 * t3 + t10 * t2;
+        let t16 = t12 * t3 - t13 * t2;
+        let t17 = t13 * t3 + t12 * t2;
+        let t18 = p[4]
+            * (t12 * p[13] + p[14] * dir_x[3] + t13 * p[15] + dir_x[1] - t13 * p[19]
+                + (t5 * t12 - t4 * t13) + (t8 * t16 + t9 * t17)
+                + (p[16] * (t6 * t16 + t7 * t17) + p[18] * (t6 * t17 - t7 * t16)
+                    + p[17] * dir_x[3]));
+        let t19 = p[3]
+            * (t10 * p[13] - p[14] * dir_x[4] + t11 * p[15] + dir_x[0] - t11 * p[19]
+                + (t5 * t10 - t4 * t11) + (t8 * t14 + t9 * t15)
+                + (p[16] * (t6 * t14 + t7 * t15) + p[18] * (t6 * t15 - t7 * t14)
+                    - p[17] * dir_x[4]));
+        let t20 = t18 * p[18];
+        let t21 = t18 * p[16];
+        let t22 = t19 * p[18];
+        let t23 = t19 * p[16];
+        let t24 = t9 * t18 + t20 * t6 + t21 * t7;
+        let t25 = t8 * t18 - t20 * t7 + t21 * t6;
+        let t26 = t9 * t19 + t22 * t6 + t23 * t7;
+        let t27 = t8 * t19 - t22 * t7 + t23 * t6;
+        dhdx[0] += 2.0 * t19;
+        dhdx[1] += 2.0 * t18;
+        dhdx[2] += 2.0 * (p[5] * dir_x[2]);
+        dhdx[3]
+            += 2.0
+                * (p[6] * dir_x[3] + t18 * p[17] + t18 * p[14]
+                    + t1 * (t3 * t26 - t4 * t19 - t2 * t27 - t19 * p[19] + t19 * p[15])
+                    + t0 * (t5 * t19 + t2 * t26 + t3 * t27 + t19 * p[13]));
+        dhdx[4]
+            += 2.0
+                * (p[7] * dir_x[4] - t19 * p[17] - t19 * p[14]
+                    + t1 * (t3 * t24 - t4 * t18 - t2 * t25 - t18 * p[19] + t18 * p[15])
+                    + t0 * (t5 * t18 + t2 * t24 + t3 * t25 + t18 * p[13]));
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 5],
+        _p: &[f64; 22],
+        _dir_x: &[f64; 5],
+        _dvdx: &mut [f64; 5],
+    ) {}
 }
 impl ::denmpc::component::Component for EndEffectorTracking {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -580,6 +670,112 @@ impl ::denmpc::component::Component for EndEffectorTracking {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 22]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 22]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 5]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 22]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&mut [f64; 5]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -926,6 +1122,76 @@ impl HeadingToObject {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 4], _p: &[f64; 3], _dvdx: &mut [f64; 4]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 4],
+        _u: &[f64; 0],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 4],
+        _dir_u: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 4],
+        _u: &[f64; 0],
+        p: &[f64; 3],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 4],
+        _dir_u: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 4],
+        _dhdu: &mut [f64; 0],
+    ) {
+        let t0 = p[0] - x[0];
+        let t1 = p[1] - x[1];
+        let t2 = (t0.powi(2) + t1.powi(2)).sqrt();
+        let t3 = t0 / t2;
+        let t4 = t1 / t2;
+        let t5 = p[2] * (t4 - x[3]);
+        let t6 = t5 * t4 / t2;
+        let t7 = p[2] * (t3 - x[2]);
+        let t8 = t7 * t3 / t2;
+        let t9 = if t2 == 0.0 { 0.0 } else { (t6 + t8) / t2 };
+        let t10 = if t2 == 0.0 {
+            0.0
+        } else {
+            (-2.0 * (t0 * dir_x[0]) - 2.0 * (t1 * dir_x[1])) / t2
+        };
+        let t11 = -0.5 * (t3 * t10 / t2) - dir_x[0] / t2;
+        let t12 = -0.5 * (t4 * t10 / t2) - dir_x[1] / t2;
+        let t13 = p[2] * (t12 - dir_x[3]);
+        let t14 = p[2] * (t11 - dir_x[2]);
+        let t15 = (if t2 == 0.0 {
+            0.0
+        } else {
+            ((t13 * t4 + t5 * t12) / t2 - 0.5 * (t6 * t10 / t2)
+                + ((t14 * t3 + t7 * t11) / t2 - 0.5 * (t8 * t10 / t2))) / t2
+        }) - 0.5 * (if t2 == 0.0 { 0.0 } else { t9 * t10 / t2 });
+        dhdx[0] += t0 * t15 - t9 * dir_x[0] + (0.5 * (t7 / t2 * t10 / t2) - t14 / t2);
+        dhdx[1] += t1 * t15 - t9 * dir_x[1] + (0.5 * (t5 / t2 * t10 / t2) - t13 / t2);
+        dhdx[2] += -t14;
+        dhdx[3] += -t13;
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 4],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 4],
+        _dvdx: &mut [f64; 4],
+    ) {}
 }
 impl ::denmpc::component::Component for HeadingToObject {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1016,6 +1282,112 @@ impl ::denmpc::component::Component for HeadingToObject {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 4]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&mut [f64; 4]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true

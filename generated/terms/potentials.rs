@@ -261,6 +261,65 @@ impl ObstacleAvoidance {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 3], _p: &[f64; 6], _dvdx: &mut [f64; 3]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 3],
+        _u: &[f64; 0],
+        _p: &[f64; 6],
+        _dir_x: &[f64; 3],
+        _dir_u: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 3],
+        _u: &[f64; 0],
+        p: &[f64; 6],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 3],
+        _dir_u: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 3],
+        _dhdu: &mut [f64; 0],
+    ) {
+        let t0 = p[0] - x[0];
+        let t1 = p[1] - x[1];
+        let t2 = p[2] - x[2];
+        let t3 = 1.0
+            / (1.0
+                + (-(p[5] * (p[3].powi(2) - (t0.powi(2) + t1.powi(2) + t2.powi(2)))))
+                    .exp());
+        let t4 = 1.0 - t3;
+        let t5 = t3 * t4;
+        let t6 = t5 * p[4] * p[5];
+        let t7 = t5
+            * (p[5]
+                * (2.0 * (t2 * dir_x[2])
+                    - (-2.0 * (t0 * dir_x[0]) - 2.0 * (t1 * dir_x[1]))));
+        let t8 = p[4] * (t7 * t4 - t7 * t3) * p[5];
+        dhdx[0] += 2.0 * (t8 * t0 - t6 * dir_x[0]);
+        dhdx[1] += 2.0 * (t8 * t1 - t6 * dir_x[1]);
+        dhdx[2] += 2.0 * (t8 * t2 - t6 * dir_x[2]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 3],
+        _p: &[f64; 6],
+        _dir_x: &[f64; 3],
+        _dvdx: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for ObstacleAvoidance {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -351,6 +410,112 @@ impl ::denmpc::component::Component for ObstacleAvoidance {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 6]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 6]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 6]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&mut [f64; 3]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -708,6 +873,64 @@ impl MinDistance {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 3], _p: &[f64; 7], _dvdx: &mut [f64; 3]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 3],
+        _u: &[f64; 0],
+        _p: &[f64; 7],
+        _dir_x: &[f64; 3],
+        _dir_u: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 3],
+        _u: &[f64; 0],
+        p: &[f64; 7],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 3],
+        _dir_u: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 3],
+        _dhdu: &mut [f64; 0],
+    ) {
+        let t0 = p[0] - x[0];
+        let t1 = p[1] - x[1];
+        let t2 = p[2] - x[2];
+        let t3 = t0.powi(2) + t1.powi(2) + t2.powi(2);
+        let t4 = 1.0 / (1.0 + (-(p[6] * (p[3].powi(2) - t3))).exp());
+        let t5 = p[4] - p[5] * t3;
+        let t6 = 1.0 - t4;
+        let t7 = t4 * t6;
+        let t8 = p[5] * t4 + t7 * t5 * p[6];
+        let t9 = 2.0 * (t2 * dir_x[2]);
+        let t10 = -2.0 * (t0 * dir_x[0]) - 2.0 * (t1 * dir_x[1]);
+        let t11 = t7 * (p[6] * (t9 - t10));
+        let t12 = t11 * p[5]
+            + p[6] * (t5 * (t11 * t6 - t11 * t4) - t7 * (p[5] * (t10 - t9)));
+        dhdx[0] += 2.0 * (t0 * t12 - t8 * dir_x[0]);
+        dhdx[1] += 2.0 * (t1 * t12 - t8 * dir_x[1]);
+        dhdx[2] += 2.0 * (t2 * t12 - t8 * dir_x[2]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 3],
+        _p: &[f64; 7],
+        _dir_x: &[f64; 3],
+        _dvdx: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for MinDistance {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -798,6 +1021,112 @@ impl ::denmpc::component::Component for MinDistance {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 7]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 7]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 7]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&mut [f64; 3]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1155,6 +1484,62 @@ impl MaxDistance {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 3], _p: &[f64; 7], _dvdx: &mut [f64; 3]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 3],
+        _u: &[f64; 0],
+        _p: &[f64; 7],
+        _dir_x: &[f64; 3],
+        _dir_u: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 3],
+        _u: &[f64; 0],
+        p: &[f64; 7],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 3],
+        _dir_u: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 3],
+        _dhdu: &mut [f64; 0],
+    ) {
+        let t0 = p[0] - x[0];
+        let t1 = p[1] - x[1];
+        let t2 = p[2] - x[2];
+        let t3 = t0.powi(2) + t1.powi(2) + t2.powi(2);
+        let t4 = 1.0 / (1.0 + (-(p[6] * (t3 - p[3].powi(2)))).exp());
+        let t5 = p[4] + p[5] * t3;
+        let t6 = 1.0 - t4;
+        let t7 = t4 * t6;
+        let t8 = p[5] * t4 + t7 * t5 * p[6];
+        let t9 = -2.0 * (t0 * dir_x[0]) - 2.0 * (t1 * dir_x[1]) - 2.0 * (t2 * dir_x[2]);
+        let t10 = t7 * (p[6] * t9);
+        let t11 = t10 * p[5] + p[6] * (t5 * (t10 * t6 - t10 * t4) + t7 * (p[5] * t9));
+        dhdx[0] += -2.0 * (t0 * t11 - t8 * dir_x[0]);
+        dhdx[1] += -2.0 * (t1 * t11 - t8 * dir_x[1]);
+        dhdx[2] += -2.0 * (t2 * t11 - t8 * dir_x[2]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 3],
+        _p: &[f64; 7],
+        _dir_x: &[f64; 3],
+        _dvdx: &mut [f64; 3],
+    ) {}
 }
 impl ::denmpc::component::Component for MaxDistance {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1245,6 +1630,112 @@ impl ::denmpc::component::Component for MaxDistance {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 7]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 7]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 3]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 3]>::try_from(at.x[0]),
+            <&[f64; 7]>::try_from(at.p),
+            <&[f64; 3]>::try_from(dir.x[0]),
+            <&mut [f64; 3]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1696,6 +2187,117 @@ impl SensorCone {
     #[inline]
     #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
     pub fn final_gradient(_t: f64, _x: &[f64; 5], _p: &[f64; 9], _dvdx: &mut [f64; 5]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 5],
+        _u: &[f64; 0],
+        _p: &[f64; 9],
+        _dir_x: &[f64; 5],
+        _dir_u: &[f64; 0],
+        _ceq: &mut [f64; 0],
+        _cin: &mut [f64; 0],
+    ) {}
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        x: &[f64; 5],
+        _u: &[f64; 0],
+        p: &[f64; 9],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 5],
+        _dir_u: &[f64; 0],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        dhdx: &mut [f64; 5],
+        _dhdu: &mut [f64; 0],
+    ) {
+        let t0 = x[0] * x[3] + x[1] * x[4];
+        let t1 = p[5].cos();
+        let t2 = p[5].sin();
+        let t3 = x[2] * t2 - t0 * t1 - p[3] * t1
+            + (x[3] * t1 * p[0] + x[4] * t1 * p[1] - p[2] * t2);
+        let t4 = x[0] * x[4] - x[1] * x[3] + (p[1] * x[3] - p[0] * x[4]);
+        let t5 = x[3] * t2 * p[0] + x[4] * t2 * p[1] + p[2] * t1
+            - (t0 * t2 + x[2] * t1 + p[3] * t2);
+        let t6 = p[8] * t3;
+        let t7 = 1.0 / (1.0 + t6.exp());
+        let t8 = t4.powi(2);
+        let t9 = t5.powi(2);
+        let t10 = t8 + t9;
+        let t11 = p[4].sin();
+        let t12 = t3 * t11;
+        let t13 = 1.0 / (1.0 + (-(p[8] * (t10 - t12.powi(2)))).exp());
+        let t14 = 1.0 / (1.0 + (-t6).exp());
+        let t15 = p[6] * (1.0 + p[7] * t10);
+        let t16 = t15 * t14;
+        let t17 = t15 * t13;
+        let t18 = 1.0 - t14;
+        let t19 = t14 * t18;
+        let t20 = 1.0 - t13;
+        let t21 = t13 * t20;
+        let t22 = t16 * t21 * p[8];
+        let t23 = p[6] * (1.0 + p[7] * (t3.powi(2) + t8 + t9));
+        let t24 = p[6] * t7 * p[7];
+        let t25 = t13 * t14 * p[6] * p[7] + t22 + t24;
+        let t26 = t4 * t25;
+        let t27 = 1.0 - t7;
+        let t28 = t7 * t27;
+        let t29 = -2.0 * (t5 * t25 * t2)
+            - t1 * (p[8] * (t17 * t19 - t23 * t28) + 2.0 * (t24 * t3 - t12 * t22 * t11));
+        let t30 = x[3] * dir_x[0] + x[0] * dir_x[3]
+            + (x[4] * dir_x[1] + x[1] * dir_x[4]);
+        let t31 = t2 * dir_x[2] - t1 * t30
+            + (t1 * dir_x[3] * p[0] + t1 * dir_x[4] * p[1]);
+        let t32 = x[4] * dir_x[0] + x[0] * dir_x[4] - (x[3] * dir_x[1] + x[1] * dir_x[3])
+            + (p[1] * dir_x[3] - p[0] * dir_x[4]);
+        let t33 = t2 * dir_x[3] * p[0] + t2 * dir_x[4] * p[1]
+            - (t2 * t30 + t1 * dir_x[2]);
+        let t34 = p[8] * t31;
+        let t35 = t28 * t34;
+        let t36 = 2.0 * (t4 * t32);
+        let t37 = 2.0 * (t5 * t33);
+        let t38 = t36 + t37;
+        let t39 = t11 * t31;
+        let t40 = t21 * (p[8] * (t38 - 2.0 * (t12 * t39)));
+        let t41 = t19 * t34;
+        let t42 = p[7] * t38 * p[6];
+        let t43 = p[8] * (t21 * (t42 * t14 + t15 * t41) + t16 * (t40 * t20 - t40 * t13));
+        let t44 = t35 * p[6] * p[7];
+        let t45 = p[6] * (t40 * t14 + t41 * t13) * p[7] + t43 - t44;
+        let t46 = t25 * t33 + t5 * t45;
+        let t47 = t25 * t32 + t4 * t45;
+        let t48 = p[8]
+            * (t19 * (t42 * t13 + t15 * t40) + t17 * (t41 * t18 - t41 * t14)
+                - (t28 * (p[7] * (2.0 * (t3 * t31) + t36 + t37) * p[6])
+                    + t23 * (t35 * t7 - t35 * t27)))
+            + 2.0 * (t24 * t31 - t44 * t3 - t11 * (t22 * t39 + t12 * t43));
+        let t49 = -2.0 * (t2 * t46) - t1 * t48;
+        dhdx[0] += t29 * dir_x[3] + x[3] * t49 + 2.0 * (x[4] * t47 + t26 * dir_x[4]);
+        dhdx[1] += t29 * dir_x[4] + x[4] * t49 - 2.0 * (x[3] * t47 + t26 * dir_x[3]);
+        dhdx[2] += t2 * t48 - 2.0 * (t1 * t46);
+        dhdx[3]
+            += p[0] * t48 * t1 + 2.0 * (p[1] * t47 + p[0] * t46 * t2)
+                - 2.0 * (x[1] * t47 + t26 * dir_x[1]) + (t29 * dir_x[0] + x[0] * t49);
+        dhdx[4]
+            += p[1] * t48 * t1 + 2.0 * (p[1] * t46 * t2 - p[0] * t47)
+                + 2.0 * (x[0] * t47 + t26 * dir_x[0]) + (t29 * dir_x[1] + x[1] * t49);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 5],
+        _p: &[f64; 9],
+        _dir_x: &[f64; 5],
+        _dvdx: &mut [f64; 5],
+    ) {}
 }
 impl ::denmpc::component::Component for SensorCone {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1786,6 +2388,112 @@ impl ::denmpc::component::Component for SensorCone {
     }
     fn has_final_gradient(&self) -> bool {
         false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 9]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 0]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 0]>::try_from(at.u[0]),
+            <&[f64; 9]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&[f64; 0]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&mut [f64; 5]>::try_from(dx0),
+            <&mut [f64; 0]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 5]>::try_from(at.x[0]),
+            <&[f64; 9]>::try_from(at.p),
+            <&[f64; 5]>::try_from(dir.x[0]),
+            <&mut [f64; 5]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
     }
     fn has_bound_kernels(&self) -> bool {
         true

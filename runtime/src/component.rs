@@ -205,6 +205,16 @@ pub struct Multipliers<'a> {
     pub weight: &'a [f64],
 }
 
+/// A direction in the states and controls of every side: the tangent of a [`Point`] along
+/// which the `*_jvp` kernels differentiate (time and parameters are held).
+#[derive(Clone, Copy, Debug)]
+pub struct Tangent<'a> {
+    /// State directions per side.
+    pub x: [&'a [f64]; 2],
+    /// Control directions per side.
+    pub u: [&'a [f64]; 2],
+}
+
 /// Gradient accumulators per side, `+=` semantics.
 #[derive(Debug)]
 pub struct Gradient<'a> {
@@ -362,6 +372,41 @@ pub trait Component: Send + Sync {
 
     /// Final cost `V`.
     fn final_cost(&self, at: &Point<'_>) -> f64;
+
+    /// True if the four `*_jvp` kernels below are implemented (the DSL generates them): the
+    /// exact directional derivatives of the solver's GMRES operator
+    /// ([`crate::solver::Derivatives::Exact`]) need them of every component.
+    fn has_jvp(&self) -> bool {
+        false
+    }
+
+    /// Directional derivative of the agent's dynamics along `dir`, written into `out`.
+    fn dynamics_jvp(&self, at: &Point<'_>, dir: &Tangent<'_>, out: &mut [f64]) {
+        let _ = (at, dir, out);
+    }
+
+    /// Directional derivatives of `ceq` and `cin` along `dir`, written.
+    fn residuals_jvp(&self, at: &Point<'_>, dir: &Tangent<'_>, ceq: &mut [f64], cin: &mut [f64]) {
+        let _ = (at, dir, ceq, cin);
+    }
+
+    /// Accumulates the directional derivative of [`Component::stage_gradient`]'s outputs
+    /// along `dir` and the multiplier directions `dm`.
+    fn stage_gradient_jvp(
+        &self,
+        at: &Point<'_>,
+        m: &Multipliers<'_>,
+        dir: &Tangent<'_>,
+        dm: &Multipliers<'_>,
+        out: Gradient<'_>,
+    ) {
+        let _ = (at, m, dir, dm, out);
+    }
+
+    /// Accumulates the directional derivative of [`Component::final_gradient`] along `dir`.
+    fn final_gradient_jvp(&self, at: &Point<'_>, dir: &Tangent<'_>, out: [&mut [f64]; 2]) {
+        let _ = (at, dir, out);
+    }
 
     /// True if the `*_bound` kernels below are implemented (the DSL generates them). The
     /// composition asks once, when the component is added; otherwise it calls the methods

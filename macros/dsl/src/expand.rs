@@ -280,12 +280,13 @@ fn functions(model: &mut Model) -> Functions {
     fused.push(
         Function::new("residuals", &stage)
             .doc("Fused ceq and cin.")
-            .output("ceq", ceq)
-            .output("cin", cin),
+            .output("ceq", ceq.clone())
+            .output("cin", cin.clone()),
     );
     let mut grad_args = stage.clone();
     grad_args.extend(v.lambda);
     grad_args.extend([v.mu, v.weight]);
+    let mut stage_grads = Vec::new();
     let mut kernel = Function::new("stage_gradient", &grad_args).doc(
         "Fused stage kernel: accumulates dH/dx and dH/du of every side for \
          H = L + lambda^T f + mu^T ceq + weight^T cin.",
@@ -304,6 +305,7 @@ fn functions(model: &mut Model) -> Functions {
         let xu: Vec<Id> = x.iter().chain(u).copied().collect();
         let grad = g.gradient(h, &xu);
         let (dx, du) = grad.split_at(x.len());
+        stage_grads.push((dx.to_vec(), du.to_vec()));
         kernel = kernel
             .accumulate(format!("dhdx{s}"), dx.to_vec())
             .accumulate(format!("dhdu{s}"), du.to_vec());
@@ -311,10 +313,24 @@ fn functions(model: &mut Model) -> Functions {
     fused.push(kernel);
     let has_final_gradient = final_grads.iter().flatten().any(|&id| !g.is_const(id, 0.0));
     let mut fg = Function::new("final_gradient", &terminal).doc("Accumulates dV/dx of every side.");
-    for (k, dx) in final_grads.into_iter().enumerate() {
-        fg = fg.accumulate(format!("dvdx{}", side_suffix(kind, k)), dx);
+    for (k, dx) in final_grads.iter().enumerate() {
+        fg = fg.accumulate(format!("dvdx{}", side_suffix(kind, k)), dx.clone());
     }
     fused.push(fg);
+    let jvp = Jvp {
+        v: &v,
+        side_vars: &side_vars,
+        mu: &mu,
+        weight: &weight,
+    };
+    fused.extend(jvp.kernels(
+        g,
+        kind,
+        &model.dynamics,
+        (&ceq, &cin),
+        &stage_grads,
+        &final_grads,
+    ));
     // The solver evaluates an agent's stage kernel at the point of its dynamics: the calls
     // both make are computed once, in the dynamics, and read back.
     let mut stage_cache = 0;
@@ -345,6 +361,122 @@ fn functions(model: &mut Model) -> Functions {
         fused,
         has_final_gradient,
         stage_cache,
+    }
+}
+
+/// The directional derivatives of the fused kernels (forward mode over the reverse sweep
+/// that built them), for a GMRES operator without finite differences: along a tangent
+/// `(dir_x, dir_u)` of every side and, for the stage kernel, of the multipliers
+/// `(dir_lambda, dir_mu, dir_weight)`; time and parameters are held.
+struct Jvp<'a> {
+    v: &'a Vectors,
+    side_vars: &'a [(Vec<Id>, Vec<Id>)],
+    mu: &'a [Id],
+    weight: &'a [Id],
+}
+
+impl Jvp<'_> {
+    fn kernels(
+        &self,
+        g: &mut Graph,
+        kind: Kind,
+        dynamics: &[Id],
+        (ceq, cin): (&[Id], &[Id]),
+        stage_grads: &[(Vec<Id>, Vec<Id>)],
+        final_grads: &[Vec<Id>],
+    ) -> Vec<Function> {
+        let v = self.v;
+        // One tangent vector per primal input vector, named after it.
+        let tangent = |g: &mut Graph, of: VectorId| {
+            let info = g.vector_info(of).clone();
+            let d = g.vector(&format!("dir_{}", info.name), info.len as usize);
+            (d, g.vars(d))
+        };
+        let mut side_dirs = Vec::new();
+        let (mut xu_wrt, mut xu_tan) = (Vec::new(), Vec::new());
+        let (mut x_wrt, mut x_tan) = (Vec::new(), Vec::new());
+        for (k, &(x, u)) in v.sides.iter().enumerate() {
+            let (dx, dxv) = tangent(g, x);
+            let (du, duv) = tangent(g, u);
+            side_dirs.push((dx, du));
+            let (xs, us) = &self.side_vars[k];
+            xu_wrt.extend(xs.iter().chain(us).copied());
+            xu_tan.extend(dxv.iter().chain(&duv).copied());
+            x_wrt.extend(xs.iter().copied());
+            x_tan.extend(dxv);
+        }
+        let stage_dirs: Vec<VectorId> = side_dirs.iter().flat_map(|&(x, u)| [x, u]).collect();
+        let terminal_dirs: Vec<VectorId> = side_dirs.iter().map(|s| s.0).collect();
+        let mut out = Vec::new();
+
+        if v.lambda.is_some() {
+            let (x, u) = &self.side_vars[0];
+            let (dx, du) = side_dirs[0];
+            let wrt: Vec<Id> = x.iter().chain(u).copied().collect();
+            let tan: Vec<Id> = g.vars(dx).into_iter().chain(g.vars(du)).collect();
+            let f_dot = g.jvp(dynamics, &wrt, &tan);
+            let mut args = v.stage();
+            args.extend([dx, du]);
+            out.push(
+                Function::new("dynamics_jvp", &args)
+                    .doc("Directional derivative of the dynamics f along (dir_x, dir_u).")
+                    .output("out", f_dot),
+            );
+        }
+
+        let ceq_dot = g.jvp(ceq, &xu_wrt, &xu_tan);
+        let cin_dot = g.jvp(cin, &xu_wrt, &xu_tan);
+        let mut args = v.stage();
+        args.extend(&stage_dirs);
+        out.push(
+            Function::new("residuals_jvp", &args)
+                .doc("Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).")
+                .output("ceq", ceq_dot)
+                .output("cin", cin_dot),
+        );
+
+        let (mut wrt, mut tan) = (xu_wrt, xu_tan);
+        let mut args = v.stage();
+        args.extend(v.lambda);
+        args.extend([v.mu, v.weight]);
+        args.extend(&stage_dirs);
+        if let Some(lv) = v.lambda {
+            let (d, dv) = tangent(g, lv);
+            wrt.extend(g.vars(lv));
+            tan.extend(dv);
+            args.push(d);
+        }
+        for (m, ids) in [(v.mu, self.mu), (v.weight, self.weight)] {
+            let (d, dv) = tangent(g, m);
+            wrt.extend(ids.iter().copied());
+            tan.extend(dv);
+            args.push(d);
+        }
+        let mut kernel = Function::new("stage_gradient_jvp", &args).doc(
+            "Accumulates the directional derivatives of the fused stage kernel's dH/dx and \
+             dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, \
+             dir_weight).",
+        );
+        for (k, (gx, gu)) in stage_grads.iter().enumerate() {
+            let s = side_suffix(kind, k);
+            let dx = g.jvp(gx, &wrt, &tan);
+            let du = g.jvp(gu, &wrt, &tan);
+            kernel = kernel
+                .accumulate(format!("dhdx{s}"), dx)
+                .accumulate(format!("dhdu{s}"), du);
+        }
+        out.push(kernel);
+
+        let mut args = v.terminal();
+        args.extend(&terminal_dirs);
+        let mut fg = Function::new("final_gradient_jvp", &args)
+            .doc("Accumulates the directional derivative of dV/dx of every side along dir_x.");
+        for (k, dx) in final_grads.iter().enumerate() {
+            let d = g.jvp(dx, &x_wrt, &x_tan);
+            fg = fg.accumulate(format!("dvdx{}", side_suffix(kind, k)), d);
+        }
+        out.push(fg);
+        out
     }
 }
 
@@ -649,17 +781,23 @@ pub fn expand(mut model: Model) -> TokenStream {
             .collect()
     };
     let (dx_pat, du_pat) = (pat(&dxs), pat(&dus));
-    let gradient_body = {
-        let mut b = Bindings::default();
-        let mut args = sides_x(&mut b, true);
+    // The stage kernels' multipliers (`lambda` for agents, `mu`, `weight`) from `src`, the
+    // arguments named with `prefix`.
+    let multipliers = |b: &mut Bindings, args: &mut Vec<TokenStream>, prefix: &str, src| {
+        let mut names = Vec::new();
         if model.kind == Kind::Agent {
-            b.input(&format_ident!("lambda"), nx0, quote!(m.lambda));
-            args.push(quote!(lambda));
+            names.push(("lambda", nx0));
         }
-        b.input(&format_ident!("mu"), n_eq, quote!(m.mu));
-        b.input(&format_ident!("weight"), n_in, quote!(m.weight));
-        args.push(quote!(mu));
-        args.push(quote!(weight));
+        names.extend([("mu", n_eq), ("weight", n_in)]);
+        for (name, len) in names {
+            let arg = format_ident!("{prefix}{name}");
+            let field = format_ident!("{name}");
+            b.input(&arg, len, quote!(#src.#field));
+            args.push(quote!(#arg));
+        }
+    };
+    // The per-side `dx`, `du` accumulators.
+    let gradient_outputs = |b: &mut Bindings, args: &mut Vec<TokenStream>| {
         for (k, &(nx, nu)) in side_dims.iter().enumerate() {
             let (dx, du) = (&dxs[k], &dus[k]);
             b.output(dx, nx, quote!(#dx));
@@ -667,6 +805,12 @@ pub fn expand(mut model: Model) -> TokenStream {
             args.push(quote!(#dx));
             args.push(quote!(#du));
         }
+    };
+    let gradient_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, true);
+        multipliers(&mut b, &mut args, "", quote!(m));
+        gradient_outputs(&mut b, &mut args);
         let bind = b.let_else(quote!(return));
         quote! {
             let ::denmpc::component::Gradient { dx: [#(#dx_pat),*], du: [#(#du_pat),*] } = out;
@@ -687,6 +831,69 @@ pub fn expand(mut model: Model) -> TokenStream {
             let [#(#dx_pat),*] = out;
             #bind
             Self::final_gradient(at.t, #(#args),*);
+        }
+    };
+    // The `*_jvp` trait methods: the primal inputs as above, then the directions.
+    let sides_dir = |b: &mut Bindings, args: &mut Vec<TokenStream>, with_u: bool| {
+        for (k, &(nx, nu)) in side_dims.iter().enumerate() {
+            let kl = lit(k);
+            let x = format_ident!("dir_x{}", k);
+            b.input(&x, nx, quote!(dir.x[#kl]));
+            args.push(quote!(#x));
+            if with_u {
+                let u = format_ident!("dir_u{}", k);
+                b.input(&u, nu, quote!(dir.u[#kl]));
+                args.push(quote!(#u));
+            }
+        }
+    };
+    let dynamics_jvp_body = if model.kind == Kind::Agent {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, true);
+        sides_dir(&mut b, &mut args, true);
+        b.output(&format_ident!("out"), nx0, quote!(out));
+        let bind = b.let_else(quote!(return));
+        quote!(#bind Self::dynamics_jvp(at.t, #(#args,)* out);)
+    } else {
+        quote!(let _ = (at, dir, out);)
+    };
+    let residuals_jvp_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, true);
+        sides_dir(&mut b, &mut args, true);
+        b.output(&format_ident!("ceq"), n_eq, quote!(ceq));
+        b.output(&format_ident!("cin"), n_in, quote!(cin));
+        let bind = b.let_else(quote!(return));
+        quote!(#bind Self::residuals_jvp(at.t, #(#args,)* ceq, cin);)
+    };
+    let gradient_jvp_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, true);
+        multipliers(&mut b, &mut args, "", quote!(m));
+        sides_dir(&mut b, &mut args, true);
+        multipliers(&mut b, &mut args, "dir_", quote!(dm));
+        gradient_outputs(&mut b, &mut args);
+        let bind = b.let_else(quote!(return));
+        quote! {
+            let ::denmpc::component::Gradient { dx: [#(#dx_pat),*], du: [#(#du_pat),*] } = out;
+            #bind
+            Self::stage_gradient_jvp(at.t, #(#args),*);
+        }
+    };
+    let final_gradient_jvp_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, false);
+        sides_dir(&mut b, &mut args, false);
+        for (k, &(nx, _)) in side_dims.iter().enumerate() {
+            let o = &dxs[k];
+            b.output(o, nx, quote!(#o));
+            args.push(quote!(#o));
+        }
+        let bind = b.let_else(quote!(return));
+        quote! {
+            let [#(#dx_pat),*] = out;
+            #bind
+            Self::final_gradient_jvp(at.t, #(#args),*);
         }
     };
     let stage_cost_body = {
@@ -772,6 +979,44 @@ pub fn expand(mut model: Model) -> TokenStream {
             }
             fn has_final_gradient(&self) -> bool {
                 #has_final_gradient
+            }
+            fn has_jvp(&self) -> bool {
+                true
+            }
+            fn dynamics_jvp(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                dir: &::denmpc::component::Tangent<'_>,
+                out: &mut [f64],
+            ) {
+                #dynamics_jvp_body
+            }
+            fn residuals_jvp(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                dir: &::denmpc::component::Tangent<'_>,
+                ceq: &mut [f64],
+                cin: &mut [f64],
+            ) {
+                #residuals_jvp_body
+            }
+            fn stage_gradient_jvp(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                m: &::denmpc::component::Multipliers<'_>,
+                dir: &::denmpc::component::Tangent<'_>,
+                dm: &::denmpc::component::Multipliers<'_>,
+                out: ::denmpc::component::Gradient<'_>,
+            ) {
+                #gradient_jvp_body
+            }
+            fn final_gradient_jvp(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                dir: &::denmpc::component::Tangent<'_>,
+                out: [&mut [f64]; 2],
+            ) {
+                #final_gradient_jvp_body
             }
             #bound
         }
