@@ -132,6 +132,57 @@ pub trait Ocp {
         sweep.run_per_stage(self);
     }
 
+    /// True if the three `*_jvp` methods below give exact directional derivatives: the
+    /// solver's exact GMRES operator ([`crate::solver::Derivatives::Exact`]) uses them, and
+    /// falls back to forward differences on an update where this is false. It may change
+    /// only when an event is applied. The default: false.
+    fn has_jvp(&self) -> bool {
+        false
+    }
+
+    /// Directional derivative of [`Ocp::dynamics`] at `(t, x, w)` along `(dir_x, dir_w)`
+    /// into `out` (length `nx`). The default writes NaN.
+    fn dynamics_jvp(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dir_x: &[f64],
+        dir_w: &[f64],
+        out: &mut [f64],
+    ) {
+        let _ = (t, x, w, dir_x, dir_w);
+        out.fill(f64::NAN);
+    }
+
+    /// Directional derivative of [`Ocp::stage`] without an aux target at
+    /// `(t, x, w, lambda_next)` along `(dir_x, dir_w, dir_lambda)`: `dhdx` and `residual`
+    /// receive the derivatives of `dH/dx` and `F_l`. The default writes NaN.
+    #[allow(clippy::too_many_arguments)]
+    fn stage_jvp(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dir_x: &[f64],
+        dir_w: &[f64],
+        dir_lambda: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        let _ = (t, x, w, lambda_next, dir_x, dir_w, dir_lambda);
+        dhdx.fill(f64::NAN);
+        residual.fill(f64::NAN);
+    }
+
+    /// Directional derivative of [`Ocp::final_costate`] at `(t, x)` along `dir_x` into
+    /// `lambda`. The default writes NaN.
+    fn final_costate_jvp(&mut self, t: f64, x: &[f64], dir_x: &[f64], lambda: &mut [f64]) {
+        let _ = (t, x, dir_x);
+        lambda.fill(f64::NAN);
+    }
+
     /// Sets the `aux` part of `w` in closed form from its `u` part at `(t, x)` (start values of
     /// auxiliary variables, the solver's initialisation). No-op without such variables.
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]);

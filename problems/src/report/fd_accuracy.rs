@@ -24,6 +24,7 @@ use super::bench::BenchReport;
 use super::glue::{Sample, sample};
 use crate::scenarios::common::Options;
 use crate::scenarios::{self, ScenarioError};
+use denmpc::solver::Derivatives;
 
 /// Where in the closed loop the updates are taken (fractions of the duration).
 const FRACTIONS: [f64; 3] = [0.25, 0.5, 0.75];
@@ -63,6 +64,9 @@ pub struct Digits {
     pub small: f64,
     /// The reference at `e = 1e-3` against the same at `e = 1e-4`.
     pub reference: f64,
+    /// The exact operator ([`denmpc::solver::Derivatives::Exact`], the generated `*_jvp`
+    /// kernels); `None` where the update falls back to forward differences.
+    pub exact: Option<f64>,
 }
 
 /// The digits of one scenario run, the worst of its three updates.
@@ -127,6 +131,10 @@ impl Digits {
             forward: self.forward.min(o.forward),
             small: self.small.min(o.small),
             reference: self.reference.min(o.reference),
+            exact: match (self.exact, o.exact) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                _ => None,
+            },
         }
     }
 }
@@ -164,10 +172,15 @@ fn along(s: &mut Sample, v: &[f64]) -> Result<Digits, String> {
     };
     let reference = richardson(3, e1);
     let check = richardson(7, e2);
+    let exact = s
+        .snapshot
+        .probe_directional(&mut s.composition, s.t, &s.x0, v)
+        .map_err(|e| format!("probe refused: {e}"))?;
     Ok(Digits {
         forward: digits(&quotient(&f[1], &f[0], h), &reference),
         small: digits(&quotient(&f[2], &f[0], SMALL_STEP), &reference),
         reference: digits(&check, &reference),
+        exact: exact.map(|e| digits(&e, &reference)),
     })
 }
 
@@ -191,16 +204,22 @@ fn directions(s: &Sample) -> Result<[Vec<f64>; 2], String> {
 
 /// The closed loops at the scenario's `h` and at [`SMALL_STEP`]: one table line per run.
 fn closed_loops(sc: &scenarios::Scenario) -> Result<Vec<String>, String> {
-    let prepared = |fd_step: Option<f64>| {
+    let prepared = |fd_step: Option<f64>, derivatives: Derivatives| {
         let options = Options {
             fd_step,
+            derivatives,
             ..Options::default()
         };
         let mut p = (sc.build)(&options).map_err(|e| format!("{}: {e}", sc.id))?;
         p.run().map_err(|e| format!("{}: {e}", sc.id))?;
         Ok::<_, String>(p)
     };
-    let (own, small) = (prepared(None)?, prepared(Some(SMALL_STEP))?);
+    let fd = Derivatives::ForwardDifference;
+    let (own, small, exact) = (
+        prepared(None, fd)?,
+        prepared(Some(SMALL_STEP), fd)?,
+        prepared(None, Derivatives::Exact)?,
+    );
     let passed = |p: &scenarios::Prepared| {
         let c = p.evaluate();
         let n = c.items.iter().filter(|i| i.passed).count();
@@ -216,12 +235,10 @@ fn closed_loops(sc: &scenarios::Scenario) -> Result<Vec<String>, String> {
         }
     };
     // The check is the whole scenario's: evaluated once, shown on every run's line.
-    let (passed_own, passed_small) = (passed(&own), passed(&small));
-    let mut lines = Vec::new();
-    for ((a, b), run) in own.records().iter().zip(small.records()).zip(&own.runs) {
-        let steps = a.len().min(b.len());
+    let (passed_own, passed_small, passed_exact) = (passed(&own), passed(&small), passed(&exact));
+    let largest = |a: &denmpc::closed_loop::Record, b: &denmpc::closed_loop::Record| {
         let mut largest = 0.0f64;
-        for k in 0..steps {
+        for k in 0..a.len().min(b.len()) {
             if let (Some(xa), Some(xb)) = (a.x_at(k), b.x_at(k))
                 && xa.len() == xb.len()
             {
@@ -230,6 +247,15 @@ fn closed_loops(sc: &scenarios::Scenario) -> Result<Vec<String>, String> {
                 }
             }
         }
+        largest
+    };
+    let mean_us = |r: &denmpc::closed_loop::Record| {
+        let t = r.update_time();
+        t.iter().map(|d| d.as_secs_f64() * 1e6).sum::<f64>() / t.len().max(1) as f64
+    };
+    let mut lines = Vec::new();
+    let (ra, rb, re) = (own.records(), small.records(), exact.records());
+    for (((a, b), e), run) in ra.iter().zip(rb).zip(re).zip(&own.runs) {
         let mean = |r: &denmpc::closed_loop::Record| {
             let f: Vec<f64> = r
                 .f_norm()
@@ -240,21 +266,27 @@ fn closed_loops(sc: &scenarios::Scenario) -> Result<Vec<String>, String> {
             f.iter().sum::<f64>() / f.len().max(1) as f64
         };
         lines.push(format!(
-            "| {} | {} | {largest:.2e} | {:.3e} / {:.3e} | {} / {} |",
+            "| {} | {} | {:.2e} | {:.2e} | {:.3e} / {:.3e} / {:.3e} | {} / {} / {} | {:.1} / {:.1} |",
             sc.id,
             run.label,
+            largest(a, b),
+            largest(a, e),
             mean(a),
             mean(b),
+            mean(e),
             passed_own,
-            passed_small
+            passed_small,
+            passed_exact,
+            mean_us(a),
+            mean_us(e),
         ));
     }
     Ok(lines)
 }
 
-const LOOP_HEADER: &str = "| scenario | run | largest state difference, h vs 1e-6 | mean ||F||: h / 1e-6 | check items passed: h / 1e-6 |\n|---|---|---:|---:|---:|";
+const LOOP_HEADER: &str = "| scenario | run | largest state difference, h vs 1e-6 | h vs exact | mean ||F||: h / 1e-6 / exact | check items passed: h / 1e-6 / exact | mean update µs: h / exact (sequential runs) |\n|---|---|---:|---:|---:|---:|---:|";
 
-const HEADER: &str = "| scenario | run | N | GMRES dim. | h | digits, forward difference at h: along Udot / fixed | at h = 1e-6: along Udot / fixed | reference's own digits |\n|---|---|---:|---:|---:|---:|---:|---:|";
+const HEADER: &str = "| scenario | run | N | GMRES dim. | h | digits, forward difference at h: along Udot / fixed | at h = 1e-6: along Udot / fixed | exact operator: along Udot / fixed | reference's own digits |\n|---|---|---:|---:|---:|---:|---:|---:|---:|";
 
 /// The digits table over every scenario run (or the runs of scenario `only`).
 pub fn fd_accuracy(only: Option<&str>) -> Result<BenchReport, String> {
@@ -273,7 +305,7 @@ pub fn fd_accuracy(only: Option<&str>) -> Result<BenchReport, String> {
         loops.extend(closed_loops(&sc)?);
         for d in operator_digits(&sc)? {
             lines.push(format!(
-                "| {} | {} | {} | {} | {:e} | {:.1} / {:.1} | {:.1} / {:.1} | {:.1} |",
+                "| {} | {} | {} | {} | {:e} | {:.1} / {:.1} | {:.1} / {:.1} | {} | {:.1} |",
                 sc.id,
                 d.run,
                 d.stages,
@@ -283,6 +315,10 @@ pub fn fd_accuracy(only: Option<&str>) -> Result<BenchReport, String> {
                 d.along_fixed.forward,
                 d.along_rate.small,
                 d.along_fixed.small,
+                match (d.along_rate.exact, d.along_fixed.exact) {
+                    (Some(a), Some(b)) => format!("{a:.1} / {b:.1}"),
+                    _ => "forward differences (aux rows or no jvp)".to_owned(),
+                },
                 d.along_rate.reference.min(d.along_fixed.reference)
             ));
         }
@@ -293,7 +329,7 @@ pub fn fd_accuracy(only: Option<&str>) -> Result<BenchReport, String> {
         lines.join("\n")
     ));
     report.notes.push(format!(
-        "fd-accuracy, closed loops: every run at the scenario's h and at h = 1e-6 (states in their units; the check items of the whole scenario).\n{LOOP_HEADER}\n{}",
+        "fd-accuracy, closed loops: every run at the scenario's h, at h = 1e-6 and with the exact operator (Derivatives::Exact; states in their units; the check items of the whole scenario; update times of the three runs, one after the other).\n{LOOP_HEADER}\n{}",
         loops.join("\n")
     ));
     Ok(report)

@@ -8,7 +8,7 @@ use denmpc::closed_loop::{ClosedLoop, Record, StepStatus};
 use denmpc::compose::{AddOptions, Composition, Handle};
 use denmpc::event::Event;
 use denmpc::sim::Plant;
-use denmpc::solver::{Settings, Shooting, Status};
+use denmpc::solver::{Derivatives, Settings, Shooting, Status};
 
 use super::{Check, Plot, ScenarioError, SeriesRef};
 
@@ -22,6 +22,8 @@ pub struct Options {
     /// The solver's forward-difference step `h` instead of the scenario's; `None`: the
     /// scenario's.
     pub fd_step: Option<f64>,
+    /// How the GMRES operator is formed (default: forward differences).
+    pub derivatives: Derivatives,
 }
 
 impl Default for Options {
@@ -30,6 +32,7 @@ impl Default for Options {
             duration: None,
             shooting: Shooting::Multiple,
             fd_step: None,
+            derivatives: Derivatives::ForwardDifference,
         }
     }
 }
@@ -85,6 +88,7 @@ impl Tuning {
             rtol: self.rtol,
             kmax: self.kmax,
             shooting: options.shooting,
+            derivatives: options.derivatives,
             ..Settings::default()
         }
     }

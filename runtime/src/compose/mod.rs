@@ -39,6 +39,7 @@ mod error;
 mod kernels;
 mod layout;
 mod stage;
+mod tangent;
 
 pub(crate) use error::Suggest;
 pub use error::{ComposeError, Var, Who, WhoData, closest, edit_distance};
@@ -397,6 +398,8 @@ pub struct Composition {
     /// Length of one stage's cache ([`crate::Ocp::stage_cache_len`]): the agents' ranges tile it.
     stage_cache_len: usize,
     scratch: Scratch,
+    /// The directions' scratch of the `*_jvp` methods (`tangent.rs`), sized as `scratch`.
+    tangent_scratch: Scratch,
     /// Relayouts so far: a snapshot taken after `n` of them is current while this is `n`.
     relayouts: u64,
     /// The layout as an event left it ([`Composition::apply_retiring`]'s snapshot after) with
@@ -1210,6 +1213,7 @@ impl Composition {
             e.refresh_blocks(&self.params);
         }
         self.scratch.fit(scratch_len);
+        self.tangent_scratch.fit(scratch_len);
     }
 
     /// Recomputes every offset, compacts the parameter block and resizes the scratch.
@@ -1297,5 +1301,6 @@ impl Composition {
         }
 
         self.scratch.fit(scratch_len);
+        self.tangent_scratch.fit(scratch_len);
     }
 }

@@ -47,7 +47,7 @@ fn fill<'a>(idx: &[usize], src: Option<&[f64]>, buf: &'a mut [f64]) -> &'a [f64]
 
 /// Zeroed front part of a gradient scratch buffer.
 #[inline(always)]
-fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
+pub(super) fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
     let b = &mut buf[..n];
     b.fill(0.0);
     b
@@ -58,7 +58,11 @@ type Sides<'a> = [&'a [f64]; 2];
 /// Disjoint mutable slices `buf[a]` and `buf[b]`: the ranges of two different agents never
 /// overlap, and an empty range never conflicts.
 #[inline(always)]
-fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &mut [f64]) {
+pub(super) fn two_mut(
+    buf: &mut [f64],
+    a: Range<usize>,
+    b: Range<usize>,
+) -> (&mut [f64], &mut [f64]) {
     if b.is_empty() {
         return (&mut buf[a], &mut []);
     }
@@ -78,7 +82,7 @@ fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &m
 /// consecutive entries (an agent's own side always is), else the named entries gathered into
 /// the scratch. Controls are zeros when `w` is `None` (terminal cost).
 #[inline(always)]
-fn gather<'a>(
+pub(super) fn gather<'a>(
     e: &Entry,
     x: &'a [f64],
     w: Option<&'a [f64]>,
@@ -328,7 +332,7 @@ impl Composition {
     /// Lengths as the dims announce; on a mismatch the Ocp methods write NaN (a solver bug must
     /// surface as a NaN the solver detects, not as a panic in the control loop).
     #[inline]
-    fn fits(&self, x: &[f64], w: Option<&[f64]>) -> bool {
+    pub(super) fn fits(&self, x: &[f64], w: Option<&[f64]>) -> bool {
         let d = self.dims;
         x.len() == d.nx && w.is_none_or(|w| w.len() == d.nw())
     }
@@ -979,6 +983,51 @@ impl Ocp for Composition {
     }
 
     /// Closed-form start values of every aux block from the residuals at `(t, x, u)`.
+    fn has_jvp(&self) -> bool {
+        self.supports_jvp()
+    }
+
+    fn dynamics_jvp(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dir_x: &[f64],
+        dir_w: &[f64],
+        out: &mut [f64],
+    ) {
+        self.dynamics_jvp_into(t, x, w, dir_x, dir_w, out);
+    }
+
+    fn stage_jvp(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dir_x: &[f64],
+        dir_w: &[f64],
+        dir_lambda: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        self.stage_jvp_into(
+            t,
+            x,
+            w,
+            lambda_next,
+            dir_x,
+            dir_w,
+            dir_lambda,
+            dhdx,
+            residual,
+        );
+    }
+
+    fn final_costate_jvp(&mut self, t: f64, x: &[f64], dir_x: &[f64], lambda: &mut [f64]) {
+        self.final_costate_jvp_into(t, x, dir_x, lambda);
+    }
+
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]) {
         if !self.fits(x, Some(w)) {
             w.fill(f64::NAN);

@@ -69,6 +69,17 @@ impl Barrier {
         }
     }
 
+    /// `B''(s)` (without `q`): 0 where `B'` saturates.
+    pub fn ddb(&self, s: f64) -> f64 {
+        if s >= self.delta {
+            1.0 / (s * s)
+        } else if self.z(s) < Z_MAX && (self.z(s) / self.delta).is_finite() {
+            1.0 / (self.delta * self.delta)
+        } else {
+            0.0
+        }
+    }
+
     fn z(&self, s: f64) -> f64 {
         ((2.0 * self.delta - s) / self.delta).min(Z_MAX)
     }
@@ -95,6 +106,10 @@ impl Method for Barrier {
 
     fn row_stage(&self, c: f64, _aux: &[f64], _aux_residual: &mut [f64]) -> f64 {
         saturate(-self.q * self.db(-c))
+    }
+
+    fn row_weight_slope(&self, c: f64) -> Option<f64> {
+        Some(saturate(self.q * self.ddb(-c)))
     }
 }
 

@@ -62,6 +62,14 @@ pub trait Method {
         self.row_stage(c, aux, aux_out)
     }
 
+    /// `dv/dc`, the slope of [`Method::row_stage`]'s weight in `c`, for the exact
+    /// directional derivatives of a stage; `None` for methods with aux variables (their
+    /// condensed rows have no such derivative here).
+    fn row_weight_slope(&self, c: f64) -> Option<f64> {
+        let _ = c;
+        None
+    }
+
     /// Closed-form start values of the row's aux variables from `c`.
     fn row_init(&self, _c: f64, _aux: &mut [f64]) {}
 
@@ -299,6 +307,39 @@ mod tests {
                 kappa_a: 0.5
             })
         );
+    }
+
+    #[test]
+    fn weight_slopes_are_the_derivatives_of_the_weights() {
+        let barrier = Barrier {
+            q: 0.3,
+            delta: 1e-2,
+        };
+        let sigmoid = Sigmoid {
+            kappa_h: 2.0,
+            kappa_a: 5.0,
+        };
+        let methods: [&dyn Method; 2] = [&barrier, &sigmoid];
+        for m in methods {
+            // Both sides of the barrier's threshold (c = -delta), away from it.
+            for c in [-2.0, -0.3, -0.02, -0.005, 0.0, 0.004, 0.4, 1.5] {
+                let e = 1e-7;
+                let w = |c: f64| m.row_stage(c, &[], &mut []);
+                let central = (w(c + e) - w(c - e)) / (2.0 * e);
+                let slope = m
+                    .row_weight_slope(c)
+                    .expect("methods without aux rows have one");
+                assert!(
+                    (slope - central).abs() <= 1e-5 * central.abs().max(1.0),
+                    "c {c}: slope {slope}, central difference {central}"
+                );
+            }
+        }
+        let aux = Auxiliary {
+            r: 1e-3,
+            nu_min: 1e-3,
+        };
+        assert_eq!(aux.row_weight_slope(-1.0), None);
     }
 
     #[test]

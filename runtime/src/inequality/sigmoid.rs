@@ -66,6 +66,14 @@ impl Method for Sigmoid {
         // in [0, 1/4] first.
         saturate(self.kappa_h * (self.kappa_a * self.sig(c).1))
     }
+
+    fn row_weight_slope(&self, c: f64) -> Option<f64> {
+        // d/dc [s (1 - s)] = kappa_a s (1 - s) (1 - 2 s).
+        let (s, ds) = self.sig(c);
+        Some(saturate(
+            self.kappa_h * (self.kappa_a * (self.kappa_a * ds * (1.0 - 2.0 * s))),
+        ))
+    }
 }
 
 #[cfg(test)]

@@ -540,6 +540,88 @@ fn residuals_with<S: StageFns>(
     }
 }
 
+/// The exact directional derivative of [`condense`]'s `F` along `v` (stage-vector shaped),
+/// at the point a condensing left in `x` (its `X = S(U, Z, x_0, t)`; `Z`, `x_0` and `t` do not
+/// move with `U`, so `dx_0 = 0` and the targets drop out), through the OCP's `*_jvp` methods:
+///
+/// ```text
+/// dx_{l+1} = dx_l + dtau f'(x_l, w_l)[dx_l, v_l]                      (dx_0 = 0)
+/// dlambda_N = (dV/dx)'(x_N)[dx_N]
+/// dlambda_l = dlambda_{l+1} + dtau (dH/dx)'(x_l, w_l, lambda_{l+1})[dx_l, v_l, dlambda_{l+1}]
+/// dF_l = F_l'(x_l, w_l, lambda_{l+1})[dx_l, v_l, dlambda_{l+1}]
+/// ```
+///
+/// Without aux variables only (the aux rows' condensing has no derivative here). Lengths:
+/// `u`, `v`, `df`: `N nw`; `x`, `xt` (the tangent of `X`, written): `2 N nx`; `x0`,
+/// `scratch`, `zeros` (all zero): `nx`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn tangent<O: Ocp + ?Sized>(
+    ocp: &mut O,
+    d: Layout,
+    grid: Grid,
+    u: &[f64],
+    x0: &[f64],
+    x: &[f64],
+    v: &[f64],
+    xt: &mut [f64],
+    df: &mut [f64],
+    scratch: &mut [f64],
+    zeros: &[f64],
+) {
+    let (nx, nw, n) = (d.nx, d.nw, d.n);
+    let half = n * nx;
+    let (xs, lams) = x.split_at(half);
+    let (dxs, dlams) = xt.split_at_mut(half);
+    let node = |l: usize| l * nx..(l + 1) * nx;
+    for l in 0..n {
+        let (w, vl) = (&u[l * nw..(l + 1) * nw], &v[l * nw..(l + 1) * nw]);
+        let (done, rest) = dxs.split_at_mut(l * nx);
+        let next = &mut rest[..nx];
+        let (xl, dxl): (&[f64], &[f64]) = if l == 0 {
+            (x0, zeros)
+        } else {
+            (&xs[node(l - 1)], &done[(l - 1) * nx..])
+        };
+        ocp.dynamics_jvp(grid.tau(l), xl, w, dxl, vl, next);
+        for (ni, p) in next.iter_mut().zip(dxl) {
+            *ni = p + grid.dtau * *ni;
+        }
+    }
+    ocp.final_costate_jvp(
+        grid.tau(n),
+        &xs[(n - 1) * nx..],
+        &dxs[(n - 1) * nx..],
+        &mut dlams[(n - 1) * nx..],
+    );
+    for l in (0..n).rev() {
+        let (w, vl) = (&u[l * nw..(l + 1) * nw], &v[l * nw..(l + 1) * nw]);
+        let (xl, dxl): (&[f64], &[f64]) = if l == 0 {
+            (x0, zeros)
+        } else {
+            (&xs[node(l - 1)], &dxs[(l - 1) * nx..l * nx])
+        };
+        let (before, after) = dlams.split_at_mut(l * nx);
+        let dlam_next = &after[..nx];
+        ocp.stage_jvp(
+            grid.tau(l),
+            xl,
+            w,
+            &lams[node(l)],
+            dxl,
+            vl,
+            dlam_next,
+            scratch,
+            &mut df[l * nw..(l + 1) * nw],
+        );
+        if l >= 1 {
+            let dlam = &mut before[(l - 1) * nx..];
+            for ((li, next_i), s) in dlam.iter_mut().zip(dlam_next).zip(&*scratch) {
+                *li = next_i + grid.dtau * s;
+            }
+        }
+    }
+}
+
 /// [`condense`] on the state entries `states` only (ascending indices into one node's `nx`):
 /// their states and costates are recomputed, every other entry of `x` is read as it is (the
 /// held predictions of the other agents). Exact on the `states` entries when no other state

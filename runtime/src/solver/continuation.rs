@@ -3,11 +3,11 @@
 use core::fmt;
 use std::time::{Duration, Instant};
 
-use super::condensing::{Grid, Layout, condense, residuals};
+use super::condensing::{Grid, Layout, condense, residuals, tangent};
 use super::events::EventState;
 use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
 use super::init::{InitInfo, InitialGuess, Newton};
-use super::settings::{Settings, SettingsError, Shooting, Warning};
+use super::settings::{Derivatives, Settings, SettingsError, Shooting, Warning};
 use crate::num::Num;
 use crate::ocp::{Ocp, OcpDims};
 
@@ -303,6 +303,13 @@ impl From<Rejected> for InitError {
     }
 }
 
+/// A prepared copy's workspace for [`Solver::probe_residuals`] and siblings.
+struct Probe<'a> {
+    work: &'a mut Work,
+    multiple: bool,
+    condensed: bool,
+}
+
 /// All vectors of the solver, allocated by [`Solver::new`] (and anew when an event changes the
 /// dimensions, [`Solver::adopt_layout`]). Lengths: `N nw` for the `U`
 /// family, `2 N nx` for the `X` family (see [`super::condensing`] for the layout).
@@ -340,6 +347,10 @@ pub(super) struct Work {
     pub(super) x0p: Vec<f64>,
     pub(super) xdot: Vec<f64>,
     pub(super) scratch: Vec<f64>,
+    /// The tangent of `X` of the exact operator ([`Derivatives::Exact`]).
+    pub(super) xt: Vec<f64>,
+    /// `nx` zeros: the tangent of the measured state, which does not move with `U`.
+    pub(super) zeros: Vec<f64>,
     /// The values each stage's dynamics leave for its stage kernel within one sweep
     /// (`N` [`Ocp::stage_cache_len`]; empty: uncached kernels), see [`Solver::for_ocp`].
     pub(super) cache: Vec<f64>,
@@ -370,6 +381,8 @@ impl Work {
             x0p: v(d.nx),
             xdot: v(d.nx),
             scratch: v(d.nx),
+            xt: v(nx),
+            zeros: v(d.nx),
             cache: Vec::new(),
         }
     }
@@ -1011,11 +1024,15 @@ impl Solver {
             x0p,
             scratch,
             cache,
+            xt,
+            zeros,
             ..
         } = &mut self.work;
         let zx = multiple.then_some(&z[..]);
         let za = condensed.then_some(&za[..]);
         condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch, cache);
+        // Exact operator: `h J v` by one tangent sweep at the point just condensed (`xs`).
+        let exact = self.settings.derivatives == Derivatives::Exact && !condensed && ocp.has_jvp();
         for ((bl, f), p) in b
             .chunks_exact_mut(d.nr)
             .zip(f0.chunks_exact(d.nw))
@@ -1027,6 +1044,13 @@ impl Solver {
         }
         gather(d, udot, ur);
         let mut op = |v: &[f64], out: &mut [f64]| {
+            if exact {
+                tangent(ocp, d, grid_p, u, x0p, xs, v, xt, out, scratch, zeros);
+                for o in out.iter_mut() {
+                    *o *= h;
+                }
+                return;
+            }
             displace(d, u, h, v, us);
             if condensed {
                 condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch, cache);
@@ -1111,6 +1135,80 @@ impl Solver {
         v: &[f64],
         steps: &[f64],
     ) -> Result<Vec<Vec<f64>>, UpdateError> {
+        self.probe(ocp, t, x0, v, |ocp, d, grid_p, w| {
+            let Work {
+                u,
+                fs,
+                us,
+                z,
+                za,
+                xs,
+                x0p,
+                scratch,
+                cache,
+                ..
+            } = &mut *w.work;
+            let zx = w.multiple.then_some(&z[..]);
+            let za = w.condensed.then_some(&za[..]);
+            steps
+                .iter()
+                .map(|&eps| {
+                    displace(d, u, eps, v, us);
+                    condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch, cache);
+                    let mut reduced = vec![0.0; v.len()];
+                    gather(d, fs, &mut reduced);
+                    reduced
+                })
+                .collect()
+        })
+    }
+
+    /// A measurement aid like [`Solver::probe_residuals`]: the exact directional derivative
+    /// of the same residual at `U` along `v`, by the OCP's `*_jvp` methods (the operator of
+    /// [`Derivatives::Exact`] divided by `h`). `Ok(None)` where the update would fall back to
+    /// forward differences (no [`Ocp::has_jvp`], or auxiliary variables).
+    #[doc(hidden)]
+    pub fn probe_directional<O: Ocp + ?Sized>(
+        &self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        v: &[f64],
+    ) -> Result<Option<Vec<f64>>, UpdateError> {
+        self.probe(ocp, t, x0, v, |ocp, d, grid_p, w| {
+            if w.condensed || !ocp.has_jvp() {
+                return None;
+            }
+            let Work {
+                u,
+                fp,
+                z,
+                xs,
+                x0p,
+                scratch,
+                cache,
+                xt,
+                zeros,
+                ..
+            } = &mut *w.work;
+            let zx = w.multiple.then_some(&z[..]);
+            condense(ocp, d, grid_p, u, zx, None, x0p, xs, fp, scratch, cache);
+            let mut out = vec![0.0; v.len()];
+            tangent(ocp, d, grid_p, u, x0p, xs, v, xt, &mut out, scratch, zeros);
+            Some(out)
+        })
+    }
+
+    /// The set-up the probes share: the update's checks, then `f` on a copy of the solver
+    /// prepared as [`Solver::step`] prepares it (grids, `x_0'`, entry residuals, targets).
+    fn probe<O: Ocp + ?Sized, R>(
+        &self,
+        ocp: &mut O,
+        t: f64,
+        x0: &[f64],
+        v: &[f64],
+        f: impl FnOnce(&mut O, Layout, Grid, &mut Probe<'_>) -> R,
+    ) -> Result<R, UpdateError> {
         if !self.clock.initialized {
             return Err(UpdateError::NotInitialized);
         }
@@ -1130,29 +1228,16 @@ impl Solver {
         let condensed = d.nr < d.nw;
         s.work.entry_residuals(ocp, d, grid, x0, multiple);
         s.work.scale_targets(c, condensed);
-        let Work {
-            u,
-            fs,
-            us,
-            z,
-            za,
-            xs,
-            x0p,
-            scratch,
-            cache,
-            ..
-        } = &mut s.work;
-        let zx = multiple.then_some(&z[..]);
-        let za = condensed.then_some(&za[..]);
-        let mut out = Vec::with_capacity(steps.len());
-        for &eps in steps {
-            displace(d, u, eps, v, us);
-            condense(ocp, d, grid_p, us, zx, za, x0p, xs, fs, scratch, cache);
-            let mut reduced = vec![0.0; v.len()];
-            gather(d, fs, &mut reduced);
-            out.push(reduced);
-        }
-        Ok(out)
+        Ok(f(
+            ocp,
+            d,
+            grid_p,
+            &mut Probe {
+                work: &mut s.work,
+                multiple,
+                condensed,
+            },
+        ))
     }
 
     /// The settings the solver was built with.

@@ -27,5 +27,5 @@ pub use events::{AdoptError, AdoptInfo, EventFallback, NewtonInfo, PreEventInfo}
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
 pub use init::{InitInfo, InitialGuess};
 pub use settings::{
-    EventPolish, EventRestart, EventStart, Settings, SettingsError, Shooting, Warning,
+    Derivatives, EventPolish, EventRestart, EventStart, Settings, SettingsError, Shooting, Warning,
 };

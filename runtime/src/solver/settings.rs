@@ -15,6 +15,22 @@ pub enum Shooting {
     Single,
 }
 
+/// How the solver forms GMRES's operator, the directional derivative of the condensed
+/// optimality residual along a direction of the controls and multipliers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Derivatives {
+    /// Forward differences with the step [`Settings::fd_step`] (the thesis's and the C/GMRES
+    /// codes' choice): one residual sweep per GMRES iteration, for any [`crate::Ocp`].
+    #[default]
+    ForwardDifference,
+    /// Exact directional derivatives by the OCP's `*_jvp` methods ([`crate::Ocp::has_jvp`]:
+    /// generated for every DSL component): one tangent sweep per GMRES iteration, with no
+    /// truncation error. An update where the OCP has no such methods (a hand-written
+    /// component, an auxiliary-variable block) uses forward differences instead. The
+    /// right-hand side and the state update keep their forward differences in time.
+    Exact,
+}
+
 /// How [`crate::solver::Solver::adopt_layout`] starts the new components' entries of `U` after
 /// a structural event (the staying entries are carried over in every case).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -164,6 +180,8 @@ pub struct Settings {
     pub stages: usize,
     /// Forward-difference step `h` (hdir) of the directional derivatives, positive.
     pub fd_step: f64,
+    /// How GMRES's operator is formed (default: forward differences with `fd_step`).
+    pub derivatives: Derivatives,
     /// Relative GMRES tolerance `rtol` (eps): stop when `||b - A Udot|| <= rtol ||b||`.
     /// `0` means GMRES always runs `kmax` iterations (unless the Krylov space is exhausted).
     pub rtol: f64,
@@ -234,6 +252,7 @@ impl Default for Settings {
             horizon: 1.0,
             stages: 10,
             fd_step: 1e-3,
+            derivatives: Derivatives::ForwardDifference,
             rtol: 1e-8,
             atol: 0.0,
             kmax: 10,
@@ -357,6 +376,7 @@ impl Settings {
             horizon,
             stages,
             fd_step: 1e-6,
+            derivatives: Derivatives::ForwardDifference,
             rtol: 1e-6,
             atol: 0.0,
             kmax: 10,

@@ -1,0 +1,339 @@
+//! Directional derivatives of the composed functions ([`Ocp::has_jvp`] and the `*_jvp`
+//! methods), for the solver's exact GMRES operator: the per-call slice path of the composed
+//! stage (`stage.rs`, `generic_stage`) with every component's generated `*_jvp` kernel beside
+//! its primal one. The point and its direction are gathered alike (the direction into a second
+//! scratch); an inequality block's weight `v(c)` moves by `v'(c) dc`. Auxiliary-variable
+//! blocks have no such derivative (their rows are condensed in the solver), so a composition
+//! with one reports no support and the solver keeps forward differences.
+//!
+//! Like the rest of the composition these neither allocate nor panic: lengths are checked on
+//! entry (NaN outputs otherwise), indices are those of the layout.
+
+use super::stage::{gather, two_mut, zeroed};
+use super::{Composition, Entry, Scratch};
+use crate::component::{Gradient, Kind, Multipliers, Point, Tangent, scatter_add};
+
+impl Composition {
+    /// Whether every live component has `*_jvp` kernels and no inequality block uses
+    /// auxiliary variables.
+    pub(super) fn supports_jvp(&self) -> bool {
+        self.active.iter().all(|&i| {
+            self.slots[i].entry.as_ref().is_none_or(|e| {
+                e.component.has_jvp()
+                    && e.blocks
+                        .iter()
+                        .all(|b| b.handler.method().row_weight_slope(0.0).is_some())
+            })
+        })
+    }
+
+    /// The agents (or, under a focus, the focused ones) and the stage entries.
+    fn jvp_lists(&self) -> (&[usize], &[usize]) {
+        match &self.focus {
+            Some(f) => (&f.agents, &f.stage),
+            None => (&self.active_agents, &self.active),
+        }
+    }
+
+    pub(super) fn dynamics_jvp_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        dir_x: &[f64],
+        dir_w: &[f64],
+        out: &mut [f64],
+    ) {
+        let nx = self.dims.nx;
+        if !(self.fits(x, Some(w)) && self.fits(dir_x, Some(dir_w)) && out.len() == nx) {
+            out.fill(f64::NAN);
+            return;
+        }
+        let (agents, _) = self.jvp_lists();
+        for &i in agents {
+            let Some(e) = self.slots[i].entry.as_ref() else {
+                continue;
+            };
+            let (xr, ur) = (e.layout.x.clone(), e.layout.u.clone());
+            let at = Point {
+                t,
+                x: [&x[xr.clone()], &[]],
+                u: [&w[ur.clone()], &[]],
+                p: &self.params[e.layout.params.clone()],
+            };
+            let dir = Tangent {
+                x: [&dir_x[xr.clone()], &[]],
+                u: [&dir_w[ur], &[]],
+            };
+            e.component.dynamics_jvp(&at, &dir, &mut out[xr]);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn stage_jvp_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        w: &[f64],
+        lambda_next: &[f64],
+        dir_x: &[f64],
+        dir_w: &[f64],
+        dir_lambda: &[f64],
+        dhdx: &mut [f64],
+        residual: &mut [f64],
+    ) {
+        let d = self.dims;
+        if !(self.fits(x, Some(w))
+            && self.fits(dir_x, Some(dir_w))
+            && lambda_next.len() == d.nx
+            && dir_lambda.len() == d.nx
+            && dhdx.len() == d.nx
+            && residual.len() == d.nw())
+        {
+            dhdx.fill(f64::NAN);
+            residual.fill(f64::NAN);
+            return;
+        }
+        dhdx.fill(0.0);
+        residual.fill(0.0);
+        let Self {
+            slots,
+            active,
+            focus,
+            params,
+            scratch,
+            tangent_scratch,
+            ..
+        } = self;
+        let list = match focus {
+            Some(f) => &f.stage,
+            None => active,
+        };
+        let point = StagePoint {
+            t,
+            x,
+            w,
+            lambda_next,
+            params,
+        };
+        let dir = StageDirection {
+            x: dir_x,
+            w: dir_w,
+            lambda: dir_lambda,
+        };
+        for &i in list.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            entry_stage_jvp(
+                e,
+                &point,
+                &dir,
+                [&mut *scratch, &mut *tangent_scratch],
+                dhdx,
+                residual,
+            );
+        }
+    }
+
+    pub(super) fn final_costate_jvp_into(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dir_x: &[f64],
+        lambda: &mut [f64],
+    ) {
+        let nx = self.dims.nx;
+        if !(x.len() == nx && dir_x.len() == nx && lambda.len() == nx) {
+            lambda.fill(f64::NAN);
+            return;
+        }
+        lambda.fill(0.0);
+        let Self {
+            slots,
+            active_final,
+            params,
+            scratch,
+            tangent_scratch,
+            ..
+        } = self;
+        for &i in active_final.iter() {
+            let Some(e) = slots[i].entry.as_ref() else {
+                continue;
+            };
+            let p = &params[e.layout.params.clone()];
+            let (xs, us) = gather(e, x, None, &mut scratch.x, &mut scratch.u);
+            let (dxs, dus) = gather(
+                e,
+                dir_x,
+                None,
+                &mut tangent_scratch.x,
+                &mut tangent_scratch.u,
+            );
+            let at = Point { t, x: xs, u: us, p };
+            let dir = Tangent { x: dxs, u: dus };
+            let [gx0, gx1] = &mut scratch.gx;
+            accumulate(e, &mut *lambda, None, [gx0, gx1], None, |out| {
+                e.component.final_gradient_jvp(&at, &dir, out.dx)
+            });
+        }
+    }
+}
+
+/// The primal arguments of one stage.
+struct StagePoint<'a> {
+    t: f64,
+    x: &'a [f64],
+    w: &'a [f64],
+    lambda_next: &'a [f64],
+    params: &'a [f64],
+}
+
+/// The direction of one stage's arguments.
+struct StageDirection<'a> {
+    x: &'a [f64],
+    w: &'a [f64],
+    lambda: &'a [f64],
+}
+
+/// One component's part of [`crate::Ocp::stage_jvp`]: residuals and their derivatives, the
+/// blocks' weights and their derivatives, then the derivative of its stage gradient added
+/// into `dhdx` and the control rows of `residual` (its `ceq` rows receive `dceq`).
+fn entry_stage_jvp(
+    e: &Entry,
+    at: &StagePoint<'_>,
+    dir: &StageDirection<'_>,
+    [s, ts]: [&mut Scratch; 2],
+    dhdx: &mut [f64],
+    residual: &mut [f64],
+) {
+    let info = e.info;
+    let p = &at.params[e.layout.params.clone()];
+    let (xs, us) = gather(e, at.x, Some(at.w), &mut s.x, &mut s.u);
+    let (dxs, dus) = gather(e, dir.x, Some(dir.w), &mut ts.x, &mut ts.u);
+    let point = Point {
+        t: at.t,
+        x: xs,
+        u: us,
+        p,
+    };
+    let tangent = Tangent { x: dxs, u: dus };
+    let (ceq, cin, weight) = (
+        &mut s.ceq[..info.n_eq],
+        &mut s.cin[..info.n_in],
+        &mut s.weight[..info.n_in],
+    );
+    let (dceq, dcin, dweight) = (
+        &mut ts.ceq[..info.n_eq],
+        &mut ts.cin[..info.n_in],
+        &mut ts.weight[..info.n_in],
+    );
+    if info.n_eq + info.n_in > 0 {
+        e.component.residuals(&point, ceq, cin);
+        e.component.residuals_jvp(&point, &tangent, dceq, dcin);
+        residual[e.layout.eq.clone()].copy_from_slice(dceq);
+        for b in &e.blocks {
+            let m = b.handler.method();
+            for k in b.rows.0..b.rows.1 {
+                let c = cin[k];
+                weight[k] = m.row_stage(c, &[], &mut []);
+                // `supports_jvp` admits only methods with a slope.
+                dweight[k] = m.row_weight_slope(c).unwrap_or(f64::NAN) * dcin[k];
+            }
+        }
+    }
+    let agent = e.kind() == Kind::Agent;
+    let xr = if agent { e.layout.x.clone() } else { 0..0 };
+    let m = Multipliers {
+        lambda: &at.lambda_next[xr.clone()],
+        mu: &at.w[e.layout.eq.clone()],
+        weight,
+    };
+    let dm = Multipliers {
+        lambda: &dir.lambda[xr],
+        mu: &dir.w[e.layout.eq.clone()],
+        weight: dweight,
+    };
+    let ([gx0, gx1], [gu0, gu1]) = (&mut s.gx, &mut s.gu);
+    accumulate(
+        e,
+        dhdx,
+        Some(residual),
+        [gx0, gx1],
+        Some([gu0, gu1]),
+        |out| {
+            e.component
+                .stage_gradient_jvp(&point, &m, &tangent, &dm, out.into_gradient())
+        },
+    );
+}
+
+/// Per-side accumulators handed to a kernel: the global slices where the component's sides
+/// are consecutive entries, else zeroed scratch scattered afterwards.
+struct Outputs<'a> {
+    dx: [&'a mut [f64]; 2],
+    du: [&'a mut [f64]; 2],
+}
+
+impl<'a> Outputs<'a> {
+    fn into_gradient(self) -> Gradient<'a> {
+        Gradient {
+            dx: self.dx,
+            du: self.du,
+        }
+    }
+}
+
+/// Runs `kernel` on `e`'s accumulators into `gx_global` (and `gu_global`, the control rows)
+/// as [`super::stage`]'s generic path does: an agent's own ranges, a contiguous component's
+/// two ranges, or scratch scattered through the binding.
+fn accumulate(
+    e: &Entry,
+    gx_global: &mut [f64],
+    gu_global: Option<&mut [f64]>,
+    [gx0, gx1]: [&mut Vec<f64>; 2],
+    gu: Option<[&mut Vec<f64>; 2]>,
+    kernel: impl FnOnce(Outputs<'_>),
+) {
+    if e.kind() == Kind::Agent {
+        let du: [&mut [f64]; 2] = match gu_global {
+            Some(g) => [&mut g[e.layout.u.clone()], &mut []],
+            None => [&mut [], &mut []],
+        };
+        kernel(Outputs {
+            dx: [&mut gx_global[e.layout.x.clone()], &mut []],
+            du,
+        });
+    } else if let Some(d) = &e.direct {
+        let (dx0, dx1) = two_mut(gx_global, d.x[0].clone(), d.x[1].clone());
+        let du: [&mut [f64]; 2] = match gu_global {
+            Some(g) => {
+                let (a, b) = two_mut(g, d.u[0].clone(), d.u[1].clone());
+                [a, b]
+            }
+            None => [&mut [], &mut []],
+        };
+        kernel(Outputs { dx: [dx0, dx1], du });
+    } else {
+        let gx0 = zeroed(gx0, e.x_local[0].len());
+        let gx1 = zeroed(gx1, e.x_local[1].len());
+        match (gu, gu_global) {
+            (Some([gu0, gu1]), Some(g)) => {
+                let gu0 = zeroed(gu0, e.u_local[0].len());
+                let gu1 = zeroed(gu1, e.u_local[1].len());
+                kernel(Outputs {
+                    dx: [&mut *gx0, &mut *gx1],
+                    du: [&mut *gu0, &mut *gu1],
+                });
+                scatter_add(&e.binding.u[0], gu0, g);
+                scatter_add(&e.binding.u[1], gu1, g);
+            }
+            _ => kernel(Outputs {
+                dx: [&mut *gx0, &mut *gx1],
+                du: [&mut [], &mut []],
+            }),
+        }
+        scatter_add(&e.binding.x[0], gx0, gx_global);
+        scatter_add(&e.binding.x[1], gx1, gx_global);
+    }
+}
