@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use denmpc::alloc_counter::CountingAllocator;
-use denmpc::solver::Shooting;
+use denmpc::solver::{Derivatives, Shooting};
 use denmpc_problems::report::summary::{check_line, check_text, runs_text};
 use denmpc_problems::report::{bench, csv, events, fd_accuracy, glue, plot};
 use denmpc_problems::scenarios::{self, Options, Scenario};
@@ -93,6 +93,27 @@ struct RunArgs {
     /// Solver: CMSC/GMRES (multiple shooting) or C/GMRES (single shooting).
     #[arg(long, value_enum, default_value_t = SolverArg::Cmscgmres)]
     solver: SolverArg,
+    /// GMRES operator: forward differences (default) or the exact directional derivatives
+    /// of the generated code.
+    #[arg(long, value_enum, default_value_t = DerivativesArg::ForwardDifference)]
+    derivatives: DerivativesArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum DerivativesArg {
+    /// Forward differences with the scenario's step h.
+    ForwardDifference,
+    /// Exact directional derivatives (generated).
+    Exact,
+}
+
+impl From<DerivativesArg> for Derivatives {
+    fn from(d: DerivativesArg) -> Self {
+        match d {
+            DerivativesArg::ForwardDifference => Derivatives::ForwardDifference,
+            DerivativesArg::Exact => Derivatives::Exact,
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -112,6 +133,9 @@ struct BenchArgs {
     /// 32-agent swarm).
     #[arg(long, value_name = "ID")]
     only: Option<String>,
+    /// Scenario targets only: the GMRES operator (as `denmpc run --derivatives`).
+    #[arg(long, value_enum, default_value_t = DerivativesArg::ForwardDifference)]
+    derivatives: DerivativesArg,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -297,6 +321,7 @@ fn run(args: RunArgs) -> Result<(), String> {
     let options = Options {
         duration: args.duration,
         shooting: args.solver.into(),
+        derivatives: args.derivatives.into(),
         ..Options::default()
     };
     let dir = args
@@ -439,7 +464,11 @@ fn bench(args: BenchArgs) -> Result<bool, String> {
     for t in &targets {
         let report = match t {
             Target::Scenario(s) => {
-                bench::scenario(s, repeat(1)).map_err(|e| format!("{}: {e}", s.id))
+                let options = Options {
+                    derivatives: args.derivatives.into(),
+                    ..Options::default()
+                };
+                bench::scenario_with(s, repeat(1), &options).map_err(|e| format!("{}: {e}", s.id))
             }
             Target::Extra("formation-fixed-vs-modular") => bench::fixed_vs_modular(repeat(30)),
             Target::Extra("cooperative-fixed-vs-modular") => {

@@ -1,7 +1,7 @@
 //! The exact GMRES operator (`Derivatives::Exact`, the generated `*_jvp` kernels through the
 //! condensing sweeps): its directional derivative against the central-difference reference
 //! of the `fd-accuracy` bench, its closed loop beside forward differences, and no allocation
-//! per update; a problem with auxiliary variables falls back to forward differences.
+//! per update, also through condensed auxiliary variables.
 
 use denmpc::alloc_counter::CountingAllocator;
 use denmpc::solver::Derivatives;
@@ -32,13 +32,21 @@ fn the_exact_operator_agrees_with_the_reference_beyond_forward_differences() {
 }
 
 #[test]
-fn auxiliary_variables_fall_back_to_forward_differences() {
+fn condensed_auxiliary_variables_are_differentiated_too() {
+    // collision-avoidance bounds its inputs by auxiliary variables, condensed per stage: the
+    // tangent sweep differentiates their condensed weights.
     let sc = scenarios::find("collision-avoidance").unwrap();
     let runs = operator_digits(&sc).unwrap();
     assert!(!runs.is_empty());
     for r in runs {
-        assert_eq!(r.along_rate.exact, None);
-        assert_eq!(r.along_fixed.exact, None);
+        for d in [r.along_rate, r.along_fixed] {
+            println!("{d:?}");
+            // Measured (release): 12.0 / 11.4 digits, h = 1e-6 6.9 / 8.6, reference 10.9.
+            let exact = d
+                .exact
+                .expect("generated components have exact derivatives");
+            assert!(exact > d.small + 2.0, "{d:?}");
+        }
     }
 }
 

@@ -155,15 +155,19 @@ pub trait Ocp {
         out.fill(f64::NAN);
     }
 
-    /// Directional derivative of [`Ocp::stage`] without an aux target at
-    /// `(t, x, w, lambda_next)` along `(dir_x, dir_w, dir_lambda)`: `dhdx` and `residual`
-    /// receive the derivatives of `dH/dx` and `F_l`. The default writes NaN.
+    /// Directional derivative of [`Ocp::stage`] at `(t, x, w, aux_target, lambda_next)`
+    /// along `(dir_x, dir_w, dir_lambda)`: `dhdx` and the `u` and `mu` rows of `residual`
+    /// receive the derivatives of `dH/dx` and `F_l`. The aux variables are not directions:
+    /// with a target they are condensed (their values move with `x` and `u`, and that is
+    /// differentiated), the aux part of `residual` is 0. Rows with aux variables need a target
+    /// (NaN otherwise). The default writes NaN.
     #[allow(clippy::too_many_arguments)]
     fn stage_jvp(
         &mut self,
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: Option<&[f64]>,
         lambda_next: &[f64],
         dir_x: &[f64],
         dir_w: &[f64],
@@ -171,7 +175,7 @@ pub trait Ocp {
         dhdx: &mut [f64],
         residual: &mut [f64],
     ) {
-        let _ = (t, x, w, lambda_next, dir_x, dir_w, dir_lambda);
+        let _ = (t, x, w, aux_target, lambda_next, dir_x, dir_w, dir_lambda);
         dhdx.fill(f64::NAN);
         residual.fill(f64::NAN);
     }

@@ -4,6 +4,7 @@
 
 mod solver_common;
 
+use denmpc::solver::Derivatives;
 use denmpc::{Ocp, Settings, Shooting, Solver};
 use solver_common::{Pendulum, euler_step};
 
@@ -100,4 +101,38 @@ fn probing_leaves_the_solver_unchanged_and_checks_its_inputs() {
     );
     // The probe at 0 is the residual the next update starts from, shifted by h: finite.
     assert!(f[0].iter().all(|e| e.is_finite()));
+}
+
+#[test]
+fn exact_derivatives_fall_back_to_forward_differences_without_jvp_methods() {
+    // The hand-written pendulum has no `*_jvp` methods: `Derivatives::Exact` must run the
+    // same updates as forward differences, bit for bit, and the exact probe says so.
+    for shooting in [Shooting::Multiple, Shooting::Single] {
+        let (mut ocp, solver, x, t) = settled(shooting);
+        let v = direction(solver.gmres_dimension());
+        assert_eq!(solver.probe_directional(&mut ocp, t, &x, &v).unwrap(), None);
+        let run = |derivatives| {
+            let mut ocp = Pendulum::default();
+            let settings = Settings {
+                zeta: 10.0,
+                shooting,
+                derivatives,
+                ..Settings::default()
+            };
+            let mut solver = Solver::new(ocp.dims(), settings).unwrap();
+            let mut x = vec![0.0, 0.0];
+            solver.initialize(&mut ocp, 0.0, &x).unwrap();
+            for i in 0..50 {
+                let t = i as f64 * settings.dt;
+                solver.update(&mut ocp, t, &x).unwrap();
+                x = euler_step(&mut ocp, t, &x, solver.control(), settings.dt);
+            }
+            (x, solver.stage_vectors().to_vec())
+        };
+        assert_eq!(
+            run(Derivatives::ForwardDifference),
+            run(Derivatives::Exact),
+            "{shooting:?}"
+        );
+    }
 }

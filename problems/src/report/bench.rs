@@ -272,6 +272,15 @@ pub(super) fn progress(msg: &str) {
 /// Runs `scenario` `repeat` times with default options; one row per run with the field-wise
 /// median over the repetitions.
 pub fn scenario(scenario: &Scenario, repeat: usize) -> Result<BenchReport, ScenarioError> {
+    scenario_with(scenario, repeat, &Options::default())
+}
+
+/// [`scenario`] with the user's options (e.g. another GMRES operator).
+pub fn scenario_with(
+    scenario: &Scenario,
+    repeat: usize,
+    options: &Options,
+) -> Result<BenchReport, ScenarioError> {
     let mut reps: Vec<Vec<RunStats>> = Vec::new();
     for k in 0..repeat.max(1) {
         progress(&format!(
@@ -280,7 +289,7 @@ pub fn scenario(scenario: &Scenario, repeat: usize) -> Result<BenchReport, Scena
             k + 1,
             repeat.max(1)
         ));
-        let mut p = (scenario.build)(&Options::default())?;
+        let mut p = (scenario.build)(options)?;
         p.run()?;
         reps.push(super::summary::stats_of(&p));
     }

@@ -2,9 +2,8 @@
 //! methods), for the solver's exact GMRES operator: the per-call slice path of the composed
 //! stage (`stage.rs`, `generic_stage`) with every component's generated `*_jvp` kernel beside
 //! its primal one. The point and its direction are gathered alike (the direction into a second
-//! scratch); an inequality block's weight `v(c)` moves by `v'(c) dc`. Auxiliary-variable
-//! blocks have no such derivative (their rows are condensed in the solver), so a composition
-//! with one reports no support and the solver keeps forward differences.
+//! scratch); an inequality block's weight `v(c)` moves by `v'(c) dc`, for auxiliary-variable
+//! rows the slope of their condensed weight (`Method::row_weight_slope`).
 //!
 //! Like the rest of the composition these neither allocate nor panic: lengths are checked on
 //! entry (NaN outputs otherwise), indices are those of the layout.
@@ -14,16 +13,13 @@ use super::{Composition, Entry, Scratch};
 use crate::component::{Gradient, Kind, Multipliers, Point, Tangent, scatter_add};
 
 impl Composition {
-    /// Whether every live component has `*_jvp` kernels and no inequality block uses
-    /// auxiliary variables.
+    /// Whether every live component has `*_jvp` kernels.
     pub(super) fn supports_jvp(&self) -> bool {
         self.active.iter().all(|&i| {
-            self.slots[i].entry.as_ref().is_none_or(|e| {
-                e.component.has_jvp()
-                    && e.blocks
-                        .iter()
-                        .all(|b| b.handler.method().row_weight_slope(0.0).is_some())
-            })
+            self.slots[i]
+                .entry
+                .as_ref()
+                .is_none_or(|e| e.component.has_jvp())
         })
     }
 
@@ -75,6 +71,7 @@ impl Composition {
         t: f64,
         x: &[f64],
         w: &[f64],
+        aux_target: Option<&[f64]>,
         lambda_next: &[f64],
         dir_x: &[f64],
         dir_w: &[f64],
@@ -85,6 +82,7 @@ impl Composition {
         let d = self.dims;
         if !(self.fits(x, Some(w))
             && self.fits(dir_x, Some(dir_w))
+            && aux_target.is_none_or(|z| z.len() == d.nw())
             && lambda_next.len() == d.nx
             && dir_lambda.len() == d.nx
             && dhdx.len() == d.nx
@@ -113,6 +111,7 @@ impl Composition {
             t,
             x,
             w,
+            aux_target,
             lambda_next,
             params,
         };
@@ -185,6 +184,7 @@ struct StagePoint<'a> {
     t: f64,
     x: &'a [f64],
     w: &'a [f64],
+    aux_target: Option<&'a [f64]>,
     lambda_next: &'a [f64],
     params: &'a [f64],
 }
@@ -233,12 +233,23 @@ fn entry_stage_jvp(
         e.component.residuals_jvp(&point, &tangent, dceq, dcin);
         residual[e.layout.eq.clone()].copy_from_slice(dceq);
         for b in &e.blocks {
+            let (rows, aux) = (b.rows.0..b.rows.1, b.aux.0..b.aux.1);
+            let target = at.aux_target.map(|z| &z[aux.clone()]);
+            let aux_ref = &at.w[aux.clone()];
+            // The weights as the stage computes them (the condensed aux values it writes are
+            // not differentiated: the aux part of the tangent residual is 0).
+            b.handler.stage(
+                &cin[rows.clone()],
+                aux_ref,
+                target,
+                &mut weight[rows.clone()],
+                &mut residual[aux.clone()],
+            );
+            residual[aux].fill(0.0);
             let m = b.handler.method();
-            for k in b.rows.0..b.rows.1 {
-                let c = cin[k];
-                weight[k] = m.row_stage(c, &[], &mut []);
-                // `supports_jvp` admits only methods with a slope.
-                dweight[k] = m.row_weight_slope(c).unwrap_or(f64::NAN) * dcin[k];
+            for (k, r) in rows.enumerate() {
+                let slope = m.block_weight_slope(k, cin[r], aux_ref, target);
+                dweight[r] = slope.unwrap_or(f64::NAN) * dcin[r];
             }
         }
     }

@@ -123,6 +123,23 @@ impl Method for Auxiliary {
         lambda_out
     }
 
+    fn row_weight_slope(&self, c: f64, aux: &[f64], target: Option<&[f64]>) -> Option<f64> {
+        // The condensed weight is affine in c on the branch chosen at the reference (see
+        // `row_condense`): its slope is the coefficient of c there.
+        let _ = c;
+        let [nu, lambda] = pair(aux);
+        let [_, z_lambda] = pair(target?);
+        let nu_ref = nu.max(self.slack_floor(lambda.max(0.0)));
+        Some(if z_lambda > VIOLATED_ROW_FACTOR * nu_ref * nu_ref {
+            let force = lambda.max(self.r / (2.0 * nu_ref));
+            saturate(force / (2.0 * z_lambda))
+        } else {
+            // lambda_out = lambda + (z_nu - (2 nu lambda - r) - 2 lambda d_nu) / (2 nu) with
+            // d_nu = (z_lambda - c - nu^2) / (2 nu): d lambda_out / dc = lambda / (2 nu^2).
+            saturate(lambda / (2.0 * nu_ref * nu_ref))
+        })
+    }
+
     fn row_init(&self, c: f64, aux: &mut [f64]) {
         // `max` also maps a NaN margin to nu_min, so the start is always on the physical branch.
         let nu = (-c).max(0.0).sqrt().max(self.nu_min);

@@ -108,7 +108,7 @@ impl Method for Barrier {
         saturate(-self.q * self.db(-c))
     }
 
-    fn row_weight_slope(&self, c: f64) -> Option<f64> {
+    fn row_weight_slope(&self, c: f64, _aux: &[f64], _target: Option<&[f64]>) -> Option<f64> {
         Some(saturate(self.q * self.ddb(-c)))
     }
 }

@@ -62,12 +62,29 @@ pub trait Method {
         self.row_stage(c, aux, aux_out)
     }
 
-    /// `dv/dc`, the slope of [`Method::row_stage`]'s weight in `c`, for the exact
-    /// directional derivatives of a stage; `None` for methods with aux variables (their
-    /// condensed rows have no such derivative here).
-    fn row_weight_slope(&self, c: f64) -> Option<f64> {
-        let _ = c;
+    /// `dv/dc`, the slope in `c` of the weight [`Method::stage`] gives one row (with
+    /// `target`: the condensed weight of [`Method::row_condense`] at the reference `aux`),
+    /// for the exact directional derivatives of a stage. `None` where the weight also moves
+    /// with aux variables that are not condensed (no target): the default.
+    fn row_weight_slope(&self, c: f64, aux: &[f64], target: Option<&[f64]>) -> Option<f64> {
+        let _ = (c, aux, target);
         None
+    }
+
+    /// [`Method::row_weight_slope`] of row `k` of a block, with the row slots of
+    /// [`Method::stage`] (a target holding a NaN counts as none, as there).
+    fn block_weight_slope(
+        &self,
+        k: usize,
+        c: f64,
+        aux: &[f64],
+        target: Option<&[f64]>,
+    ) -> Option<f64> {
+        let n = self.aux_per_row();
+        let target = target
+            .map(|z| slot(z, k, n))
+            .filter(|z| !z.iter().any(|e| e.is_nan()));
+        self.row_weight_slope(c, slot(aux, k, n), target)
     }
 
     /// Closed-form start values of the row's aux variables from `c`.
@@ -327,7 +344,7 @@ mod tests {
                 let w = |c: f64| m.row_stage(c, &[], &mut []);
                 let central = (w(c + e) - w(c - e)) / (2.0 * e);
                 let slope = m
-                    .row_weight_slope(c)
+                    .row_weight_slope(c, &[], None)
                     .expect("methods without aux rows have one");
                 assert!(
                     (slope - central).abs() <= 1e-5 * central.abs().max(1.0),
@@ -339,7 +356,22 @@ mod tests {
             r: 1e-3,
             nu_min: 1e-3,
         };
-        assert_eq!(aux.row_weight_slope(-1.0), None);
+        // Not condensed, the weight is the multiplier itself, an aux variable: no slope.
+        assert_eq!(aux.row_weight_slope(-1.0, &[0.5, 0.1], None), None);
+        // Condensed, at both branches (a met row and a violated one): the slope of the
+        // condensed weight, which is affine in c.
+        for (reference, target) in [([0.5, 0.1], [0.01, 0.02]), ([1e-3, 2.0], [0.0, 0.5])] {
+            let w = |c: f64| aux.row_condense(c, &reference, &target, &mut [0.0; 2]);
+            for c in [-0.3, -0.1, 0.05] {
+                let e = 1e-6;
+                let central = (w(c + e) - w(c - e)) / (2.0 * e);
+                let slope = aux.row_weight_slope(c, &reference, Some(&target)).unwrap();
+                assert!(
+                    (slope - central).abs() <= 1e-6 * central.abs().max(1.0),
+                    "c {c}, reference {reference:?}: slope {slope}, central {central}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -67,7 +67,7 @@ impl Method for Sigmoid {
         saturate(self.kappa_h * (self.kappa_a * self.sig(c).1))
     }
 
-    fn row_weight_slope(&self, c: f64) -> Option<f64> {
+    fn row_weight_slope(&self, c: f64, _aux: &[f64], _target: Option<&[f64]>) -> Option<f64> {
         // d/dc [s (1 - s)] = kappa_a s (1 - s) (1 - 2 s).
         let (s, ds) = self.sig(c);
         Some(saturate(

@@ -551,15 +551,17 @@ fn residuals_with<S: StageFns>(
 /// dF_l = F_l'(x_l, w_l, lambda_{l+1})[dx_l, v_l, dlambda_{l+1}]
 /// ```
 ///
-/// Without aux variables only (the aux rows' condensing has no derivative here). Lengths:
-/// `u`, `v`, `df`: `N nw`; `x`, `xt` (the tangent of `X`, written): `2 N nx`; `x0`,
-/// `scratch`, `zeros` (all zero): `nx`.
+/// With `z_aux` (the condensing's aux targets) the aux variables are condensed as there, and
+/// their dependence on `x` and `u` is differentiated ([`Ocp::stage_jvp`]); the aux entries of
+/// `v` are not read and those of `df` are 0. Lengths: `u`, `v`, `df`, `z_aux`: `N nw`; `x`,
+/// `xt` (the tangent of `X`, written): `2 N nx`; `x0`, `scratch`, `zeros` (all zero): `nx`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tangent<O: Ocp + ?Sized>(
     ocp: &mut O,
     d: Layout,
     grid: Grid,
     u: &[f64],
+    z_aux: Option<&[f64]>,
     x0: &[f64],
     x: &[f64],
     v: &[f64],
@@ -602,16 +604,18 @@ pub(crate) fn tangent<O: Ocp + ?Sized>(
         };
         let (before, after) = dlams.split_at_mut(l * nx);
         let dlam_next = &after[..nx];
+        let stage = l * nw..(l + 1) * nw;
         ocp.stage_jvp(
             grid.tau(l),
             xl,
             w,
+            z_aux.map(|z| &z[stage.clone()]),
             &lams[node(l)],
             dxl,
             vl,
             dlam_next,
             scratch,
-            &mut df[l * nw..(l + 1) * nw],
+            &mut df[stage],
         );
         if l >= 1 {
             let dlam = &mut before[(l - 1) * nx..];

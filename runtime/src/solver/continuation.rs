@@ -1032,7 +1032,11 @@ impl Solver {
         let za = condensed.then_some(&za[..]);
         condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch, cache);
         // Exact operator: `h J v` by one tangent sweep at the point just condensed (`xs`).
-        let exact = self.settings.derivatives == Derivatives::Exact && !condensed && ocp.has_jvp();
+        let exact = self.settings.derivatives == Derivatives::Exact && ocp.has_jvp();
+        if exact {
+            // The direction's aux entries are not read; zeroed once for a defined buffer.
+            us.fill(0.0);
+        }
         for ((bl, f), p) in b
             .chunks_exact_mut(d.nr)
             .zip(f0.chunks_exact(d.nw))
@@ -1045,7 +1049,9 @@ impl Solver {
         gather(d, udot, ur);
         let mut op = |v: &[f64], out: &mut [f64]| {
             if exact {
-                tangent(ocp, d, grid_p, u, x0p, xs, v, xt, out, scratch, zeros);
+                scatter(d, v, us);
+                tangent(ocp, d, grid_p, u, za, x0p, xs, us, xt, fs, scratch, zeros);
+                gather(d, fs, out);
                 for o in out.iter_mut() {
                     *o *= h;
                 }
@@ -1166,7 +1172,7 @@ impl Solver {
     /// A measurement aid like [`Solver::probe_residuals`]: the exact directional derivative
     /// of the same residual at `U` along `v`, by the OCP's `*_jvp` methods (the operator of
     /// [`Derivatives::Exact`] divided by `h`). `Ok(None)` where the update would fall back to
-    /// forward differences (no [`Ocp::has_jvp`], or auxiliary variables).
+    /// forward differences (no [`Ocp::has_jvp`]).
     #[doc(hidden)]
     pub fn probe_directional<O: Ocp + ?Sized>(
         &self,
@@ -1176,13 +1182,16 @@ impl Solver {
         v: &[f64],
     ) -> Result<Option<Vec<f64>>, UpdateError> {
         self.probe(ocp, t, x0, v, |ocp, d, grid_p, w| {
-            if w.condensed || !ocp.has_jvp() {
+            if !ocp.has_jvp() {
                 return None;
             }
             let Work {
                 u,
                 fp,
+                fs,
+                us,
                 z,
+                za,
                 xs,
                 x0p,
                 scratch,
@@ -1192,9 +1201,13 @@ impl Solver {
                 ..
             } = &mut *w.work;
             let zx = w.multiple.then_some(&z[..]);
-            condense(ocp, d, grid_p, u, zx, None, x0p, xs, fp, scratch, cache);
+            let za = w.condensed.then_some(&za[..]);
+            condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch, cache);
+            us.fill(0.0);
+            scatter(d, v, us);
+            tangent(ocp, d, grid_p, u, za, x0p, xs, us, xt, fs, scratch, zeros);
             let mut out = vec![0.0; v.len()];
-            tangent(ocp, d, grid_p, u, x0p, xs, v, xt, &mut out, scratch, zeros);
+            gather(d, fs, &mut out);
             Some(out)
         })
     }

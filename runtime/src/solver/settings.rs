@@ -25,9 +25,10 @@ pub enum Derivatives {
     ForwardDifference,
     /// Exact directional derivatives by the OCP's `*_jvp` methods ([`crate::Ocp::has_jvp`]:
     /// generated for every DSL component): one tangent sweep per GMRES iteration, with no
-    /// truncation error. An update where the OCP has no such methods (a hand-written
-    /// component, an auxiliary-variable block) uses forward differences instead. The
-    /// right-hand side and the state update keep their forward differences in time.
+    /// truncation error (condensed auxiliary variables included). An update where the OCP
+    /// has no such methods (a hand-written component, an `ocp!` fixed composition) uses
+    /// forward differences instead. The right-hand side and the state update keep their
+    /// forward differences in time.
     Exact,
 }
 
