@@ -805,6 +805,53 @@ pub fn advanced(
     Ok((problem.with_states(&x1), c))
 }
 
+/// The frozen problem of [`Start::Running`]: `problem` with its plants where the real-time
+/// central closed loop under `settings` left them after `seconds`, the grid of the loop's
+/// solver then, the measured states, and the solver's `U` and `X` as a [`Central`] (not
+/// Newton-solved: `info` reports 0 iterations).
+pub fn running(
+    problem: &Problem,
+    seconds: f64,
+    settings: Settings,
+) -> Result<(Problem, Grid, Vec<f64>, Central), String> {
+    let mut cl = problem.closed_loop(settings)?;
+    cl.run(seconds).map_err(|e| e.to_string())?;
+    let t = cl.time();
+    let c = cl.composition();
+    let mut x = Vec::new();
+    for a in &problem.agents {
+        let h = c.handle(&a.name).map_err(|e| e.to_string())?;
+        x.extend_from_slice(cl.plant(h).ok_or("no plant")?.state());
+    }
+    let s = cl.solver();
+    let grid = Grid {
+        t,
+        dtau: s.horizon_length(t) / settings.stages as f64,
+        stages: settings.stages,
+    };
+    let p = problem.with_states(&x);
+    // The loop's composition has the same layout as a fresh central one.
+    let mut central = p.central().map_err(|e| e.to_string())?;
+    let u = s.stage_vectors().to_vec();
+    let mut sweep = crate::fixed_time::Sweep::new(x.len(), grid.stages);
+    let mut f = vec![0.0; u.len()];
+    crate::fixed_time::residual(&mut central, grid, &x, &u, &mut sweep, &mut f);
+    let states = sweep.x[x.len()..].to_vec();
+    let c = Central {
+        composition: central,
+        u,
+        states,
+        costates: Vec::new(),
+        info: NewtonInfo {
+            iterations: 0,
+            f_norm: f64::NAN,
+            converged: true,
+            gmres_iterations: 0,
+        },
+    };
+    Ok((p, grid, x, c))
+}
+
 /// Runs up to `max_rounds` rounds of [`Jacobi`] with `exchange` (e.g. a [`Relaxation`]) at
 /// `grid` and compares every round with the central solution; stops after the first round
 /// within `tol` in both `U` and `X`.
@@ -846,44 +893,9 @@ pub fn equivalence_to(
     let problem = match start {
         Start::Cold => problem.clone(),
         Start::Running { seconds, settings } => {
-            let mut cl = problem.closed_loop(settings)?;
-            cl.run(seconds).map_err(|e| e.to_string())?;
-            let t = cl.time();
-            let c = cl.composition();
-            let mut x = Vec::new();
-            for a in &problem.agents {
-                let h = c.handle(&a.name).map_err(|e| e.to_string())?;
-                x.extend_from_slice(cl.plant(h).ok_or("no plant")?.state());
-            }
-            let s = cl.solver();
-            grid = Grid {
-                t,
-                dtau: s.horizon_length(t) / settings.stages as f64,
-                stages: settings.stages,
-            };
-            let p = problem.with_states(&x);
-            // The loop's composition has the same layout as a fresh central one.
-            let mut central = p.central().map_err(|e| e.to_string())?;
-            let u = s.stage_vectors().to_vec();
-            let mut sweep = crate::fixed_time::Sweep::new(x.len(), grid.stages);
-            let mut f = vec![0.0; u.len()];
-            crate::fixed_time::residual(&mut central, grid, &x, &u, &mut sweep, &mut f);
-            let states = sweep.x[x.len()..].to_vec();
-            earlier = Some((
-                x,
-                Central {
-                    composition: central,
-                    u,
-                    states,
-                    costates: Vec::new(),
-                    info: NewtonInfo {
-                        iterations: 0,
-                        f_norm: f64::NAN,
-                        converged: true,
-                        gmres_iterations: 0,
-                    },
-                },
-            ));
+            let (p, g, x, c) = running(problem, seconds, settings)?;
+            grid = g;
+            earlier = Some((x, c));
             p
         }
         Start::Previous { dt } => {

@@ -18,6 +18,9 @@
 //!   of the central solution, plain, relaxed and Anderson-accelerated (per agent and global,
 //!   every memory given; default 3); with a third list, plain and Gauss-Seidel damped by
 //!   each weight given instead (e.g. `equivalence 32 - 0.5,0.3`);
+//! - `running [formation,n,nj,..] [seconds,..]`: the same rounds from the real-time central
+//!   closed loop after each number of seconds (plain and Gauss-Seidel), the start a running
+//!   exchange has;
 //! - `curvature [formation,n,..]`: the eigenvalues of the central problem's reduced Hessian
 //!   at the solutions the equivalence compares with (a saddle point of the cost cannot
 //!   attract an exchange of best responses).
@@ -34,7 +37,7 @@ use denmpc_distributed::curvature::Curvature;
 use denmpc_distributed::fixed_time::Grid;
 use denmpc_distributed::jacobi::{
     Anderson, Central, Exchange as Rounds, Jacobi, Reference, Start, advanced, equivalence,
-    equivalence_to,
+    equivalence_to, running,
 };
 use denmpc_distributed::payload::encode;
 use denmpc_distributed::problem::Problem;
@@ -565,6 +568,78 @@ fn curvature(names: &[&str]) -> Result<(), String> {
     Ok(())
 }
 
+/// Rounds to 1e-6 from the real-time central closed loop after each of `seconds` (the
+/// exchange's start a running loop gives: time, states and horizon frozen there, the central
+/// Newton solve and every agent from the solver's `U` and `X`, [`Start::Running`]), plain and
+/// Gauss-Seidel, for every problem in `names`. The grid start of the swarm puts agents
+/// head-on (a saddle, see `curvature`); a running loop has had time to break that symmetry.
+fn running_equivalences(names: &[&str], seconds: &[f64]) -> Result<(), String> {
+    const ROUNDS: usize = 40;
+    let s = settings();
+    let grid = Grid {
+        t: 0.0,
+        dtau: s.horizon / s.stages as f64,
+        stages: s.stages,
+    };
+    println!(
+        "| problem | loop run before freezing [s] | negative eigenvalues of H at the reference, smallest | linearised rate plain / Gauss-Seidel | exchange | rounds to 1e-6 | last dU | last dX | central Newton iterations | central ||F|| at the last round |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for name in names {
+        let (label, p) = equivalence_problem(name)?;
+        for &seconds in seconds {
+            // The reference's curvature (as `curvature` does for the cold and previous ones).
+            let (frozen, g, _, earlier) = running(&p, seconds, s)?;
+            let reference = Central::solve_from(&frozen, g, 400, earlier.u.clone())?;
+            let shape = if reference.info.converged {
+                let mut reference = reference;
+                let exchange = Jacobi::new(&frozen, g, &reference.composition, 400)?;
+                let k = Curvature::of(&mut reference, g, &frozen.x0(), &exchange);
+                format!(
+                    "{} of {}, {:.3e} | {:.3} / {:.3}",
+                    k.negative,
+                    k.eigenvalues.len(),
+                    k.eigenvalues.first().copied().unwrap_or(f64::NAN),
+                    k.rate_plain,
+                    k.rate_sequential
+                )
+            } else {
+                "no central solution | -".to_owned()
+            };
+            for ex in [
+                Rounds::from(Relaxation::NONE),
+                Rounds::Sequential(Relaxation::NONE),
+            ] {
+                let start = Start::Running {
+                    seconds,
+                    settings: s,
+                };
+                let row = match equivalence(&p, grid, start, ex, 1e-6, ROUNDS, 400) {
+                    Ok(e) => {
+                        let last =
+                            e.rounds
+                                .last()
+                                .copied()
+                                .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+                        format!(
+                            "{} | {:.1e} | {:.1e} | {} | {:.1e}",
+                            e.rounds_needed
+                                .map_or(format!("> {ROUNDS}"), |r| r.to_string()),
+                            last.0,
+                            last.1,
+                            e.central.iterations,
+                            e.central_f_last
+                        )
+                    }
+                    Err(e) => format!("- | - | - | {e} | -"),
+                };
+                println!("| {label} | {seconds} | {shape} | {ex} | {row} |");
+            }
+        }
+    }
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let what = args.first().map_or("all", String::as_str);
@@ -614,6 +689,22 @@ fn main() -> std::process::ExitCode {
                 }
             }
         }
+        "running" => {
+            let names: Vec<&str> = args
+                .get(1)
+                .map_or("formation,4,8,8j,32,32j", String::as_str)
+                .split(',')
+                .collect();
+            let seconds: Result<Vec<f64>, _> = args
+                .get(2)
+                .map_or("0.5,2", String::as_str)
+                .split(',')
+                .map(str::parse)
+                .collect();
+            seconds
+                .map_err(|_| "seconds must be a comma-separated list of numbers".to_owned())
+                .and_then(|s| running_equivalences(&names, &s))
+        }
         "curvature" => curvature(
             &args
                 .get(1)
@@ -625,7 +716,7 @@ fn main() -> std::process::ExitCode {
             .and_then(|()| effects(30.0))
             .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3], &[])),
         other => Err(format!(
-            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..], curvature [formation,n,..], all"
+            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..], running [formation,n,nj,..] [seconds,..], curvature [formation,n,..], all"
         )),
     };
     match r {
