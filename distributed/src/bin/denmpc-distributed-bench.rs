@@ -21,6 +21,9 @@
 //! - `running [formation,n,nj,..] [seconds,..]`: the same rounds from the real-time central
 //!   closed loop after each number of seconds (plain and Gauss-Seidel), the start a running
 //!   exchange has;
+//! - `round-map [formation,n,nj,..] [seconds]`: the plain exchange's round map at the
+//!   running reference, its Jacobian measured column by column (one round per entry of `U`),
+//!   and its spectral radius beside `curvature`'s prediction;
 //! - `curvature [formation,n,..]`: the eigenvalues of the central problem's reduced Hessian
 //!   at the solutions the equivalence compares with (a saddle point of the cost cannot
 //!   attract an exchange of best responses).
@@ -640,6 +643,77 @@ fn running_equivalences(names: &[&str], seconds: &[f64]) -> Result<(), String> {
     Ok(())
 }
 
+/// The plain exchange's round map measured, not predicted: at the central solution of the
+/// running loop frozen after `seconds` (as `running`), every agent is warm-started from that
+/// solution with one entry of `U` moved by `eps` (the states condensed from the moved `U`),
+/// one round is run, and the column of the map's Jacobian is the assembled `U`'s change over
+/// `eps`. Its spectral radius is the exchange's rate at that fixed point; beside it the
+/// `curvature` target's prediction `rho(-D^{-1} O)` from the central Hessian.
+fn round_map(names: &[&str], seconds: f64) -> Result<(), String> {
+    let s = settings();
+    println!(
+        "| problem | frozen after [s] | entries of U | measured rate (spectral radius of the round's Jacobian) | predicted rho(-D^-1 O) | negative eigenvalues of H |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for name in names {
+        let (label, p) = equivalence_problem(name)?;
+        let (frozen, g, x0, earlier) = running(&p, seconds, s)?;
+        let mut reference = Central::solve_from(&frozen, g, 400, earlier.u.clone())?;
+        if !reference.info.converged {
+            println!("| {label} | {seconds} | - | no central solution | - | - |");
+            continue;
+        }
+        let exchange = Jacobi::new(&frozen, g, &reference.composition, 400)?;
+        let k = Curvature::of(&mut reference, g, &x0, &exchange);
+        let n = reference.u.len();
+        let nx = x0.len();
+        let after_one_round = |u: &[f64], c: &mut Central| -> Result<Vec<f64>, String> {
+            let mut sweep = denmpc_distributed::fixed_time::Sweep::new(nx, g.stages);
+            let mut f = vec![0.0; u.len()];
+            denmpc_distributed::fixed_time::residual(
+                &mut c.composition,
+                g,
+                &x0,
+                u,
+                &mut sweep,
+                &mut f,
+            );
+            let states = sweep.x[nx..].to_vec();
+            let mut j = Jacobi::new(&frozen, g, &c.composition, 400)?;
+            j.warm_start(&c.composition, &x0, u, &states)?;
+            j.round(Relaxation::NONE)?;
+            Ok(j.assemble(&c.composition).0)
+        };
+        let base = after_one_round(&reference.u.clone(), &mut reference)?;
+        let eps = 1e-6;
+        let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for col in 0..n {
+            let mut u = reference.u.clone();
+            u[col] += eps;
+            let moved = after_one_round(&u, &mut reference)?;
+            for row in 0..n {
+                m[(row, col)] = (moved[row] - base[row]) / eps;
+            }
+        }
+        let measured = nalgebra::linalg::Schur::try_new(m, f64::EPSILON, 100 * n.max(10)).map_or(
+            f64::NAN,
+            |sch| {
+                sch.complex_eigenvalues()
+                    .iter()
+                    .map(|z| z.norm())
+                    .fold(0.0, f64::max)
+            },
+        );
+        println!(
+            "| {label} | {seconds} | {n} | {measured:.3} | {:.3} | {} of {} |",
+            k.rate_plain,
+            k.negative,
+            k.eigenvalues.len()
+        );
+    }
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let what = args.first().map_or("all", String::as_str);
@@ -705,6 +779,14 @@ fn main() -> std::process::ExitCode {
                 .map_err(|_| "seconds must be a comma-separated list of numbers".to_owned())
                 .and_then(|s| running_equivalences(&names, &s))
         }
+        "round-map" => round_map(
+            &args
+                .get(1)
+                .map_or("formation,4,8", String::as_str)
+                .split(',')
+                .collect::<Vec<_>>(),
+            args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0.5),
+        ),
         "curvature" => curvature(
             &args
                 .get(1)
@@ -716,7 +798,7 @@ fn main() -> std::process::ExitCode {
             .and_then(|()| effects(30.0))
             .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3], &[])),
         other => Err(format!(
-            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..], running [formation,n,nj,..] [seconds,..], curvature [formation,n,..], all"
+            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..], running [formation,n,nj,..] [seconds,..], round-map [formation,n,nj,..] [seconds], curvature [formation,n,..], all"
         )),
     };
     match r {
