@@ -492,3 +492,81 @@ fn the_composition_sweeps_match_the_per_stage_default_bitwise() {
         }
     }
 }
+
+/// `Ocp::dynamics_jvp`, `stage_jvp` (with condensed aux variables) and `final_costate_jvp`
+/// of the composition of every component (scattered sides included) against central
+/// differences of `Ocp::dynamics`, `stage` and `final_costate`; a composition with a
+/// hand-written component has none.
+#[test]
+fn composed_directional_derivatives_match_central_differences() {
+    let (mut c, _) = compose(true);
+    assert!(c.has_jvp());
+    let d = c.dims();
+    let mut rng = Rng(0x51_7cc1_b727_220a);
+    let e = 1e-6;
+    for _ in 0..20 {
+        let t = rng.next();
+        let x = rng.vec(d.nx);
+        let mut w = rng.vec(d.nw());
+        for v in &mut w[d.nu + d.neq..] {
+            *v = v.abs() + 0.1;
+        }
+        let lam = rng.vec(d.nx);
+        let target = rng.vec(d.nw());
+        let (dx, dlam) = (rng.vec(d.nx), rng.vec(d.nx));
+        let mut dw = rng.vec(d.nw());
+        // Aux variables are condensed, not directions.
+        dw[d.nu + d.neq..].fill(0.0);
+        let moved = |v: &[f64], dv: &[f64], s: f64| -> Vec<f64> {
+            v.iter().zip(dv).map(|(a, b)| a + s * b).collect()
+        };
+        let central = |f: &mut dyn FnMut(f64) -> Vec<f64>| -> Vec<f64> {
+            let (hi, lo) = (f(e), f(-e));
+            hi.iter()
+                .zip(&lo)
+                .map(|(h, l)| (h - l) / (2.0 * e))
+                .collect()
+        };
+        let mut exact = vec![0.0; d.nx];
+        c.dynamics_jvp(t, &x, &w, &dx, &dw, &mut exact);
+        let fd = central(&mut |s| {
+            let mut out = vec![0.0; d.nx];
+            c.dynamics(t, &moved(&x, &dx, s), &moved(&w, &dw, s), &mut out);
+            out
+        });
+        assert_close("dynamics_jvp", ["jvp", "central"], 1e-6, &exact, &fd);
+        c.final_costate_jvp(t, &x, &dx, &mut exact);
+        let fd = central(&mut |s| {
+            let mut out = vec![0.0; d.nx];
+            c.final_costate(t, &moved(&x, &dx, s), &mut out);
+            out
+        });
+        assert_close("final_costate_jvp", ["jvp", "central"], 1e-6, &exact, &fd);
+        let (mut g, mut r) = (vec![0.0; d.nx], vec![0.0; d.nw()]);
+        c.stage_jvp(
+            t,
+            &x,
+            &w,
+            Some(&target),
+            &lam,
+            &dx,
+            &dw,
+            &dlam,
+            &mut g,
+            &mut r,
+        );
+        let fd = central(&mut |s| {
+            let (mut g, mut r) = (vec![0.0; d.nx], vec![0.0; d.nw()]);
+            let (xs, ws, ls) = (moved(&x, &dx, s), moved(&w, &dw, s), moved(&lam, &dlam, s));
+            c.stage(t, &xs, &ws, Some(&target), &ls, &mut g, &mut r);
+            g.extend_from_slice(&r[..d.nu + d.neq]);
+            g
+        });
+        g.extend_from_slice(&r[..d.nu + d.neq]);
+        assert_close("stage_jvp", ["jvp", "central"], 1e-6, &g, &fd);
+        assert!(r[d.nu + d.neq..].iter().all(|v| *v == 0.0), "aux part 0");
+    }
+    // A hand-written (slice-interface only) component: no directional derivatives.
+    let (generic, _) = compose(false);
+    assert!(!generic.has_jvp());
+}
