@@ -11,7 +11,7 @@
 use std::collections::HashMap;
 
 use crate::emit::Function;
-use crate::graph::{Func, Graph, Id, Node};
+use crate::graph::{Func, Graph, Id, Node, VectorId};
 
 /// The two functions of [`Graph::share`].
 #[derive(Clone, Debug)]
@@ -23,6 +23,10 @@ pub struct Shared {
     pub consumer: Function,
     /// Number of cached values (the length of `cache`).
     pub len: usize,
+    /// The cached nodes, in `cache` order (for [`Graph::read_cached`]).
+    pub cached: Vec<Id>,
+    /// The cache vector.
+    pub cache: VectorId,
 }
 
 /// True for the nodes worth caching: calls of an elementary function costing far more than a
@@ -75,6 +79,30 @@ impl Graph {
         }
         cached.sort();
         let cache = self.vector(cache_name, cached.len());
+        let rewritten = self.read_cached(consumer, &cached, cache);
+        let len = cached.len();
+        let mut stored = producer.clone();
+        stored.outputs.push(crate::emit::Output {
+            name: cache_name.to_string(),
+            values: cached.clone(),
+            accumulate: false,
+        });
+        Some(Shared {
+            producer: stored,
+            consumer: rewritten,
+            len,
+            cached,
+            cache,
+        })
+    }
+
+    /// `consumer` rewritten to read the nodes `cached` from the vector `cache` (entry `k` is
+    /// `cached[k]`, as [`Graph::share`] stores them) wherever it computes them, with `cache`
+    /// as its last argument; every other node rebuilt as it was, so its results are
+    /// bit-identical to the original's when `cache` holds those values. Also for a function
+    /// that computes only some of them (the others are not read).
+    pub fn read_cached(&mut self, consumer: &Function, cached: &[Id], cache: VectorId) -> Function {
+        let consumer_roots = consumer.roots();
         let replace: HashMap<Id, Id> = cached
             .iter()
             .enumerate()
@@ -111,17 +139,6 @@ impl Graph {
             o.values = map(&o.values);
         }
         rewritten.returns = consumer.returns.map(|r| rebuilt[&r]);
-        let len = cached.len();
-        let mut stored = producer.clone();
-        stored.outputs.push(crate::emit::Output {
-            name: cache_name.to_string(),
-            values: cached,
-            accumulate: false,
-        });
-        Some(Shared {
-            producer: stored,
-            consumer: rewritten,
-            len,
-        })
+        rewritten
     }
 }

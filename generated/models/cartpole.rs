@@ -583,6 +583,99 @@ impl CartPole {
         dhdx[3] += 2.0 * (p[7] * (x[3] - p[16])) + lambda[1] + 2.0 * (t5 * t9 * x[3]);
         dhdu[0] += 2.0 * (p[8] * (u[0] - p[17])) + t9;
     }
+    /// dynamics_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp_cached(
+        _t: f64,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        p: &[f64; 18],
+        dir_x: &[f64; 4],
+        dir_u: &[f64; 1],
+        cache: &[f64; 2],
+        out: &mut [f64; 4],
+    ) {
+        let t0 = p[1] * p[3];
+        let t1 = p[1] * p[2];
+        let t2 = x[3].powi(2);
+        let t3 = t0 * cache[0];
+        let t4 = t1 * cache[0];
+        let t5 = p[0] + p[1] * cache[0].powi(2);
+        let t6 = (u[0] - t3 * cache[1] + t4 * t2) / t5;
+        let t7 = cache[1] * dir_x[1];
+        let t8 = cache[0] * dir_x[1];
+        let t9 = (t3 * t8 - t0 * t7 * cache[1] + dir_u[0]
+            + (t1 * t7 * t2 + 2.0 * (t4 * (x[3] * dir_x[3])))) / t5
+            - 2.0 * (t7 * cache[0] * p[1] * t6 / t5);
+        out[0] = dir_x[2];
+        out[1] = dir_x[3];
+        out[2] = t9;
+        out[3] = (t8 * t6 - cache[1] * t9 + t7 * p[3]) / p[2];
+    }
+    /// stage_gradient_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp_cached(
+        _t: f64,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        p: &[f64; 18],
+        lambda: &[f64; 4],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 4],
+        dir_u: &[f64; 1],
+        dir_lambda: &[f64; 4],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        cache: &[f64; 2],
+        dhdx: &mut [f64; 4],
+        dhdu: &mut [f64; 1],
+    ) {
+        let t0 = p[1] * p[3];
+        let t1 = p[1] * p[2];
+        let t2 = x[3].powi(2);
+        let t3 = lambda[3] / p[2];
+        let t4 = x[3] * dir_x[3];
+        let t5 = dir_lambda[3] / p[2];
+        let t6 = t0 * cache[0];
+        let t7 = t1 * cache[0];
+        let t8 = p[0] + p[1] * cache[0].powi(2);
+        let t9 = (u[0] - t6 * cache[1] + t7 * t2) / t8;
+        let t10 = lambda[2] - cache[1] * t3;
+        let t11 = t10 / t8;
+        let t12 = t9 * t10 / t8;
+        let t13 = p[1] * t12;
+        let t14 = cache[1] * dir_x[1];
+        let t15 = cache[0] * dir_x[1];
+        let t16 = t0 * t14;
+        let t17 = t1 * t14;
+        let t18 = t14 * cache[0] * p[1];
+        let t19 = (t6 * t15 - t16 * cache[1] + dir_u[0] + (t17 * t2 + 2.0 * (t7 * t4)))
+            / t8 - 2.0 * (t18 * t9 / t8);
+        let t20 = t15 * t3 - cache[1] * t5 + dir_lambda[2];
+        let t21 = t20 / t8 - 2.0 * (t18 * t11 / t8);
+        dhdx[0] += 2.0 * (p[4] * dir_x[0]);
+        dhdx[1]
+            += cache[1]
+                * (p[3] * t5
+                    - 2.0
+                        * (p[1] * ((t10 * t19 + t9 * t20) / t8 - 2.0 * (t18 * t12 / t8))
+                            * cache[0] + t13 * t14) + t1 * (2.0 * (t4 * t11) + t2 * t21)
+                    - t0 * (cache[1] * t21 - t15 * t11))
+                - t15
+                    * (p[3] * t3 - 2.0 * (t13 * cache[0]) + t1 * (t2 * t11)
+                        - t0 * (cache[1] * t11))
+                + (t14 * (t9 * t3 + t6 * t11)
+                    + cache[0] * (t3 * t19 + t9 * t5 + (t16 * t11 + t6 * t21))
+                    + 2.0 * (p[5] * dir_x[1]));
+        dhdx[2] += dir_lambda[0] + 2.0 * (p[6] * dir_x[2]);
+        dhdx[3]
+            += dir_lambda[1] + 2.0 * (p[7] * dir_x[3])
+                + 2.0 * (x[3] * (t17 * t11 + t7 * t21) + t7 * t11 * dir_x[3]);
+        dhdu[0] += t21 + 2.0 * (p[8] * dir_u[0]);
+    }
 }
 impl ::denmpc::component::Component for CartPole {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -813,6 +906,91 @@ impl ::denmpc::component::Component for CartPole {
             <&mut [f64; 4]>::try_from(dx0),
         ) else { return };
         Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
+    }
+    fn dynamics_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+        cache: &[f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 18]>::try_from(at.p),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&[f64; 2]>::try_from(cache),
+            <&mut [f64; 4]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp_cached(at.t, x0, u0, p, dir_x0, dir_u0, cache, out);
+    }
+    fn stage_gradient_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+        cache: &[f64],
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 4]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 18]>::try_from(at.p),
+            <&[f64; 4]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 4]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&[f64; 4]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&[f64; 2]>::try_from(cache),
+            <&mut [f64; 4]>::try_from(dx0),
+            <&mut [f64; 1]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp_cached(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            cache,
+            dx0,
+            du0,
+        );
     }
     fn has_bound_kernels(&self) -> bool {
         true

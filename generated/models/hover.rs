@@ -638,6 +638,79 @@ impl Hmy {
         dhdu[2] += 2.0 * (p[18] * (u[2] - p[30])) + p[5] * lambda[6];
         dhdu[3] += 2.0 * (p[19] * (u[3] - p[31])) + p[7] * lambda[7];
     }
+    /// dynamics_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp_cached(
+        _t: f64,
+        x: &[f64; 8],
+        _u: &[f64; 4],
+        p: &[f64; 32],
+        dir_x: &[f64; 8],
+        dir_u: &[f64; 4],
+        cache: &[f64; 2],
+        out: &mut [f64; 8],
+    ) {
+        let t0 = cache[1] * dir_x[3];
+        let t1 = cache[0] * dir_x[3];
+        out[0] = cache[0] * dir_x[4] - t0 * x[4] - (cache[1] * dir_x[5] + t1 * x[5]);
+        out[1] = cache[1] * dir_x[4] + t1 * x[4] + (cache[0] * dir_x[5] - t0 * x[5]);
+        out[2] = dir_x[6];
+        out[3] = dir_x[7];
+        out[4] = p[0] * dir_x[4] + p[1] * dir_u[0];
+        out[5] = p[2] * dir_x[5] + p[3] * dir_u[1];
+        out[6] = p[4] * dir_x[6] + p[5] * dir_u[2];
+        out[7] = p[6] * dir_x[7] + p[7] * dir_u[3];
+    }
+    /// stage_gradient_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp_cached(
+        _t: f64,
+        x: &[f64; 8],
+        _u: &[f64; 4],
+        p: &[f64; 32],
+        lambda: &[f64; 8],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 8],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 8],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        cache: &[f64; 2],
+        dhdx: &mut [f64; 8],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = cache[1] * dir_x[3];
+        let t1 = cache[0] * dir_x[3];
+        dhdx[0] += 2.0 * (p[8] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[9] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[10] * dir_x[2]);
+        dhdx[3]
+            += cache[0]
+                * (lambda[1] * dir_x[4] + x[4] * dir_lambda[1]
+                    - (lambda[0] * dir_x[5] + x[5] * dir_lambda[0]))
+                - t0 * (x[4] * lambda[1] - x[5] * lambda[0]) + 2.0 * (p[11] * dir_x[3])
+                - (t1 * (x[5] * lambda[1] + x[4] * lambda[0])
+                    + cache[1]
+                        * (lambda[1] * dir_x[5] + x[5] * dir_lambda[1]
+                            + (lambda[0] * dir_x[4] + x[4] * dir_lambda[0])));
+        dhdx[4]
+            += cache[0] * dir_lambda[0] - t0 * lambda[0]
+                + (t1 * lambda[1] + cache[1] * dir_lambda[1]
+                    + (2.0 * (p[12] * dir_x[4]) + p[0] * dir_lambda[4]));
+        dhdx[5]
+            += cache[0] * dir_lambda[1] - t0 * lambda[1]
+                + (2.0 * (p[13] * dir_x[5]) + p[2] * dir_lambda[5])
+                - (t1 * lambda[0] + cache[1] * dir_lambda[0]);
+        dhdx[6] += dir_lambda[2] + 2.0 * (p[14] * dir_x[6]) + p[4] * dir_lambda[6];
+        dhdx[7] += dir_lambda[3] + 2.0 * (p[15] * dir_x[7]) + p[6] * dir_lambda[7];
+        dhdu[0] += 2.0 * (p[16] * dir_u[0]) + p[1] * dir_lambda[4];
+        dhdu[1] += 2.0 * (p[17] * dir_u[1]) + p[3] * dir_lambda[5];
+        dhdu[2] += 2.0 * (p[18] * dir_u[2]) + p[5] * dir_lambda[6];
+        dhdu[3] += 2.0 * (p[19] * dir_u[3]) + p[7] * dir_lambda[7];
+    }
 }
 impl ::denmpc::component::Component for Hmy {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -868,6 +941,91 @@ impl ::denmpc::component::Component for Hmy {
             <&mut [f64; 8]>::try_from(dx0),
         ) else { return };
         Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
+    }
+    fn dynamics_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+        cache: &[f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 8]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 32]>::try_from(at.p),
+            <&[f64; 8]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 2]>::try_from(cache),
+            <&mut [f64; 8]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp_cached(at.t, x0, u0, p, dir_x0, dir_u0, cache, out);
+    }
+    fn stage_gradient_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+        cache: &[f64],
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 8]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 32]>::try_from(at.p),
+            <&[f64; 8]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 8]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 8]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&[f64; 2]>::try_from(cache),
+            <&mut [f64; 8]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp_cached(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            cache,
+            dx0,
+            du0,
+        );
     }
     fn has_bound_kernels(&self) -> bool {
         true
@@ -1725,6 +1883,76 @@ impl Rhmy {
         dhdu[2] += 2.0 * (p[15] * (u[2] - p[25])) + p[4] * lambda[2];
         dhdu[3] += 2.0 * (p[16] * (u[3] - p[26])) + p[6] * lambda[3];
     }
+    /// dynamics_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp_cached(
+        _t: f64,
+        x: &[f64; 6],
+        _u: &[f64; 4],
+        p: &[f64; 27],
+        dir_x: &[f64; 6],
+        dir_u: &[f64; 4],
+        cache: &[f64; 2],
+        out: &mut [f64; 6],
+    ) {
+        let t0 = cache[1] * dir_x[3];
+        let t1 = cache[0] * dir_x[3];
+        out[0] = cache[0] * dir_x[4] - t0 * x[4] - (cache[1] * dir_x[5] + t1 * x[5]);
+        out[1] = cache[1] * dir_x[4] + t1 * x[4] + (cache[0] * dir_x[5] - t0 * x[5]);
+        out[2] = p[4] * dir_u[2];
+        out[3] = p[5] * dir_x[3] + p[6] * dir_u[3];
+        out[4] = p[0] * dir_x[4] + p[1] * dir_u[0];
+        out[5] = p[2] * dir_x[5] + p[3] * dir_u[1];
+    }
+    /// stage_gradient_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp_cached(
+        _t: f64,
+        x: &[f64; 6],
+        _u: &[f64; 4],
+        p: &[f64; 27],
+        lambda: &[f64; 6],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 6],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 6],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        cache: &[f64; 2],
+        dhdx: &mut [f64; 6],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = cache[1] * dir_x[3];
+        let t1 = cache[0] * dir_x[3];
+        dhdx[0] += 2.0 * (p[7] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[8] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[9] * dir_x[2]);
+        dhdx[3]
+            += cache[0]
+                * (lambda[1] * dir_x[4] + x[4] * dir_lambda[1]
+                    - (lambda[0] * dir_x[5] + x[5] * dir_lambda[0]))
+                - t0 * (x[4] * lambda[1] - x[5] * lambda[0])
+                + (2.0 * (p[10] * dir_x[3]) + p[5] * dir_lambda[3])
+                - (t1 * (x[5] * lambda[1] + x[4] * lambda[0])
+                    + cache[1]
+                        * (lambda[1] * dir_x[5] + x[5] * dir_lambda[1]
+                            + (lambda[0] * dir_x[4] + x[4] * dir_lambda[0])));
+        dhdx[4]
+            += cache[0] * dir_lambda[0] - t0 * lambda[0]
+                + (t1 * lambda[1] + cache[1] * dir_lambda[1]
+                    + (2.0 * (p[11] * dir_x[4]) + p[0] * dir_lambda[4]));
+        dhdx[5]
+            += cache[0] * dir_lambda[1] - t0 * lambda[1]
+                + (2.0 * (p[12] * dir_x[5]) + p[2] * dir_lambda[5])
+                - (t1 * lambda[0] + cache[1] * dir_lambda[0]);
+        dhdu[0] += 2.0 * (p[13] * dir_u[0]) + p[1] * dir_lambda[4];
+        dhdu[1] += 2.0 * (p[14] * dir_u[1]) + p[3] * dir_lambda[5];
+        dhdu[2] += 2.0 * (p[15] * dir_u[2]) + p[4] * dir_lambda[2];
+        dhdu[3] += 2.0 * (p[16] * dir_u[3]) + p[6] * dir_lambda[3];
+    }
 }
 impl ::denmpc::component::Component for Rhmy {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1955,6 +2183,91 @@ impl ::denmpc::component::Component for Rhmy {
             <&mut [f64; 6]>::try_from(dx0),
         ) else { return };
         Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
+    }
+    fn dynamics_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+        cache: &[f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 6]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 27]>::try_from(at.p),
+            <&[f64; 6]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 2]>::try_from(cache),
+            <&mut [f64; 6]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp_cached(at.t, x0, u0, p, dir_x0, dir_u0, cache, out);
+    }
+    fn stage_gradient_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+        cache: &[f64],
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 6]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 27]>::try_from(at.p),
+            <&[f64; 6]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 6]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 6]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&[f64; 2]>::try_from(cache),
+            <&mut [f64; 6]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp_cached(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            cache,
+            dx0,
+            du0,
+        );
     }
     fn has_bound_kernels(&self) -> bool {
         true

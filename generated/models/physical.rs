@@ -915,6 +915,195 @@ impl PhysicalEuler {
         dhdu[2] += 2.0 * (p[19] * (u[2] - p[35])) + t3;
         dhdu[3] += 2.0 * (p[20] * (u[3] - p[36])) + t1;
     }
+    /// dynamics_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn dynamics_jvp_cached(
+        _t: f64,
+        x: &[f64; 12],
+        u: &[f64; 4],
+        p: &[f64; 37],
+        dir_x: &[f64; 12],
+        dir_u: &[f64; 4],
+        cache: &[f64; 6],
+        out: &mut [f64; 12],
+    ) {
+        let t0 = u[0] / p[1];
+        let t1 = dir_u[0] / p[1];
+        let t2 = cache[0] * cache[1];
+        let t3 = cache[0] * cache[2];
+        let t4 = x[11] * cache[0] + x[10] * cache[3];
+        let t5 = cache[2] / cache[5];
+        let t6 = cache[3] * dir_x[6];
+        let t7 = cache[4] * dir_x[8];
+        let t8 = cache[5] * dir_x[7];
+        let t9 = cache[0] * dir_x[6];
+        let t10 = cache[1] * dir_x[8];
+        let t11 = cache[2] * dir_x[7];
+        let t12 = cache[0] * dir_x[11] - t6 * x[11]
+            + (cache[3] * dir_x[10] + t9 * x[10]);
+        out[0] = dir_x[3];
+        out[1] = dir_x[4];
+        out[2] = dir_x[5];
+        out[3] = (t2 * cache[2] + cache[3] * cache[4]) * t1
+            + t0
+                * (t2 * t8 - cache[2] * (t6 * cache[1] + t7 * cache[0])
+                    + (t9 * cache[4] + t10 * cache[3]));
+        out[4] = (t3 * cache[4] - cache[1] * cache[3]) * t1
+            + t0
+                * (cache[4] * (t8 * cache[0] - t6 * cache[2]) + t3 * t10
+                    + (t7 * cache[3] - t9 * cache[1]));
+        out[5] = cache[0] * (cache[5] * t1 - t11 * t0) - t0 * cache[5] * t6;
+        out[6] = t5 * t12 + t4 * (t8 / cache[5] + t11 * t5 / cache[5]) + dir_x[9];
+        out[7] = cache[0] * dir_x[10] - t6 * x[10] - (cache[3] * dir_x[11] + t9 * x[11]);
+        out[8] = t12 / cache[5] + t11 * (t4 / cache[5]) / cache[5];
+        out[9] = (dir_u[1] + (p[3] - p[4]) * (x[11] * dir_x[10] + x[10] * dir_x[11]))
+            / p[2];
+        out[10] = (dir_u[2] + (p[4] - p[2]) * (x[11] * dir_x[9] + x[9] * dir_x[11]))
+            / p[3];
+        out[11] = (dir_u[3] + (p[2] - p[3]) * (x[10] * dir_x[9] + x[9] * dir_x[10]))
+            / p[4];
+    }
+    /// stage_gradient_jvp with the calls it shares with the dynamics read from `cache`, which dynamics_caching filled at the same (t, x, u, p).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp_cached(
+        _t: f64,
+        x: &[f64; 12],
+        u: &[f64; 4],
+        p: &[f64; 37],
+        lambda: &[f64; 12],
+        _mu: &[f64; 0],
+        _weight: &[f64; 0],
+        dir_x: &[f64; 12],
+        dir_u: &[f64; 4],
+        dir_lambda: &[f64; 12],
+        _dir_mu: &[f64; 0],
+        _dir_weight: &[f64; 0],
+        cache: &[f64; 6],
+        dhdx: &mut [f64; 12],
+        dhdu: &mut [f64; 4],
+    ) {
+        let t0 = u[0] / p[1];
+        let t1 = p[3] - p[4];
+        let t2 = p[4] - p[2];
+        let t3 = p[2] - p[3];
+        let t4 = t3 * (lambda[11] / p[4]);
+        let t5 = t2 * (lambda[10] / p[3]);
+        let t6 = t1 * (lambda[9] / p[2]);
+        let t7 = t0 * lambda[4];
+        let t8 = t0 * lambda[3];
+        let t9 = dir_u[0] / p[1];
+        let t10 = dir_lambda[11] / p[4];
+        let t11 = t3 * t10;
+        let t12 = dir_lambda[10] / p[3];
+        let t13 = t2 * t12;
+        let t14 = dir_lambda[9] / p[2];
+        let t15 = t1 * t14;
+        let t16 = lambda[4] * t9 + t0 * dir_lambda[4];
+        let t17 = lambda[3] * t9 + t0 * dir_lambda[3];
+        let t18 = cache[0] * cache[1];
+        let t19 = cache[0] * cache[2];
+        let t20 = t0 * cache[5];
+        let t21 = x[11] * cache[0] + x[10] * cache[3];
+        let t22 = cache[2] / cache[5];
+        let t23 = t21 / cache[5];
+        let t24 = lambda[8] / cache[5];
+        let t25 = t23 * lambda[8] / cache[5];
+        let t26 = t24 + t22 * lambda[6];
+        let t27 = t21 * lambda[6];
+        let t28 = t27 / cache[5];
+        let t29 = t27 * t22 / cache[5];
+        let t30 = cache[0] * lambda[5];
+        let t31 = t7 * cache[4];
+        let t32 = t8 * cache[2];
+        let t33 = cache[3] * dir_x[6];
+        let t34 = cache[4] * dir_x[8];
+        let t35 = t33 * cache[1] + t34 * cache[0];
+        let t36 = cache[5] * dir_x[7];
+        let t37 = cache[0] * dir_x[6];
+        let t38 = cache[1] * dir_x[8];
+        let t39 = t36 * cache[0] - t33 * cache[2];
+        let t40 = cache[2] * dir_x[7];
+        let t41 = cache[0] * dir_x[11] - t33 * x[11]
+            + (cache[3] * dir_x[10] + t37 * x[10]);
+        let t42 = t36 / cache[5] + t40 * t22 / cache[5];
+        let t43 = dir_lambda[8] / cache[5] + t40 * t24 / cache[5]
+            + (lambda[6] * t42 + t22 * dir_lambda[6]);
+        let t44 = lambda[6] * t41 + t21 * dir_lambda[6];
+        let t45 = cache[0] * dir_lambda[5] - t33 * lambda[5];
+        let t46 = cache[4] * t16 + t7 * t38;
+        let t47 = cache[2] * t17 + t8 * t36;
+        dhdx[0] += 2.0 * (p[5] * dir_x[0]);
+        dhdx[1] += 2.0 * (p[6] * dir_x[1]);
+        dhdx[2] += 2.0 * (p[7] * dir_x[2]);
+        dhdx[3] += dir_lambda[0] + 2.0 * (p[8] * dir_x[3]);
+        dhdx[4] += dir_lambda[1] + 2.0 * (p[9] * dir_x[4]);
+        dhdx[5] += dir_lambda[2] + 2.0 * (p[10] * dir_x[5]);
+        dhdx[6]
+            += cache[0]
+                * (t26 * dir_x[10] + x[10] * t43
+                    - (lambda[7] * dir_x[11] + x[11] * dir_lambda[7])
+                    + (t7 * t34 - cache[1] * t16) + (cache[4] * t17 + t8 * t38))
+                - t33 * (x[10] * t26 - x[11] * lambda[7] - t7 * cache[1] + t8 * cache[4])
+                + 2.0 * (p[11] * dir_x[6])
+                - (t37
+                    * (x[10] * lambda[7] + x[11] * t26 + t20 * lambda[5] + t31 * cache[2]
+                        + t32 * cache[1])
+                    + cache[3]
+                        * (lambda[7] * dir_x[10] + x[10] * dir_lambda[7]
+                            + (t26 * dir_x[11] + x[11] * t43)
+                            + (lambda[5] * (cache[5] * t9 - t40 * t0)
+                                + t20 * dir_lambda[5]) + (cache[2] * t46 + t31 * t36)
+                            + (cache[1] * t47 - t32 * t34)));
+        dhdx[7]
+            += cache[5]
+                * (t44 / cache[5] + t40 * t28 / cache[5] + (cache[0] * t46 - t31 * t33)
+                    + (t18 * t17 - t8 * t35)) - t40 * (t28 + t31 * cache[0] + t18 * t8)
+                + (2.0 * (p[12] * dir_x[7])
+                    - (t36 * (t30 * t0 - (t25 + t29))
+                        + cache[2]
+                            * (t0 * t45 + t30 * t9
+                                - ((lambda[8] * (t41 / cache[5] + t40 * t23 / cache[5])
+                                    + t23 * dir_lambda[8]) / cache[5] + t40 * t25 / cache[5]
+                                    + ((t22 * t44 + t27 * t42) / cache[5]
+                                        + t40 * t29 / cache[5])))));
+        dhdx[8]
+            += cache[1] * (t7 * t39 + t19 * t16 + (cache[3] * t17 + t8 * t37))
+                - t34 * (t19 * t7 + t8 * cache[3]) + 2.0 * (p[13] * dir_x[8])
+                - (t38 * (t32 * cache[0] - t7 * cache[3])
+                    + cache[4]
+                        * (cache[0] * t47 - t32 * t33 - (cache[3] * t16 + t7 * t37)));
+        dhdx[9]
+            += t13 * x[11] + t5 * dir_x[11]
+                + (t11 * x[10] + t4 * dir_x[10] + 2.0 * (p[14] * dir_x[9]))
+                + dir_lambda[6];
+        dhdx[10]
+            += t37 * t26 + cache[3] * t43
+                + (cache[0] * dir_lambda[7] - t33 * lambda[7]
+                    + (t15 * x[11] + t6 * dir_x[11]
+                        + (t11 * x[9] + t4 * dir_x[9] + 2.0 * (p[15] * dir_x[10]))));
+        dhdx[11]
+            += cache[0] * t43 - t33 * t26
+                + (t15 * x[10] + t6 * dir_x[10]
+                    + (t13 * x[9] + t5 * dir_x[9] + 2.0 * (p[16] * dir_x[11]))
+                    - (t37 * lambda[7] + cache[3] * dir_lambda[7]));
+        dhdu[0]
+            += 2.0 * (p[17] * dir_u[0])
+                + (cache[5] * t45 - t30 * t40
+                    + (lambda[4]
+                        * (cache[4] * t39 + t19 * t38
+                            + (t34 * cache[3] - t37 * cache[1]))
+                        + (t19 * cache[4] - cache[1] * cache[3]) * dir_lambda[4])
+                    + (lambda[3]
+                        * (t18 * t36 - cache[2] * t35
+                            + (t37 * cache[4] + t38 * cache[3]))
+                        + (t18 * cache[2] + cache[3] * cache[4]) * dir_lambda[3]))
+                    / p[1];
+        dhdu[1] += t14 + 2.0 * (p[18] * dir_u[1]);
+        dhdu[2] += t12 + 2.0 * (p[19] * dir_u[2]);
+        dhdu[3] += t10 + 2.0 * (p[20] * dir_u[3]);
+    }
 }
 impl ::denmpc::component::Component for PhysicalEuler {
     fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
@@ -1145,6 +1334,91 @@ impl ::denmpc::component::Component for PhysicalEuler {
             <&mut [f64; 12]>::try_from(dx0),
         ) else { return };
         Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
+    }
+    fn dynamics_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+        cache: &[f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(out),
+        ) = (
+            <&[f64; 12]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 37]>::try_from(at.p),
+            <&[f64; 12]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 6]>::try_from(cache),
+            <&mut [f64; 12]>::try_from(out),
+        ) else { return };
+        Self::dynamics_jvp_cached(at.t, x0, u0, p, dir_x0, dir_u0, cache, out);
+    }
+    fn stage_gradient_jvp_cached(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+        cache: &[f64],
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(lambda),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_lambda),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(cache),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 12]>::try_from(at.x[0]),
+            <&[f64; 4]>::try_from(at.u[0]),
+            <&[f64; 37]>::try_from(at.p),
+            <&[f64; 12]>::try_from(m.lambda),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 0]>::try_from(m.weight),
+            <&[f64; 12]>::try_from(dir.x[0]),
+            <&[f64; 4]>::try_from(dir.u[0]),
+            <&[f64; 12]>::try_from(dm.lambda),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 0]>::try_from(dm.weight),
+            <&[f64; 6]>::try_from(cache),
+            <&mut [f64; 12]>::try_from(dx0),
+            <&mut [f64; 4]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp_cached(
+            at.t,
+            x0,
+            u0,
+            p,
+            lambda,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_lambda,
+            dir_mu,
+            dir_weight,
+            cache,
+            dx0,
+            du0,
+        );
     }
     fn has_bound_kernels(&self) -> bool {
         true

@@ -403,6 +403,35 @@ pub trait Component: Send + Sync {
         let _ = (at, m, dir, dm, out);
     }
 
+    /// [`Component::dynamics_jvp`] reading the values [`Component::dynamics_bound_caching`]
+    /// stored into `cache` (length [`Component::stage_cache_len`]) at the same
+    /// `(t, x, u, params)`, which the caller guarantees.
+    fn dynamics_jvp_cached(
+        &self,
+        at: &Point<'_>,
+        dir: &Tangent<'_>,
+        out: &mut [f64],
+        cache: &[f64],
+    ) {
+        let _ = cache;
+        self.dynamics_jvp(at, dir, out);
+    }
+
+    /// [`Component::stage_gradient_jvp`] reading `cache` as
+    /// [`Component::dynamics_jvp_cached`] does.
+    fn stage_gradient_jvp_cached(
+        &self,
+        at: &Point<'_>,
+        m: &Multipliers<'_>,
+        dir: &Tangent<'_>,
+        dm: &Multipliers<'_>,
+        out: Gradient<'_>,
+        cache: &[f64],
+    ) {
+        let _ = cache;
+        self.stage_gradient_jvp(at, m, dir, dm, out);
+    }
+
     /// Accumulates the directional derivative of [`Component::final_gradient`] along `dir`.
     fn final_gradient_jvp(&self, at: &Point<'_>, dir: &Tangent<'_>, out: [&mut [f64]; 2]) {
         let _ = (at, dir, out);

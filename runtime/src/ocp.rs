@@ -141,7 +141,10 @@ pub trait Ocp {
     }
 
     /// Directional derivative of [`Ocp::dynamics`] at `(t, x, w)` along `(dir_x, dir_w)`
-    /// into `out` (length `nx`). The default writes NaN.
+    /// into `out` (length `nx`). With `cache`, the values [`Ocp::dynamics_caching`] stored
+    /// at this `(t, x, u)` (the caller guarantees it, as for [`Ocp::stage_cached`]) may be
+    /// read instead of computed. The default writes NaN.
+    #[allow(clippy::too_many_arguments)]
     fn dynamics_jvp(
         &mut self,
         t: f64,
@@ -150,8 +153,9 @@ pub trait Ocp {
         dir_x: &[f64],
         dir_w: &[f64],
         out: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
-        let _ = (t, x, w, dir_x, dir_w);
+        let _ = (t, x, w, dir_x, dir_w, cache);
         out.fill(f64::NAN);
     }
 
@@ -160,7 +164,7 @@ pub trait Ocp {
     /// receive the derivatives of `dH/dx` and `F_l`. The aux variables are not directions:
     /// with a target they are condensed (their values move with `x` and `u`, and that is
     /// differentiated), the aux part of `residual` is 0. Rows with aux variables need a target
-    /// (NaN otherwise). The default writes NaN.
+    /// (NaN otherwise). `cache` as for [`Ocp::dynamics_jvp`]. The default writes NaN.
     #[allow(clippy::too_many_arguments)]
     fn stage_jvp(
         &mut self,
@@ -174,8 +178,19 @@ pub trait Ocp {
         dir_lambda: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
-        let _ = (t, x, w, aux_target, lambda_next, dir_x, dir_w, dir_lambda);
+        let _ = (
+            t,
+            x,
+            w,
+            aux_target,
+            lambda_next,
+            dir_x,
+            dir_w,
+            dir_lambda,
+            cache,
+        );
         dhdx.fill(f64::NAN);
         residual.fill(f64::NAN);
     }

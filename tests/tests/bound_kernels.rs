@@ -527,8 +527,20 @@ fn composed_directional_derivatives_match_central_differences() {
                 .map(|(h, l)| (h - l) / (2.0 * e))
                 .collect()
         };
+        // The values the dynamics cache at this point: the cached kernels read them and must
+        // give the same, bit for bit.
+        let mut cache = vec![f64::NAN; c.stage_cache_len()];
+        assert!(!cache.is_empty(), "the physical models share their sines");
+        c.dynamics_caching(t, &x, &w, &mut vec![0.0; d.nx], &mut cache);
         let mut exact = vec![0.0; d.nx];
-        c.dynamics_jvp(t, &x, &w, &dx, &dw, &mut exact);
+        c.dynamics_jvp(t, &x, &w, &dx, &dw, &mut exact, None);
+        let mut cached = vec![0.0; d.nx];
+        c.dynamics_jvp(t, &x, &w, &dx, &dw, &mut cached, Some(&cache));
+        assert_eq!(cached, exact, "cached dynamics_jvp");
+        // ... and do read it: from a cache of NaNs they return NaNs.
+        let garbage = vec![f64::NAN; cache.len()];
+        c.dynamics_jvp(t, &x, &w, &dx, &dw, &mut cached, Some(&garbage));
+        assert!(cached.iter().any(|v| v.is_nan()), "the cache is read");
         let fd = central(&mut |s| {
             let mut out = vec![0.0; d.nx];
             c.dynamics(t, &moved(&x, &dx, s), &moved(&w, &dw, s), &mut out);
@@ -554,7 +566,23 @@ fn composed_directional_derivatives_match_central_differences() {
             &dlam,
             &mut g,
             &mut r,
+            None,
         );
+        let (mut gc, mut rc) = (vec![0.0; d.nx], vec![0.0; d.nw()]);
+        c.stage_jvp(
+            t,
+            &x,
+            &w,
+            Some(&target),
+            &lam,
+            &dx,
+            &dw,
+            &dlam,
+            &mut gc,
+            &mut rc,
+            Some(&cache),
+        );
+        assert_eq!((&gc, &rc), (&g, &r), "cached stage_jvp");
         let fd = central(&mut |s| {
             let (mut g, mut r) = (vec![0.0; d.nx], vec![0.0; d.nw()]);
             let (xs, ws, ls) = (moved(&x, &dx, s), moved(&w, &dw, s), moved(&lam, &dlam, s));

@@ -355,6 +355,19 @@ fn functions(model: &mut Model) -> Functions {
         ];
         fused.push(producer);
         fused.push(consumer);
+        // The tangent kernels run at the point of a condensing that filled the cache: they
+        // read the same calls instead of computing them again.
+        for name in ["dynamics_jvp", "stage_gradient_jvp"] {
+            if let Some(f) = fused.iter().find(|f| f.name == name).cloned() {
+                let mut cached = g.read_cached(&f, &shared.cached, shared.cache);
+                cached.name = format!("{name}_cached");
+                cached.doc = vec![format!(
+                    "{name} with the calls it shares with the dynamics read from `cache`, which \
+                     dynamics_caching filled at the same (t, x, u, p)."
+                )];
+                fused.push(cached);
+            }
+        }
     }
     Functions {
         atomic,
@@ -880,6 +893,65 @@ pub fn expand(mut model: Model) -> TokenStream {
             Self::stage_gradient_jvp(at.t, #(#args),*);
         }
     };
+    // With a stage cache, the two tangent kernels that read it (the same bindings and a
+    // `cache` of `stage_cache` values).
+    let cached_jvp = if stage_cache > 0 {
+        let cache_input = |b: &mut Bindings, args: &mut Vec<TokenStream>| {
+            b.input(&format_ident!("cache"), stage_cache, quote!(cache));
+            args.push(quote!(cache));
+        };
+        let dynamics = if model.kind == Kind::Agent {
+            let mut b = Bindings::default();
+            let mut args = sides_x(&mut b, true);
+            sides_dir(&mut b, &mut args, true);
+            cache_input(&mut b, &mut args);
+            b.output(&format_ident!("out"), nx0, quote!(out));
+            let bind = b.let_else(quote!(return));
+            quote!(#bind Self::dynamics_jvp_cached(at.t, #(#args,)* out);)
+        } else {
+            quote!(let _ = (at, dir, out, cache);)
+        };
+        let gradient = {
+            let mut b = Bindings::default();
+            let mut args = sides_x(&mut b, true);
+            multipliers(&mut b, &mut args, "", quote!(m));
+            sides_dir(&mut b, &mut args, true);
+            multipliers(&mut b, &mut args, "dir_", quote!(dm));
+            // The emitted kernel takes its cache after the other inputs, before the outputs.
+            cache_input(&mut b, &mut args);
+            gradient_outputs(&mut b, &mut args);
+            let bind = b.let_else(quote!(return));
+            quote! {
+                let ::denmpc::component::Gradient { dx: [#(#dx_pat),*], du: [#(#du_pat),*] } = out;
+                #bind
+                Self::stage_gradient_jvp_cached(at.t, #(#args),*);
+            }
+        };
+        quote! {
+            fn dynamics_jvp_cached(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                dir: &::denmpc::component::Tangent<'_>,
+                out: &mut [f64],
+                cache: &[f64],
+            ) {
+                #dynamics
+            }
+            fn stage_gradient_jvp_cached(
+                &self,
+                at: &::denmpc::component::Point<'_>,
+                m: &::denmpc::component::Multipliers<'_>,
+                dir: &::denmpc::component::Tangent<'_>,
+                dm: &::denmpc::component::Multipliers<'_>,
+                out: ::denmpc::component::Gradient<'_>,
+                cache: &[f64],
+            ) {
+                #gradient
+            }
+        }
+    } else {
+        TokenStream::new()
+    };
     let final_gradient_jvp_body = {
         let mut b = Bindings::default();
         let mut args = sides_x(&mut b, false);
@@ -1018,6 +1090,7 @@ pub fn expand(mut model: Model) -> TokenStream {
             ) {
                 #final_gradient_jvp_body
             }
+            #cached_jvp
             #bound
         }
 

@@ -493,7 +493,7 @@ impl Composition {
     /// composition's length, and no focus is set (a focus evaluates only some agents'
     /// dynamics, which would leave the others' ranges stale).
     #[inline]
-    fn cache_usable(&self, len: usize) -> bool {
+    pub(super) fn cache_usable(&self, len: usize) -> bool {
         self.stage_cache_len > 0 && len == self.stage_cache_len && self.focus.is_none()
     }
 
@@ -995,8 +995,9 @@ impl Ocp for Composition {
         dir_x: &[f64],
         dir_w: &[f64],
         out: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
-        self.dynamics_jvp_into(t, x, w, dir_x, dir_w, out);
+        self.dynamics_jvp_into(t, x, w, dir_x, dir_w, out, cache);
     }
 
     fn stage_jvp(
@@ -1011,6 +1012,7 @@ impl Ocp for Composition {
         dir_lambda: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
         self.stage_jvp_into(
             t,
@@ -1023,6 +1025,7 @@ impl Ocp for Composition {
             dir_lambda,
             dhdx,
             residual,
+            cache,
         );
     }
 

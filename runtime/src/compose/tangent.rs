@@ -31,6 +31,7 @@ impl Composition {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn dynamics_jvp_into(
         &mut self,
         t: f64,
@@ -39,12 +40,14 @@ impl Composition {
         dir_x: &[f64],
         dir_w: &[f64],
         out: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
         let nx = self.dims.nx;
         if !(self.fits(x, Some(w)) && self.fits(dir_x, Some(dir_w)) && out.len() == nx) {
             out.fill(f64::NAN);
             return;
         }
+        let cache = self.usable(cache);
         let (agents, _) = self.jvp_lists();
         for &i in agents {
             let Some(e) = self.slots[i].entry.as_ref() else {
@@ -61,8 +64,17 @@ impl Composition {
                 x: [&dir_x[xr.clone()], &[]],
                 u: [&dir_w[ur], &[]],
             };
-            e.component.dynamics_jvp(&at, &dir, &mut out[xr]);
+            match entry_cache(e, cache) {
+                Some(c) => e.component.dynamics_jvp_cached(&at, &dir, &mut out[xr], c),
+                None => e.component.dynamics_jvp(&at, &dir, &mut out[xr]),
+            }
         }
+    }
+
+    /// `cache` where the sweeps fill it as [`Composition::cache_usable`] says (the stage's
+    /// part of the solver's buffer, one stage's [`crate::Ocp::stage_cache_len`] values).
+    fn usable<'c>(&self, cache: Option<&'c [f64]>) -> Option<&'c [f64]> {
+        cache.filter(|c| self.cache_usable(c.len()))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -78,6 +90,7 @@ impl Composition {
         dir_lambda: &[f64],
         dhdx: &mut [f64],
         residual: &mut [f64],
+        cache: Option<&[f64]>,
     ) {
         let d = self.dims;
         if !(self.fits(x, Some(w))
@@ -94,6 +107,7 @@ impl Composition {
         }
         dhdx.fill(0.0);
         residual.fill(0.0);
+        let cache = self.usable(cache);
         let Self {
             slots,
             active,
@@ -131,6 +145,7 @@ impl Composition {
                 [&mut *scratch, &mut *tangent_scratch],
                 dhdx,
                 residual,
+                entry_cache(e, cache),
             );
         }
     }
@@ -179,6 +194,14 @@ impl Composition {
     }
 }
 
+/// Entry `e`'s range of a stage's cache (agents with cached kernels only).
+fn entry_cache<'c>(e: &Entry, cache: Option<&'c [f64]>) -> Option<&'c [f64]> {
+    if e.stage_cache_len == 0 {
+        return None;
+    }
+    cache.and_then(|c| c.get(e.stage_cache.clone()))
+}
+
 /// The primal arguments of one stage.
 struct StagePoint<'a> {
     t: f64,
@@ -206,6 +229,7 @@ fn entry_stage_jvp(
     [s, ts]: [&mut Scratch; 2],
     dhdx: &mut [f64],
     residual: &mut [f64],
+    cache: Option<&[f64]>,
 ) {
     let info = e.info;
     let p = &at.params[e.layout.params.clone()];
@@ -273,8 +297,15 @@ fn entry_stage_jvp(
         [gx0, gx1],
         Some([gu0, gu1]),
         |out| {
-            e.component
-                .stage_gradient_jvp(&point, &m, &tangent, &dm, out.into_gradient())
+            let out = out.into_gradient();
+            match cache {
+                Some(c) => e
+                    .component
+                    .stage_gradient_jvp_cached(&point, &m, &tangent, &dm, out, c),
+                None => e
+                    .component
+                    .stage_gradient_jvp(&point, &m, &tangent, &dm, out),
+            }
         },
     );
 }

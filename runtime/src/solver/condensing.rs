@@ -553,8 +553,10 @@ fn residuals_with<S: StageFns>(
 ///
 /// With `z_aux` (the condensing's aux targets) the aux variables are condensed as there, and
 /// their dependence on `x` and `u` is differentiated ([`Ocp::stage_jvp`]); the aux entries of
-/// `v` are not read and those of `df` are 0. Lengths: `u`, `v`, `df`, `z_aux`: `N nw`; `x`,
-/// `xt` (the tangent of `X`, written): `2 N nx`; `x0`, `scratch`, `zeros` (all zero): `nx`.
+/// `v` are not read and those of `df` are 0. `cache`: the buffer the condensing at this
+/// point filled (empty: none), read by the tangent kernels stage by stage. Lengths: `u`, `v`,
+/// `df`, `z_aux`: `N nw`; `x`, `xt` (the tangent of `X`, written): `2 N nx`; `x0`, `scratch`,
+/// `zeros` (all zero): `nx`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tangent<O: Ocp + ?Sized>(
     ocp: &mut O,
@@ -569,11 +571,19 @@ pub(crate) fn tangent<O: Ocp + ?Sized>(
     df: &mut [f64],
     scratch: &mut [f64],
     zeros: &[f64],
+    cache: &[f64],
 ) {
     let (nx, nw, n) = (d.nx, d.nw, d.n);
     let half = n * nx;
     let (xs, lams) = x.split_at(half);
     let (dxs, dlams) = xt.split_at_mut(half);
+    // As the condensing's sweeps size it (`PerStage::new`; the OCP checks it is usable).
+    let per_stage = ocp.stage_cache_len();
+    let per_stage = if cache.len() >= n * per_stage {
+        per_stage
+    } else {
+        0
+    };
     let node = |l: usize| l * nx..(l + 1) * nx;
     for l in 0..n {
         let (w, vl) = (&u[l * nw..(l + 1) * nw], &v[l * nw..(l + 1) * nw]);
@@ -584,7 +594,8 @@ pub(crate) fn tangent<O: Ocp + ?Sized>(
         } else {
             (&xs[node(l - 1)], &done[(l - 1) * nx..])
         };
-        ocp.dynamics_jvp(grid.tau(l), xl, w, dxl, vl, next);
+        let c = stage_cache(cache, per_stage, l);
+        ocp.dynamics_jvp(grid.tau(l), xl, w, dxl, vl, next, c);
         for (ni, p) in next.iter_mut().zip(dxl) {
             *ni = p + grid.dtau * *ni;
         }
@@ -616,6 +627,7 @@ pub(crate) fn tangent<O: Ocp + ?Sized>(
             dlam_next,
             scratch,
             &mut df[stage],
+            stage_cache(cache, per_stage, l),
         );
         if l >= 1 {
             let dlam = &mut before[(l - 1) * nx..];

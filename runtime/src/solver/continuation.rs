@@ -1050,7 +1050,9 @@ impl Solver {
         let mut op = |v: &[f64], out: &mut [f64]| {
             if exact {
                 scatter(d, v, us);
-                tangent(ocp, d, grid_p, u, za, x0p, xs, us, xt, fs, scratch, zeros);
+                tangent(
+                    ocp, d, grid_p, u, za, x0p, xs, us, xt, fs, scratch, zeros, cache,
+                );
                 gather(d, fs, out);
                 for o in out.iter_mut() {
                     *o *= h;
@@ -1205,7 +1207,9 @@ impl Solver {
             condense(ocp, d, grid_p, u, zx, za, x0p, xs, fp, scratch, cache);
             us.fill(0.0);
             scatter(d, v, us);
-            tangent(ocp, d, grid_p, u, za, x0p, xs, us, xt, fs, scratch, zeros);
+            tangent(
+                ocp, d, grid_p, u, za, x0p, xs, us, xt, fs, scratch, zeros, cache,
+            );
             let mut out = vec![0.0; v.len()];
             gather(d, fs, &mut out);
             Some(out)
