@@ -860,15 +860,26 @@ pub fn expand(mut model: Model) -> TokenStream {
             }
         }
     };
-    let dynamics_jvp_body = if model.kind == Kind::Agent {
+    // `cached`: the variant reading the stage cache, which the emitted kernel takes after
+    // its other inputs, before its outputs.
+    let cache_input = |b: &mut Bindings, args: &mut Vec<TokenStream>| {
+        b.input(&format_ident!("cache"), stage_cache, quote!(cache));
+        args.push(quote!(cache));
+    };
+    let dynamics_jvp_body = |cached: bool| {
+        if model.kind != Kind::Agent {
+            return quote!(let _ = (at, dir, out););
+        }
         let mut b = Bindings::default();
         let mut args = sides_x(&mut b, true);
         sides_dir(&mut b, &mut args, true);
+        if cached {
+            cache_input(&mut b, &mut args);
+        }
         b.output(&format_ident!("out"), nx0, quote!(out));
         let bind = b.let_else(quote!(return));
-        quote!(#bind Self::dynamics_jvp(at.t, #(#args,)* out);)
-    } else {
-        quote!(let _ = (at, dir, out);)
+        let kernel = format_ident!("dynamics_jvp{}", if cached { "_cached" } else { "" });
+        quote!(#bind Self::#kernel(at.t, #(#args,)* out);)
     };
     let residuals_jvp_body = {
         let mut b = Bindings::default();
@@ -879,54 +890,27 @@ pub fn expand(mut model: Model) -> TokenStream {
         let bind = b.let_else(quote!(return));
         quote!(#bind Self::residuals_jvp(at.t, #(#args,)* ceq, cin);)
     };
-    let gradient_jvp_body = {
+    let gradient_jvp_body = |cached: bool| {
         let mut b = Bindings::default();
         let mut args = sides_x(&mut b, true);
         multipliers(&mut b, &mut args, "", quote!(m));
         sides_dir(&mut b, &mut args, true);
         multipliers(&mut b, &mut args, "dir_", quote!(dm));
+        if cached {
+            cache_input(&mut b, &mut args);
+        }
         gradient_outputs(&mut b, &mut args);
         let bind = b.let_else(quote!(return));
+        let kernel = format_ident!("stage_gradient_jvp{}", if cached { "_cached" } else { "" });
         quote! {
             let ::denmpc::component::Gradient { dx: [#(#dx_pat),*], du: [#(#du_pat),*] } = out;
             #bind
-            Self::stage_gradient_jvp(at.t, #(#args),*);
+            Self::#kernel(at.t, #(#args),*);
         }
     };
-    // With a stage cache, the two tangent kernels that read it (the same bindings and a
-    // `cache` of `stage_cache` values).
+    // With a stage cache, the two tangent kernels that read it.
     let cached_jvp = if stage_cache > 0 {
-        let cache_input = |b: &mut Bindings, args: &mut Vec<TokenStream>| {
-            b.input(&format_ident!("cache"), stage_cache, quote!(cache));
-            args.push(quote!(cache));
-        };
-        let dynamics = if model.kind == Kind::Agent {
-            let mut b = Bindings::default();
-            let mut args = sides_x(&mut b, true);
-            sides_dir(&mut b, &mut args, true);
-            cache_input(&mut b, &mut args);
-            b.output(&format_ident!("out"), nx0, quote!(out));
-            let bind = b.let_else(quote!(return));
-            quote!(#bind Self::dynamics_jvp_cached(at.t, #(#args,)* out);)
-        } else {
-            quote!(let _ = (at, dir, out, cache);)
-        };
-        let gradient = {
-            let mut b = Bindings::default();
-            let mut args = sides_x(&mut b, true);
-            multipliers(&mut b, &mut args, "", quote!(m));
-            sides_dir(&mut b, &mut args, true);
-            multipliers(&mut b, &mut args, "dir_", quote!(dm));
-            // The emitted kernel takes its cache after the other inputs, before the outputs.
-            cache_input(&mut b, &mut args);
-            gradient_outputs(&mut b, &mut args);
-            let bind = b.let_else(quote!(return));
-            quote! {
-                let ::denmpc::component::Gradient { dx: [#(#dx_pat),*], du: [#(#du_pat),*] } = out;
-                #bind
-                Self::stage_gradient_jvp_cached(at.t, #(#args),*);
-            }
-        };
+        let (dynamics, gradient) = (dynamics_jvp_body(true), gradient_jvp_body(true));
         quote! {
             fn dynamics_jvp_cached(
                 &self,
@@ -952,6 +936,8 @@ pub fn expand(mut model: Model) -> TokenStream {
     } else {
         TokenStream::new()
     };
+    let (dynamics_jvp_body, gradient_jvp_body) =
+        (dynamics_jvp_body(false), gradient_jvp_body(false));
     let final_gradient_jvp_body = {
         let mut b = Bindings::default();
         let mut args = sides_x(&mut b, false);
