@@ -982,7 +982,6 @@ impl Ocp for Composition {
         self.stage_into(t, x, w, aux_target, lambda_next, dhdx, residual, None);
     }
 
-    /// Closed-form start values of every aux block from the residuals at `(t, x, u)`.
     fn has_jvp(&self) -> bool {
         self.supports_jvp()
     }
@@ -1033,6 +1032,7 @@ impl Ocp for Composition {
         self.final_costate_jvp_into(t, x, dir_x, lambda);
     }
 
+    /// Closed-form start values of every aux block from the residuals at `(t, x, u)`.
     fn init_aux(&mut self, t: f64, x: &[f64], w: &mut [f64]) {
         if !self.fits(x, Some(w)) {
             w.fill(f64::NAN);
