@@ -47,7 +47,7 @@ fn fill<'a>(idx: &[usize], src: Option<&[f64]>, buf: &'a mut [f64]) -> &'a [f64]
 
 /// Zeroed front part of a gradient scratch buffer.
 #[inline(always)]
-pub(super) fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
+fn zeroed(buf: &mut [f64], n: usize) -> &mut [f64] {
     let b = &mut buf[..n];
     b.fill(0.0);
     b
@@ -58,11 +58,7 @@ type Sides<'a> = [&'a [f64]; 2];
 /// Disjoint mutable slices `buf[a]` and `buf[b]`: the ranges of two different agents never
 /// overlap, and an empty range never conflicts.
 #[inline(always)]
-pub(super) fn two_mut(
-    buf: &mut [f64],
-    a: Range<usize>,
-    b: Range<usize>,
-) -> (&mut [f64], &mut [f64]) {
+fn two_mut(buf: &mut [f64], a: Range<usize>, b: Range<usize>) -> (&mut [f64], &mut [f64]) {
     if b.is_empty() {
         return (&mut buf[a], &mut []);
     }
@@ -214,24 +210,72 @@ pub(super) fn generic_final_gradient(
     lambda: &mut [f64],
 ) {
     let Scratch {
-        x: sx, u: su, gx, ..
+        x: sx,
+        u: su,
+        gx,
+        gu,
+        ..
     } = scratch;
     let p = &params[e.layout.params.clone()];
     let (xs, us) = gather(e, x, None, sx, su);
     let at = Point { t, x: xs, u: us, p };
+    accumulate(e, lambda, None, gx, gu, |out| {
+        e.component.final_gradient(&at, out.dx)
+    });
+}
+
+/// Runs `kernel` on `e`'s per-side accumulators of `gx` (and, given `gu`, of its control
+/// rows): an agent's own ranges, a contiguous component's two ranges of the global buffers
+/// (kernels accumulate, so they add into them directly), or the scratch `sx`, `su` zeroed and
+/// scattered through the binding afterwards.
+#[inline(always)]
+pub(super) fn accumulate(
+    e: &Entry,
+    gx: &mut [f64],
+    gu: Option<&mut [f64]>,
+    [sx0, sx1]: &mut [Vec<f64>; 2],
+    [su0, su1]: &mut [Vec<f64>; 2],
+    kernel: impl FnOnce(Gradient<'_>),
+) {
     if e.kind() == Kind::Agent {
-        let own = &mut lambda[e.layout.x.clone()];
-        e.component.final_gradient(&at, [own, &mut []]);
+        let du: &mut [f64] = match gu {
+            Some(g) => &mut g[e.layout.u.clone()],
+            None => &mut [],
+        };
+        kernel(Gradient {
+            dx: [&mut gx[e.layout.x.clone()], &mut []],
+            du: [du, &mut []],
+        });
     } else if let Some(d) = &e.direct {
-        let (g0, g1) = two_mut(lambda, d.x[0].clone(), d.x[1].clone());
-        e.component.final_gradient(&at, [g0, g1]);
+        let (dx0, dx1) = two_mut(gx, d.x[0].clone(), d.x[1].clone());
+        let (du0, du1): (&mut [f64], &mut [f64]) = match gu {
+            Some(g) => two_mut(g, d.u[0].clone(), d.u[1].clone()),
+            None => (&mut [], &mut []),
+        };
+        kernel(Gradient {
+            dx: [dx0, dx1],
+            du: [du0, du1],
+        });
     } else {
-        let [g0, g1] = gx;
-        let g0 = zeroed(g0, e.x_local[0].len());
-        let g1 = zeroed(g1, e.x_local[1].len());
-        e.component.final_gradient(&at, [&mut *g0, &mut *g1]);
-        scatter_add(&e.binding.x[0], g0, lambda);
-        scatter_add(&e.binding.x[1], g1, lambda);
+        let gx0 = zeroed(sx0, e.x_local[0].len());
+        let gx1 = zeroed(sx1, e.x_local[1].len());
+        let (gu0, gu1): (&mut [f64], &mut [f64]) = match gu {
+            Some(_) => (
+                zeroed(su0, e.u_local[0].len()),
+                zeroed(su1, e.u_local[1].len()),
+            ),
+            None => (&mut [], &mut []),
+        };
+        kernel(Gradient {
+            dx: [&mut *gx0, &mut *gx1],
+            du: [&mut *gu0, &mut *gu1],
+        });
+        scatter_add(&e.binding.x[0], gx0, gx);
+        scatter_add(&e.binding.x[1], gx1, gx);
+        if let Some(g) = gu {
+            scatter_add(&e.binding.u[0], gu0, g);
+            scatter_add(&e.binding.u[1], gu1, g);
+        }
     }
 }
 
@@ -291,37 +335,9 @@ pub(super) fn generic_stage(e: &Entry, a: &mut StageArgs<'_>, scratch: &mut Scra
         mu: &w[e.layout.eq.clone()],
         weight,
     };
-    if agent {
-        let out = Gradient {
-            dx: [&mut dhdx[e.layout.x.clone()], &mut []],
-            du: [&mut residual[e.layout.u.clone()], &mut []],
-        };
-        e.component.stage_gradient(&at, &m, out);
-    } else if let Some(d) = &e.direct {
-        // Kernels accumulate, so they add into the global slices directly.
-        let (dx0, dx1) = two_mut(dhdx, d.x[0].clone(), d.x[1].clone());
-        let (du0, du1) = two_mut(residual, d.u[0].clone(), d.u[1].clone());
-        let out = Gradient {
-            dx: [dx0, dx1],
-            du: [du0, du1],
-        };
-        e.component.stage_gradient(&at, &m, out);
-    } else {
-        let ([gx0, gx1], [gu0, gu1]) = (gx, gu);
-        let gx0 = zeroed(gx0, e.x_local[0].len());
-        let gx1 = zeroed(gx1, e.x_local[1].len());
-        let gu0 = zeroed(gu0, e.u_local[0].len());
-        let gu1 = zeroed(gu1, e.u_local[1].len());
-        let out = Gradient {
-            dx: [&mut *gx0, &mut *gx1],
-            du: [&mut *gu0, &mut *gu1],
-        };
-        e.component.stage_gradient(&at, &m, out);
-        scatter_add(&e.binding.x[0], gx0, dhdx);
-        scatter_add(&e.binding.x[1], gx1, dhdx);
-        scatter_add(&e.binding.u[0], gu0, residual);
-        scatter_add(&e.binding.u[1], gu1, residual);
-    }
+    accumulate(e, dhdx, Some(residual), gx, gu, |out| {
+        e.component.stage_gradient(&at, &m, out)
+    });
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

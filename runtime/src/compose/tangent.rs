@@ -8,9 +8,9 @@
 //! Like the rest of the composition these neither allocate nor panic: lengths are checked on
 //! entry (NaN outputs otherwise), indices are those of the layout.
 
-use super::stage::{gather, two_mut, zeroed};
+use super::stage::{accumulate, gather};
 use super::{Composition, Entry, Scratch};
-use crate::component::{Gradient, Kind, Multipliers, Point, Tangent, scatter_add};
+use crate::component::{Kind, Multipliers, Point, Tangent};
 
 impl Composition {
     /// Whether every live component has `*_jvp` kernels.
@@ -186,8 +186,7 @@ impl Composition {
             );
             let at = Point { t, x: xs, u: us, p };
             let dir = Tangent { x: dxs, u: dus };
-            let [gx0, gx1] = &mut scratch.gx;
-            accumulate(e, &mut *lambda, None, [gx0, gx1], None, |out| {
+            accumulate(e, lambda, None, &mut scratch.gx, &mut scratch.gu, |out| {
                 e.component.final_gradient_jvp(&at, &dir, out.dx)
             });
         }
@@ -289,93 +288,19 @@ fn entry_stage_jvp(
         mu: &dir.w[e.layout.eq.clone()],
         weight: dweight,
     };
-    let ([gx0, gx1], [gu0, gu1]) = (&mut s.gx, &mut s.gu);
     accumulate(
         e,
         dhdx,
         Some(residual),
-        [gx0, gx1],
-        Some([gu0, gu1]),
-        |out| {
-            let out = out.into_gradient();
-            match cache {
-                Some(c) => e
-                    .component
-                    .stage_gradient_jvp_cached(&point, &m, &tangent, &dm, out, c),
-                None => e
-                    .component
-                    .stage_gradient_jvp(&point, &m, &tangent, &dm, out),
-            }
+        &mut s.gx,
+        &mut s.gu,
+        |out| match cache {
+            Some(c) => e
+                .component
+                .stage_gradient_jvp_cached(&point, &m, &tangent, &dm, out, c),
+            None => e
+                .component
+                .stage_gradient_jvp(&point, &m, &tangent, &dm, out),
         },
     );
-}
-
-/// Per-side accumulators handed to a kernel: the global slices where the component's sides
-/// are consecutive entries, else zeroed scratch scattered afterwards.
-struct Outputs<'a> {
-    dx: [&'a mut [f64]; 2],
-    du: [&'a mut [f64]; 2],
-}
-
-impl<'a> Outputs<'a> {
-    fn into_gradient(self) -> Gradient<'a> {
-        Gradient {
-            dx: self.dx,
-            du: self.du,
-        }
-    }
-}
-
-/// Runs `kernel` on `e`'s accumulators into `gx_global` (and `gu_global`, the control rows)
-/// as [`super::stage`]'s generic path does: an agent's own ranges, a contiguous component's
-/// two ranges, or scratch scattered through the binding.
-fn accumulate(
-    e: &Entry,
-    gx_global: &mut [f64],
-    gu_global: Option<&mut [f64]>,
-    [gx0, gx1]: [&mut Vec<f64>; 2],
-    gu: Option<[&mut Vec<f64>; 2]>,
-    kernel: impl FnOnce(Outputs<'_>),
-) {
-    if e.kind() == Kind::Agent {
-        let du: [&mut [f64]; 2] = match gu_global {
-            Some(g) => [&mut g[e.layout.u.clone()], &mut []],
-            None => [&mut [], &mut []],
-        };
-        kernel(Outputs {
-            dx: [&mut gx_global[e.layout.x.clone()], &mut []],
-            du,
-        });
-    } else if let Some(d) = &e.direct {
-        let (dx0, dx1) = two_mut(gx_global, d.x[0].clone(), d.x[1].clone());
-        let du: [&mut [f64]; 2] = match gu_global {
-            Some(g) => {
-                let (a, b) = two_mut(g, d.u[0].clone(), d.u[1].clone());
-                [a, b]
-            }
-            None => [&mut [], &mut []],
-        };
-        kernel(Outputs { dx: [dx0, dx1], du });
-    } else {
-        let gx0 = zeroed(gx0, e.x_local[0].len());
-        let gx1 = zeroed(gx1, e.x_local[1].len());
-        match (gu, gu_global) {
-            (Some([gu0, gu1]), Some(g)) => {
-                let gu0 = zeroed(gu0, e.u_local[0].len());
-                let gu1 = zeroed(gu1, e.u_local[1].len());
-                kernel(Outputs {
-                    dx: [&mut *gx0, &mut *gx1],
-                    du: [&mut *gu0, &mut *gu1],
-                });
-                scatter_add(&e.binding.u[0], gu0, g);
-                scatter_add(&e.binding.u[1], gu1, g);
-            }
-            _ => kernel(Outputs {
-                dx: [&mut *gx0, &mut *gx1],
-                du: [&mut [], &mut []],
-            }),
-        }
-        scatter_add(&e.binding.x[0], gx0, gx_global);
-        scatter_add(&e.binding.x[1], gx1, gx_global);
-    }
 }
