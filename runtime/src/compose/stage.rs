@@ -10,7 +10,7 @@ use super::{Composition, Entry, Handle, Scratch, Slot};
 use crate::component::{Binding, Gradient, Kind, Multipliers, Point, StageArgs, scatter_add};
 use crate::inequality::{self, Handler};
 use crate::ocp::{Focus, Ocp, OcpDims, Sweep};
-use crate::solver::{StageFns, stage_cache, stage_cache_mut};
+use crate::solver::{StageFns, per_stage_cache, stage_cache, stage_cache_mut};
 
 /// The most violated inequality row, for reports ([`Composition::max_violation`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -840,12 +840,7 @@ impl Ocp for Composition {
             sweep.run_per_stage(self);
             return;
         }
-        let k = self.stage_cache_len;
-        let per_stage = if sweep.cache_len() >= sweep.layout().n * k {
-            k
-        } else {
-            0
-        };
+        let per_stage = per_stage_cache(&*self, sweep.layout().n, sweep.cache_len());
         let single = match self.active_agents[..] {
             [i] => self.slots[i].entry.as_ref().and_then(|e| {
                 let cache_fits = per_stage == 0 || e.stage_cache == (0..per_stage);

@@ -97,6 +97,19 @@ pub(crate) fn stage_cache(buffer: &[f64], per_stage: usize, l: usize) -> Option<
     (k > 0).then(|| buffer.get(l * k..(l + 1) * k)).flatten()
 }
 
+/// Values per stage a sweep caches: `ocp`'s [`Ocp::stage_cache_len`] where `buffer_len`
+/// holds `n` stages of them, else 0 (a buffer too short, or none reserved: the uncached
+/// kernels run).
+#[inline(always)]
+pub(crate) fn per_stage_cache<O: Ocp + ?Sized>(ocp: &O, n: usize, buffer_len: usize) -> usize {
+    let per_stage = ocp.stage_cache_len();
+    if buffer_len >= n * per_stage {
+        per_stage
+    } else {
+        0
+    }
+}
+
 /// [`stage_cache`], to be filled.
 #[inline(always)]
 pub(crate) fn stage_cache_mut(
@@ -125,12 +138,7 @@ impl<'a, O: Ocp + ?Sized> PerStage<'a, O> {
     /// solver made for another problem, or none reserved) or empty, the sweeps call the
     /// uncached kernels.
     pub(crate) fn new(ocp: &'a mut O, n: usize, buffer: &'a mut [f64]) -> Self {
-        let per_stage = ocp.stage_cache_len();
-        let per_stage = if buffer.len() >= n * per_stage {
-            per_stage
-        } else {
-            0
-        };
+        let per_stage = per_stage_cache(&*ocp, n, buffer.len());
         Self {
             ocp,
             buffer,
@@ -577,13 +585,8 @@ pub(crate) fn tangent<O: Ocp + ?Sized>(
     let half = n * nx;
     let (xs, lams) = x.split_at(half);
     let (dxs, dlams) = xt.split_at_mut(half);
-    // As the condensing's sweeps size it (`PerStage::new`; the OCP checks it is usable).
-    let per_stage = ocp.stage_cache_len();
-    let per_stage = if cache.len() >= n * per_stage {
-        per_stage
-    } else {
-        0
-    };
+    // As the condensing's sweeps size it (the OCP checks it is usable).
+    let per_stage = per_stage_cache(&*ocp, n, cache.len());
     let node = |l: usize| l * nx..(l + 1) * nx;
     for l in 0..n {
         let (w, vl) = (&u[l * nw..(l + 1) * nw], &v[l * nw..(l + 1) * nw]);

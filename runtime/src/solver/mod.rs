@@ -21,7 +21,7 @@ mod init;
 mod settings;
 
 pub use condensing::Sweep;
-pub(crate) use condensing::{StageFns, stage_cache, stage_cache_mut};
+pub(crate) use condensing::{StageFns, per_stage_cache, stage_cache, stage_cache_mut};
 pub use continuation::{Failure, InitError, Solver, Status, UpdateError, UpdateInfo};
 pub use events::{AdoptError, AdoptInfo, EventFallback, NewtonInfo, PreEventInfo};
 pub use gmres::{Gmres, GmresError, GmresInfo, GmresParams, GmresStatus, LinearOperator};
