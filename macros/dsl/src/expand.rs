@@ -423,11 +423,9 @@ impl Jvp<'_> {
         let mut out = Vec::new();
 
         if v.lambda.is_some() {
-            let (x, u) = &self.side_vars[0];
+            // An agent has one side: its (x, u) are all of `xu_wrt`.
             let (dx, du) = side_dirs[0];
-            let wrt: Vec<Id> = x.iter().chain(u).copied().collect();
-            let tan: Vec<Id> = g.vars(dx).into_iter().chain(g.vars(du)).collect();
-            let f_dot = g.jvp(dynamics, &wrt, &tan);
+            let f_dot = g.jvp(dynamics, &xu_wrt, &xu_tan);
             let mut args = v.stage();
             args.extend([dx, du]);
             out.push(
@@ -831,14 +829,18 @@ pub fn expand(mut model: Model) -> TokenStream {
             Self::stage_gradient(at.t, #(#args),*);
         }
     };
-    let final_gradient_body = {
-        let mut b = Bindings::default();
-        let mut args = sides_x(&mut b, false);
+    // The per-side `dV/dx` accumulators.
+    let final_outputs = |b: &mut Bindings, args: &mut Vec<TokenStream>| {
         for (k, &(nx, _)) in side_dims.iter().enumerate() {
             let o = &dxs[k];
             b.output(o, nx, quote!(#o));
             args.push(quote!(#o));
         }
+    };
+    let final_gradient_body = {
+        let mut b = Bindings::default();
+        let mut args = sides_x(&mut b, false);
+        final_outputs(&mut b, &mut args);
         let bind = b.let_else(quote!(return));
         quote! {
             let [#(#dx_pat),*] = out;
@@ -942,11 +944,7 @@ pub fn expand(mut model: Model) -> TokenStream {
         let mut b = Bindings::default();
         let mut args = sides_x(&mut b, false);
         sides_dir(&mut b, &mut args, false);
-        for (k, &(nx, _)) in side_dims.iter().enumerate() {
-            let o = &dxs[k];
-            b.output(o, nx, quote!(#o));
-            args.push(quote!(#o));
-        }
+        final_outputs(&mut b, &mut args);
         let bind = b.let_else(quote!(return));
         quote! {
             let [#(#dx_pat),*] = out;
