@@ -66,6 +66,15 @@ impl Sweep {
     }
 }
 
+/// The predicted states `x_1 .. x_N` of `u` from `x0` at the frozen grid (by [`residual`];
+/// allocates: for set-ups and measurements, not for a loop).
+pub fn states<O: Ocp + ?Sized>(ocp: &mut O, grid: Grid, x0: &[f64], u: &[f64]) -> Vec<f64> {
+    let mut sweep = Sweep::new(x0.len(), grid.stages);
+    let mut f = vec![0.0; u.len()];
+    residual(ocp, grid, x0, u, &mut sweep, &mut f);
+    sweep.x[x0.len()..].to_vec()
+}
+
 /// `F(U)` at the frozen grid (module documentation); states and costates into `s`. Returns
 /// `||F||` (NaN or infinite if a value was).
 pub fn residual<O: Ocp + ?Sized>(

@@ -833,10 +833,7 @@ pub fn running(
     // The loop's composition has the same layout as a fresh central one.
     let mut central = p.central().map_err(|e| e.to_string())?;
     let u = s.stage_vectors().to_vec();
-    let mut sweep = crate::fixed_time::Sweep::new(x.len(), grid.stages);
-    let mut f = vec![0.0; u.len()];
-    crate::fixed_time::residual(&mut central, grid, &x, &u, &mut sweep, &mut f);
-    let states = sweep.x[x.len()..].to_vec();
+    let states = crate::fixed_time::states(&mut central, grid, &x, &u);
     let c = Central {
         composition: central,
         u,

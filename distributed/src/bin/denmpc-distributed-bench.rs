@@ -666,19 +666,8 @@ fn round_map(names: &[&str], seconds: f64) -> Result<(), String> {
         let exchange = Jacobi::new(&frozen, g, &reference.composition, 400)?;
         let k = Curvature::of(&mut reference, g, &x0, &exchange);
         let n = reference.u.len();
-        let nx = x0.len();
         let after_one_round = |u: &[f64], c: &mut Central| -> Result<Vec<f64>, String> {
-            let mut sweep = denmpc_distributed::fixed_time::Sweep::new(nx, g.stages);
-            let mut f = vec![0.0; u.len()];
-            denmpc_distributed::fixed_time::residual(
-                &mut c.composition,
-                g,
-                &x0,
-                u,
-                &mut sweep,
-                &mut f,
-            );
-            let states = sweep.x[nx..].to_vec();
+            let states = denmpc_distributed::fixed_time::states(&mut c.composition, g, &x0, u);
             let mut j = Jacobi::new(&frozen, g, &c.composition, 400)?;
             j.warm_start(&c.composition, &x0, u, &states)?;
             j.round(Relaxation::NONE)?;
