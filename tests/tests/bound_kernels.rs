@@ -8,7 +8,7 @@
 use denmpc::component::{
     Binding, Component, ComponentInfo, Gradient, Multipliers, Point, StageArgs,
 };
-use denmpc::{AddOptions, Composition, Handle, Ocp};
+use denmpc::{AddOptions, Composition, Handle, Ocp, OcpDims};
 use denmpc_problems::models::*;
 use denmpc_problems::terms::*;
 
@@ -142,18 +142,25 @@ fn compose(bound: bool) -> (Composition, Vec<Handle>) {
     (c, handles)
 }
 
+/// A random stage point of a composition of dimensions `d`: time, states, a stage vector
+/// whose aux variables are positive (slacks), the next costate.
+fn random_stage(rng: &mut Rng, d: OcpDims) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let t = rng.next();
+    let x = rng.vec(d.nx);
+    let mut w = rng.vec(d.nw());
+    for v in &mut w[d.nu + d.neq..] {
+        *v = v.abs() + 0.1;
+    }
+    let lam = rng.vec(d.nx);
+    (t, x, w, lam)
+}
+
 fn agree_at_random_points(bound: &mut Composition, generic: &mut Composition, seed: u64) {
     let d = bound.dims();
     assert_eq!(d, generic.dims(), "same layout");
     let mut rng = Rng(seed);
     for _ in 0..100 {
-        let t = rng.next();
-        let x = rng.vec(d.nx);
-        let mut w = rng.vec(d.nw());
-        for v in &mut w[d.nu + d.neq..] {
-            *v = v.abs() + 0.1;
-        }
-        let lam = rng.vec(d.nx);
+        let (t, x, w, lam) = random_stage(&mut rng, d);
         let (mut a, mut b) = (vec![7.0; d.nx], vec![-7.0; d.nx]);
         bound.dynamics(t, &x, &w, &mut a);
         generic.dynamics(t, &x, &w, &mut b);
@@ -255,13 +262,7 @@ fn cached_kernels_match_bitwise(c: &mut Composition, seed: u64) {
     assert!(nc > 0, "the test agents share sines and cosines");
     let mut rng = Rng(seed);
     for _ in 0..50 {
-        let t = rng.next();
-        let x = rng.vec(d.nx);
-        let mut w = rng.vec(d.nw());
-        for v in &mut w[d.nu + d.neq..] {
-            *v = v.abs() + 0.1;
-        }
-        let lam = rng.vec(d.nx);
+        let (t, x, w, lam) = random_stage(&mut rng, d);
         let target = rng.vec(d.nw());
         let mut cache = vec![f64::NAN; nc];
         let (mut a, mut b) = (vec![0.0; d.nx], vec![0.0; d.nx]);
@@ -505,13 +506,7 @@ fn composed_directional_derivatives_match_central_differences() {
     let mut rng = Rng(0x51_7cc1_b727_220a);
     let e = 1e-6;
     for _ in 0..20 {
-        let t = rng.next();
-        let x = rng.vec(d.nx);
-        let mut w = rng.vec(d.nw());
-        for v in &mut w[d.nu + d.neq..] {
-            *v = v.abs() + 0.1;
-        }
-        let lam = rng.vec(d.nx);
+        let (t, x, w, lam) = random_stage(&mut rng, d);
         let target = rng.vec(d.nw());
         let (dx, dlam) = (rng.vec(d.nx), rng.vec(d.nx));
         let mut dw = rng.vec(d.nw());
