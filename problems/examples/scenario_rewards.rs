@@ -29,6 +29,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let start_ratio: f64 = args
         .get("start_ratio")
         .map_or(Ok(AdaptiveReward::START_RATIO), |v| v.parse())?;
+    let arg = |k: &str| args.get(k).map(|v| v.parse::<f64>()).transpose();
+    let (tau, tracking) = (arg("tau_down")?, arg("tracking")?);
     let list = match args.get("ids") {
         Some(ids) => ids
             .split(',')
@@ -43,9 +45,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for run in &mut prepared.runs {
             adapted.push(if adapt {
                 let settings = *run.closed_loop.solver().settings();
-                run.closed_loop.adapt_rewards_by(|floor| AdaptiveReward {
-                    start: start_ratio * floor,
-                    ..AdaptiveReward::rule(floor, settings.dt, settings.zeta)
+                run.closed_loop.adapt_rewards_by(|floor| {
+                    let rule = AdaptiveReward::rule(floor, settings.dt, settings.horizon);
+                    AdaptiveReward {
+                        start: start_ratio * floor,
+                        decrease: tau.map_or(rule.decrease, |tau| (-settings.dt / tau).exp()),
+                        tracking: tracking.unwrap_or(rule.tracking),
+                        ..rule
+                    }
                 })?
             } else {
                 0

@@ -170,7 +170,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (summary, last) = adaptive_reward::run_adapted(
             &mut cl,
             &args,
-            (settings.dt, settings.zeta),
+            (settings.dt, settings.horizon),
             duration,
             index,
         )?;

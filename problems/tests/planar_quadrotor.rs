@@ -72,6 +72,10 @@ fn fly(adapt: bool) -> Flight {
         rec.state("quad", "z").unwrap(),
     );
     let miss = (x[x.len() - 1] - TARGET[0]).hypot(z[z.len() - 1] - TARGET[1]);
+    eprintln!(
+        "adapt {adapt}: thrust {lo:.3}..{hi:.3} N, {miss:.4} m from the target, {} recoveries",
+        summary.recoveries
+    );
     Flight {
         thrust_range: (lo, hi),
         miss,
@@ -85,7 +89,7 @@ fn adaptive_rewards_hold_both_thrust_bounds_and_reach_the_target() {
     assert_eq!(f.recoveries, 0);
     assert!(f.thrust_range.1 <= F_MAX * 1.01, "{:?}", f.thrust_range);
     assert!(f.thrust_range.0 >= -0.01 * F_MAX, "{:?}", f.thrust_range);
-    assert!(f.miss < 0.02, "{} m from the target", f.miss);
+    assert!(f.miss < 0.01, "{} m from the target", f.miss);
 }
 
 #[test]

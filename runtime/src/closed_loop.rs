@@ -959,8 +959,8 @@ impl ClosedLoop {
     ///
     /// Returns the number of blocks adapted; before starting.
     pub fn adapt_rewards(&mut self) -> Result<usize, LoopError> {
-        let (dt, zeta) = (self.settings.dt, self.settings.zeta);
-        self.adapt_rewards_by(|floor| AdaptiveReward::rule(floor, dt, zeta))
+        let (dt, horizon) = (self.settings.dt, self.settings.horizon);
+        self.adapt_rewards_by(|floor| AdaptiveReward::rule(floor, dt, horizon))
     }
 
     /// [`ClosedLoop::adapt_rewards`] with the rule `rule(reward)` for a block whose current

@@ -444,12 +444,10 @@ fn parameter_events_restart_only_where_the_setting_says() {
 /// and never rises or goes below the floor; only before the start.
 #[test]
 fn adapted_reward_starts_high_and_falls_to_the_written_reward() {
-    // zeta 100: with the tests' zeta of 10 each fall of the reward leaves a residual that
-    // takes 0.2 s to decay below the tracking level, and the reward crawls (500 to 439 in 5 s).
-    let (mut sim, _) = single_with(Settings {
-        zeta: 100.0,
-        ..settings()
-    });
+    // The tests' zeta of 10: the fall does not depend on the continuation's rate (under the
+    // rule tied to zeta the reward crawled here, 500 to 439 in 5 s). It takes ln(1e4) = 9.2
+    // horizons (1 s) to reach the floor.
+    let (mut sim, _) = single_with(settings());
     let limit = sim.composition().handles()[1];
     let written = sim.composition().param(limit, "r").unwrap()[0];
     assert_eq!(sim.adapt_rewards().unwrap(), 1, "the input limit's block");
@@ -464,7 +462,7 @@ fn adapted_reward_starts_high_and_falls_to_the_written_reward() {
         1e4 * written,
         "set before the initialisation"
     );
-    let summary = sim.run(5.0).unwrap();
+    let summary = sim.run(10.0).unwrap();
     assert_eq!(summary.recoveries, 0);
     let r = sim.record();
     // An unnamed component is labelled by its handle.

@@ -10,21 +10,21 @@ use denmpc::inequality::AdaptiveReward;
 type Error = Box<dyn std::error::Error>;
 
 /// Runs `cl` for `duration` with the loop's adaptive reward: the documented rule
-/// ([`AdaptiveReward::rule`] for the interval `dt` and rate `zeta`), or its parts from the
+/// ([`AdaptiveReward::rule`] for the interval `dt` and the horizon length `horizon`), or its parts from the
 /// arguments `reward_start`, `tau_down` (time constant of the fall) and `tracking`. Writes the
 /// reward of every update (the parameter `reward`) to the file `reward_log`, if given.
 /// Returns the summary and the last reward.
 pub fn run_adapted(
     cl: &mut ClosedLoop,
     args: &HashMap<String, String>,
-    (dt, zeta): (f64, f64),
+    (dt, horizon): (f64, f64),
     duration: f64,
     reward: ParamIndex,
 ) -> Result<(Summary, f64), Error> {
     let arg = |k: &str| args.get(k).map(|v| v.parse::<f64>()).transpose();
     let (start, tau, tracking) = (arg("reward_start")?, arg("tau_down")?, arg("tracking")?);
     cl.adapt_rewards_by(|floor| {
-        let mut a = AdaptiveReward::rule(floor, dt, zeta);
+        let mut a = AdaptiveReward::rule(floor, dt, horizon);
         a.start = start.unwrap_or(a.start);
         a.decrease = tau.map_or(a.decrease, |tau| (-dt / tau).exp());
         a.tracking = tracking.unwrap_or(a.tracking);

@@ -335,23 +335,27 @@ pub struct AdaptiveReward {
 impl AdaptiveReward {
     /// The documented start: this many times the floor (the reward the row ends at).
     pub const START_RATIO: f64 = 1e4;
-    /// The documented tracking level: `||F||` at most this fraction of the reward.
-    pub const TRACKING: f64 = 1e-3;
-    /// The documented rate: while tracking, the reward falls with time constant
-    /// `TIME_CONSTANT_ZETA / zeta` (ten of the continuation's own time constants `1 / zeta`,
-    /// so the slack row lags the reward by about a tenth of its fall).
-    pub const TIME_CONSTANT_ZETA: f64 = 10.0;
+    /// The documented tracking level: the reward holds while `||F||` exceeds the reward
+    /// itself (the continuation is far from the conditions: a hard stretch, a failed
+    /// update), and falls otherwise.
+    pub const TRACKING: f64 = 1.0;
 
     /// The documented rule for a row whose reward (its end value) is `floor`, under a solver
-    /// with update interval `dt` and continuation rate `zeta`: start at
-    /// [`AdaptiveReward::START_RATIO`] times `floor`, fall with time constant
-    /// [`AdaptiveReward::TIME_CONSTANT_ZETA`]` / zeta` while `||F||` is at most
-    /// [`AdaptiveReward::TRACKING`] times the reward.
-    pub fn rule(floor: f64, dt: f64, zeta: f64) -> Self {
+    /// with update interval `dt` and horizon length `horizon`: start at
+    /// [`AdaptiveReward::START_RATIO`] times `floor` and fall with the horizon as time
+    /// constant while `||F||` is at most [`AdaptiveReward::TRACKING`] times the reward.
+    ///
+    /// The horizon is the time over which the solution's first part is replaced: a reward
+    /// that falls over it is still large while the first hard presses of a bound come and go
+    /// (a quarter of it let the swing-up of the docs overshoot its bound), whatever the
+    /// continuation's rate `zeta`. A time constant tied to `zeta` instead (`10 / zeta`, the
+    /// rule before) fell within tens of milliseconds at `zeta = 1000` and hardly at all at
+    /// `zeta = 1`.
+    pub fn rule(floor: f64, dt: f64, horizon: f64) -> Self {
         Self {
             start: Self::START_RATIO * floor,
             floor,
-            decrease: (-dt * zeta / Self::TIME_CONSTANT_ZETA).exp(),
+            decrease: (-dt / horizon).exp(),
             tracking: Self::TRACKING,
         }
     }
@@ -578,13 +582,13 @@ mod tests {
 
     #[test]
     fn adaptive_reward_falls_while_tracking_and_holds_otherwise() {
-        let a = AdaptiveReward::rule(1e-3, 0.01, 100.0);
+        let a = AdaptiveReward::rule(1e-3, 0.01, 0.1);
         assert!(a.validate().is_ok());
         assert_eq!(a.start, 10.0);
         assert!((a.decrease - (-0.1f64).exp()).abs() < 1e-15);
-        // Tracking: ||F|| <= 1e-3 r.
-        assert!((a.next(10.0, 1e-2) - 10.0 * a.decrease).abs() < 1e-15);
-        assert_eq!(a.next(10.0, 1.1e-2), 10.0, "holds above the tracking level");
+        // Tracking: ||F|| <= r.
+        assert!((a.next(10.0, 10.0) - 10.0 * a.decrease).abs() < 1e-15);
+        assert_eq!(a.next(10.0, 10.1), 10.0, "holds above the tracking level");
         assert_eq!(a.next(10.0, f64::NAN), 10.0, "holds after a failed update");
         assert_eq!(a.next(1.01e-3, 0.0), 1e-3, "never below the floor");
         let mut r = a.start;
