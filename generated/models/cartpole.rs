@@ -1245,6 +1245,7 @@ impl ForceLimitAuxiliary {
                 method: ::denmpc::component::InequalityMethod::Auxiliary {
                     reward: 1,
                     nu_min: 2,
+                    adapt_reward: false,
                 },
             },
         ],
@@ -1742,6 +1743,584 @@ impl ::denmpc::fixed::FixedConstraint for ForceLimitAuxiliary {
         dhdu: &mut Self::U,
     ) {
         ForceLimitAuxiliary::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
+    }
+}
+/// |force| <= f_max as a user writes a hard bound: auxiliary variables with every option
+/// at its default, so that the closed loop adapts the reward.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ForceLimit;
+#[allow(clippy::all)]
+impl ForceLimit {
+    /// Number of states.
+    pub const NX: usize = 0;
+    /// Number of controls.
+    pub const NU: usize = 1;
+    /// State names, in order.
+    pub const STATES: [&'static str; 0] = [];
+    /// Control names, in order.
+    pub const CONTROLS: [&'static str; 1] = ["force"];
+    /// Index of control `force`.
+    pub const CONTROL_FORCE: usize = 0;
+    /// Entries of parameter `f_max` in the parameter vector.
+    pub const P_F_MAX: ::core::ops::Range<usize> = 0..1;
+    /// Entries of parameter `force_limit.reward`: `auxiliary` option `reward` of inequality `force_limit`
+    pub const P_FORCE_LIMIT_REWARD: ::core::ops::Range<usize> = 1..2;
+    /// Entries of parameter `force_limit.nu_min`: `auxiliary` option `nu_min` of inequality `force_limit`
+    pub const P_FORCE_LIMIT_NU_MIN: ::core::ops::Range<usize> = 2..3;
+    /// Number of parameter entries.
+    pub const NP: usize = 3;
+    /// Number of equality rows.
+    pub const NEQ: usize = 0;
+    /// Number of inequality rows.
+    pub const NIN: usize = 1;
+    /// Number of values the dynamics leave for the stage kernel at the same point
+    /// (`dynamics_caching`, `stage_gradient_cached`; 0: none).
+    pub const STAGE_CACHE: usize = 0;
+    /// Default parameter vector.
+    pub const DEFAULT_PARAMS: [f64; 3] = [80.0, 0.001, 0.001];
+    /// Static description for the runtime.
+    pub const INFO: ::denmpc::component::ComponentInfo = ::denmpc::component::ComponentInfo {
+        name: "ForceLimit",
+        doc: "|force| <= f_max as a user writes a hard bound: auxiliary variables with every option\nat its default, so that the closed loop adapts the reward.",
+        kind: ::denmpc::component::Kind::Constraint,
+        sides: &[
+            ::denmpc::component::Side {
+                name: "ForceLimit",
+                states: &[],
+                controls: &["force"],
+                state_units: &[],
+                control_units: &[""],
+            },
+        ],
+        params: &[
+            ::denmpc::component::ParamInfo {
+                name: "f_max",
+                offset: 0,
+                len: 1,
+                doc: "",
+            },
+            ::denmpc::component::ParamInfo {
+                name: "force_limit.reward",
+                offset: 1,
+                len: 1,
+                doc: "`auxiliary` option `reward` of inequality `force_limit`",
+            },
+            ::denmpc::component::ParamInfo {
+                name: "force_limit.nu_min",
+                offset: 2,
+                len: 1,
+                doc: "`auxiliary` option `nu_min` of inequality `force_limit`",
+            },
+        ],
+        default_params: &Self::DEFAULT_PARAMS,
+        equalities: &[],
+        n_eq: 0,
+        inequalities: &[
+            ::denmpc::component::ConstraintBlock {
+                name: "force_limit",
+                offset: 0,
+                len: 1,
+                method: ::denmpc::component::InequalityMethod::Auxiliary {
+                    reward: 1,
+                    nu_min: 2,
+                    adapt_reward: true,
+                },
+            },
+        ],
+        n_in: 1,
+    };
+    /// Stage cost L.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_cost(_t: f64, _x: &[f64; 0], _u: &[f64; 1], _p: &[f64; 3]) -> f64 {
+        0.0
+    }
+    /// dL/dx.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_cost_dx(
+        _t: f64,
+        _x: &[f64; 0],
+        _u: &[f64; 1],
+        _p: &[f64; 3],
+        _out: &mut [f64; 0],
+    ) {}
+    /// dL/du.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_cost_du(
+        _t: f64,
+        _x: &[f64; 0],
+        _u: &[f64; 1],
+        _p: &[f64; 3],
+        out: &mut [f64; 1],
+    ) {
+        out[0] = 0.0;
+    }
+    /// Final cost V.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_cost(_t: f64, _x: &[f64; 0], _p: &[f64; 3]) -> f64 {
+        0.0
+    }
+    /// dV/dx.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_cost_dx(_t: f64, _x: &[f64; 0], _p: &[f64; 3], _out: &mut [f64; 0]) {}
+    /// Equality residuals ceq (= 0).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn eq(
+        _t: f64,
+        _x: &[f64; 0],
+        _u: &[f64; 1],
+        _p: &[f64; 3],
+        _out: &mut [f64; 0],
+    ) {}
+    /// (dceq/dx)^T mu.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn eq_dx_t(
+        _t: f64,
+        _x: &[f64; 0],
+        _u: &[f64; 1],
+        _p: &[f64; 3],
+        _mu: &[f64; 0],
+        _out: &mut [f64; 0],
+    ) {}
+    /// (dceq/du)^T mu.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn eq_du_t(
+        _t: f64,
+        _x: &[f64; 0],
+        _u: &[f64; 1],
+        _p: &[f64; 3],
+        _mu: &[f64; 0],
+        out: &mut [f64; 1],
+    ) {
+        out[0] = 0.0;
+    }
+    /// Inequality residuals cin (<= 0).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn ineq(_t: f64, _x: &[f64; 0], u: &[f64; 1], p: &[f64; 3], out: &mut [f64; 1]) {
+        out[0] = u[0].powi(2) - p[0].powi(2);
+    }
+    /// (dcin/dx)^T lambda_in.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn ineq_dx_t(
+        _t: f64,
+        _x: &[f64; 0],
+        _u: &[f64; 1],
+        _p: &[f64; 3],
+        _lambda_in: &[f64; 1],
+        _out: &mut [f64; 0],
+    ) {}
+    /// (dcin/du)^T lambda_in.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn ineq_du_t(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        lambda_in: &[f64; 1],
+        out: &mut [f64; 1],
+    ) {
+        out[0] = 2.0 * (u[0] * lambda_in[0]);
+    }
+    /// (dcin_aux/dnu)^T lambda_in with cin_aux = cin + nu^2 on auxiliary-variable rows (0 elsewhere).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn ineq_dnu_t(nu: &[f64; 1], lambda_in: &[f64; 1], out: &mut [f64; 1]) {
+        out[0] = 2.0 * (nu[0] * lambda_in[0]);
+    }
+    /// Fused ceq and cin.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        p: &[f64; 3],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 1],
+    ) {
+        cin[0] = u[0].powi(2) - p[0].powi(2);
+    }
+    /// Fused stage kernel: accumulates dH/dx and dH/du of every side for H = L + lambda^T f + mu^T ceq + weight^T cin.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _mu: &[f64; 0],
+        weight: &[f64; 1],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 1],
+    ) {
+        dhdu[0] += 2.0 * (u[0] * weight[0]);
+    }
+    /// Accumulates dV/dx of every side.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient(_t: f64, _x: &[f64; 0], _p: &[f64; 3], _dvdx: &mut [f64; 0]) {}
+    /// Directional derivatives of ceq and cin along the sides' (dir_x, dir_u).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn residuals_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 1],
+        _ceq: &mut [f64; 0],
+        cin: &mut [f64; 1],
+    ) {
+        cin[0] = 2.0 * (u[0] * dir_u[0]);
+    }
+    /// Accumulates the directional derivatives of the fused stage kernel's dH/dx and dH/du of every side along the sides' (dir_x, dir_u) and (dir_lambda, dir_mu, dir_weight).
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn stage_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        u: &[f64; 1],
+        _p: &[f64; 3],
+        _mu: &[f64; 0],
+        weight: &[f64; 1],
+        _dir_x: &[f64; 0],
+        dir_u: &[f64; 1],
+        _dir_mu: &[f64; 0],
+        dir_weight: &[f64; 1],
+        _dhdx: &mut [f64; 0],
+        dhdu: &mut [f64; 1],
+    ) {
+        dhdu[0] += 2.0 * (weight[0] * dir_u[0] + u[0] * dir_weight[0]);
+    }
+    /// Accumulates the directional derivative of dV/dx of every side along dir_x.
+    #[inline]
+    #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::neg_multiply)]
+    pub fn final_gradient_jvp(
+        _t: f64,
+        _x: &[f64; 0],
+        _p: &[f64; 3],
+        _dir_x: &[f64; 0],
+        _dvdx: &mut [f64; 0],
+    ) {}
+}
+impl ::denmpc::component::Component for ForceLimit {
+    fn info(&self) -> &'static ::denmpc::component::ComponentInfo {
+        static INFO: ::denmpc::component::ComponentInfo = ForceLimit::INFO;
+        &INFO
+    }
+    fn dynamics(&self, at: &::denmpc::component::Point<'_>, dx: &mut [f64]) {
+        let _ = (at, dx);
+    }
+    fn residuals(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 1]>::try_from(cin),
+        ) else { return };
+        Self::residuals(at.t, x0, u0, p, ceq, cin);
+    }
+    fn stage_gradient(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 1]>::try_from(m.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 1]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient(at.t, x0, u0, p, mu, weight, dx0, du0);
+    }
+    fn final_gradient(&self, at: &::denmpc::component::Point<'_>, out: [&mut [f64]; 2]) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient(at.t, x0, p, dx0);
+    }
+    fn stage_cost(&self, at: &::denmpc::component::Point<'_>) -> f64 {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+        ) else { return f64::NAN };
+        Self::stage_cost(at.t, x0, u0, p)
+    }
+    fn final_cost(&self, at: &::denmpc::component::Point<'_>) -> f64 {
+        let (::core::result::Result::Ok(x0), ::core::result::Result::Ok(p)) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.p),
+        ) else { return f64::NAN };
+        Self::final_cost(at.t, x0, p)
+    }
+    fn has_final_gradient(&self) -> bool {
+        false
+    }
+    fn has_jvp(&self) -> bool {
+        true
+    }
+    fn dynamics_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: &mut [f64],
+    ) {
+        let _ = (at, dir, out);
+    }
+    fn residuals_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        ceq: &mut [f64],
+        cin: &mut [f64],
+    ) {
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(ceq),
+            ::core::result::Result::Ok(cin),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&mut [f64; 0]>::try_from(ceq),
+            <&mut [f64; 1]>::try_from(cin),
+        ) else { return };
+        Self::residuals_jvp(at.t, x0, u0, p, dir_x0, dir_u0, ceq, cin);
+    }
+    fn stage_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        m: &::denmpc::component::Multipliers<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        dm: &::denmpc::component::Multipliers<'_>,
+        out: ::denmpc::component::Gradient<'_>,
+    ) {
+        let ::denmpc::component::Gradient { dx: [dx0, _], du: [du0, _] } = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(u0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(mu),
+            ::core::result::Result::Ok(weight),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dir_u0),
+            ::core::result::Result::Ok(dir_mu),
+            ::core::result::Result::Ok(dir_weight),
+            ::core::result::Result::Ok(dx0),
+            ::core::result::Result::Ok(du0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 1]>::try_from(at.u[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(m.mu),
+            <&[f64; 1]>::try_from(m.weight),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&[f64; 1]>::try_from(dir.u[0]),
+            <&[f64; 0]>::try_from(dm.mu),
+            <&[f64; 1]>::try_from(dm.weight),
+            <&mut [f64; 0]>::try_from(dx0),
+            <&mut [f64; 1]>::try_from(du0),
+        ) else { return };
+        Self::stage_gradient_jvp(
+            at.t,
+            x0,
+            u0,
+            p,
+            mu,
+            weight,
+            dir_x0,
+            dir_u0,
+            dir_mu,
+            dir_weight,
+            dx0,
+            du0,
+        );
+    }
+    fn final_gradient_jvp(
+        &self,
+        at: &::denmpc::component::Point<'_>,
+        dir: &::denmpc::component::Tangent<'_>,
+        out: [&mut [f64]; 2],
+    ) {
+        let [dx0, _] = out;
+        let (
+            ::core::result::Result::Ok(x0),
+            ::core::result::Result::Ok(p),
+            ::core::result::Result::Ok(dir_x0),
+            ::core::result::Result::Ok(dx0),
+        ) = (
+            <&[f64; 0]>::try_from(at.x[0]),
+            <&[f64; 3]>::try_from(at.p),
+            <&[f64; 0]>::try_from(dir.x[0]),
+            <&mut [f64; 0]>::try_from(dx0),
+        ) else { return };
+        Self::final_gradient_jvp(at.t, x0, p, dir_x0, dx0);
+    }
+    fn has_bound_kernels(&self) -> bool {
+        true
+    }
+    fn stage_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        a: &mut ::denmpc::component::StageArgs<'_>,
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let (x, w) = (a.x, a.w);
+            const NAUX: usize = ::denmpc::fixed::aux_len(&ForceLimit::INFO);
+            let p = arr::<3>(a.params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let u0 = &b.gather_controls::<1>(0, w)?;
+            let mut ceq = [0.0; 0];
+            let mut cin = [0.0; 1];
+            let mut weight = [0.0; 1];
+            ForceLimit::residuals(a.t, x0, u0, p, &mut ceq, &mut cin);
+            arr_mut::<0>(a.residual, b.equalities())?.copy_from_slice(&ceq);
+            let aux = b.aux();
+            ::denmpc::fixed::inequalities(
+                &ForceLimit::INFO,
+                p,
+                &cin,
+                w.get(aux..aux + NAUX)?,
+                ::denmpc::fixed::window(a.aux_target, aux..aux + NAUX)?,
+                &mut weight,
+                a.residual.get_mut(aux..aux + NAUX)?,
+            );
+            let mut gx0 = [0.0; 0];
+            let mut gu0 = [0.0; 1];
+            ForceLimit::stage_gradient(
+                a.t,
+                x0,
+                u0,
+                p,
+                arr::<0>(w, b.equalities())?,
+                &weight,
+                &mut gx0,
+                &mut gu0,
+            );
+            b.scatter_states(0, &gx0, a.dhdx);
+            b.scatter_controls(0, &gu0, a.residual);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+    fn final_gradient_bound(
+        &self,
+        b: &::denmpc::component::Binding,
+        t: f64,
+        x: &[f64],
+        params: &[f64],
+        lambda: &mut [f64],
+    ) -> bool {
+        use ::denmpc::fixed::{arr, arr_mut};
+        let mut run = || -> ::core::option::Option<()> {
+            let p = arr::<3>(params, b.params())?;
+            let x0 = &b.gather_states::<0>(0, x)?;
+            let mut gx0 = [0.0; 0];
+            ForceLimit::final_gradient(t, x0, p, &mut gx0);
+            b.scatter_states(0, &gx0, lambda);
+            ::core::option::Option::Some(())
+        };
+        run().is_some()
+    }
+}
+#[allow(clippy::all)]
+impl ::denmpc::fixed::FixedConstraint for ForceLimit {
+    const NP: usize = 3;
+    const NEQ: usize = 0;
+    const NIN: usize = 1;
+    const INFO: ::denmpc::component::ComponentInfo = ForceLimit::INFO;
+    const DEFAULT_PARAMS: &'static [f64] = &ForceLimit::DEFAULT_PARAMS;
+    type P = [f64; 3];
+    type Eq = [f64; 0];
+    type In = [f64; 1];
+    const NX: usize = 0;
+    const NU: usize = 1;
+    const STATES: &'static [&'static str] = &ForceLimit::STATES;
+    const CONTROLS: &'static [&'static str] = &ForceLimit::CONTROLS;
+    type X = [f64; 0];
+    type U = [f64; 1];
+    #[inline]
+    fn residuals(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        ceq: &mut Self::Eq,
+        cin: &mut Self::In,
+    ) {
+        ForceLimit::residuals(t, x, u, p, ceq, cin)
+    }
+    #[inline]
+    fn final_gradient(t: f64, x: &Self::X, p: &Self::P, dvdx: &mut Self::X) {
+        ForceLimit::final_gradient(t, x, p, dvdx)
+    }
+    #[inline]
+    fn stage_gradient(
+        t: f64,
+        x: &Self::X,
+        u: &Self::U,
+        p: &Self::P,
+        mu: &Self::Eq,
+        weight: &Self::In,
+        dhdx: &mut Self::X,
+        dhdu: &mut Self::U,
+    ) {
+        ForceLimit::stage_gradient(t, x, u, p, mu, weight, dhdx, dhdu)
     }
 }
 /// |force| <= f_max by the relaxed barrier.

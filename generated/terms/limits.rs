@@ -683,6 +683,7 @@ impl InputLimitsAuxiliary {
                 method: ::denmpc::component::InequalityMethod::Auxiliary {
                     reward: 0,
                     nu_min: 1,
+                    adapt_reward: false,
                 },
             },
         ],

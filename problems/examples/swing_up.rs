@@ -5,7 +5,9 @@
 //! cargo run --release -p denmpc-problems --example swing_up -- method=aux kmax=5
 //! ```
 //!
-//! Arguments `key=value`: `method` (aux | barrier | none), `f_max`, `reward`, `nu_min`,
+//! Arguments `key=value`: `method` (aux | default | barrier | none; `default` is the bound as a
+//! user writes it, `auxiliary()` with no option, whose reward the loop adapts; `aux` writes
+//! its reward, fixed unless `adapt=1`), `f_max`, `reward`, `nu_min`,
 //! `weight` (barrier), `delta`, `n` (stages), `horizon`, `alpha`, `dt`, `zeta`, `kmax`, `h`,
 //! `rtol`, `plant` (euler | rk4), `substeps`, `duration`, `shooting` (multiple | single),
 //! `csv` (path: writes the record), `reward_end` (with `method=aux`: the reward decays from
@@ -34,7 +36,7 @@ use denmpc::compose::{AddOptions, Composition, ParamIndex};
 use denmpc::inequality::RewardSchedule;
 use denmpc::sim::{Integrator, Plant};
 use denmpc::solver::{Settings, Shooting, Solver, Status};
-use denmpc_problems::models::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
+use denmpc_problems::models::{CartPole, ForceLimit, ForceLimitAuxiliary, ForceLimitBarrier};
 
 #[path = "support/adaptive_reward.rs"]
 mod adaptive_reward;
@@ -102,6 +104,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 s.validate()?;
                 schedule = Some((s, c.param_index(bound, "force_limit.reward")?));
             }
+        }
+        "default" => {
+            let mut p = ForceLimit::DEFAULT_PARAMS.to_vec();
+            p[ForceLimit::P_F_MAX.start] = f_max;
+            let bound = c.add_constraint(
+                Box::new(ForceLimit),
+                agent,
+                AddOptions::default().with_params(p),
+            )?;
+            reward_index = Some(c.param_index(bound, "force_limit.reward")?);
         }
         "barrier" => {
             let mut p = ForceLimitBarrier::DEFAULT_PARAMS.to_vec();

@@ -1,8 +1,9 @@
 //! A model none of the scenarios has: a planar quadrotor (6 states, 2 thrusts), flown from
 //! rest at the origin to (2, 1) with both thrusts bounded by auxiliary variables, default
-//! solver settings and default bound options. With the adaptive reward the bounds hold and the
-//! target is reached without a recovery; with the fixed default reward the upper bound is
-//! exceeded by a quarter (BENCHMARKS.md, "Bounds without tuning").
+//! solver settings and default bound options. With them the loop adapts the rewards, the bounds
+//! hold and the target is reached without a recovery; with the default reward kept fixed
+//! (`ClosedLoop::fix_rewards`) the thrusts leave their bounds and the quadrotor flies off
+//! (BENCHMARKS.md, "Bounds without tuning").
 
 use denmpc::closed_loop::ClosedLoop;
 use denmpc::compose::{AddOptions, Composition};
@@ -52,8 +53,12 @@ fn fly(adapt: bool) -> Flight {
         .unwrap()
         .with_integrator(Integrator::Rk4);
     cl.add_plant(h, plant).unwrap();
-    if adapt {
-        assert_eq!(cl.adapt_rewards().unwrap(), 2);
+    if !adapt {
+        assert_eq!(
+            cl.fix_rewards().unwrap(),
+            2,
+            "both blocks adapted by default"
+        );
     }
     let summary = cl.run(10.0).unwrap();
     let rec = cl.record();
@@ -84,7 +89,7 @@ fn fly(adapt: bool) -> Flight {
 }
 
 #[test]
-fn adaptive_rewards_hold_both_thrust_bounds_and_reach_the_target() {
+fn default_options_hold_both_thrust_bounds_and_reach_the_target() {
     let f = fly(true);
     assert_eq!(f.recoveries, 0);
     assert!(f.thrust_range.1 <= F_MAX * 1.01, "{:?}", f.thrust_range);

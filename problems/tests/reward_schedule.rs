@@ -63,6 +63,9 @@ fn run(start: f64, schedule: Option<RewardSchedule>) -> Run {
         Plant::new(Box::new(DoubleIntegrator), &[3.0, 0.0]).unwrap(),
     )
     .unwrap();
+    // The rewards of this test are fixed or scheduled: a reward at the default (`start` =
+    // the default) would be adapted by the loop.
+    cl.fix_rewards().unwrap();
     if let Some(schedule) = schedule {
         let index = cl.param_index(bound, "bound.reward").unwrap();
         cl.set_hook(move |ctx| schedule.apply(ctx, index).unwrap());
@@ -113,8 +116,8 @@ fn reward_schedule_reaches_the_bound_without_violating_it() {
     assert!(small.peak > 2.0, "{}", small.peak);
 }
 
-/// A closed loop over 8 s with every option at its default (the bound's reward not given),
-/// the reward fixed or adapted by the loop ([`ClosedLoop::adapt_rewards`]). Returns the
+/// A closed loop over 8 s with every option at its default (the bound's reward not given):
+/// the loop adapts the reward, or keeps it fixed ([`ClosedLoop::fix_rewards`]). Returns the
 /// recoveries, the largest `|bounded(x, u)|`, the final position and the steps that allocated.
 fn default_loop(
     spring: bool,
@@ -144,8 +147,12 @@ fn default_loop(
         Plant::new(Box::new(DoubleIntegrator), &x0).unwrap()
     };
     cl.add_plant(agent, plant).unwrap();
-    if adapt {
-        assert_eq!(cl.adapt_rewards().unwrap(), 1, "the one auxiliary block");
+    if !adapt {
+        assert_eq!(
+            cl.fix_rewards().unwrap(),
+            1,
+            "the one block, adapted by default"
+        );
     }
     let summary = cl.run(8.0).unwrap();
     let r = cl.record();
@@ -166,7 +173,7 @@ fn default_loop(
 }
 
 #[test]
-fn adaptive_reward_holds_and_reaches_bounds_with_default_options() {
+fn default_options_hold_and_reach_the_bounds() {
     // |a| <= 1 (BENCHMARKS.md: peak 0.9808, no violation, no recovery) and the state bound
     // |v| <= 2 (peak 1.9896), both pressed by the optimum.
     for (spring, limit) in [(false, 1.0), (true, 2.0)] {

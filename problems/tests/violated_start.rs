@@ -6,8 +6,10 @@
 //! the condensing treated a violated reference apart; docs/constraints.md, `auxiliary`).
 //!
 //! All with `Settings::default()` (`zeta = 1`, 10 stages, 1 s horizon, 10 ms) and the DSL's
-//! default options (`reward = 1e-3`, `nu_min = 1e-3`), RK4 plant, 10 s. The times stated are
-//! the measured ones with a margin (BENCHMARKS.md, "Bounds without tuning").
+//! default options (`reward = 1e-3`, `nu_min = 1e-3`), RK4 plant, 10 s. The condensing of a
+//! violated row is examined with that reward kept fixed (`ClosedLoop::fix_rewards`); the
+//! tests named "adaptive" run the loop's default, which adapts it. The times stated are the
+//! measured ones with a margin (BENCHMARKS.md, "Bounds without tuning").
 
 use denmpc::closed_loop::{ClosedLoop, StepStatus};
 use denmpc::compose::{AddOptions, Composition};
@@ -103,6 +105,16 @@ fn run(
     }
 }
 
+/// The violated-row condensing at the DSL's default reward, kept fixed.
+fn fixed(cl: &mut ClosedLoop) {
+    assert_eq!(cl.fix_rewards().unwrap(), 1, "adapted by default");
+}
+
+/// The loop's default: the reward left to the default is adapted.
+fn adaptive(cl: &mut ClosedLoop) {
+    assert_eq!(cl.adapt_rewards().unwrap(), 1, "adapted by default already");
+}
+
 fn wall() -> Box<dyn denmpc::Component> {
     Box::new(Wall)
 }
@@ -130,7 +142,7 @@ fn largest(v: &[f64]) -> f64 {
 fn a_state_bound_violated_at_the_start_is_restored() {
     // From x = 2 against x <= 1: the multiplier grows from the start until it outweighs the
     // cost's pull towards 3 (the state first drifts on to about 2.9), then the bound is reached.
-    let r = run(wall, 2.0, None, |_| ());
+    let r = run(wall, 2.0, None, fixed);
     let violation: Vec<f64> = r.x.iter().map(|x| x - 1.0).collect();
     let back = restored_after(&violation);
     println!(
@@ -161,6 +173,7 @@ fn a_state_bound_violated_at_the_start_is_restored() {
 fn a_bound_tightened_below_the_state_is_restored() {
     // At t = 4 s the state rests at the wall x = 1; the wall moves to 0.5.
     let r = run(wall, 0.0, None, |cl| {
+        fixed(cl);
         let event = Event::SetParam {
             target: "di".into(),
             name: "x_max".into(),
@@ -197,7 +210,7 @@ fn a_bound_tightened_below_the_state_is_restored() {
 fn a_pressed_state_bound_the_continuation_overshoots_is_restored() {
     // From inside: the continuation cannot follow the default reward's barrier on this bound
     // and overshoots it; that violation is the same regime as a violated start.
-    let r = run(wall, 0.0, None, |_| ());
+    let r = run(wall, 0.0, None, fixed);
     let violation: Vec<f64> = r.x.iter().map(|x| x - 1.0).collect();
     let back = restored_after(&violation);
     println!(
@@ -218,7 +231,7 @@ fn a_pressed_state_bound_the_continuation_overshoots_is_restored() {
 #[test]
 fn a_control_bound_violated_by_the_initial_guess_is_restored() {
     // |a| <= 1 with the guess a = 3 on every stage, used as it is.
-    let r = run(input_limit, 0.0, Some(3.0), |_| ());
+    let r = run(input_limit, 0.0, Some(3.0), fixed);
     let violation: Vec<f64> = r.a.iter().map(|a| a.abs() - 1.0).collect();
     let back = restored_after(&violation);
     println!(
@@ -264,9 +277,7 @@ fn the_barrier_restores_the_same_violated_start() {
 fn the_adaptive_reward_keeps_the_pressed_bound() {
     // The pressed case above with the adaptive reward: the slack starts wide, the
     // continuation follows the bound as the reward falls.
-    let r = run(wall, 0.0, None, |cl| {
-        cl.adapt_rewards().unwrap();
-    });
+    let r = run(wall, 0.0, None, adaptive);
     println!(
         "adaptive, x0 = 0: recoveries {}, largest x {:.4}, final x {:.4}",
         r.recoveries,
@@ -286,9 +297,7 @@ fn the_adaptive_reward_restores_a_violated_start() {
     // From x = 2 with the adaptive reward: the high start reward's multiplier pulls the
     // state back quickly (before the violated rows were condensed apart: 498 rollbacks and
     // the state driven away).
-    let r = run(wall, 2.0, None, |cl| {
-        cl.adapt_rewards().unwrap();
-    });
+    let r = run(wall, 2.0, None, adaptive);
     let violation: Vec<f64> = r.x.iter().map(|x| x - 1.0).collect();
     let back = restored_after(&violation);
     println!(
@@ -310,7 +319,9 @@ fn the_adaptive_reward_restores_a_violated_start() {
 }
 
 /// The known regression of the violated-row rule, kept as a failing test to fix against
-/// (`-- --ignored`; BENCHMARKS.md, "A violated auxiliary bound: condensed apart").
+/// (`-- --ignored`; BENCHMARKS.md, "A violated auxiliary bound: condensed apart"). The
+/// adaptive reward is the loop's default for a reward left to the default, so this is what
+/// a guess outside such a bound, used as it is, does by default.
 #[test]
 #[ignore = "known regression: fails, x runs on to 64 (adaptive reward with a violating guess)"]
 fn the_adaptive_reward_restores_a_control_bound_violated_by_the_guess() {
@@ -320,9 +331,7 @@ fn the_adaptive_reward_restores_a_control_bound_violated_by_the_guess() {
     // then the multiplier is spent and the violated rule's force floor r / (2 nu) = 5000 makes
     // the barely violated row so stiff (~1e6) that GMRES stalls at ||F|| ~ 200 for 3 s, and
     // x runs on to 64.
-    let r = run(input_limit, 0.0, Some(3.0), |cl| {
-        cl.adapt_rewards().unwrap();
-    });
+    let r = run(input_limit, 0.0, Some(3.0), adaptive);
     let violation: Vec<f64> = r.a.iter().map(|a| a.abs() - 1.0).collect();
     let back = restored_after(&violation);
     println!(

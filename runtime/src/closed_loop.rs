@@ -43,12 +43,13 @@ use std::ops::Range;
 use std::time::{Duration, Instant};
 
 use crate::alloc_counter::allocations;
-use crate::component::{Component, InequalityMethod};
+use crate::component::Component;
 use crate::compose::{
     AddOptions, ComposeError, Composition, Handle, LayoutMap, ParamIndex, Retired, Who,
 };
 use crate::event::{ComponentRef, Event, EventReceiver, TimedEvents};
 use crate::inequality::AdaptiveReward;
+use crate::inequality::adapter::{Blocks, RewardAdapter};
 use crate::num::Num;
 use crate::ocp::Ocp;
 use crate::sim::{Plant, SimError};
@@ -325,41 +326,6 @@ impl StepContext<'_> {
     pub fn state(&self, agent: Handle, name: &str) -> Option<f64> {
         let k = self.composition.state_index(agent, name).ok()?;
         self.x.get(k).copied()
-    }
-}
-
-/// A reward the loop adapts ([`ClosedLoop::adapt_rewards`]).
-#[derive(Clone, Copy, Debug)]
-struct AdaptedReward {
-    index: ParamIndex,
-    rule: AdaptiveReward,
-    /// The reward for the next update.
-    reward: f64,
-    /// The value the loop last wrote: a different value found in the composition was set by
-    /// someone else (the hook).
-    written: f64,
-    /// Set by the user (an event or the hook): no longer adapted, the user's value stays.
-    held: bool,
-}
-
-impl AdaptedReward {
-    /// Writes the reward for the next update unless the user has set the parameter since
-    /// the loop last wrote it; then the row is held at the user's value from now on.
-    fn write(&mut self, composition: &mut Composition) {
-        if self.held {
-            return;
-        }
-        // A removed component's reward is skipped.
-        let Ok(&[current]) = composition.param_at(self.index) else {
-            return;
-        };
-        if current.to_bits() != self.written.to_bits() {
-            self.held = true;
-            return;
-        }
-        // Valid by construction (a scalar, resolved).
-        let _ = composition.set_param_at(self.index, &[self.reward]);
-        self.written = self.reward;
     }
 }
 
@@ -814,8 +780,8 @@ pub struct ClosedLoop {
     /// A layout change the solver has not adopted yet (waiting for a finite measurement).
     pending: Option<LayoutMap>,
     hook: Option<StepHook>,
-    /// Rewards adapted by the loop ([`ClosedLoop::adapt_rewards`]).
-    rewards: Vec<AdaptedReward>,
+    /// Rewards adapted by the loop (left to the default, or [`ClosedLoop::adapt_rewards`]).
+    rewards: RewardAdapter,
     /// Applied to every component added by an event (in the event phase).
     track_rules: Vec<TrackRule>,
     /// Measured plant states, global layout.
@@ -849,8 +815,17 @@ impl ClosedLoop {
     /// A loop controlling `composition` with a solver of `settings`; the control interval is
     /// [`Settings::dt`], the start time 0, the fallback [`Fallback::KeepLast`]. Attach a plant
     /// to every agent ([`ClosedLoop::add_plant`]) before starting.
-    pub fn new(composition: Composition, settings: Settings) -> Result<Self, LoopError> {
+    ///
+    /// Every auxiliary-variable block whose reward was left to the default (`auxiliary()`
+    /// without `reward`) gets the adaptive reward ([`AdaptiveReward::rule`], its default as
+    /// the floor); a written reward stays as written. [`ClosedLoop::fix_rewards`] keeps every
+    /// reward fixed instead, [`ClosedLoop::adapt_rewards`] adapts the written ones too.
+    pub fn new(mut composition: Composition, settings: Settings) -> Result<Self, LoopError> {
         let solver = Solver::for_ocp(&composition, settings).map_err(LoopError::Settings)?;
+        let mut rewards = RewardAdapter::default();
+        rewards.adapt(&mut composition, Blocks::Unwritten, |floor| {
+            AdaptiveReward::rule(floor, settings.dt, settings.horizon)
+        })?;
         Ok(Self {
             composition,
             solver,
@@ -865,7 +840,7 @@ impl ClosedLoop {
             backlog: VecDeque::new(),
             pending: None,
             hook: None,
-            rewards: Vec::new(),
+            rewards,
             track_rules: Vec::new(),
             x_plant: Vec::new(),
             x_meas: Vec::new(),
@@ -965,7 +940,8 @@ impl ClosedLoop {
 
     /// [`ClosedLoop::adapt_rewards`] with the rule `rule(reward)` for a block whose current
     /// reward is `reward` (a rule that fails [`AdaptiveReward::validate`] leaves that block's
-    /// reward fixed).
+    /// reward fixed). A block the loop adapts by default takes this rule, with its default
+    /// as the floor.
     pub fn adapt_rewards_by(
         &mut self,
         rule: impl Fn(f64) -> AdaptiveReward,
@@ -973,43 +949,25 @@ impl ClosedLoop {
         if self.started {
             return Err(LoopError::AlreadyStarted);
         }
-        for k in 0..self.composition.handles().len() {
-            let h = self.composition.handles()[k];
-            let info = self.composition.info(h)?;
-            for block in info.inequalities {
-                let InequalityMethod::Auxiliary { reward, .. } = block.method else {
-                    continue;
-                };
-                let Some(p) = info.params.iter().find(|p| p.offset == reward) else {
-                    continue;
-                };
-                let index = self.composition.param_index(h, p.name)?;
-                if self.rewards.iter().any(|a| a.index == index) {
-                    continue;
-                }
-                let floor = self.composition.param_at(index)?[0];
-                let rule = rule(floor);
-                if rule.validate().is_err() {
-                    // With the documented rule only a floor so large that its start overflows.
-                    continue;
-                }
-                // The initialisation already solves at the start value.
-                self.composition.set_param_at(index, &[rule.start])?;
-                self.rewards.push(AdaptedReward {
-                    index,
-                    rule,
-                    reward: rule.start,
-                    written: rule.start,
-                    held: false,
-                });
-            }
+        Ok(self
+            .rewards
+            .adapt(&mut self.composition, Blocks::All, rule)?)
+    }
+
+    /// Keeps every auxiliary-variable reward fixed: ends the adaptation of the blocks whose
+    /// reward was left to the default (they run at the default, `1e-3`) and of those
+    /// [`ClosedLoop::adapt_rewards`] adapted (back to their written value). Returns how many
+    /// were adapted; before starting.
+    pub fn fix_rewards(&mut self) -> Result<usize, LoopError> {
+        if self.started {
+            return Err(LoopError::AlreadyStarted);
         }
-        Ok(self.rewards.len())
+        Ok(self.rewards.fix(&mut self.composition))
     }
 
     /// The adapted reward (its place in `rewards`) a parameter event sets, if any (event
     /// phase: resolving the name may allocate).
-    fn adapted_reward_set_by(&self, e: &LoopEvent) -> Option<usize> {
+    fn adapted_reward_set_by(&self, e: &LoopEvent) -> Option<ParamIndex> {
         let LoopEvent::Ocp(Event::SetParam { target, name, .. }) = e else {
             return None;
         };
@@ -1018,7 +976,7 @@ impl ClosedLoop {
         }
         let h = self.composition.resolve(target).ok()?;
         let index = self.composition.param_index(h, name).ok()?;
-        self.rewards.iter().position(|a| a.index == index)
+        self.rewards.adapts(index).then_some(index)
     }
 
     /// Records a parameter of a component (e.g. an agent's target `x_des`) at every step,
@@ -1197,9 +1155,7 @@ impl ClosedLoop {
         }
 
         self.x_meas.copy_from_slice(&self.x_plant);
-        for a in &mut self.rewards {
-            a.write(&mut self.composition);
-        }
+        self.rewards.write(&mut self.composition);
         if let Some(hook) = &mut self.hook {
             hook(&mut StepContext {
                 t,
@@ -1238,9 +1194,7 @@ impl ClosedLoop {
             }
         };
 
-        for a in self.rewards.iter_mut().filter(|a| !a.held) {
-            a.reward = a.rule.next(a.reward, f_norm);
-        }
+        self.rewards.advance(f_norm);
 
         let r = &mut self.record;
         r.t.push(t);
@@ -1336,8 +1290,8 @@ impl ClosedLoop {
                 let reward = self.adapted_reward_set_by(&e);
                 let result = self.apply_one(e, &mut map);
                 params_changed |= param && result.is_ok();
-                if let (Some(k), Ok(())) = (reward, &result) {
-                    self.rewards[k].held = true;
+                if let (Some(index), Ok(())) = (reward, &result) {
+                    self.rewards.hold(index);
                 }
                 self.event_log.push(EventRecord {
                     t,

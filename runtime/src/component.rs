@@ -116,6 +116,10 @@ pub enum InequalityMethod {
         reward: usize,
         /// Offset of the lower bound `nu_min` the slack is clipped to after each update.
         nu_min: usize,
+        /// The reward was left to the default (the DSL's `auxiliary()` without `reward`): a
+        /// closed loop adapts it, with the default as its floor
+        /// (`denmpc::inequality::AdaptiveReward`); a written reward stays as written.
+        adapt_reward: bool,
     },
     /// Soft constraint `kappa_h * sig(c, kappa_a)` (4.141).
     Sigmoid {

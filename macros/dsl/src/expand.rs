@@ -633,9 +633,9 @@ pub fn expand(mut model: Model) -> TokenStream {
                 let (weight, delta) = (lit(weight), lit(delta));
                 quote!(::denmpc::component::InequalityMethod::Barrier { weight: #weight, delta: #delta })
             }
-            Method::Auxiliary { reward, nu_min } => {
+            Method::Auxiliary { reward, nu_min, adapt_reward } => {
                 let (reward, nu_min) = (lit(reward), lit(nu_min));
-                quote!(::denmpc::component::InequalityMethod::Auxiliary { reward: #reward, nu_min: #nu_min })
+                quote!(::denmpc::component::InequalityMethod::Auxiliary { reward: #reward, nu_min: #nu_min, adapt_reward: #adapt_reward })
             }
             Method::Sigmoid { kappa_h, kappa_a } => {
                 let (kappa_h, kappa_a) = (lit(kappa_h), lit(kappa_a));

@@ -98,6 +98,8 @@ pub enum Method {
         reward: usize,
         /// Offset of `nu_min`.
         nu_min: usize,
+        /// No `reward` was written: the closed loop adapts it (from the default as floor).
+        adapt_reward: bool,
     },
     /// Sigmoid: kappa_h, kappa_a.
     Sigmoid {
@@ -1101,6 +1103,7 @@ fn method_params(
         "auxiliary" => Method::Auxiliary {
             reward: base,
             nu_min: base + 1,
+            adapt_reward: !seen.iter().any(|n| n == "reward"),
         },
         _ => Method::Sigmoid {
             kappa_h: base,

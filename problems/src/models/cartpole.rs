@@ -38,6 +38,16 @@ denmpc_macros::constraint! {
 }
 
 denmpc_macros::constraint! {
+    /// |force| <= f_max as a user writes a hard bound: auxiliary variables with every option
+    /// at its default, so that the closed loop adapts the reward.
+    pub struct ForceLimit {
+        control force;
+        param f_max = 80;
+        inequality force_limit: sq(force) <= sq(f_max), auxiliary();
+    }
+}
+
+denmpc_macros::constraint! {
     /// |force| <= f_max by the relaxed barrier.
     pub struct ForceLimitBarrier {
         control force;

@@ -7,6 +7,6 @@ mod cartpole;
 mod hover;
 mod physical;
 
-pub use cartpole::{CartPole, ForceLimitAuxiliary, ForceLimitBarrier};
+pub use cartpole::{CartPole, ForceLimit, ForceLimitAuxiliary, ForceLimitBarrier};
 pub use hover::{Hmdv, Hmy, Rhmdv, Rhmy};
 pub use physical::{PhysicalEuler, PhysicalQuat};

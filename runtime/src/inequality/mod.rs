@@ -21,10 +21,12 @@
 //! Architecture invariant: nothing here allocates, panics or produces a NaN or an infinity from
 //! finite inputs and valid parameters ([`Method::validate`]).
 
+pub mod adapter;
 pub mod auxiliary;
 pub mod barrier;
 pub mod sigmoid;
 
+pub use adapter::RewardAdapter;
 pub use auxiliary::{AdaptiveReward, Auxiliary, RewardSchedule};
 pub use barrier::Barrier;
 pub use sigmoid::Sigmoid;
@@ -173,7 +175,7 @@ impl Handler {
                 q: at(weight),
                 delta: at(delta),
             }),
-            InequalityMethod::Auxiliary { reward, nu_min } => Self::Auxiliary(Auxiliary {
+            InequalityMethod::Auxiliary { reward, nu_min, .. } => Self::Auxiliary(Auxiliary {
                 r: at(reward),
                 nu_min: at(nu_min),
             }),
@@ -222,7 +224,7 @@ pub fn aux_per_row(method: &InequalityMethod) -> usize {
 pub fn param_offsets(method: &InequalityMethod) -> [usize; 2] {
     match *method {
         InequalityMethod::Barrier { weight, delta } => [weight, delta],
-        InequalityMethod::Auxiliary { reward, nu_min } => [reward, nu_min],
+        InequalityMethod::Auxiliary { reward, nu_min, .. } => [reward, nu_min],
         InequalityMethod::Sigmoid { kappa_h, kappa_a } => [kappa_h, kappa_a],
     }
 }
@@ -299,6 +301,7 @@ mod tests {
             &InequalityMethod::Auxiliary {
                 reward: 3,
                 nu_min: 2,
+                adapt_reward: false,
             },
             &p,
         );

@@ -109,6 +109,7 @@ static PM_LIMITED_INFO: ComponentInfo = ComponentInfo {
         method: InequalityMethod::Auxiliary {
             reward: pm::R_NU,
             nu_min: pm::NU_MIN,
+            adapt_reward: false,
         },
     }],
     n_in: 1,
@@ -257,7 +258,8 @@ static LIMIT_AUX: ComponentInfo = limit_info!(
     "InputLimitAux",
     InequalityMethod::Auxiliary {
         reward: 1,
-        nu_min: 2
+        nu_min: 2,
+        adapt_reward: false,
     },
     "r",
     "nu_min",
