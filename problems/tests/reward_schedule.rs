@@ -302,3 +302,50 @@ fn user_value_wins_over_the_adapted_reward() {
         );
     }
 }
+
+/// A bound added by an event, its reward left to the default: adapted from its addition on,
+/// from `1e4` times the default, while a bound adapted from the start keeps its course.
+#[test]
+fn a_bound_added_by_an_event_adapts_from_its_addition() {
+    let mut c = Composition::new();
+    let a = c
+        .add_agent(Box::new(DoubleIntegrator), AddOptions::named("di"))
+        .unwrap();
+    // A speed bound the loop does not press (10 m/s), adapted from the start.
+    let speed = c
+        .add_constraint(Box::new(SpeedBound), a, AddOptions::named("speed"))
+        .unwrap();
+    c.set_param(speed, "v_max", &[10.0]).unwrap();
+    let mut cl = ClosedLoop::new(c, settings()).unwrap();
+    cl.add_plant(
+        a,
+        Plant::new(Box::new(DoubleIntegrator), &[3.0, 0.0]).unwrap(),
+    )
+    .unwrap();
+    let event = Event::AddConstraint {
+        component: Box::new(AccelerationBound),
+        agent: "di".into(),
+        options: AddOptions::named("accel"),
+    };
+    cl.schedule(1.0, event).unwrap();
+    let summary = cl.run(2.0).unwrap();
+    assert_eq!(summary.recoveries, 0);
+    let reward = |name: &str, p: &str| {
+        let comp = cl.composition();
+        comp.param(comp.handle(name).unwrap(), p).unwrap()[0]
+    };
+    let (speed, accel) = (
+        reward("speed", "speed.reward"),
+        reward("accel", "bound.reward"),
+    );
+    eprintln!("after 2 s: speed bound's reward {speed:.4}, the one added at 1 s {accel:.4}");
+    // Nominal courses: 10 exp(-2) = 1.35 and 10 exp(-1) = 3.68 (holds only delay them).
+    assert!(
+        speed < accel,
+        "the earlier one is further down: {speed} vs {accel}"
+    );
+    assert!(
+        accel < 10.0 && accel >= 10.0 * (-1.0f64).exp() * 0.999,
+        "{accel}"
+    );
+}

@@ -40,6 +40,8 @@ use denmpc::Ocp;
 use denmpc::component::{ComponentInfo, Kind};
 use denmpc::compose::{Composition, Handle, LayoutMap, ParamIndex};
 use denmpc::event::Event;
+use denmpc::inequality::AdaptiveReward;
+use denmpc::inequality::adapter::{Blocks, RewardAdapter};
 use denmpc::solver::{Settings, Solver, Status as SolverStatus};
 
 use crate::command::{Request, RequestReceiver};
@@ -117,6 +119,9 @@ pub struct Controller {
     settings: Settings,
     composition: Composition,
     solver: Solver,
+    /// The auxiliary rewards left to the default, adapted like the closed loop's
+    /// (`denmpc::closed_loop::ClosedLoop::new`).
+    rewards: RewardAdapter,
     requests: RequestReceiver,
     log: Option<mpsc::Sender<String>>,
     bound: Vec<Option<Bound>>,
@@ -273,11 +278,17 @@ impl Controller {
         }
         let roster = problem.roster();
         let RobotProblem {
-            composition,
+            mut composition,
             settings,
             robots,
             joinable,
         } = problem;
+        let mut rewards = RewardAdapter::default();
+        rewards
+            .adapt(&mut composition, Blocks::Unwritten, |floor| {
+                AdaptiveReward::rule(floor, settings.dt, settings.horizon)
+            })
+            .map_err(|e| ProblemError(e.to_string()))?;
         let solver =
             Solver::for_ocp(&composition, settings).map_err(|e| ProblemError(e.to_string()))?;
         let n = robots.len();
@@ -300,6 +311,7 @@ impl Controller {
             settings,
             composition,
             solver,
+            rewards,
             requests,
             log,
             bound: vec![None; n],
@@ -514,10 +526,15 @@ impl Controller {
 
     fn update(&mut self, t: f64, ready: bool) -> Outcome {
         let result = if ready {
+            self.rewards.write(&mut self.composition);
             self.solver.update(&mut self.composition, t, &self.x)
         } else {
             Err(denmpc::UpdateError::NotInitialized)
         };
+        if ready {
+            self.rewards
+                .advance(result.as_ref().map_or(f64::NAN, |info| info.f_norm));
+        }
         match result {
             Ok(info) => {
                 let u = self.solver.control();
@@ -582,6 +599,12 @@ impl Controller {
             }
         }
         if let Some(m) = map {
+            // Rewards left to the default in the components just added start adapting now,
+            // before the solver adopts their rows.
+            let (dt, horizon) = (self.settings.dt, self.settings.horizon);
+            let _ = self.rewards.adapt_added(&mut self.composition, |floor| {
+                AdaptiveReward::rule(floor, dt, horizon)
+            });
             self.relayout();
             if self.solver.is_initialized() && self.solver.dims().nx > 0 {
                 self.pending = Some(match self.pending.take() {

@@ -385,3 +385,76 @@ fn a_join_its_robot_cannot_control_is_refused_with_the_reason() {
         "{lines:?}"
     );
 }
+
+denmpc_macros::agent! {
+    /// The unicycle with its speed bound written as a user writes a hard bound: auxiliary
+    /// variables with every option at its default.
+    pub struct BoundedUnicycle {
+        state x, y, theta;
+        control v, w;
+        param q = [1, 1, 0], r = [1, 1], x_des = [0, 0, 0];
+        dynamics { x = v * cos(theta), y = v * sin(theta), theta = w }
+        stage_cost = quad(states - x_des, q) + quad(controls, r);
+        final_cost = quad(states - x_des, q);
+        inequality speed: sq(v) <= 0.25, auxiliary();
+    }
+}
+
+/// The controller adapts a reward left to the default like the closed loop does: from
+/// `1e4` times the default at the start, falling; a robot that joins starts its own course
+/// while the first keeps its; the loop still allocates nothing outside events.
+#[test]
+fn rewards_left_to_the_default_are_adapted_also_for_a_robot_that_joins() {
+    let mut ocp = Composition::new();
+    ocp.add_agent(Box::new(BoundedUnicycle), AddOptions::named("r1"))
+        .unwrap();
+    let r2 = Joinable::new("r2", |_: &Composition| {
+        vec![Event::AddAgent {
+            component: Box::new(BoundedUnicycle),
+            options: AddOptions::named("r2"),
+        }]
+    });
+    let p = RobotProblem::new(
+        ocp,
+        settings(),
+        vec![
+            Robot::new("r1", mapping(), twist()),
+            Robot::new("r2", mapping(), twist()),
+        ],
+    )
+    .with_joinable([r2]);
+    let mut io = FakeTransport::new(
+        &p,
+        &[[0.0, 0.0, 0.0, 0.0], [2.5, 0.0, 0.0, core::f64::consts::PI]],
+    );
+    let shared = Arc::new(Shared::new(p.robots.len()));
+    let (tx, rx) = requests();
+    let mut c = Controller::new(
+        p,
+        Arc::clone(&shared),
+        ControllerConfig::default(),
+        rx,
+        None,
+    )
+    .unwrap();
+    let reward = |c: &Controller, robot: &str| {
+        let comp = c.composition();
+        comp.param(comp.handle(robot).unwrap(), "speed.reward")
+            .unwrap()[0]
+    };
+    assert_eq!(reward(&c, "r1"), 10.0, "starts at 1e4 times the default");
+    shared.agent(0).post_target([1.0, 0.0, 0.0], 0.0);
+    let (allocs, _) = run(&mut c, &mut io, &shared, 0, 300);
+    let r1 = reward(&c, "r1");
+    eprintln!("r1's reward after 3 s: {r1:.4}");
+    assert!((1e-3..10.0).contains(&r1), "r1's reward falls: {r1}");
+    assert_eq!(allocs, 0);
+
+    tx.send(parse_command(c.roster(), "add r2").unwrap())
+        .unwrap();
+    run(&mut c, &mut io, &shared, 300, 1);
+    let (r1_after, r2) = (reward(&c, "r1"), reward(&c, "r2"));
+    eprintln!("after the join: r1 {r1_after:.4}, r2 {r2:.4}");
+    assert!(r1_after <= r1, "r1 keeps its course: {r1_after} after {r1}");
+    assert!(r2 > 9.0, "r2 starts its own: {r2}");
+}

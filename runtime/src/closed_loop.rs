@@ -924,7 +924,8 @@ impl ClosedLoop {
     /// higher (set now, so that the initialisation solves at it) and falls while the
     /// continuation tracks. The loop sets each reward before every update (after the events,
     /// before the hook) and computes the next one from the update's `||F||`,
-    /// allocation-free. Components added later by events keep a fixed reward.
+    /// allocation-free. Of the components added later by events, only the rewards left to
+    /// the default are adapted (from their addition on).
     ///
     /// **The user's value wins**: once the user sets an adapted reward while the loop runs
     /// (an [`Event::SetParam`], scheduled or through the receiver, or the hook's
@@ -1304,6 +1305,12 @@ impl ClosedLoop {
         }
         let structural = map.is_some();
         if let Some(map) = map {
+            // Rewards left to the default in the components just added start adapting now,
+            // before the solver adopts their rows.
+            let (dt, horizon) = (self.settings.dt, self.settings.horizon);
+            let _ = self.rewards.adapt_added(&mut self.composition, |floor| {
+                AdaptiveReward::rule(floor, dt, horizon)
+            });
             // Carry the applied control (for the KeepLast fallback); new agents start at 0.
             let old_u = std::mem::take(&mut self.u);
             self.u = map.w[..map.new.nu]

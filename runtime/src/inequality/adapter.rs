@@ -59,6 +59,28 @@ impl RewardAdapter {
         blocks: Blocks,
         rule: impl Fn(f64) -> AdaptiveReward,
     ) -> Result<usize, ComposeError> {
+        self.register(composition, blocks, &rule, true)
+    }
+
+    /// [`RewardAdapter::adapt`] with [`Blocks::Unwritten`] for the blocks not adapted yet
+    /// (components added since, e.g. by events): the adapted ones keep their course. Call it
+    /// after the composition changed and before the solver adopts the new layout, so that
+    /// the new rows start at their rule's start. Allocates (event phase).
+    pub fn adapt_added(
+        &mut self,
+        composition: &mut Composition,
+        rule: impl Fn(f64) -> AdaptiveReward,
+    ) -> Result<usize, ComposeError> {
+        self.register(composition, Blocks::Unwritten, &rule, false)
+    }
+
+    fn register(
+        &mut self,
+        composition: &mut Composition,
+        blocks: Blocks,
+        rule: &dyn Fn(f64) -> AdaptiveReward,
+        restart_known: bool,
+    ) -> Result<usize, ComposeError> {
         for k in 0..composition.handles().len() {
             let h = composition.handles()[k];
             let info = composition.info(h)?;
@@ -82,6 +104,9 @@ impl RewardAdapter {
                     continue;
                 }
                 let known = self.rewards.iter().position(|a| a.index == index);
+                if known.is_some() && !restart_known {
+                    continue;
+                }
                 let floor = match known {
                     Some(k) => self.rewards[k].rule.floor,
                     None => composition.param_at(index)?[0],
