@@ -14,7 +14,8 @@
 //! `kmax` (5), `duration` (8), `reference` (1: `Solver::solve_at` to `||F|| <= 1e-8` before
 //! every update, as in the swing-up example), `adapt` (1: the loop's adaptive reward,
 //! `ClosedLoop::adapt_rewards`, ending at `reward`; `reward_start`, `tau_down`, `tracking`
-//! replace parts of its rule), `reward_log` (path: the reward of every update),
+//! replace parts of its rule; the loop's default for these bounds, whose reward is left
+//! out; without `adapt=1` the example keeps the reward fixed, `ClosedLoop::fix_rewards`), `reward_log` (path: the reward of every update),
 //! `replay` (path of such a log: the reference closed loop at those rewards). Prints one
 //! line of `key=value` results; `max_abs_bounded` is the largest `|a|` (`|v|`).
 
@@ -133,6 +134,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         let mut cl = ClosedLoop::new(c, settings)?;
         cl.add_plant(agent, plant)?;
+        if !adaptive {
+            // The bounds leave their reward to the default, which the loop would adapt:
+            // without `adapt=1` the reward stays as given (fixed, or the schedule's).
+            cl.fix_rewards()?;
+        }
         if let Some((s, index)) = schedule {
             cl.set_hook(move |ctx| {
                 // Valid by construction (validated schedule, resolved index).
