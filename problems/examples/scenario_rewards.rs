@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             adapted.push(if adapt {
                 let settings = *run.closed_loop.solver().settings();
                 run.closed_loop.adapt_rewards_by(|floor| {
-                    let rule = AdaptiveReward::rule(floor, settings.dt, settings.horizon);
+                    let rule = AdaptiveReward::rule_for(&settings)(floor);
                     AdaptiveReward {
                         start: start_ratio * floor,
                         decrease: tau.map_or(rule.decrease, |tau| (-settings.dt / tau).exp()),

@@ -285,9 +285,11 @@ impl Controller {
         } = problem;
         let mut rewards = RewardAdapter::default();
         rewards
-            .adapt(&mut composition, Blocks::Unwritten, |floor| {
-                AdaptiveReward::rule(floor, settings.dt, settings.horizon)
-            })
+            .adapt(
+                &mut composition,
+                Blocks::Unwritten,
+                AdaptiveReward::rule_for(&settings),
+            )
             .map_err(|e| ProblemError(e.to_string()))?;
         let solver =
             Solver::for_ocp(&composition, settings).map_err(|e| ProblemError(e.to_string()))?;
@@ -601,10 +603,8 @@ impl Controller {
         if let Some(m) = map {
             // Rewards left to the default in the components just added start adapting now,
             // before the solver adopts their rows.
-            let (dt, horizon) = (self.settings.dt, self.settings.horizon);
-            let _ = self.rewards.adapt_added(&mut self.composition, |floor| {
-                AdaptiveReward::rule(floor, dt, horizon)
-            });
+            let rule = AdaptiveReward::rule_for(&self.settings);
+            let _ = self.rewards.adapt_added(&mut self.composition, rule);
             self.relayout();
             if self.solver.is_initialized() && self.solver.dims().nx > 0 {
                 self.pending = Some(match self.pending.take() {

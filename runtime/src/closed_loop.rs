@@ -823,9 +823,11 @@ impl ClosedLoop {
     pub fn new(mut composition: Composition, settings: Settings) -> Result<Self, LoopError> {
         let solver = Solver::for_ocp(&composition, settings).map_err(LoopError::Settings)?;
         let mut rewards = RewardAdapter::default();
-        rewards.adapt(&mut composition, Blocks::Unwritten, |floor| {
-            AdaptiveReward::rule(floor, settings.dt, settings.horizon)
-        })?;
+        rewards.adapt(
+            &mut composition,
+            Blocks::Unwritten,
+            AdaptiveReward::rule_for(&settings),
+        )?;
         Ok(Self {
             composition,
             solver,
@@ -935,8 +937,7 @@ impl ClosedLoop {
     ///
     /// Returns the number of blocks adapted; before starting.
     pub fn adapt_rewards(&mut self) -> Result<usize, LoopError> {
-        let (dt, horizon) = (self.settings.dt, self.settings.horizon);
-        self.adapt_rewards_by(|floor| AdaptiveReward::rule(floor, dt, horizon))
+        self.adapt_rewards_by(AdaptiveReward::rule_for(&self.settings))
     }
 
     /// [`ClosedLoop::adapt_rewards`] with the rule `rule(reward)` for a block whose current
@@ -1307,10 +1308,8 @@ impl ClosedLoop {
         if let Some(map) = map {
             // Rewards left to the default in the components just added start adapting now,
             // before the solver adopts their rows.
-            let (dt, horizon) = (self.settings.dt, self.settings.horizon);
-            let _ = self.rewards.adapt_added(&mut self.composition, |floor| {
-                AdaptiveReward::rule(floor, dt, horizon)
-            });
+            let rule = AdaptiveReward::rule_for(&self.settings);
+            let _ = self.rewards.adapt_added(&mut self.composition, rule);
             // Carry the applied control (for the KeepLast fallback); new agents start at 0.
             let old_u = std::mem::take(&mut self.u);
             self.u = map.w[..map.new.nu]

@@ -360,6 +360,13 @@ impl AdaptiveReward {
         }
     }
 
+    /// [`AdaptiveReward::rule`] for a solver of `settings` (its interval and horizon), as a
+    /// function of the floor: the rule the control loops give a reward left to the default.
+    pub fn rule_for(settings: &crate::solver::Settings) -> impl Fn(f64) -> Self + Copy + use<> {
+        let (dt, horizon) = (settings.dt, settings.horizon);
+        move |floor| Self::rule(floor, dt, horizon)
+    }
+
     /// Checks the values (rewards finite and `> 0`, `start >= floor`, `decrease` in
     /// `(0, 1]`, tracking finite and `> 0`); the message names the offending value.
     pub fn validate(&self) -> Result<(), &'static str> {
