@@ -162,8 +162,11 @@ fn setup() -> (Controller, Arc<Shared>, RequestSender, FakeTransport) {
 }
 
 fn setup_with(settings: Settings) -> (Controller, Arc<Shared>, RequestSender, FakeTransport) {
-    let p = problem_with(settings);
-    // r2 faces r1 from 1.5 m beyond r1's target.
+    setup_from(problem_with(settings))
+}
+
+/// The controller of `p` with its fake transport; r2 faces r1 from 1.5 m beyond r1's target.
+fn setup_from(p: RobotProblem) -> (Controller, Arc<Shared>, RequestSender, FakeTransport) {
     let io = FakeTransport::new(
         &p,
         &[[0.0, 0.0, 0.0, 0.0], [2.5, 0.0, 0.0, core::f64::consts::PI]],
@@ -423,20 +426,7 @@ fn rewards_left_to_the_default_are_adapted_also_for_a_robot_that_joins() {
         ],
     )
     .with_joinable([r2]);
-    let mut io = FakeTransport::new(
-        &p,
-        &[[0.0, 0.0, 0.0, 0.0], [2.5, 0.0, 0.0, core::f64::consts::PI]],
-    );
-    let shared = Arc::new(Shared::new(p.robots.len()));
-    let (tx, rx) = requests();
-    let mut c = Controller::new(
-        p,
-        Arc::clone(&shared),
-        ControllerConfig::default(),
-        rx,
-        None,
-    )
-    .unwrap();
+    let (mut c, shared, tx, mut io) = setup_from(p);
     let reward = |c: &Controller, robot: &str| {
         let comp = c.composition();
         comp.param(comp.handle(robot).unwrap(), "speed.reward")
