@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use super::condensing::{Grid, Layout, condense, residuals, tangent};
 use super::events::EventState;
-use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
+use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus, norm};
 use super::init::{InitInfo, InitialGuess, Newton};
 use super::settings::{Derivatives, Settings, SettingsError, Shooting, Warning};
 use crate::num::Num;
@@ -474,10 +474,6 @@ struct Step {
     f_norm: f64,
     g_norm: f64,
     gmres: Option<GmresInfo>,
-}
-
-pub(super) fn norm(a: &[f64]) -> f64 {
-    a.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 // The reduced vectors of GMRES hold the leading `nr` entries of every stage (controls and

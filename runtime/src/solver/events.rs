@@ -28,8 +28,8 @@ use core::fmt;
 use std::time::{Duration, Instant};
 
 use super::condensing::{Grid, Layout, condense, condense_states, residuals};
-use super::continuation::{Clock, InitError, Solver, UpdateError, Work, norm};
-use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus};
+use super::continuation::{Clock, InitError, Solver, UpdateError, Work};
+use super::gmres::{Gmres, GmresInfo, GmresParams, GmresStatus, norm};
 use super::init::{InitInfo, InitialGuess, Newton};
 use super::settings::{EventPolish, EventRestart, EventStart, Shooting};
 use crate::compose::LayoutMap;

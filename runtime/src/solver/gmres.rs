@@ -142,11 +142,29 @@ pub struct Gmres {
     w: Vec<f64>,
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// `a . b` in four interleaved partial sums, added pairwise at the end: the sums are
+/// independent, so the loop vectorises and does not wait on one addition per entry (a single
+/// running sum was the largest cost of GMRES's own arithmetic). The same rounding on every
+/// machine: the order depends only on the length.
+pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut sums = [0.0; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = a4
+        .remainder()
+        .iter()
+        .zip(b4.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in a4.zip(b4) {
+        for k in 0..4 {
+            sums[k] += x[k] * y[k];
+        }
+    }
+    ((sums[0] + sums[1]) + (sums[2] + sums[3])) + tail
 }
 
-fn norm(a: &[f64]) -> f64 {
+/// The Euclidean norm, summed as [`dot`]; every norm of the solvers goes through it.
+pub(super) fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
 }
 
@@ -388,6 +406,25 @@ mod tests {
 
     fn true_residual(a: &DMatrix<f64>, b: &DVector<f64>, x: &[f64]) -> f64 {
         (b - a * DVector::from_column_slice(x)).norm()
+    }
+
+    #[test]
+    fn dot_counts_every_entry_at_every_length() {
+        // Small integers: every partial sum is exact, so any dropped or doubled entry (in the
+        // chunks or the remainder) shows as a wrong integer.
+        for n in 0..=11 {
+            let a: Vec<f64> = (0..n).map(|i| (i + 1) as f64).collect();
+            let b: Vec<f64> = (0..n).map(|i| (2 * i + 3) as f64).collect();
+            let want: f64 = (0..n).map(|i| ((i + 1) * (2 * i + 3)) as f64).sum();
+            assert_eq!(dot(&a, &b), want, "length {n}");
+            assert_eq!(
+                norm(&a),
+                (0..n)
+                    .map(|i| ((i + 1) * (i + 1)) as f64)
+                    .sum::<f64>()
+                    .sqrt()
+            );
+        }
     }
 
     #[test]

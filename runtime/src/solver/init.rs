@@ -4,6 +4,7 @@
 //! inside a control update without allocating. Every index is below `m <= nw` or `nx`, the
 //! sizes the buffers were allocated with.
 
+use super::gmres::norm;
 use crate::ocp::Ocp;
 
 /// Result of the zero-horizon Newton solve.
@@ -58,10 +59,6 @@ pub(crate) struct Newton {
     full: Vec<f64>,
     /// Copy of `w` for the closed-form aux values of a subset solve.
     aux: Vec<f64>,
-}
-
-fn norm(a: &[f64]) -> f64 {
-    a.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 impl Newton {
