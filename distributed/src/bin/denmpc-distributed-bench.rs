@@ -14,10 +14,12 @@
 //!   neighbour with an inbox): the agent's part (couplings, warm start) and the exchange's
 //!   reshape, keeping the inboxes that still fit against rebuilding every one (as before
 //!   session 8), alternating in one run;
-//! - `equivalence [formation,n,..] [memory,..]`: rounds of the fixed-time exchange to 1e-6
-//!   of the central solution, plain, relaxed and Anderson-accelerated (per agent and global,
-//!   every memory given; default 3); with a third list, plain and Gauss-Seidel damped by
-//!   each weight given instead (e.g. `equivalence 32 - 0.5,0.3`);
+//! - `equivalence [formation,n,..] [memory,..] [damping,..] [restart]`: rounds of the
+//!   fixed-time exchange to 1e-6 of the central solution, plain, relaxed and
+//!   Anderson-accelerated (per agent and global, every memory given; default 3); with a third
+//!   list, plain and Gauss-Seidel damped by each weight given instead (e.g.
+//!   `equivalence 32 - 0.5,0.3`); a fourth argument sets Anderson's restart factor (default 1:
+//!   restart when the residual grows; `never`), e.g. `equivalence 8,32 5,20,40 - never`;
 //! - `running [formation,n,nj,..] [seconds,..]`: the same rounds from the real-time central
 //!   closed loop after each number of seconds (plain and Gauss-Seidel), the start a running
 //!   exchange has;
@@ -247,7 +249,14 @@ fn equivalence_problem(name: &str) -> Result<(String, Problem), String> {
 ///
 /// `damping` (the states' and multipliers' weight of the received values) replaces the
 /// fixed list by plain and Gauss-Seidel exchanges damped by every weight given.
-fn equivalences(names: &[&str], memories: &[usize], damping: &[f64]) -> Result<(), String> {
+///
+/// `restart` is the Anderson exchanges' restart factor ([`Anderson::restart`]; infinite: never).
+fn equivalences(
+    names: &[&str],
+    memories: &[usize],
+    damping: &[f64],
+    restart: f64,
+) -> Result<(), String> {
     let grid = Grid {
         t: 0.0,
         dtau: 0.3,
@@ -276,11 +285,12 @@ fn equivalences(names: &[&str], memories: &[usize], damping: &[f64]) -> Result<(
         let sequential = damping.iter().map(|&w| Rounds::Sequential(weight(w)));
         plain.chain(sequential).collect()
     };
+    let restarted = |a: Anderson| Rounds::Anderson(Anderson { restart, ..a });
     for &m in memories {
-        exchanges.push(Rounds::Anderson(Anderson::per_agent(m)));
+        exchanges.push(restarted(Anderson::per_agent(m)));
     }
     for &m in memories {
-        exchanges.push(Rounds::Anderson(Anderson::global(m)));
+        exchanges.push(restarted(Anderson::global(m)));
     }
     println!(
         "| problem | start | exchange | rounds to 1e-6 | last dU | last dX | central ||F|| at the last round |"
@@ -744,12 +754,20 @@ fn main() -> std::process::ExitCode {
             };
             let memories: Result<Vec<usize>, _> = list(2, "3").iter().map(|m| m.parse()).collect();
             let damping: Result<Vec<f64>, _> = list(3, "").iter().map(|w| w.parse()).collect();
-            match (memories, damping) {
-                (Ok(memories), Ok(damping)) => equivalences(&names, &memories, &damping),
-                (Err(_), _) => Err("memories must be a comma-separated list of integers".into()),
-                (_, Err(_)) => {
+            let restart = match args.get(4).map(String::as_str) {
+                None => Ok(1.0),
+                Some("never") => Ok(f64::INFINITY),
+                Some(r) => r.parse::<f64>(),
+            };
+            match (memories, damping, restart) {
+                (Ok(memories), Ok(damping), Ok(restart)) => {
+                    equivalences(&names, &memories, &damping, restart)
+                }
+                (Err(_), _, _) => Err("memories must be a comma-separated list of integers".into()),
+                (_, Err(_), _) => {
                     Err("damping weights must be a comma-separated list of numbers".into())
                 }
+                (_, _, Err(_)) => Err("the restart factor must be a number or `never`".into()),
             }
         }
         "running" => {
@@ -785,9 +803,9 @@ fn main() -> std::process::ExitCode {
         ),
         "all" => scale(&[4, 8, 16, 32, 64], duration, 2.5)
             .and_then(|()| effects(30.0))
-            .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3], &[])),
+            .and_then(|()| equivalences(&["formation", "4", "8", "32"], &[3], &[], 1.0)),
         other => Err(format!(
-            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..], running [formation,n,nj,..] [seconds,..], round-map [formation,n,nj,..] [seconds], curvature [formation,n,..], all"
+            "unknown target {other}: scale [seconds] [n,n,..], allpairs [seconds] [n,n,..] [states file stem], effects, reshape [events] [n,n,..] (feature zenoh), equivalence [formation,n,..] [memory,..|-] [damping,..|-] [restart|never], running [formation,n,nj,..] [seconds,..], round-map [formation,n,nj,..] [seconds], curvature [formation,n,..], all"
         )),
     };
     match r {
