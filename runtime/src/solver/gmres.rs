@@ -145,8 +145,9 @@ pub struct Gmres {
 /// `a . b` in four interleaved partial sums, added pairwise at the end: the sums are
 /// independent, so the loop vectorises and does not wait on one addition per entry (a single
 /// running sum was the largest cost of GMRES's own arithmetic). The same rounding on every
-/// machine: the order depends only on the length.
-pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
+/// machine: the order depends only on the length. `a` and `b` have one length.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
     let mut sums = [0.0; 4];
     let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = a4
