@@ -6,6 +6,9 @@
 # wire the velocities are estimated from poses and the runs vary: 1.4-5.5 cm seen) and never
 # come closer than 0.4 m. Needs Debian's ros-core and python3-rospy (CI's
 # ROS block installs them first, in ros/scenarios/tests/e2e.sh).
+# Known to fail rarely (1 of 19 runs seen): when both targets reach the controller in one
+# control step after the hold, the robots can stop facing each other at the wall (a local
+# optimum); `tests/held_start.rs` (ignored) reproduces it in-process.
 #
 # Usage: ros_check.sh PATH/TO/unicycle-ros
 # Runs in a private network namespace with only loopback when `unshare -n` is allowed. Every
